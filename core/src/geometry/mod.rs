@@ -1,0 +1,56 @@
+//! Plane geometry: vectors, segments, lines and rays, oriented boxes, separating-axis tests.
+
+pub mod obb;
+pub mod vec2;
+
+pub use obb::{Obb, Pose};
+pub use vec2::{v2, V2};
+
+/// An infinite straight line through `origin` along the unit vector `dir` (a highway edge).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Line {
+    pub origin: V2,
+    /// Unit direction.
+    pub dir: V2,
+}
+
+/// A semi-infinite line (ray) starting at `origin` along the unit vector `dir` (an intersection
+/// curb).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Ray {
+    pub origin: V2,
+    /// Unit direction.
+    pub dir: V2,
+}
+
+impl Line {
+    /// A line through `a` and `b` (`a != b`).
+    pub fn through(a: V2, b: V2) -> Self {
+        let d = b - a;
+        let n = d.norm();
+        Line {
+            origin: a,
+            dir: d * (1.0 / n),
+        }
+    }
+    /// Signed distance of `p`: positive on the left of `dir`.
+    #[inline]
+    pub fn signed_distance<T: crate::ad::Real>(&self, p: V2<T>) -> T {
+        V2::<T>::cst(self.dir).cross(p - V2::cst(self.origin))
+    }
+}
+
+impl Ray {
+    pub fn new(origin: V2, dir: V2) -> Self {
+        let n = dir.norm();
+        Ray {
+            origin,
+            dir: dir * (1.0 / n),
+        }
+    }
+    /// Signed distance of `p` from the carrier line: positive on the left of `dir`.
+    #[inline]
+    pub fn signed_distance<T: crate::ad::Real>(&self, p: V2<T>) -> T {
+        V2::<T>::cst(self.dir).cross(p - V2::cst(self.origin))
+    }
+}

@@ -1,0 +1,196 @@
+//! Dynamic bicycle model with the linear tyre model, paper eqs. DB1–DB8:
+//! z = [X, Y, ψ, u, v, r], inputs [F_xT, δ].
+
+use super::{VehicleModel, NU};
+use serde::{Deserialize, Serialize};
+
+/// Vehicle parameters of the dynamic bicycle model.
+///
+/// The paper does not list its parameters. Defaults are the mid-size passenger car commonly
+/// quoted after R. Rajamani, *Vehicle Dynamics and Control* (2nd ed., Springer 2012), ch. 2–3:
+/// m = 1573 kg, I_z = 2873 kg·m², l_f = 1.10 m, l_r = 1.58 m, and axle cornering stiffnesses
+/// C_f = C_r = 80 000 N/rad. Input limits are ours: F_xT ∈ [−8·m, 4·m] N (the unicycle's
+/// acceleration limits times the mass) and |δ| ≤ 0.5 rad.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BicycleParams {
+    /// Mass m (kg).
+    pub m: f64,
+    /// Yaw inertia I_z (kg·m²).
+    pub iz: f64,
+    /// Distance from the centre of gravity to the front axle l_f (m).
+    pub lf: f64,
+    /// Distance from the centre of gravity to the rear axle l_r (m).
+    pub lr: f64,
+    /// Front axle cornering stiffness C_f (N/rad).
+    pub cf: f64,
+    /// Rear axle cornering stiffness C_r (N/rad).
+    pub cr: f64,
+    /// Speed floor used in the slip angles α = …/u (m/s): below it the tyre forces are those at
+    /// `u_floor`, which keeps the model finite as u → 0 and the explicit Euler step of the MPC
+    /// (T = 0.05 s) stable. Above it the model is exactly DB1–DB8.
+    pub u_floor: f64,
+    /// Limits of the total longitudinal tyre force F_xT (N).
+    pub fx_min: f64,
+    pub fx_max: f64,
+    /// Steering limit |δ| ≤ delta_max (rad).
+    pub delta_max: f64,
+}
+
+impl Default for BicycleParams {
+    fn default() -> Self {
+        let m = 1573.0;
+        BicycleParams {
+            m,
+            iz: 2873.0,
+            lf: 1.10,
+            lr: 1.58,
+            cf: 80_000.0,
+            cr: 80_000.0,
+            u_floor: 5.0,
+            fx_min: -8.0 * m,
+            fx_max: 4.0 * m,
+            delta_max: 0.5,
+        }
+    }
+}
+
+/// The dynamic bicycle model (eqs. DB1–DB8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Bicycle {
+    pub params: BicycleParams,
+}
+
+impl Bicycle {
+    /// Effective speed in the slip angles, and whether `u` is above the floor (∂/∂u ≠ 0).
+    #[inline]
+    fn ue(&self, u: f64) -> (f64, bool) {
+        if u > self.params.u_floor {
+            (u, true)
+        } else {
+            (self.params.u_floor, false)
+        }
+    }
+}
+
+impl VehicleModel for Bicycle {
+    fn nx(&self) -> usize {
+        6
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        &["X [m]", "Y [m]", "psi [rad]", "u [m/s]", "v [m/s]", "r [rad/s]"]
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        &["F_xT [N]", "delta [rad]"]
+    }
+    fn input_bounds(&self) -> ([f64; NU], [f64; NU]) {
+        let p = &self.params;
+        ([p.fx_min, -p.delta_max], [p.fx_max, p.delta_max])
+    }
+    #[inline]
+    fn f(&self, z: &[f64], u: &[f64; NU], dz: &mut [f64]) {
+        let p = &self.params;
+        let (psi, vu, vv, r) = (z[2], z[3], z[4], z[5]);
+        let (fx, delta) = (u[0], u[1]);
+        let (s, c) = psi.sin_cos();
+        let (ue, _) = self.ue(vu);
+        let fyf = p.cf * (delta - (vv + p.lf * r) / ue);
+        let fyr = p.cr * (-(vv - p.lr * r) / ue);
+        dz[0] = vu * c - vv * s;
+        dz[1] = vv * c + vu * s;
+        dz[2] = r;
+        dz[3] = vv * r + fx / p.m;
+        dz[4] = -vu * r + (fyf + fyr) / p.m;
+        dz[5] = (p.lf * fyf - p.lr * fyr) / p.iz;
+    }
+    #[inline]
+    fn jacobians(&self, z: &[f64], _u: &[f64; NU], a: &mut [f64], b: &mut [f64]) {
+        let p = &self.params;
+        let (psi, vu, vv, r) = (z[2], z[3], z[4], z[5]);
+        let (s, c) = psi.sin_cos();
+        let (ue, live) = self.ue(vu);
+        a[..36].fill(0.0);
+        b[..12].fill(0.0);
+        let n = 6;
+        // Ẋ, Ẏ
+        a[2] = -vu * s - vv * c;
+        a[3] = c;
+        a[4] = -s;
+        a[n + 2] = -vv * s + vu * c;
+        a[n + 3] = s;
+        a[n + 4] = c;
+        // ψ̇ = r
+        a[2 * n + 5] = 1.0;
+        // u̇ = v r + F/m
+        a[3 * n + 4] = r;
+        a[3 * n + 5] = vv;
+        b[3 * NU] = 1.0 / p.m;
+        // slip-angle derivatives
+        let dfu = if live { (vv + p.lf * r) / (ue * ue) } else { 0.0 };
+        let dru = if live { (vv - p.lr * r) / (ue * ue) } else { 0.0 };
+        let (dfv, dfr) = (-1.0 / ue, -p.lf / ue);
+        let (drv, drr) = (-1.0 / ue, p.lr / ue);
+        // v̇ = −u r + (C_f α_f + C_r α_r)/m
+        a[4 * n + 3] = -r + (p.cf * dfu + p.cr * dru) / p.m;
+        a[4 * n + 4] = (p.cf * dfv + p.cr * drv) / p.m;
+        a[4 * n + 5] = -vu + (p.cf * dfr + p.cr * drr) / p.m;
+        b[4 * NU + 1] = p.cf / p.m;
+        // ṙ = (l_f C_f α_f − l_r C_r α_r)/I_z
+        a[5 * n + 3] = (p.lf * p.cf * dfu - p.lr * p.cr * dru) / p.iz;
+        a[5 * n + 4] = (p.lf * p.cf * dfv - p.lr * p.cr * drv) / p.iz;
+        a[5 * n + 5] = (p.lf * p.cf * dfr - p.lr * p.cr * drr) / p.iz;
+        b[5 * NU + 1] = p.lf * p.cf / p.iz;
+    }
+    fn braking_input(&self) -> [f64; NU] {
+        [self.params.fx_min, 0.0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let m = Bicycle::default();
+        for (z, u) in [
+            ([7.0, 5.4, 0.0, 25.0, 0.3, -0.2], [2000.0, 0.05]),
+            ([1.0, -2.0, 2.5, 12.0, -0.5, 0.4], [-9000.0, -0.3]),
+            ([0.0, 0.0, -1.2, 30.0, 0.0, 0.0], [0.0, 0.0]),
+            // below the speed floor: finite, and the Jacobian is that of the floored model
+            ([0.0, 0.0, 0.3, 2.0, 0.1, 0.05], [100.0, 0.1]),
+        ] {
+            crate::model::tests::check_jacobians(&m, &z, &u);
+        }
+    }
+
+    #[test]
+    fn finite_at_standstill() {
+        let m = Bicycle::default();
+        let mut dz = [0.0; 6];
+        m.f(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.0, 0.5], &mut dz);
+        assert!(dz.iter().all(|v| v.is_finite()));
+        let mut z = [0.0, 0.0, 0.0, 0.5, 0.0, 0.0];
+        m.rk4(&mut z, &[-10_000.0, 0.5], 1.0, 20);
+        assert!(z.iter().all(|v| v.is_finite()));
+        assert_eq!(z[3], 0.0, "braking to standstill holds at zero speed");
+    }
+
+    #[test]
+    fn steady_turn_has_understeer_sign() {
+        // Constant small steering at 20 m/s: positive δ turns left (positive yaw rate).
+        let m = Bicycle::default();
+        let mut z = [0.0, 0.0, 0.0, 20.0, 0.0, 0.0];
+        let fx_hold = 0.0;
+        m.rk4(&mut z, &[fx_hold, 0.02], 3.0, 300);
+        assert!(z[5] > 0.0 && z[1] > 0.0, "{z:?}");
+        // Linear-model steady-state yaw rate: r = u δ / (L + K u²) with
+        // K = m (l_r C_r − l_f C_f) / (L C_f C_r).
+        let p = &m.params;
+        let l = p.lf + p.lr;
+        let k = p.m * (p.lr * p.cr - p.lf * p.cf) / (l * p.cf * p.cr);
+        let r_ss = z[3] * 0.02 / (l + k * z[3] * z[3]);
+        assert!((z[5] - r_ss).abs() < 0.02 * r_ss, "r {} vs {}", z[5], r_ss);
+    }
+}

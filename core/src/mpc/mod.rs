@@ -1,0 +1,817 @@
+//! Nonlinear MPC with the potential energy as cost (paper section II.E):
+//!
+//! min Σ_{k=1..N} E(z_k)   s.t.  z_{k+1} = z_k + f(z_k, u_k)·T,  u_min ≤ u_k ≤ u_max,
+//!
+//! solved by sequential quadratic programming on the condensed (single-shooting) problem:
+//! the inputs U = (u_0 … u_{N−1}) are the only variables, the states follow by rollout. Per
+//! SQP iteration: rollout and Jacobians; exact stage gradients of the energy (forward-mode AD,
+//! [`crate::Dual3`]) and stage Hessians (finite differences of those gradients, clipped to be
+//! positive semidefinite: the potential is not convex); the gradient by an adjoint sweep; the
+//! Gauss–Newton-type Hessian Σ S_kᵀ H_k S_k (dynamics curvature dropped) plus a
+//! Levenberg–Marquardt term; a box-constrained QP for the step; an Armijo line search on the
+//! merit (energy + ρ·collision penalty) that never moves a collision-free plan into collision.
+//! Warm start: the previous plan shifted by one step.
+
+pub mod boxqp;
+mod clarabel_qp;
+pub mod settings;
+
+pub use settings::{MpcSettings, MpcSettingsBuilder, QpBackend, SettingsError};
+
+use crate::ad::Dual3;
+use crate::geometry::Pose;
+use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
+use crate::scene::{EgoBody, Obstacle, Prediction, Road, Scene};
+use boxqp::{BoxQp, BoxQpStatus};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// How a control step ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolveStatus {
+    /// The projected gradient (scaled inputs) fell below `tol`, or the merit stopped changing.
+    Converged,
+    /// `max_iter` SQP iterations were used; the plan is the best found (feasible inputs).
+    IterationLimit,
+    /// The wall-clock limit was hit; the plan is the best found so far.
+    TimeLimit,
+    /// No step decreased the merit (a local minimum at the QP model's resolution).
+    Stalled,
+    /// The solve failed numerically; the shifted previous plan was used.
+    FallbackShifted,
+    /// The solve failed numerically and no previous plan existed; full braking was used.
+    FallbackBraking,
+}
+
+impl SolveStatus {
+    /// Integer code (for the FMU and JSON): 0 converged, 1 iteration limit, 2 time limit,
+    /// 3 stalled, 4 fallback shifted, 5 fallback braking.
+    pub fn code(self) -> i32 {
+        match self {
+            SolveStatus::Converged => 0,
+            SolveStatus::IterationLimit => 1,
+            SolveStatus::TimeLimit => 2,
+            SolveStatus::Stalled => 3,
+            SolveStatus::FallbackShifted => 4,
+            SolveStatus::FallbackBraking => 5,
+        }
+    }
+    pub fn is_fallback(self) -> bool {
+        matches!(self, SolveStatus::FallbackShifted | SolveStatus::FallbackBraking)
+    }
+}
+
+/// Errors of the controller (bad inputs; never a numerical failure, which is a status).
+#[derive(Debug, thiserror::Error)]
+pub enum MpcError {
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    #[error("state has {got} components, the {model} model needs {want}")]
+    StateLength { got: usize, want: usize, model: &'static str },
+    #[error("state component {index} ({name}) is {value}: must be finite")]
+    StateNotFinite { index: usize, name: &'static str, value: f64 },
+    #[error("obstacle {index}: {field} = {value}: {why}")]
+    Obstacle {
+        index: usize,
+        field: &'static str,
+        value: String,
+        why: &'static str,
+    },
+}
+
+/// The outcome of one control step.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StepOutput {
+    /// First input of the plan, to apply now.
+    pub u: [f64; NU],
+    pub status: SolveStatus,
+    pub iterations: usize,
+    /// Merit of the plan: Σ_k E(z_k) + ρ·penalty + regularisation.
+    pub cost: f64,
+    /// Σ_k E(z_k) of the plan (the paper's cost).
+    pub energy: f64,
+    /// Energy at the first predicted state E(z_1).
+    pub energy_next: f64,
+    /// Whether the returned plan still overlaps an obstacle or leaves the road somewhere on
+    /// the horizon (an unavoidable collision as far as the optimiser could tell).
+    pub predicted_collision: bool,
+    /// Predicted next state z_1.
+    pub next_state: Vec<f64>,
+    /// Wall-clock solve time (s).
+    pub solve_time: f64,
+}
+
+/// Preallocated buffers of one controller.
+#[derive(Clone, Debug)]
+struct Workspace {
+    z: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// merit gradient w.r.t. the pose of stage k (3 per stage, k = 0..=N)
+    gz: Vec<[f64; 3]>,
+    /// PSD stage Hessians w.r.t. the pose, row-major 3×3 (damped-BFGS updated between
+    /// linearisations, seeded by finite differences)
+    hk: Vec<[f64; 9]>,
+    /// whether `hk[k]` holds a usable approximation
+    hk_valid: Vec<bool>,
+    /// pose and merit gradient of stage k at the previous linearisation (for BFGS)
+    pose_prev: Vec<[f64; 3]>,
+    g_prev: Vec<[f64; 3]>,
+    grad: Vec<f64>,
+    h: Vec<f64>,
+    sens: Vec<f64>,
+    sens_next: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    d: Vec<f64>,
+    u_try: Vec<[f64; NU]>,
+    z_try: Vec<f64>,
+    u_best: Vec<[f64; NU]>,
+    pred: Prediction,
+    qp: BoxQp,
+    mu: f64,
+}
+
+/// Merit and collision summary of a plan.
+#[derive(Clone, Copy, Debug)]
+struct PlanValue {
+    merit: f64,
+    energy: f64,
+    energy1: f64,
+    max_pen: f64,
+}
+
+/// The APF+MPC controller of one ego vehicle.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    model: AnyModel,
+    settings: MpcSettings,
+    scene: Scene,
+    ws: Workspace,
+    plan: Vec<[f64; NU]>,
+    has_plan: bool,
+    /// whether the last step's plan predicted a collision
+    collision_predicted: bool,
+    scale: [f64; NU],
+    center: [f64; NU],
+}
+
+impl Controller {
+    /// A controller for `model` with `settings`, ego `body` and `road`.
+    pub fn new(model: AnyModel, settings: MpcSettings, body: EgoBody, road: Road) -> Result<Self, MpcError> {
+        settings.validate()?;
+        let n = settings.horizon;
+        let nx = model.nx();
+        let nv = n * NU;
+        let (lo, hi) = model.input_bounds();
+        let scale = [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])];
+        let center = [0.5 * (hi[0] + lo[0]), 0.5 * (hi[1] + lo[1])];
+        let scene = Scene {
+            body,
+            charges: settings.charges.clone(),
+            road,
+        };
+        let ws = Workspace {
+            z: vec![0.0; (n + 1) * nx],
+            a: vec![0.0; n * nx * nx],
+            b: vec![0.0; n * nx * NU],
+            gz: vec![[0.0; 3]; n + 1],
+            hk: vec![[0.0; 9]; n + 1],
+            hk_valid: vec![false; n + 1],
+            pose_prev: vec![[0.0; 3]; n + 1],
+            g_prev: vec![[0.0; 3]; n + 1],
+            grad: vec![0.0; nv],
+            h: vec![0.0; nv * nv],
+            sens: vec![0.0; nx * nv],
+            sens_next: vec![0.0; nx * nv],
+            lo: vec![0.0; nv],
+            hi: vec![0.0; nv],
+            d: vec![0.0; nv],
+            u_try: vec![[0.0; NU]; n],
+            z_try: vec![0.0; (n + 1) * nx],
+            u_best: vec![[0.0; NU]; n],
+            pred: Prediction::default(),
+            qp: BoxQp::new(nv),
+            mu: 1e-6,
+        };
+        Ok(Controller {
+            model,
+            settings,
+            scene,
+            ws,
+            plan: vec![[0.0; NU]; n],
+            has_plan: false,
+            collision_predicted: false,
+            scale,
+            center,
+        })
+    }
+
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+    pub fn model(&self) -> &AnyModel {
+        &self.model
+    }
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// The current plan (inputs u_0 … u_{N−1}).
+    pub fn plan(&self) -> &[[f64; NU]] {
+        &self.plan
+    }
+    /// Whether a previous plan exists (warm start).
+    pub fn has_plan(&self) -> bool {
+        self.has_plan
+    }
+    /// Replace the plan (used to restore a saved controller state).
+    pub fn set_plan(&mut self, plan: &[[f64; NU]], has_plan: bool) {
+        let n = self.plan.len().min(plan.len());
+        self.plan[..n].copy_from_slice(&plan[..n]);
+        self.has_plan = has_plan;
+        // the curvature memory belongs to the old plan
+        self.ws.hk_valid.fill(false);
+    }
+    /// Levenberg–Marquardt damping carried between steps (part of the controller's memory).
+    pub fn damping(&self) -> f64 {
+        self.ws.mu
+    }
+    pub fn set_damping(&mut self, mu: f64) {
+        if mu.is_finite() && mu > 0.0 {
+            self.ws.mu = mu;
+        }
+    }
+    /// Forget the plan (the next step starts cold).
+    pub fn reset(&mut self) {
+        self.has_plan = false;
+        self.collision_predicted = false;
+        self.ws.mu = 1e-6;
+        self.ws.hk_valid.fill(false);
+    }
+
+    /// Predicted states z_0 … z_N of the current plan from `x0` (row-major, `nx` each).
+    pub fn predicted_states(&self, x0: &[f64]) -> Vec<Vec<f64>> {
+        let nx = self.model.nx();
+        let mut z = vec![x0.to_vec()];
+        let mut cur = x0.to_vec();
+        let mut next = vec![0.0; nx];
+        for u in &self.plan {
+            self.model.euler_step(&cur, u, self.settings.dt, &mut next);
+            cur.copy_from_slice(&next);
+            z.push(cur.clone());
+        }
+        z
+    }
+
+    fn check_inputs(&self, x0: &[f64], obstacles: &[Obstacle]) -> Result<(), MpcError> {
+        let nx = self.model.nx();
+        if x0.len() != nx {
+            return Err(MpcError::StateLength {
+                got: x0.len(),
+                want: nx,
+                model: match self.model.kind() {
+                    crate::model::ModelKind::Unicycle => "unicycle",
+                    crate::model::ModelKind::Bicycle => "bicycle",
+                },
+            });
+        }
+        if let Some((i, v)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(MpcError::StateNotFinite {
+                index: i,
+                name: self.model.state_names()[i],
+                value: *v,
+            });
+        }
+        for (i, o) in obstacles.iter().enumerate() {
+            let bad = |field, value: String, why| MpcError::Obstacle {
+                index: i,
+                field,
+                value,
+                why,
+            };
+            if o.state.iter().chain(o.inputs.iter()).any(|v| !v.is_finite()) {
+                return Err(bad("state/inputs", format!("{:?}/{:?}", o.state, o.inputs), "must be finite"));
+            }
+            if !(o.length > 0.0 && o.length.is_finite() && o.width > 0.0 && o.width.is_finite()) {
+                return Err(bad("length/width", format!("{}/{}", o.length, o.width), "must be positive"));
+            }
+            if !(o.weight >= 0.0 && o.weight.is_finite()) {
+                return Err(bad("weight", o.weight.to_string(), "must be finite and >= 0"));
+            }
+        }
+        Ok(())
+    }
+
+    /// One control step: plan from state `x0` among `obstacles` (their current states and
+    /// known inputs); returns the first input. Bad inputs are errors; numerical trouble is a
+    /// status with a safe fallback, never NaN.
+    pub fn step(&mut self, x0: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+        self.check_inputs(x0, obstacles)?;
+        let t0 = Instant::now();
+        let n = self.settings.horizon;
+        let nx = self.model.nx();
+        self.ws.pred.fill(obstacles, n, self.settings.dt);
+
+        // Warm start: shift the previous plan by one step.
+        let fresh = !self.has_plan;
+        if self.has_plan {
+            self.plan.rotate_left(1);
+            self.plan[n - 1] = self.plan[n - 2.min(n - 1)];
+            // stage k+1 of the last step is stage k now (same absolute time)
+            let ws = &mut self.ws;
+            ws.hk.rotate_left(1);
+            ws.hk_valid.rotate_left(1);
+            ws.pose_prev.rotate_left(1);
+            ws.g_prev.rotate_left(1);
+            ws.hk[n] = ws.hk[n - 1];
+            ws.hk_valid[n] = ws.hk_valid[n - 1];
+            ws.pose_prev[n] = ws.pose_prev[n - 1];
+            ws.g_prev[n] = ws.g_prev[n - 1];
+            ws.hk_valid[0] = false;
+        } else {
+            self.ws.hk_valid.fill(false);
+            let u0 = self.model.neutral_input(x0);
+            self.plan.fill(u0);
+        }
+        let prev_plan_valid = self.has_plan;
+        self.ws.u_best.copy_from_slice(&self.plan);
+
+        let mut best = self.value_of(x0, Which::Plan);
+        // multi-start on a cold start and when a collision is newly predicted (once the
+        // extremes did not help, repeating them every step would only cost time)
+        if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && !self.collision_predicted)) {
+            best = self.multi_start(x0, best);
+        }
+
+        let mut status = SolveStatus::IterationLimit;
+        let mut iters = 0;
+        let mut cur = best;
+        for it in 0..self.settings.max_iter {
+            iters = it + 1;
+            let lin = self.linearise(x0);
+            let Some(pg) = lin else {
+                status = SolveStatus::Stalled;
+                break;
+            };
+            if pg < self.settings.tol {
+                status = SolveStatus::Converged;
+                iters = it;
+                break;
+            }
+            match self.qp_step() {
+                Some(dd) => dd,
+                None => {
+                    status = SolveStatus::Stalled;
+                    break;
+                }
+            };
+            match self.line_search(x0, cur) {
+                Some(v) => {
+                    let rel = (cur.merit - v.merit).abs() / (1.0 + cur.merit.abs());
+                    if std::env::var_os("ECAM_TRACE").is_some() {
+                        eprintln!(
+                            "  it {it}: pg {pg:.3e} merit {:.9e} -> {:.9e} rel {rel:.2e} mu {:.1e} pen {:.3}",
+                            cur.merit, v.merit, self.ws.mu, v.max_pen
+                        );
+                    }
+                    cur = v;
+                    self.ws.mu = (self.ws.mu / 3.0).max(1e-6);
+                    if rel < 1e-10 {
+                        status = SolveStatus::Converged;
+                        break;
+                    }
+                }
+                None => {
+                    self.ws.mu = (self.ws.mu * 10.0).min(1e6);
+                    status = SolveStatus::Stalled;
+                    break;
+                }
+            }
+            if self.settings.time_limit > 0.0 && t0.elapsed().as_secs_f64() > self.settings.time_limit {
+                status = SolveStatus::TimeLimit;
+                break;
+            }
+        }
+
+        // Safety net: never hand out NaN.
+        let finite = self.plan.iter().all(|u| u[0].is_finite() && u[1].is_finite()) && cur.merit.is_finite();
+        if !finite {
+            if prev_plan_valid && self.ws.u_best.iter().all(|u| u[0].is_finite() && u[1].is_finite()) {
+                self.plan.copy_from_slice(&self.ws.u_best);
+                status = SolveStatus::FallbackShifted;
+            } else {
+                let ub = self.model.braking_input();
+                self.plan.fill(ub);
+                status = SolveStatus::FallbackBraking;
+            }
+            cur = self.value_of(x0, Which::Plan);
+        }
+        self.has_plan = true;
+        self.collision_predicted = cur.max_pen > 0.0;
+
+        let mut next = [0.0; NX_MAX];
+        self.model.euler_step(x0, &self.plan[0], self.settings.dt, &mut next[..nx]);
+        Ok(StepOutput {
+            u: self.plan[0],
+            status,
+            iterations: iters,
+            cost: cur.merit,
+            energy: cur.energy,
+            energy_next: cur.energy1,
+            predicted_collision: cur.max_pen > 0.0,
+            next_state: next[..nx].to_vec(),
+            solve_time: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Rollout of `which` plan into the corresponding state buffer, and its value.
+    fn value_of(&mut self, x0: &[f64], which: Which) -> PlanValue {
+        let nx = self.model.nx();
+        let n = self.settings.horizon;
+        let dt = self.settings.dt;
+        let (u, z) = match which {
+            Which::Plan => (&self.plan, &mut self.ws.z),
+            Which::Try => (&self.ws.u_try, &mut self.ws.z_try),
+        };
+        z[..nx].copy_from_slice(x0);
+        for k in 0..n {
+            let (head, tail) = z.split_at_mut((k + 1) * nx);
+            self.model.euler_step(&head[k * nx..], &u[k], dt, &mut tail[..nx]);
+        }
+        let rho = self.settings.penalty_weight;
+        let mut merit = 0.0;
+        let mut energy = 0.0;
+        let mut energy1 = 0.0;
+        let mut max_pen = f64::NEG_INFINITY;
+        for k in 1..=n {
+            let zk = &z[k * nx..];
+            let ev = self
+                .scene
+                .eval(Pose::new(zk[0], zk[1], zk[2]), self.ws.pred.stage(k), &self.ws.pred.weights);
+            merit += ev.energy + rho * ev.penalty;
+            energy += ev.energy;
+            if k == 1 {
+                energy1 = ev.energy;
+            }
+            max_pen = max_pen.max(ev.max_penetration);
+        }
+        let w = self.settings.input_weight;
+        for uk in u.iter() {
+            for j in 0..NU {
+                let s = (uk[j] - self.center[j]) / self.scale[j];
+                merit += w * s * s;
+            }
+        }
+        if !merit.is_finite() {
+            merit = f64::INFINITY;
+        }
+        PlanValue {
+            merit,
+            energy,
+            energy1,
+            max_pen,
+        }
+    }
+
+    /// Try constant-input plans and keep the best of them and the warm start.
+    fn multi_start(&mut self, x0: &[f64], mut best: PlanValue) -> PlanValue {
+        let (lo, hi) = self.model.input_bounds();
+        let neutral = self.model.neutral_input(x0);
+        let b = self.model.braking_input();
+        // steering index: 0 for the unicycle (r), 1 for the bicycle (δ); braking on the other
+        let (steer, lon) = match self.model {
+            AnyModel::Unicycle(_) => (0, 1),
+            AnyModel::Bicycle(_) => (1, 0),
+        };
+        let mut cands: [[f64; NU]; 7] = [neutral; 7];
+        cands[1][lon] = b[lon];
+        cands[2][steer] = hi[steer];
+        cands[3][steer] = lo[steer];
+        cands[4][steer] = hi[steer];
+        cands[4][lon] = b[lon];
+        cands[5][steer] = lo[steer];
+        cands[5][lon] = b[lon];
+        cands[6][lon] = hi[lon];
+        for c in cands {
+            self.ws.u_try.fill(c);
+            let v = self.value_of(x0, Which::Try);
+            if better(&v, &best) {
+                best = v;
+                self.plan.copy_from_slice(&self.ws.u_try);
+            }
+        }
+        // restore the plan's rollout buffer
+        self.value_of(x0, Which::Plan)
+    }
+
+    /// Rollout, Jacobians, stage gradients and Hessians, adjoint gradient and condensed
+    /// Hessian (in scaled inputs). Returns the scaled projected-gradient norm, or None when
+    /// the derivatives are not finite.
+    fn linearise(&mut self, x0: &[f64]) -> Option<f64> {
+        let nx = self.model.nx();
+        let n = self.settings.horizon;
+        let nv = n * NU;
+        let dt = self.settings.dt;
+        let rho = self.settings.penalty_weight;
+        let ws = &mut self.ws;
+        ws.z[..nx].copy_from_slice(x0);
+        for k in 0..n {
+            let (head, tail) = ws.z.split_at_mut((k + 1) * nx);
+            let zk = &head[k * nx..];
+            self.model.euler_step(zk, &self.plan[k], dt, &mut tail[..nx]);
+            self.model.euler_jacobians(
+                zk,
+                &self.plan[k],
+                dt,
+                &mut ws.a[k * nx * nx..(k + 1) * nx * nx],
+                &mut ws.b[k * nx * NU..(k + 1) * nx * NU],
+            );
+        }
+        // stage gradients and Hessians
+        for k in 1..=n {
+            let zk = &ws.z[k * nx..k * nx + 3];
+            let pose = [zk[0], zk[1], zk[2]];
+            let g0 = stage_grad(&self.scene, &ws.pred, k, pose, rho);
+            if !g0.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            if ws.hk_valid[k] {
+                bfgs_update(&mut ws.hk[k], ws.pose_prev[k], pose, ws.g_prev[k], g0);
+            } else {
+                // seed by finite differences of the exact gradient, clipped to PSD
+                let mut hm = [0.0; 9];
+                for i in 0..3 {
+                    let h = 1e-6 * (1.0 + pose[i].abs()).min(10.0);
+                    let mut p = pose;
+                    p[i] += h;
+                    let gi = stage_grad(&self.scene, &ws.pred, k, p, rho);
+                    for j in 0..3 {
+                        hm[j * 3 + i] = (gi[j] - g0[j]) / h;
+                    }
+                }
+                if !hm.iter().all(|v| v.is_finite()) {
+                    return None;
+                }
+                ws.hk[k] = psd_clip(hm);
+                ws.hk_valid[k] = true;
+            }
+            ws.pose_prev[k] = pose;
+            ws.g_prev[k] = g0;
+            ws.gz[k] = g0;
+        }
+        // adjoint gradient
+        let mut lam = [0.0; NX_MAX];
+        let mut lam_next = [0.0; NX_MAX];
+        for i in 0..3 {
+            lam_next[i] = ws.gz[n][i];
+        }
+        for k in (0..n).rev() {
+            let a = &ws.a[k * nx * nx..(k + 1) * nx * nx];
+            let b = &ws.b[k * nx * NU..(k + 1) * nx * NU];
+            for j in 0..NU {
+                let mut s = 0.0;
+                for i in 0..nx {
+                    s += b[i * NU + j] * lam_next[i];
+                }
+                ws.grad[k * NU + j] = s;
+            }
+            for j in 0..nx {
+                let mut s = if j < 3 && k > 0 { ws.gz[k][j] } else { 0.0 };
+                for i in 0..nx {
+                    s += a[i * nx + j] * lam_next[i];
+                }
+                lam[j] = s;
+            }
+            lam_next[..nx].copy_from_slice(&lam[..nx]);
+        }
+        // regularisation gradient, then scale: g̃ = g ⊙ s
+        let w = self.settings.input_weight;
+        for k in 0..n {
+            for j in 0..NU {
+                let s = self.scale[j];
+                let uu = (self.plan[k][j] - self.center[j]) / s;
+                ws.grad[k * NU + j] = ws.grad[k * NU + j] * s + 2.0 * w * uu;
+            }
+        }
+        // condensed Hessian H̃ = D (Σ S_kᵀ H_k S_k) D + 2w I + μ I
+        ws.h[..nv * nv].fill(0.0);
+        ws.sens[..nx * nv].fill(0.0);
+        for k in 0..n {
+            // S_{k+1} = A_k S_k + B_k E_k, columns 0..(k+1)·NU
+            let a = &ws.a[k * nx * nx..(k + 1) * nx * nx];
+            let b = &ws.b[k * nx * NU..(k + 1) * nx * NU];
+            let cols = (k + 1) * NU;
+            for i in 0..nx {
+                for c in 0..k * NU {
+                    let mut s = 0.0;
+                    for l in 0..nx {
+                        s += a[i * nx + l] * ws.sens[l * nv + c];
+                    }
+                    ws.sens_next[i * nv + c] = s;
+                }
+                for j in 0..NU {
+                    ws.sens_next[i * nv + k * NU + j] = b[i * NU + j];
+                }
+            }
+            std::mem::swap(&mut ws.sens, &mut ws.sens_next);
+            // H += Pᵀ H_{k+1} P with P the pose rows of S_{k+1}, scaled columns
+            let hk = &ws.hk[k + 1];
+            for c1 in 0..cols {
+                let s1 = self.scale[c1 % NU];
+                let p1 = [ws.sens[c1] * s1, ws.sens[nv + c1] * s1, ws.sens[2 * nv + c1] * s1];
+                let hp = [
+                    hk[0] * p1[0] + hk[1] * p1[1] + hk[2] * p1[2],
+                    hk[3] * p1[0] + hk[4] * p1[1] + hk[5] * p1[2],
+                    hk[6] * p1[0] + hk[7] * p1[1] + hk[8] * p1[2],
+                ];
+                for c2 in c1..cols {
+                    let s2 = self.scale[c2 % NU];
+                    let v = (hp[0] * ws.sens[c2] + hp[1] * ws.sens[nv + c2] + hp[2] * ws.sens[2 * nv + c2]) * s2;
+                    ws.h[c1 * nv + c2] += v;
+                }
+            }
+        }
+        let mut maxdiag: f64 = 0.0;
+        for i in 0..nv {
+            maxdiag = maxdiag.max(ws.h[i * nv + i]);
+        }
+        let mu = ws.mu * (1.0 + maxdiag);
+        for i in 0..nv {
+            for j in 0..i {
+                ws.h[i * nv + j] = ws.h[j * nv + i];
+            }
+            ws.h[i * nv + i] += 2.0 * w + mu;
+        }
+        // bounds of the step (scaled) and projected gradient
+        let (lo, hi) = self.model.input_bounds();
+        let mut pg: f64 = 0.0;
+        for k in 0..n {
+            for j in 0..NU {
+                let i = k * NU + j;
+                let u = self.plan[k][j];
+                ws.lo[i] = (lo[j] - u) / self.scale[j];
+                ws.hi[i] = (hi[j] - u) / self.scale[j];
+                let g = ws.grad[i];
+                let step = (-g).clamp(ws.lo[i], ws.hi[i]);
+                pg = pg.max(step.abs());
+            }
+        }
+        if !(pg.is_finite() && ws.grad.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        Some(pg)
+    }
+
+    /// Solve the QP for the scaled step `d`. None when it failed.
+    fn qp_step(&mut self) -> Option<()> {
+        let nv = self.settings.horizon * NU;
+        let ws = &mut self.ws;
+        ws.d[..nv].fill(0.0);
+        match self.settings.qp {
+            QpBackend::Boxqp => {
+                let (st, qit) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
+                if std::env::var_os("ECAM_TRACE").is_some() {
+                    eprintln!("    boxqp {st:?} after {qit} iterations");
+                }
+                if st == BoxQpStatus::NotPositiveDefinite {
+                    return None;
+                }
+            }
+            QpBackend::Clarabel => {
+                clarabel_qp::solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d)?;
+            }
+        }
+        ws.d.iter().all(|v| v.is_finite()).then_some(())
+    }
+
+    /// Armijo backtracking on the merit along the QP step. Accepts into `plan`.
+    fn line_search(&mut self, x0: &[f64], cur: PlanValue) -> Option<PlanValue> {
+        let n = self.settings.horizon;
+        let nv = n * NU;
+        let mut slope = 0.0;
+        for i in 0..nv {
+            slope += self.ws.grad[i] * self.ws.d[i];
+        }
+        if slope >= 0.0 {
+            return None;
+        }
+        let (lo, hi) = self.model.input_bounds();
+        let mut alpha = 1.0;
+        for _ in 0..12 {
+            for k in 0..n {
+                for j in 0..NU {
+                    let u = self.plan[k][j] + alpha * self.ws.d[k * NU + j] * self.scale[j];
+                    self.ws.u_try[k][j] = u.clamp(lo[j], hi[j]);
+                }
+            }
+            let v = self.value_of(x0, Which::Try);
+            let keep_out = cur.max_pen <= 0.0 && v.max_pen > 0.0;
+            if !keep_out && v.merit <= cur.merit + 1e-4 * alpha * slope {
+                self.plan.copy_from_slice(&self.ws.u_try);
+                std::mem::swap(&mut self.ws.z, &mut self.ws.z_try);
+                return Some(v);
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Which {
+    Plan,
+    Try,
+}
+
+/// A plan is better when it is collision-free and the other is not, or else has lower merit.
+fn better(a: &PlanValue, b: &PlanValue) -> bool {
+    match (a.max_pen <= 0.0, b.max_pen <= 0.0) {
+        (true, false) => true,
+        (false, true) => false,
+        _ => a.merit < b.merit,
+    }
+}
+
+/// Gradient of stage k's merit (energy + ρ·penalty) w.r.t. the pose, by forward-mode AD.
+#[inline]
+fn stage_grad(scene: &Scene, pred: &Prediction, k: usize, pose: [f64; 3], rho: f64) -> [f64; 3] {
+    let p = Pose::new(Dual3::var(pose[0], 0), Dual3::var(pose[1], 1), Dual3::var(pose[2], 2));
+    let ev = scene.eval(p, pred.stage(k), &pred.weights);
+    let m = ev.energy + ev.penalty * rho;
+    m.g
+}
+
+/// Damped BFGS update (Powell) of a 3×3 stage Hessian from the pose step `s = p1 − p0` and the
+/// gradient change `y = g1 − g0`; keeps it positive definite.
+fn bfgs_update(b: &mut [f64; 9], p0: [f64; 3], p1: [f64; 3], g0: [f64; 3], g1: [f64; 3]) {
+    let s = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+    let y = [g1[0] - g0[0], g1[1] - g0[1], g1[2] - g0[2]];
+    let ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
+    if ss < 1e-20 {
+        return;
+    }
+    let bs = [
+        b[0] * s[0] + b[1] * s[1] + b[2] * s[2],
+        b[3] * s[0] + b[4] * s[1] + b[5] * s[2],
+        b[6] * s[0] + b[7] * s[1] + b[8] * s[2],
+    ];
+    let sbs = s[0] * bs[0] + s[1] * bs[1] + s[2] * bs[2];
+    let sy = s[0] * y[0] + s[1] * y[1] + s[2] * y[2];
+    if !(sbs > 1e-300) || !sy.is_finite() {
+        return;
+    }
+    let theta = if sy >= 0.2 * sbs { 1.0 } else { 0.8 * sbs / (sbs - sy) };
+    let r = [
+        theta * y[0] + (1.0 - theta) * bs[0],
+        theta * y[1] + (1.0 - theta) * bs[1],
+        theta * y[2] + (1.0 - theta) * bs[2],
+    ];
+    let sr = s[0] * r[0] + s[1] * r[1] + s[2] * r[2];
+    if !(sr > 1e-300) {
+        return;
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            b[i * 3 + j] += -bs[i] * bs[j] / sbs + r[i] * r[j] / sr;
+        }
+    }
+}
+
+/// Symmetrise and clip the eigenvalues of a 3×3 matrix to make it positive semidefinite.
+fn psd_clip(h: [f64; 9]) -> [f64; 9] {
+    use nalgebra::Matrix3;
+    let m = Matrix3::new(
+        h[0],
+        0.5 * (h[1] + h[3]),
+        0.5 * (h[2] + h[6]),
+        0.5 * (h[1] + h[3]),
+        h[4],
+        0.5 * (h[5] + h[7]),
+        0.5 * (h[2] + h[6]),
+        0.5 * (h[5] + h[7]),
+        h[8],
+    );
+    let eig = m.symmetric_eigen();
+    let lmax = eig.eigenvalues.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    let floor = 1e-8 * lmax;
+    let mut d = eig.eigenvalues;
+    for v in d.iter_mut() {
+        *v = v.max(floor);
+    }
+    let r = eig.eigenvectors * Matrix3::from_diagonal(&d) * eig.eigenvectors.transpose();
+    [
+        r[(0, 0)],
+        r[(0, 1)],
+        r[(0, 2)],
+        r[(1, 0)],
+        r[(1, 1)],
+        r[(1, 2)],
+        r[(2, 0)],
+        r[(2, 1)],
+        r[(2, 2)],
+    ]
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,192 @@
+//! MPC settings with a validating builder.
+
+use crate::scene::ChargeParams;
+use serde::{Deserialize, Serialize};
+
+/// Which solver handles the QP subproblem of each SQP iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum QpBackend {
+    /// Dense projected-Newton box-QP on the condensed problem (allocation-free; default).
+    #[default]
+    Boxqp,
+    /// Clarabel interior point on the same condensed QP (for comparison and as a reference).
+    Clarabel,
+}
+
+impl std::str::FromStr for QpBackend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "boxqp" => Ok(QpBackend::Boxqp),
+            "clarabel" => Ok(QpBackend::Clarabel),
+            o => Err(format!("unknown QP backend {o:?} (expected boxqp or clarabel)")),
+        }
+    }
+}
+
+/// Settings of the APF+MPC controller (paper section II.E).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcSettings {
+    /// Prediction horizon N (stages).
+    pub horizon: usize,
+    /// Time step T (s) of the prediction z_{k+1} = z_k + f(z_k, u_k)·T; also the control period.
+    pub dt: f64,
+    /// SQP iteration limit per control step.
+    pub max_iter: usize,
+    /// Wall-clock limit per control step (s); 0 = none.
+    pub time_limit: f64,
+    /// Stop when the infinity norm of the projected gradient, scaled by the input ranges,
+    /// falls below this.
+    pub tol: f64,
+    /// Weight ρ of the collision penalty ρ·Σ depth² (m⁻²) added to the energy: the paper's
+    /// energy is finite when charges cross, so collision is penalised explicitly.
+    pub penalty_weight: f64,
+    /// Regularisation weight on the inputs, scaled by their ranges: Σ w·(u/u_range)².
+    /// Small: it only makes inputs without effect on the horizon's energy well defined.
+    pub input_weight: f64,
+    /// Try a few extra initial plans (straight, brake, full left, full right, and their
+    /// combinations) on the first step and whenever a collision is newly predicted.
+    pub multi_start: bool,
+    /// QP backend.
+    pub qp: QpBackend,
+    /// Line densities, point charge and weights (eq. PEEQ).
+    pub charges: ChargeParams,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        MpcSettings {
+            horizon: 20,
+            dt: 0.05,
+            max_iter: 8,
+            time_limit: 0.0,
+            tol: 1e-4,
+            penalty_weight: 1e3,
+            input_weight: 1e-4,
+            multi_start: true,
+            qp: QpBackend::Boxqp,
+            charges: ChargeParams::default(),
+        }
+    }
+}
+
+/// A settings field that failed validation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("MPC setting `{field}` = {value}: {why}")]
+pub struct SettingsError {
+    pub field: &'static str,
+    pub value: String,
+    pub why: &'static str,
+}
+
+impl MpcSettings {
+    pub fn builder() -> MpcSettingsBuilder {
+        MpcSettingsBuilder { s: MpcSettings::default() }
+    }
+
+    /// Check every field; the error names the field and the value.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let err = |field, value: String, why| Err(SettingsError { field, value, why });
+        if self.horizon == 0 || self.horizon > 400 {
+            return err("horizon", self.horizon.to_string(), "must be in 1..=400");
+        }
+        if !(self.dt > 0.0 && self.dt <= 1.0) {
+            return err("dt", self.dt.to_string(), "must be in (0, 1] s");
+        }
+        if self.max_iter == 0 || self.max_iter > 1000 {
+            return err("max_iter", self.max_iter.to_string(), "must be in 1..=1000");
+        }
+        if !(self.time_limit >= 0.0 && self.time_limit.is_finite()) {
+            return err("time_limit", self.time_limit.to_string(), "must be >= 0 s (0 = none)");
+        }
+        if !(self.tol > 0.0 && self.tol.is_finite()) {
+            return err("tol", self.tol.to_string(), "must be positive");
+        }
+        if !(self.penalty_weight >= 0.0 && self.penalty_weight.is_finite()) {
+            return err("penalty_weight", self.penalty_weight.to_string(), "must be >= 0");
+        }
+        if !(self.input_weight >= 0.0 && self.input_weight.is_finite()) {
+            return err("input_weight", self.input_weight.to_string(), "must be >= 0");
+        }
+        let c = &self.charges;
+        for (field, v) in [
+            ("charges.lambda_ego", c.lambda_ego),
+            ("charges.lambda_obstacle", c.lambda_obstacle),
+            ("charges.lambda_road", c.lambda_road),
+            ("charges.q_driver", c.q_driver),
+            ("charges.w_obstacle", c.w_obstacle),
+            ("charges.w_road", c.w_road),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return err(field, v.to_string(), "must be finite and >= 0");
+            }
+        }
+        if !(c.d0_road > 0.0 && c.d0_road.is_finite()) {
+            return err("charges.d0_road", c.d0_road.to_string(), "must be positive");
+        }
+        Ok(())
+    }
+}
+
+/// Builder for [`MpcSettings`]; `build` validates.
+#[derive(Debug, Clone)]
+pub struct MpcSettingsBuilder {
+    s: MpcSettings,
+}
+
+macro_rules! setter {
+    ($name:ident, $t:ty) => {
+        pub fn $name(mut self, v: $t) -> Self {
+            self.s.$name = v;
+            self
+        }
+    };
+}
+
+impl MpcSettingsBuilder {
+    setter!(horizon, usize);
+    setter!(dt, f64);
+    setter!(max_iter, usize);
+    setter!(time_limit, f64);
+    setter!(tol, f64);
+    setter!(penalty_weight, f64);
+    setter!(input_weight, f64);
+    setter!(multi_start, bool);
+    setter!(qp, QpBackend);
+    setter!(charges, ChargeParams);
+    /// Line density λ of the ego, the obstacles and the road at once.
+    pub fn lambda(mut self, v: f64) -> Self {
+        self.s.charges.lambda_ego = v;
+        self.s.charges.lambda_obstacle = v;
+        self.s.charges.lambda_road = v;
+        self
+    }
+    /// Driver's point charge Q (C); 0 turns protection off.
+    pub fn q_driver(mut self, v: f64) -> Self {
+        self.s.charges.q_driver = v;
+        self
+    }
+    pub fn build(self) -> Result<MpcSettings, SettingsError> {
+        self.s.validate()?;
+        Ok(self.s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builder_validates_and_names_the_field() {
+        assert!(MpcSettings::builder().horizon(20).dt(0.05).build().is_ok());
+        let e = MpcSettings::builder().dt(-1.0).build().unwrap_err();
+        assert_eq!(e.field, "dt");
+        assert!(e.to_string().contains("-1"));
+        let e = MpcSettings::builder().horizon(0).build().unwrap_err();
+        assert_eq!(e.field, "horizon");
+        let e = MpcSettings::builder().q_driver(f64::NAN).build().unwrap_err();
+        assert_eq!(e.field, "charges.q_driver");
+    }
+}

@@ -1,0 +1,221 @@
+use super::*;
+use crate::model::{Bicycle, Unicycle};
+use crate::scene::tests::highway_2lane;
+
+fn case_ii_obstacles() -> Vec<Obstacle> {
+    vec![
+        Obstacle {
+            state: [19.5, 5.4, 0.0, 0.0],
+            inputs: [0.0, 0.0],
+            length: 4.5,
+            width: 1.8,
+            weight: 1.0,
+        },
+        Obstacle {
+            state: [6.0, 1.8, 0.0, 30.0],
+            inputs: [0.0, 0.0],
+            length: 4.5,
+            width: 1.8,
+            weight: 1.0,
+        },
+    ]
+}
+
+fn controller(model: AnyModel, qp: QpBackend) -> Controller {
+    let s = MpcSettings::builder().horizon(12).dt(0.05).qp(qp).build().expect("valid settings");
+    Controller::new(model, s, EgoBody::default(), highway_2lane()).expect("controller")
+}
+
+#[test]
+fn adjoint_gradient_matches_finite_differences_of_the_merit() {
+    for model in [AnyModel::Unicycle(Unicycle::default()), AnyModel::Bicycle(Bicycle::default())] {
+        let mut c = controller(model.clone(), QpBackend::Boxqp);
+        let x0 = model.state_from_unicycle([4.0, 5.4, 0.05, 30.0]);
+        let obs = case_ii_obstacles();
+        c.ws.pred.fill(&obs, c.settings.horizon, c.settings.dt);
+        let (lo, hi) = model.input_bounds();
+        let n = c.settings.horizon;
+        for k in 0..n {
+            let s = (k as f64 * 0.7).sin();
+            c.plan[k] = [c.center[0] + 0.3 * s * c.scale[0], c.center[1] - 0.2 * s * c.scale[1]];
+            for j in 0..NU {
+                assert!(c.plan[k][j] > lo[j] && c.plan[k][j] < hi[j]);
+            }
+        }
+        c.linearise(&x0).expect("finite derivatives");
+        let grad = c.ws.grad.clone();
+        let base = c.plan.clone();
+        for i in [0, 1, 5, 2 * n - 3] {
+            let (k, j) = (i / NU, i % NU);
+            let h = 1e-6 * c.scale[j];
+            c.plan[k][j] = base[k][j] + h;
+            let fp = c.value_of(&x0, Which::Plan).merit;
+            c.plan[k][j] = base[k][j] - h;
+            let fm = c.value_of(&x0, Which::Plan).merit;
+            c.plan[k][j] = base[k][j];
+            let fd = (fp - fm) / (2.0 * h) * c.scale[j];
+            assert!(
+                (fd - grad[i]).abs() <= 1e-4 * (1.0 + fd.abs()),
+                "{:?} var {i}: adjoint {} vs fd {fd}",
+                model.kind(),
+                grad[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn steps_are_finite_bounded_and_descend() {
+    for model in [AnyModel::Unicycle(Unicycle::default()), AnyModel::Bicycle(Bicycle::default())] {
+        let mut c = controller(model.clone(), QpBackend::Boxqp);
+        let x0 = model.state_from_unicycle([4.0, 5.4, 0.0, 30.0]);
+        let obs = case_ii_obstacles();
+        let (lo, hi) = model.input_bounds();
+        let out = c.step(&x0, &obs).expect("step");
+        assert!(!out.status.is_fallback(), "{:?}", out.status);
+        for j in 0..NU {
+            assert!(out.u[j].is_finite() && out.u[j] >= lo[j] && out.u[j] <= hi[j]);
+        }
+        // the optimised plan is no worse than holding the inputs
+        let mut hold = controller(model.clone(), QpBackend::Boxqp);
+        hold.ws.pred.fill(&obs, hold.settings.horizon, hold.settings.dt);
+        let neutral = model.neutral_input(&x0);
+        hold.plan.fill(neutral);
+        let v0 = hold.value_of(&x0, Which::Plan);
+        assert!(out.cost <= v0.merit + 1e-9, "{} > {}", out.cost, v0.merit);
+        // warm-started second step
+        let out2 = c.step(&out.next_state, &obs).expect("step 2");
+        assert!(out2.u.iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn clarabel_and_boxqp_agree_on_the_qp_step() {
+    let model = AnyModel::Unicycle(Unicycle::default());
+    let x0 = model.state_from_unicycle([4.0, 5.4, 0.02, 30.0]);
+    let obs = case_ii_obstacles();
+    let mut a = controller(model.clone(), QpBackend::Boxqp);
+    let mut b = controller(model.clone(), QpBackend::Clarabel);
+    for c in [&mut a, &mut b] {
+        c.ws.pred.fill(&obs, c.settings.horizon, c.settings.dt);
+        c.plan.fill([0.1, -1.0]);
+        c.linearise(&x0).expect("linearise");
+        c.qp_step().expect("qp");
+    }
+    // both must satisfy the QP's KKT conditions; then they are the same minimiser
+    // (measured: box-QP KKT residual ~3e-13, Clarabel ~2e-6 at its default 1e-8 tolerances;
+    // the condensed Hessian is ill-conditioned along inputs that barely move the horizon's
+    // poses, so Clarabel's step differs by ~2e-4 in those directions at equal QP value)
+    let ka = kkt_residual(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &a.ws.d);
+    let kb = kkt_residual(&b.ws.h, &b.ws.grad, &b.ws.lo, &b.ws.hi, &b.ws.d);
+    assert!(ka < 1e-9, "box-QP KKT residual {ka}");
+    assert!(kb < 1e-4, "Clarabel KKT residual {kb}");
+    let (va, vb) = (qp_value(&a.ws.h, &a.ws.grad, &a.ws.d), qp_value(&b.ws.h, &b.ws.grad, &b.ws.d));
+    assert!((va - vb).abs() <= 1e-7 * (1.0 + va.abs()), "QP values {va} vs {vb}");
+    assert!(
+        va <= vb + 1e-9 * (1.0 + va.abs()),
+        "box-QP should be at least as good: {va} vs {vb}"
+    );
+    let dmax = a.ws.d.iter().zip(&b.ws.d).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(dmax < 1e-2, "steps differ by {dmax}");
+}
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let mut c = controller(AnyModel::Unicycle(Unicycle::default()), QpBackend::Boxqp);
+    assert!(matches!(
+        c.step(&[0.0, 0.0, 0.0], &[]),
+        Err(MpcError::StateLength { got: 3, want: 4, .. })
+    ));
+    assert!(matches!(
+        c.step(&[0.0, f64::NAN, 0.0, 1.0], &[]),
+        Err(MpcError::StateNotFinite { index: 1, .. })
+    ));
+    let mut o = case_ii_obstacles();
+    o[1].width = -1.0;
+    let e = c.step(&[0.0, 5.4, 0.0, 20.0], &o).unwrap_err();
+    assert!(e.to_string().contains("obstacle 1"), "{e}");
+}
+
+#[test]
+fn a_collision_free_plan_stays_collision_free() {
+    // Still obstacle 40 m ahead at 20 m/s: easily avoidable by braking; the plan must not
+    // predict a collision and must keep clear of it at every SQP iterate.
+    let model = AnyModel::Unicycle(Unicycle::default());
+    let mut c = controller(model.clone(), QpBackend::Boxqp);
+    let obs = vec![Obstacle {
+        state: [30.0, 5.4, 0.0, 0.0],
+        inputs: [0.0, 0.0],
+        length: 4.5,
+        width: 1.8,
+        weight: 1.0,
+    }];
+    let mut x = model.state_from_unicycle([0.0, 5.4, 0.0, 20.0]);
+    for _ in 0..10 {
+        let out = c.step(&x, &obs).expect("step");
+        assert!(!out.predicted_collision, "{out:?}");
+        x = out.next_state;
+    }
+}
+
+#[test]
+fn first_move_in_case_i_is_to_the_right() {
+    // Paper Case I: the ego "first tries to turn right to get some space".
+    let model = AnyModel::Unicycle(Unicycle::default());
+    let road = Road::new(
+        "3lane",
+        vec![
+            crate::scene::Boundary::Line {
+                a: [0.0, 0.0],
+                b: [1.0, 0.0],
+                offroad: crate::scene::Side::Right,
+            },
+            crate::scene::Boundary::Line {
+                a: [0.0, 10.8],
+                b: [1.0, 10.8],
+                offroad: crate::scene::Side::Left,
+            },
+        ],
+    )
+    .expect("road");
+    let s = MpcSettings::builder().build().expect("settings");
+    let mut c = Controller::new(model, s, EgoBody::default(), road).expect("controller");
+    let obs = vec![Obstacle {
+        state: [10.0, 9.0, 0.0, 25.0],
+        inputs: [-std::f64::consts::FRAC_PI_2, 3.0],
+        length: 4.5,
+        width: 1.8,
+        weight: 1.0,
+    }];
+    let out = c.step(&[7.0, 5.4, 0.0, 25.0], &obs).expect("step");
+    assert!(out.u[0] < 0.0, "yaw rate {} should be negative (right turn)", out.u[0]);
+}
+
+fn qp_value(h: &[f64], g: &[f64], d: &[f64]) -> f64 {
+    let n = g.len();
+    let mut v = 0.0;
+    for i in 0..n {
+        let mut hd = 0.0;
+        for j in 0..n {
+            hd += h[i * n + j] * d[j];
+        }
+        v += d[i] * (g[i] + 0.5 * hd);
+    }
+    v
+}
+
+/// Largest violation of the box-QP optimality conditions at d.
+fn kkt_residual(h: &[f64], g: &[f64], lo: &[f64], hi: &[f64], d: &[f64]) -> f64 {
+    let n = g.len();
+    let mut r: f64 = 0.0;
+    for i in 0..n {
+        let mut gi = g[i];
+        for j in 0..n {
+            gi += h[i * n + j] * d[j];
+        }
+        // projected gradient step
+        let p = d[i] - (d[i] - gi).clamp(lo[i], hi[i]);
+        r = r.max(p.abs());
+    }
+    r
+}

@@ -1,0 +1,432 @@
+//! Road structures as line charges and off-road regions, read from a network's `road.toml`.
+//!
+//! ```toml
+//! name = "highway-3lane"
+//! lane_width = 3.6
+//! [[boundary]]          # an infinite line charge through a and b (a highway edge)
+//! kind = "line"
+//! a = [0.0, 0.0]
+//! b = [100.0, 0.0]
+//! offroad = "right"     # the side of a→b that is off the road
+//! [[boundary]]          # a curb corner: two rays from origin; the cone between them is off-road
+//! kind = "corner"
+//! origin = [14.4, 10.8]
+//! dir1 = [0.0, -1.0]
+//! dir2 = [1.0, 0.0]
+//! [[boundary]]          # finite line charges along points; offroad side w.r.t. point order
+//! kind = "polyline"
+//! points = [[0.0, 0.0], [10.0, 1.0]]
+//! offroad = "left"
+//! ```
+
+use super::ChargeParams;
+use crate::ad::Real;
+use crate::charge;
+use crate::geometry::obb::{clip_convex, penetration};
+use crate::geometry::{v2, Line, Ray, V2};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which side of a directed boundary is off the road.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    Left,
+    Right,
+}
+
+/// One road structure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Boundary {
+    /// Infinite line charge (paper eq. IFLEQ) through `a` and `b`.
+    Line { a: [f64; 2], b: [f64; 2], offroad: Side },
+    /// Intersection curb corner: two semi-infinite line charges from `origin` along `dir1` and
+    /// `dir2`; the convex cone between them (a building block) is off the road.
+    Corner { origin: [f64; 2], dir1: [f64; 2], dir2: [f64; 2] },
+    /// Finite line charges along `points` (a curved road edge).
+    Polyline { points: Vec<[f64; 2]>, offroad: Side },
+}
+
+/// Errors reading a road file.
+#[derive(Debug, thiserror::Error)]
+pub enum RoadError {
+    #[error("{path}: cannot read: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: {msg}")]
+    Parse { path: String, msg: String },
+    #[error("{path}: boundary[{index}].{field} = {value}: {why}")]
+    Invalid {
+        path: String,
+        index: usize,
+        field: &'static str,
+        value: String,
+        why: &'static str,
+    },
+}
+
+/// A road: its boundaries (charges and off-road regions).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Road {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default = "default_lane_width")]
+    pub lane_width: f64,
+    #[serde(default, rename = "boundary")]
+    pub boundaries: Vec<Boundary>,
+    /// Derived geometry (filled by [`Road::prepare`]).
+    #[serde(skip)]
+    prepared: Vec<Prepared>,
+}
+
+fn default_lane_width() -> f64 {
+    3.6
+}
+
+/// Far extent used to turn unbounded off-road regions into polygons (m).
+const FAR: f64 = 2000.0;
+
+#[derive(Clone, Debug, PartialEq)]
+enum Prepared {
+    Line {
+        line: Line,
+        /// +1 when the left side is off-road, −1 for the right.
+        sign: f64,
+    },
+    Corner {
+        rays: [Ray; 2],
+        block: [V2; 4],
+    },
+    Polyline {
+        segs: Vec<(V2, V2)>,
+        sign: f64,
+    },
+}
+
+fn p2(a: [f64; 2]) -> V2 {
+    v2(a[0], a[1])
+}
+
+impl Road {
+    /// Read and validate a `road.toml`.
+    pub fn from_file(path: &Path) -> Result<Road, RoadError> {
+        let ps = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| RoadError::Io { path: ps.clone(), source })?;
+        Road::from_toml(&text, &ps)
+    }
+
+    /// Parse and validate road TOML; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Road, RoadError> {
+        let mut r: Road = toml::from_str(text).map_err(|e| RoadError::Parse {
+            path: origin.to_string(),
+            msg: e.to_string(),
+        })?;
+        r.validate(origin)?;
+        r.prepare();
+        Ok(r)
+    }
+
+    /// Build from boundaries (validated, prepared).
+    pub fn new(name: &str, boundaries: Vec<Boundary>) -> Result<Road, RoadError> {
+        let mut r = Road {
+            name: name.to_string(),
+            lane_width: 3.6,
+            boundaries,
+            prepared: vec![],
+        };
+        r.validate(name)?;
+        r.prepare();
+        Ok(r)
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), RoadError> {
+        let bad = |index, field, value: String, why| RoadError::Invalid {
+            path: origin.to_string(),
+            index,
+            field,
+            value,
+            why,
+        };
+        let finite = |a: &[f64; 2]| a[0].is_finite() && a[1].is_finite();
+        for (i, b) in self.boundaries.iter().enumerate() {
+            match b {
+                Boundary::Line { a, b: bb, .. } => {
+                    if !finite(a) || !finite(bb) {
+                        return Err(bad(i, "a/b", format!("{a:?}/{bb:?}"), "must be finite"));
+                    }
+                    if p2(*a) == p2(*bb) {
+                        return Err(bad(i, "b", format!("{bb:?}"), "must differ from a"));
+                    }
+                }
+                Boundary::Corner { origin, dir1, dir2 } => {
+                    if !finite(origin) {
+                        return Err(bad(i, "origin", format!("{origin:?}"), "must be finite"));
+                    }
+                    for (f, d) in [("dir1", dir1), ("dir2", dir2)] {
+                        if !finite(d) || p2(*d).norm() < 1e-9 {
+                            return Err(bad(i, f, format!("{d:?}"), "must be a non-zero direction"));
+                        }
+                    }
+                    let c = p2(*dir1).cross(p2(*dir2));
+                    if c.abs() < 1e-9 {
+                        return Err(bad(i, "dir2", format!("{dir2:?}"), "must not be parallel to dir1"));
+                    }
+                }
+                Boundary::Polyline { points, .. } => {
+                    if points.len() < 2 {
+                        return Err(bad(i, "points", format!("{} points", points.len()), "needs at least 2"));
+                    }
+                    if let Some(p) = points.iter().find(|p| !finite(p)) {
+                        return Err(bad(i, "points", format!("{p:?}"), "must be finite"));
+                    }
+                }
+            }
+        }
+        if !(self.lane_width > 0.0 && self.lane_width.is_finite()) {
+            return Err(RoadError::Invalid {
+                path: origin.to_string(),
+                index: 0,
+                field: "lane_width",
+                value: self.lane_width.to_string(),
+                why: "must be positive",
+            });
+        }
+        Ok(())
+    }
+
+    /// Compute the derived geometry (called by the constructors; call again after editing
+    /// `boundaries` by hand).
+    pub fn prepare(&mut self) {
+        self.prepared = self
+            .boundaries
+            .iter()
+            .map(|b| match b {
+                Boundary::Line { a, b, offroad } => Prepared::Line {
+                    line: Line::through(p2(*a), p2(*b)),
+                    sign: if *offroad == Side::Left { 1.0 } else { -1.0 },
+                },
+                Boundary::Corner { origin, dir1, dir2 } => {
+                    let o = p2(*origin);
+                    let r1 = Ray::new(o, p2(*dir1));
+                    let r2 = Ray::new(o, p2(*dir2));
+                    let (d1, d2) = (r1.dir * FAR, r2.dir * FAR);
+                    // counter-clockwise block polygon
+                    let block = if r1.dir.cross(r2.dir) > 0.0 {
+                        [o, o + d1, o + d1 + d2, o + d2]
+                    } else {
+                        [o, o + d2, o + d1 + d2, o + d1]
+                    };
+                    Prepared::Corner { rays: [r1, r2], block }
+                }
+                Boundary::Polyline { points, offroad } => Prepared::Polyline {
+                    segs: points.windows(2).map(|w| (p2(w[0]), p2(w[1]))).collect(),
+                    sign: if *offroad == Side::Left { 1.0 } else { -1.0 },
+                },
+            })
+            .collect();
+    }
+
+    /// Road energy of the ego polygon (4 line charges) and driver seat, the squared off-road
+    /// depth penalty, and the largest off-road depth (m, ≤ 0 when on the road).
+    pub fn eval<T: Real>(&self, ego: &[V2<T>; 4], seat: V2<T>, c: &ChargeParams) -> (T, T, f64) {
+        let (le, lr, q, d0) = (c.lambda_ego, c.lambda_road, c.q_driver, c.d0_road);
+        let mut e = T::zero();
+        let mut pen = T::zero();
+        let mut maxd = f64::NEG_INFINITY;
+        for p in &self.prepared {
+            match p {
+                Prepared::Line { line, sign } => {
+                    let mut es = T::zero();
+                    for i in 0..4 {
+                        es += charge::segment_line(ego[i], ego[(i + 1) % 4], line, d0);
+                    }
+                    e += es * (le * lr);
+                    if q != 0.0 {
+                        e += charge::point_line(seat, line, d0) * (q * lr);
+                    }
+                    let mut depth = line.signed_distance(ego[0]) * *sign;
+                    for corner in &ego[1..] {
+                        depth = depth.max(line.signed_distance(*corner) * *sign);
+                    }
+                    maxd = maxd.max(depth.val());
+                    if depth.val() > 0.0 {
+                        pen += depth * depth;
+                    }
+                }
+                Prepared::Corner { rays, block } => {
+                    for ray in rays {
+                        let mut es = T::zero();
+                        for i in 0..4 {
+                            es += charge::segment_ray(ego[i], ego[(i + 1) % 4], ray, d0);
+                        }
+                        e += es * (le * lr);
+                        if q != 0.0 {
+                            e += charge::point_ray(seat, ray, d0) * (q * lr);
+                        }
+                    }
+                    let bl = block.map(V2::<T>::cst);
+                    let depth = penetration(ego, &bl);
+                    maxd = maxd.max(depth.val());
+                    if depth.val() > 0.0 {
+                        pen += depth * depth;
+                    }
+                }
+                Prepared::Polyline { segs, sign } => {
+                    for (a, b) in segs {
+                        let mut es = T::zero();
+                        for i in 0..4 {
+                            es += charge::segment_segment(ego[i], ego[(i + 1) % 4], *a, *b);
+                        }
+                        e += es * (le * lr);
+                        if q != 0.0 {
+                            e += charge::point_segment(seat, *a, *b) * (q * lr);
+                        }
+                    }
+                    let mut depth: Option<T> = None;
+                    for corner in ego {
+                        let d = polyline_side_depth(segs, *corner) * *sign;
+                        depth = Some(match depth {
+                            None => d,
+                            Some(x) => x.max(d),
+                        });
+                    }
+                    if let Some(depth) = depth {
+                        maxd = maxd.max(depth.val());
+                        if depth.val() > 0.0 {
+                            pen += depth * depth;
+                        }
+                    }
+                }
+            }
+        }
+        (e, pen, maxd)
+    }
+
+    /// The part of the ego polygon that is off the road, per boundary (empty when none):
+    /// the contact region of a road departure.
+    pub fn offroad_regions(&self, ego: &[V2; 4]) -> Vec<Vec<V2>> {
+        let mut out = vec![];
+        for p in &self.prepared {
+            let poly: Option<Vec<V2>> = match p {
+                Prepared::Line { line, sign } => {
+                    let n = line.dir.perp() * *sign; // points off-road
+                    let base = line.origin;
+                    let t = line.dir * FAR;
+                    let half = [base - t, base + t, base + t + n * FAR, base - t + n * FAR];
+                    ccw_clip(ego, &half)
+                }
+                Prepared::Corner { block, .. } => ccw_clip(ego, block),
+                Prepared::Polyline { segs, sign } => {
+                    // local half-plane of the segment nearest to the ego's centre
+                    let c = (ego[0] + ego[2]) * 0.5;
+                    let (a, b) = nearest_segment(segs, c);
+                    let line = Line::through(a, b);
+                    let n = line.dir.perp() * *sign;
+                    let t = line.dir * FAR;
+                    let half = [a - t, a + t, a + t + n * FAR, a - t + n * FAR];
+                    ccw_clip(ego, &half)
+                }
+            };
+            if let Some(poly) = poly {
+                if crate::geometry::obb::area(&poly).abs() > 1e-12 {
+                    out.push(poly);
+                }
+            }
+        }
+        out
+    }
+
+    /// Potential at a point (unit charge) of all road structures, for field plots.
+    pub fn potential_at(&self, p: V2, c: &ChargeParams) -> f64 {
+        let mut v = 0.0;
+        for b in &self.prepared {
+            match b {
+                Prepared::Line { line, .. } => v += charge::point_line(p, line, c.d0_road),
+                Prepared::Corner { rays, .. } => {
+                    for r in rays {
+                        v += charge::point_ray(p, r, c.d0_road);
+                    }
+                }
+                Prepared::Polyline { segs, .. } => {
+                    for (a, b) in segs {
+                        v += charge::point_segment(p, *a, *b);
+                    }
+                }
+            }
+        }
+        v * c.lambda_road
+    }
+
+    /// Whether a point is on the road (not inside any off-road region).
+    pub fn on_road(&self, p: V2) -> bool {
+        let mut z = [p; 4];
+        // a degenerate polygon at p: penetration of a point = its depth
+        z[1] = p + v2(1e-9, 0.0);
+        z[2] = p + v2(1e-9, 1e-9);
+        z[3] = p + v2(0.0, 1e-9);
+        let c = ChargeParams {
+            q_driver: 0.0,
+            ..ChargeParams::default()
+        };
+        let (_, _, d) = self.eval_geometry_only(&z, &c);
+        d <= 0.0
+    }
+
+    fn eval_geometry_only(&self, ego: &[V2; 4], _c: &ChargeParams) -> (f64, f64, f64) {
+        let mut maxd = f64::NEG_INFINITY;
+        for p in &self.prepared {
+            let d = match p {
+                Prepared::Line { line, sign } => ego
+                    .iter()
+                    .map(|q| line.signed_distance(*q) * *sign)
+                    .fold(f64::NEG_INFINITY, f64::max),
+                Prepared::Corner { block, .. } => penetration(ego, block),
+                Prepared::Polyline { segs, sign } => ego
+                    .iter()
+                    .map(|q| polyline_side_depth(segs, *q) * *sign)
+                    .fold(f64::NEG_INFINITY, f64::max),
+            };
+            maxd = maxd.max(d);
+        }
+        (0.0, 0.0, maxd)
+    }
+}
+
+fn ccw_clip(ego: &[V2; 4], region: &[V2; 4]) -> Option<Vec<V2>> {
+    let mut r = region.to_vec();
+    if crate::geometry::obb::area(&r) < 0.0 {
+        r.reverse();
+    }
+    let c = clip_convex(ego, &r);
+    if c.is_empty() {
+        None
+    } else {
+        Some(c)
+    }
+}
+
+fn nearest_segment(segs: &[(V2, V2)], p: V2) -> (V2, V2) {
+    let mut best = segs[0];
+    let mut bd = f64::INFINITY;
+    for &(a, b) in segs {
+        let d = point_segment_distance(p, a, b);
+        if d < bd {
+            bd = d;
+            best = (a, b);
+        }
+    }
+    best
+}
+
+fn point_segment_distance(p: V2, a: V2, b: V2) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.norm2()).clamp(0.0, 1.0);
+    (p - (a + ab * t)).norm()
+}
+
+/// Signed distance (positive on the left of the point order) to the nearest segment's line.
+fn polyline_side_depth<T: Real>(segs: &[(V2, V2)], p: V2<T>) -> T {
+    let (a, b) = nearest_segment(segs, p.val());
+    Line::through(a, b).signed_distance(p)
+}

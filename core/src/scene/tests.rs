@@ -1,0 +1,158 @@
+use super::*;
+use crate::ad::Dual3;
+
+pub(crate) fn highway_2lane() -> Road {
+    Road::new(
+        "test-2lane",
+        vec![
+            Boundary::Line {
+                a: [0.0, 0.0],
+                b: [100.0, 0.0],
+                offroad: Side::Right,
+            },
+            Boundary::Line {
+                a: [0.0, 7.2],
+                b: [100.0, 7.2],
+                offroad: Side::Left,
+            },
+        ],
+    )
+    .expect("valid road")
+}
+
+fn obstacles() -> Vec<[V2; 4]> {
+    vec![
+        Obb::new(Pose::new(19.5, 5.4, 0.0), 4.5, 1.8).corners(),
+        Obb::new(Pose::new(6.0, 1.8, 0.1), 4.5, 1.8).corners(),
+    ]
+}
+
+#[test]
+fn stage_energy_gradient_matches_finite_differences() {
+    let scene = Scene {
+        body: EgoBody::default(),
+        charges: ChargeParams::default(),
+        road: highway_2lane(),
+    };
+    let obs = obstacles();
+    let w = [1.0, 1.0];
+    let f = |x: f64, y: f64, p: f64| scene.eval(Pose::new(x, y, p), &obs, &w).energy;
+    for (x, y, p) in [(4.0, 5.4, 0.0), (9.0, 4.9, 0.2), (12.0, 3.0, -0.4)] {
+        let d = scene.eval(Pose::new(Dual3::var(x, 0), Dual3::var(y, 1), Dual3::var(p, 2)), &obs, &w);
+        assert!((d.energy.v - f(x, y, p)).abs() < 1e-12 * (1.0 + d.energy.v.abs()));
+        let h = 1e-6;
+        let fd = [
+            (f(x + h, y, p) - f(x - h, y, p)) / (2.0 * h),
+            (f(x, y + h, p) - f(x, y - h, p)) / (2.0 * h),
+            (f(x, y, p + h) - f(x, y, p - h)) / (2.0 * h),
+        ];
+        for i in 0..3 {
+            let tol = 1e-5 * (1.0 + fd[i].abs());
+            assert!(
+                (d.energy.g[i] - fd[i]).abs() < tol,
+                "pose ({x},{y},{p}) component {i}: AD {} vs FD {}",
+                d.energy.g[i],
+                fd[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_centred_ego_feels_no_lateral_road_force() {
+    let scene = Scene {
+        body: EgoBody {
+            driver_seat: [0.4, 0.0],
+            ..EgoBody::default()
+        },
+        charges: ChargeParams::default(),
+        road: highway_2lane(),
+    };
+    let d = scene.eval(Pose::new(Dual3::var(10.0, 0), Dual3::var(3.6, 1), Dual3::var(0.0, 2)), &[], &[]);
+    assert!(d.energy.g[1].abs() < 1e-9, "{:?}", d.energy.g);
+    assert!(d.energy.g[0].abs() < 1e-9, "an infinite straight road has no longitudinal force");
+    // off-centre towards the left edge: pushed back to the right (dE/dY > 0)
+    let d = scene.eval(Pose::new(Dual3::var(10.0, 0), Dual3::var(5.0, 1), Dual3::var(0.0, 2)), &[], &[]);
+    assert!(d.energy.g[1] > 0.0);
+}
+
+#[test]
+fn penalty_is_zero_when_clear_and_positive_in_collision() {
+    let scene = Scene {
+        body: EgoBody::default(),
+        charges: ChargeParams::default(),
+        road: highway_2lane(),
+    };
+    let obs = obstacles();
+    let w = [1.0, 1.0];
+    let clear = scene.eval(Pose::new(4.0, 5.4, 0.0), &obs, &w);
+    assert_eq!(clear.penalty, 0.0);
+    assert!(clear.max_penetration < 0.0);
+    let hit = scene.eval(Pose::new(16.0, 5.4, 0.0), &obs, &w);
+    assert!(hit.penalty > 0.0 && (hit.max_penetration - 1.0).abs() < 1e-9, "{hit:?}");
+    let off = scene.eval(Pose::new(40.0, 6.8, 0.0), &obs, &w);
+    assert!((off.max_penetration - (6.8 + 0.9 - 7.2)).abs() < 1e-9, "{off:?}");
+}
+
+#[test]
+fn corner_blocks_are_off_road_and_repel() {
+    let road = Road::new(
+        "corner",
+        vec![Boundary::Corner {
+            origin: [14.4, 10.8],
+            dir1: [0.0, -1.0],
+            dir2: [1.0, 0.0],
+        }],
+    )
+    .expect("valid corner");
+    assert!(!road.on_road(v2(16.0, 9.0)));
+    assert!(road.on_road(v2(12.0, 9.0)));
+    assert!(road.on_road(v2(16.0, 12.0)));
+    let scene = Scene {
+        body: EgoBody::default(),
+        charges: ChargeParams::default(),
+        road,
+    };
+    // approaching the block from the west: pushed west (dE/dX > 0 means energy grows eastwards)
+    let d = scene.eval(
+        Pose::new(Dual3::var(11.0, 0), Dual3::var(8.0, 1), Dual3::var(1.5707963, 2)),
+        &[],
+        &[],
+    );
+    assert!(d.energy.g[0] > 0.0, "{:?}", d.energy.g);
+    let hit = scene.eval(Pose::new(14.6, 9.0, 1.5707963), &[], &[]);
+    assert!(hit.max_penetration > 0.0);
+}
+
+#[test]
+fn driver_zone_is_inside_the_body_around_the_seat() {
+    let b = EgoBody::default();
+    let pose = Pose::new(1.0, 2.0, 0.3);
+    let z = b.driver_zone(pose);
+    let body = b.obb(pose).corners();
+    let inside = crate::geometry::obb::clip_convex(&z, &body);
+    assert!((crate::geometry::obb::area(&inside) - crate::geometry::obb::area(&z)).abs() < 1e-9);
+    let seat = pose.to_world(v2(b.driver_seat[0], b.driver_seat[1]));
+    assert!(crate::geometry::obb::overlaps(
+        &z,
+        &[seat, seat + v2(1e-3, 0.0), seat + v2(1e-3, 1e-3), seat + v2(0.0, 1e-3)]
+    ));
+}
+
+#[test]
+fn protection_raises_the_energy_near_the_driver_side() {
+    // an obstacle on the ego's left (driver side) costs more with Q > 0 than the same obstacle
+    // mirrored to the right
+    let mut c = ChargeParams::default();
+    c.q_driver = 3.0;
+    let scene = Scene {
+        body: EgoBody::default(),
+        charges: c,
+        road: Road::default(),
+    };
+    let left = [Obb::new(Pose::new(0.0, 2.6, 0.0), 4.5, 1.8).corners()];
+    let right = [Obb::new(Pose::new(0.0, -2.6, 0.0), 4.5, 1.8).corners()];
+    let el = scene.eval(Pose::new(0.0, 0.0, 0.0), &left, &[1.0]).energy;
+    let er = scene.eval(Pose::new(0.0, 0.0, 0.0), &right, &[1.0]).energy;
+    assert!(el > er, "{el} vs {er}");
+}

@@ -1,0 +1,267 @@
+//! `ecam`: emergency collision avoidance and mitigation by APF+MPC — command-line tool.
+
+mod plot;
+
+use clap::{Parser, Subcommand};
+use ecam_core::model::ModelKind;
+use ecam_core::mpc::QpBackend;
+use ecam_core::scenario::{self, Case, Protection};
+use ecam_core::sim::RunResult;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "ecam", version, about = "Emergency collision avoidance and mitigation with MPC and a line-charge artificial potential (Shang & Eskandarian 2023)", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run one case closed-loop: print the outcome, write the trajectory (JSON) and a plot.
+    Run {
+        /// Scenario file (TOML): one case, or a grid (then --case picks one).
+        file: PathBuf,
+        /// Vehicle model, overriding the file's.
+        #[arg(long)]
+        model: Option<ModelKind>,
+        /// Driver protection (point charge at the driver's seat), overriding the file's.
+        #[arg(long)]
+        protection: Option<Protection>,
+        /// Which case of a grid file (0-based).
+        #[arg(long, default_value_t = 0)]
+        case: usize,
+        /// QP backend of the SQP: boxqp (default) or clarabel.
+        #[arg(long)]
+        qp: Option<QpBackend>,
+        /// Write the trajectory, inputs and solver statistics as JSON.
+        #[arg(long, value_name = "OUT.json")]
+        json: Option<PathBuf>,
+        /// Plot the footprints over time and the inputs over time (.svg or .png).
+        #[arg(long, value_name = "OUT.svg")]
+        plot: Option<PathBuf>,
+    },
+    /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
+    Field {
+        /// Scenario file (TOML).
+        file: PathBuf,
+        /// Output image (.png or .svg).
+        #[arg(long, value_name = "OUT.png")]
+        plot: PathBuf,
+        /// Which case of a grid file (0-based).
+        #[arg(long, default_value_t = 0)]
+        case: usize,
+        /// Advance the obstacles by this time (s) before plotting.
+        #[arg(long, default_value_t = 0.0)]
+        t: f64,
+        /// View as x0,x1,y0,y1 (m); default: around the ego and obstacles.
+        #[arg(long, value_delimiter = ',', num_args = 4)]
+        extent: Option<Vec<f64>>,
+        /// Grid cells along X.
+        #[arg(long, default_value_t = 300)]
+        cells: usize,
+    },
+}
+
+fn pick(file: &Path, case: usize) -> Result<Case, String> {
+    let mut cases = scenario::load(file).map_err(|e| e.to_string())?;
+    let n = cases.len();
+    if case >= n {
+        return Err(format!("{}: --case {case} out of range: the file has {n} case(s)", file.display()));
+    }
+    Ok(cases.swap_remove(case))
+}
+
+#[derive(Serialize)]
+struct RunJson<'a> {
+    case: &'a str,
+    source: String,
+    grid_index: Option<usize>,
+    params: &'a [(String, f64)],
+    model: String,
+    protection: String,
+    state_names: &'a [&'a str],
+    input_names: &'a [&'a str],
+    replay: String,
+    solve_time_median_s: f64,
+    solve_time_p99_s: f64,
+    solve_time_max_s: f64,
+    #[serde(flatten)]
+    run: &'a RunResult,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn replay_command(case: &Case) -> String {
+    let mut s = format!("ecam run {}", case.source.display());
+    if let Some(i) = case.grid_index {
+        s += &format!(" --case {i}");
+    }
+    s += &format!(" --model {} --protection {}", case.file.model, case.file.protection);
+    s
+}
+
+/// Print a line; a closed stdout (e.g. `| head`) is not an error worth a panic.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout().lock(), $($t)*);
+    }};
+}
+
+fn check_plot_ext(p: &Path, what: &str) -> Result<(), String> {
+    match p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
+        Some(e) if e == "svg" || e == "png" => Ok(()),
+        _ => Err(format!("{what} {}: plot file must end in .svg or .png", p.display())),
+    }
+}
+
+fn cmd_run(
+    file: &Path,
+    model: Option<ModelKind>,
+    protection: Option<Protection>,
+    case: usize,
+    qp: Option<QpBackend>,
+    json: Option<&Path>,
+    plot_out: Option<&Path>,
+) -> Result<(), String> {
+    if let Some(p) = plot_out {
+        check_plot_ext(p, "--plot")?;
+    }
+    let mut c = pick(file, case)?;
+    if let Some(m) = model {
+        c = c.with_model(m);
+    }
+    if let Some(p) = protection {
+        c = c.with_protection(p);
+    }
+    if let Some(q) = qp {
+        c.file.mpc.qp = q;
+    }
+    let run = c.run().map_err(|e| format!("{}: {e}", file.display()))?;
+    let mut times = run.solve_times();
+    times.sort_by(|a, b| a.total_cmp(b));
+    let (med, p99, max) = (
+        percentile(&times, 0.5),
+        percentile(&times, 0.99),
+        times.last().copied().unwrap_or(f64::NAN),
+    );
+    say!(
+        "{} [{} model, protection {}]: {}; {} control steps, solve time median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        c.name,
+        c.file.model,
+        c.file.protection,
+        run.outcome.summary(),
+        run.samples.len(),
+        med * 1e3,
+        p99 * 1e3,
+        max * 1e3
+    );
+    if let Some(j) = json {
+        let model = c.model();
+        use ecam_core::model::VehicleModel;
+        let out = RunJson {
+            case: &c.name,
+            source: c.source.display().to_string(),
+            grid_index: c.grid_index,
+            params: &c.params,
+            model: c.file.model.to_string(),
+            protection: c.file.protection.to_string(),
+            state_names: model.state_names(),
+            input_names: model.input_names(),
+            replay: replay_command(&c),
+            solve_time_median_s: med,
+            solve_time_p99_s: p99,
+            solve_time_max_s: max,
+            run: &run,
+        };
+        write_parent(j)?;
+        let text = serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?;
+        std::fs::write(j, text).map_err(|e| format!("{}: cannot write: {e}", j.display()))?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(p) = plot_out {
+        write_parent(p)?;
+        plot::plot_run(p, &c, &run).map_err(|e| format!("{}: {e}", p.display()))?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn write_parent(p: &Path) -> Result<(), String> {
+    if let Some(d) = p.parent() {
+        if !d.as_os_str().is_empty() {
+            std::fs::create_dir_all(d).map_err(|e| format!("{}: cannot create directory: {e}", d.display()))?;
+        }
+    }
+    Ok(())
+}
+
+fn cmd_field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<Vec<f64>>, cells: usize) -> Result<(), String> {
+    if !(t >= 0.0 && t.is_finite()) {
+        return Err(format!("--t {t}: must be a finite time >= 0"));
+    }
+    if cells < 10 || cells > 4000 {
+        return Err(format!("--cells {cells}: must be in 10..=4000"));
+    }
+    let ext = match extent {
+        None => None,
+        Some(v) => {
+            let a = [v[0], v[1], v[2], v[3]];
+            if !(a.iter().all(|x| x.is_finite()) && a[1] > a[0] && a[3] > a[2]) {
+                return Err(format!("--extent {v:?}: must be x0,x1,y0,y1 with x1 > x0 and y1 > y0"));
+            }
+            Some(a)
+        }
+    };
+    check_plot_ext(out, "--plot")?;
+    let c = pick(file, case)?;
+    let mut obs = c.obstacles();
+    if t > 0.0 {
+        for o in obs.iter_mut() {
+            o.advance(t, (t / 0.005).ceil() as usize);
+        }
+    }
+    write_parent(out)?;
+    plot::plot_field(out, &c, &obs, ext, cells).map_err(|e| format!("{}: {e}", out.display()))?;
+    say!("wrote {}", out.display());
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Run {
+            file,
+            model,
+            protection,
+            case,
+            qp,
+            json,
+            plot,
+        } => cmd_run(&file, model, protection, case, qp, json.as_deref(), plot.as_deref()),
+        Cmd::Field {
+            file,
+            plot,
+            case,
+            t,
+            extent,
+            cells,
+        } => cmd_field(&file, &plot, case, t, extent, cells),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

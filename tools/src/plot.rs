@@ -1,0 +1,378 @@
+//! Plots: closed-loop footprints and inputs (like the paper's Case figures), and the
+//! potential field of a scene (Figs. PFH/PFI). SVG or PNG by the output's extension; the font
+//! (DejaVu Sans) is embedded, so PNGs render the same on a machine without fonts.
+
+use ecam_core::geometry::{Obb, Pose, V2};
+use ecam_core::model::VehicleModel;
+use ecam_core::scenario::Case;
+use ecam_core::scene::{Boundary, Obstacle};
+use ecam_core::sim::{Outcome, RunResult};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: Once = Once::new();
+
+/// Register the embedded font once.
+pub fn init_font() {
+    FONT.call_once(|| {
+        // An embedded, valid TTF: registration cannot fail on valid bytes; if it did, text
+        // would be missing from PNGs but nothing else breaks.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+fn with_backend(
+    path: &Path,
+    size: (u32, u32),
+    f: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> PlotResult,
+    g: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> PlotResult,
+) -> PlotResult {
+    init_font();
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
+        Some(e) if e == "png" => {
+            let root = BitMapBackend::new(path, size).into_drawing_area();
+            root.fill(&WHITE)?;
+            g(root.clone())?;
+            root.present()?;
+            Ok(())
+        }
+        Some(e) if e == "svg" => {
+            let root = SVGBackend::new(path, size).into_drawing_area();
+            root.fill(&WHITE)?;
+            f(root.clone())?;
+            root.present()?;
+            Ok(())
+        }
+        _ => Err(format!("{}: plot file must end in .svg or .png", path.display()).into()),
+    }
+}
+
+fn poly_points(c: &[V2]) -> Vec<(f64, f64)> {
+    let mut v: Vec<(f64, f64)> = c.iter().map(|p| (p.x, p.y)).collect();
+    if let Some(f) = v.first().copied() {
+        v.push(f);
+    }
+    v
+}
+
+/// Road boundaries clipped to the view, as polylines.
+fn road_lines(case: &Case, x0: f64, x1: f64, y0: f64, y1: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut out = vec![];
+    let far = 4.0 * ((x1 - x0).abs() + (y1 - y0).abs());
+    for b in &case.road.boundaries {
+        match b {
+            Boundary::Line { a, b, .. } => {
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let n = (dx * dx + dy * dy).sqrt();
+                let (ux, uy) = (dx / n, dy / n);
+                out.push(vec![(a[0] - far * ux, a[1] - far * uy), (a[0] + far * ux, a[1] + far * uy)]);
+            }
+            Boundary::Corner { origin, dir1, dir2 } => {
+                for d in [dir1, dir2] {
+                    let n = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                    out.push(vec![
+                        (origin[0], origin[1]),
+                        (origin[0] + far * d[0] / n, origin[1] + far * d[1] / n),
+                    ]);
+                }
+            }
+            Boundary::Polyline { points, .. } => out.push(points.iter().map(|p| (p[0], p[1])).collect()),
+        }
+    }
+    out
+}
+
+/// Footprints of ego and obstacles over time, and the inputs over time.
+pub fn plot_run(path: &Path, case: &Case, run: &RunResult) -> PlotResult {
+    let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_run(root, case, run);
+    let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_run(root, case, run);
+    with_backend(path, (1200, 900), &draw_svg, &draw_png)
+}
+
+fn draw_run<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, case: &Case, run: &RunResult) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    let (top, bottom) = root.split_vertically(520);
+    let body = case.body();
+    let mut ego_polys: Vec<[V2; 4]> = run
+        .samples
+        .iter()
+        .map(|s| body.obb(Pose::new(s.ego[0], s.ego[1], s.ego[2])).corners())
+        .collect();
+    ego_polys.push(body.obb(Pose::new(run.final_ego[0], run.final_ego[1], run.final_ego[2])).corners());
+    let dims: Vec<(f64, f64)> = case.obstacles().iter().map(|o| (o.length, o.width)).collect();
+    let mut obs_polys: Vec<Vec<[V2; 4]>> = run
+        .samples
+        .iter()
+        .map(|s| {
+            s.obstacles
+                .iter()
+                .zip(&dims)
+                .map(|(st, d)| Obb::new(Pose::new(st[0], st[1], st[2]), d.0, d.1).corners())
+                .collect()
+        })
+        .collect();
+    obs_polys.push(
+        run.final_obstacles
+            .iter()
+            .zip(&dims)
+            .map(|(st, d)| Obb::new(Pose::new(st[0], st[1], st[2]), d.0, d.1).corners())
+            .collect(),
+    );
+    let all = ego_polys.iter().flatten().chain(obs_polys.iter().flatten().flatten());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for p in all {
+        x0 = x0.min(p.x);
+        x1 = x1.max(p.x);
+        y0 = y0.min(p.y);
+        y1 = y1.max(p.y);
+    }
+    // include nearby road lines
+    for b in &case.road.boundaries {
+        if let Boundary::Line { a, b, .. } = b {
+            if (a[1] - b[1]).abs() < 1e-9 {
+                y0 = y0.min(a[1]);
+                y1 = y1.max(a[1]);
+            }
+        }
+    }
+    let pad = 2.0;
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    // equal axes: widen the shorter span
+    let (w, h) = (x1 - x0, y1 - y0);
+    let aspect = 1160.0 / 440.0;
+    let (x0, x1, y0, y1) = if w / h > aspect {
+        let c = 0.5 * (y0 + y1);
+        (x0, x1, c - 0.5 * w / aspect, c + 0.5 * w / aspect)
+    } else {
+        let c = 0.5 * (x0 + x1);
+        (c - 0.5 * h * aspect, c + 0.5 * h * aspect, y0, y1)
+    };
+    let title = format!(
+        "{} — {} model, protection {} — {}",
+        case.name,
+        case.file.model,
+        case.file.protection,
+        short_outcome(&run.outcome)
+    );
+    let mut chart = ChartBuilder::on(&top)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("X [m]")
+        .y_desc("Y [m]")
+        .light_line_style(WHITE)
+        .draw()?;
+    for l in road_lines(case, x0, x1, y0, y1) {
+        chart.draw_series(LineSeries::new(l, BLACK.stroke_width(2)))?;
+    }
+    // footprints at a few instants (filled, later = darker) and at the end (outlined)
+    let n = ego_polys.len();
+    let every = n.div_ceil(7).max(1);
+    for (i, (e, obs)) in ego_polys.iter().zip(&obs_polys).enumerate() {
+        let last = i + 1 == n;
+        if i % every != 0 && !last {
+            continue;
+        }
+        let a = 0.15 + 0.45 * (i as f64 / (n.max(2) - 1) as f64);
+        let pts: Vec<(f64, f64)> = e.iter().map(|p| (p.x, p.y)).collect();
+        chart.draw_series(std::iter::once(Polygon::new(pts, BLUE.mix(a).filled())))?;
+        for o in obs {
+            let pts: Vec<(f64, f64)> = o.iter().map(|p| (p.x, p.y)).collect();
+            chart.draw_series(std::iter::once(Polygon::new(pts, RED.mix(a).filled())))?;
+        }
+        if last {
+            chart.draw_series(std::iter::once(PathElement::new(poly_points(e), BLUE.stroke_width(2))))?;
+            for o in obs {
+                chart.draw_series(std::iter::once(PathElement::new(poly_points(o), RED.stroke_width(2))))?;
+            }
+            let dz = body.driver_zone(Pose::new(run.final_ego[0], run.final_ego[1], run.final_ego[2]));
+            chart
+                .draw_series(std::iter::once(PathElement::new(poly_points(&dz), MAGENTA.stroke_width(1))))?
+                .label("driver zone (at the end)")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], MAGENTA));
+        }
+    }
+    // ego centre path and driver seat
+    chart
+        .draw_series(LineSeries::new(run.samples.iter().map(|s| (s.ego[0], s.ego[1])), BLUE.mix(0.6)))?
+        .label("ego centre path; footprints every few steps (darker = later)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .draw_series(std::iter::once(PathElement::new(Vec::<(f64, f64)>::new(), RED)))?
+        .label("obstacles (red)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    if let Outcome::Collision { contact, driver_zone, .. } = &run.outcome {
+        let style = if *driver_zone {
+            ShapeStyle::from(&MAGENTA).filled()
+        } else {
+            ShapeStyle::from(&BLACK).filled()
+        };
+        chart
+            .draw_series(std::iter::once(Cross::new((contact[0], contact[1]), 8, style)))?
+            .label(if *driver_zone { "contact (driver zone hit)" } else { "contact" })
+            .legend(move |(x, y)| Cross::new((x + 10, y), 5, style));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+
+    // inputs over time
+    let model = case.model();
+    let names = model.input_names();
+    let (b_lo, b_hi) = model.input_bounds();
+    let parts = bottom.split_evenly((1, 2));
+    for j in 0..2 {
+        let t_end = run.samples.last().map(|s| s.t + run.dt).unwrap_or(1.0).max(run.dt);
+        let (lo, hi) = (b_lo[j] * 1.05, b_hi[j] * 1.05);
+        let mut c = ChartBuilder::on(&parts[j])
+            .caption(format!("{} vs time", names[j]), ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, lo..hi)?;
+        c.configure_mesh().x_desc("t [s]").y_desc(names[j]).draw()?;
+        let mut pts = vec![];
+        for s in &run.samples {
+            pts.push((s.t, s.u[j]));
+            pts.push((s.t + run.dt, s.u[j]));
+        }
+        c.draw_series(LineSeries::new(pts, BLUE.stroke_width(2)))?;
+        for b in [b_lo[j], b_hi[j]] {
+            c.draw_series(LineSeries::new(vec![(0.0, b), (t_end, b)], BLACK.mix(0.4)))?;
+        }
+    }
+    Ok(())
+}
+
+fn short_outcome(o: &Outcome) -> String {
+    match o {
+        Outcome::Success { .. } => "success".into(),
+        Outcome::Collision { t, driver_zone, .. } => {
+            format!("collision at {t:.2} s{}", if *driver_zone { ", driver zone hit" } else { "" })
+        }
+    }
+}
+
+/// The potential of the scene's obstacles and road at a unit point charge, as a heat map.
+pub fn plot_field(path: &Path, case: &Case, obstacles: &[Obstacle], extent: Option<[f64; 4]>, cells: usize) -> PlotResult {
+    let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_field(root, case, obstacles, extent, cells);
+    let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_field(root, case, obstacles, extent, cells);
+    with_backend(path, (1200, 700), &draw_svg, &draw_png)
+}
+
+fn draw_field<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    case: &Case,
+    obstacles: &[Obstacle],
+    extent: Option<[f64; 4]>,
+    cells: usize,
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    let scene = ecam_core::scene::Scene {
+        body: case.body(),
+        charges: case.mpc_settings().charges,
+        road: case.road.clone(),
+    };
+    let corners: Vec<[V2; 4]> = obstacles.iter().map(|o| o.corners()).collect();
+    let weights: Vec<f64> = obstacles.iter().map(|o| o.weight).collect();
+    let [x0, x1, y0, y1] = extent.unwrap_or_else(|| {
+        let e = case.file.ego.state;
+        let mut xs = vec![e[0]];
+        let mut ys = vec![e[1]];
+        for o in obstacles {
+            xs.push(o.state[0]);
+            ys.push(o.state[1]);
+        }
+        let (a, b) = (
+            xs.iter().cloned().fold(f64::INFINITY, f64::min),
+            xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (c, d) = (
+            ys.iter().cloned().fold(f64::INFINITY, f64::min),
+            ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        );
+        [a - 15.0, b + 15.0, c - 8.0, d + 8.0]
+    });
+    let nx = cells.max(10);
+    let ny = ((nx as f64) * (y1 - y0) / (x1 - x0)).ceil().max(10.0) as usize;
+    let mut vals = vec![0.0; nx * ny];
+    for j in 0..ny {
+        for i in 0..nx {
+            let p = V2 {
+                x: x0 + (i as f64 + 0.5) * (x1 - x0) / nx as f64,
+                y: y0 + (j as f64 + 0.5) * (y1 - y0) / ny as f64,
+            };
+            vals[j * nx + i] = scene.potential_at(p, &corners, &weights);
+        }
+    }
+    let mut sorted: Vec<f64> = vals.iter().cloned().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let (lo, hi) = if sorted.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (sorted[sorted.len() / 50], sorted[sorted.len() * 49 / 50])
+    };
+    let (plot_area, bar) = root.split_horizontally(1080);
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(format!("Potential field (unit point charge) — {}", case.name), ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart.configure_mesh().disable_mesh().x_desc("X [m]").y_desc("Y [m]").draw()?;
+    let (dx, dy) = ((x1 - x0) / nx as f64, (y1 - y0) / ny as f64);
+    let cmap = |v: f64| {
+        let s = if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.5 };
+        ViridisRGB::get_color(s)
+    };
+    chart.draw_series((0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| {
+        let v = vals[j * nx + i];
+        let (cx, cy) = (x0 + i as f64 * dx, y0 + j as f64 * dy);
+        Rectangle::new([(cx, cy), (cx + dx, cy + dy)], cmap(v).filled())
+    }))?;
+    for l in road_lines(case, x0, x1, y0, y1) {
+        chart.draw_series(LineSeries::new(l, WHITE.stroke_width(2)))?;
+    }
+    for c in &corners {
+        chart.draw_series(std::iter::once(PathElement::new(poly_points(c), RED.stroke_width(2))))?;
+    }
+    let e = case.file.ego.state;
+    let ego = case.body().obb(Pose::new(e[0], e[1], e[2])).corners();
+    chart.draw_series(std::iter::once(PathElement::new(poly_points(&ego), WHITE.stroke_width(2))))?;
+    // colour bar
+    let mut cb = ChartBuilder::on(&bar)
+        .margin(10)
+        .margin_top(40)
+        .y_label_area_size(0)
+        .x_label_area_size(35)
+        .right_y_label_area_size(60)
+        .build_cartesian_2d(0.0..1.0, lo..hi)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_label_style(("sans-serif", 14))
+        .draw()?;
+    let steps = 100;
+    cb.draw_series((0..steps).map(|k| {
+        let a = lo + (hi - lo) * k as f64 / steps as f64;
+        let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], cmap(0.5 * (a + b)).filled())
+    }))?;
+    Ok(())
+}

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Every test of ecam, set-up free: Rust unit and integration tests, formatting and lints, and
+# the Python tests (SUMO networks with libsumo; the Python venv is created on first use).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+echo "== cargo test (workspace)"
+cargo test --workspace --all-targets
+echo "== cargo doc tests"
+cargo test --workspace --doc
+echo "== lint: cargo fmt --check, cargo clippy -D warnings"
+cargo xtask lint
+echo "== python tests (venv: tools/setup-python.sh)"
+bash tools/setup-python.sh
+.venv/bin/python -m pytest tests/python -q

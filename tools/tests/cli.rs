@@ -1,0 +1,108 @@
+//! End-to-end tests of the `ecam` binary: the README's main command, its outputs, and clear
+//! errors on bad input.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn ecam() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ecam"));
+    c.current_dir(repo());
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ecam-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d.join(name)
+}
+
+#[test]
+fn run_case_i_writes_json_and_plots() {
+    let json = tmp("case-i.json");
+    let svg = tmp("case-i.svg");
+    let png = tmp("case-i.png");
+    let out = ecam()
+        .args(["run", "networks/highway-3lane/case-i.toml", "--json"])
+        .arg(&json)
+        .arg("--plot")
+        .arg(&svg)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.starts_with("Case I [unicycle model, protection on]: "), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    let samples = v["samples"].as_array().expect("samples");
+    assert!(samples.len() >= 3);
+    assert_eq!(samples[0]["ego"][0].as_f64(), Some(7.0));
+    assert_eq!(v["model"], "unicycle");
+    assert!(v["replay"]
+        .as_str()
+        .expect("replay")
+        .contains("ecam run networks/highway-3lane/case-i.toml"));
+    // the paper's Case I: the ego first turns right (r < 0), later left (r > 0)
+    let r: Vec<f64> = samples.iter().map(|s| s["u"][0].as_f64().expect("r")).collect();
+    assert!(r[0] < 0.0, "first yaw-rate input {} should turn right", r[0]);
+    assert!(r.iter().any(|&x| x > 0.0), "the ego should turn left later: {r:?}");
+    let svg_text = std::fs::read_to_string(&svg).expect("svg written");
+    assert!(svg_text.contains("<svg") && svg_text.contains("Case I"));
+    let out = ecam()
+        .args([
+            "run",
+            "networks/highway-3lane/case-i.toml",
+            "--model",
+            "bicycle",
+            "--protection",
+            "off",
+            "--plot",
+        ])
+        .arg(&png)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("[bicycle model, protection off]"));
+    let bytes = std::fs::read(&png).expect("png written");
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn field_plot_is_written() {
+    let png = tmp("field.png");
+    let out = ecam()
+        .args(["field", "networks/highway-2lane/case-ii.toml", "--cells", "80", "--plot"])
+        .arg(&png)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&png).expect("png written");
+    assert!(bytes.len() > 1000 && &bytes[..4] == b"\x89PNG");
+}
+
+#[test]
+fn bad_input_gives_a_clear_error_and_exit_code_2() {
+    let bad = tmp("bad.toml");
+    std::fs::write(&bad, "name = \"x\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.0, 0.0]\n").expect("write");
+    let out = ecam().arg("run").arg(&bad).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml"), "{err}");
+    let out = ecam()
+        .args(["run", "networks/highway-3lane/case-i.toml", "--case", "3"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--case 3 out of range"));
+    let out = ecam()
+        .args(["run", "networks/highway-3lane/case-i.toml", "--plot", "x.pdf"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(".svg or .png"));
+    let out = ecam().args(["run", "no/such/file.toml"]).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
+}
