@@ -1,5 +1,6 @@
 //! `ecam`: emergency collision avoidance and mitigation by APF+MPC — command-line tool.
 
+mod campaign;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -36,12 +37,74 @@ enum Cmd {
         /// QP backend of the SQP: boxqp (default) or clarabel.
         #[arg(long)]
         qp: Option<QpBackend>,
+        /// Driver's point charge Q (C) when protection is on (default: the file's, 3 C).
+        #[arg(long)]
+        q: Option<f64>,
         /// Write the trajectory, inputs and solver statistics as JSON.
         #[arg(long, value_name = "OUT.json")]
         json: Option<PathBuf>,
         /// Plot the footprints over time and the inputs over time (.svg or .png).
         #[arg(long, value_name = "OUT.svg")]
         plot: Option<PathBuf>,
+    },
+    /// Run the paper's study: every case of the 8 scenarios, closed-loop, per model and
+    /// protection mode, in parallel; write a JSON summary and a Markdown report with plots.
+    Campaign {
+        /// Vehicle model(s): unicycle, bicycle, or both.
+        #[arg(long, default_value = "both")]
+        model: String,
+        /// Protection: on, off, or both.
+        #[arg(long, default_value = "both")]
+        protection: String,
+        /// Scenarios to run, e.g. 1,2,5 (default: all 8).
+        #[arg(long, value_delimiter = ',')]
+        scenarios: Option<Vec<u32>>,
+        /// Driver charge Q (C) when protection is on (default 3, the paper's choice).
+        #[arg(long)]
+        q: Option<f64>,
+        /// Write the JSON summary here.
+        #[arg(long, value_name = "OUT.json")]
+        json: Option<PathBuf>,
+        /// Write the Markdown report and its plots into this directory.
+        #[arg(long, value_name = "DIR")]
+        report: Option<PathBuf>,
+        /// Parallel jobs (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The networks folder holding the scenario files.
+        #[arg(long, default_value = "networks")]
+        networks: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The charge sweep (paper Fig. SRDC): all cases with protection on at each driver
+    /// charge; success and driver-position collision rate per charge.
+    Sweep {
+        /// Driver charges (C).
+        #[arg(long, value_delimiter = ',', default_value = "1,3,5,7")]
+        charges: Vec<f64>,
+        /// Vehicle model.
+        #[arg(long, default_value = "unicycle")]
+        model: ModelKind,
+        /// Scenarios to run (default: all 8).
+        #[arg(long, value_delimiter = ',')]
+        scenarios: Option<Vec<u32>>,
+        /// Write the JSON here.
+        #[arg(long, value_name = "OUT.json")]
+        json: Option<PathBuf>,
+        /// Write a table (sweep.md) and a plot (sweep.png) into this directory.
+        #[arg(long, value_name = "DIR")]
+        report: Option<PathBuf>,
+        /// Parallel jobs (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The networks folder holding the scenario files.
+        #[arg(long, default_value = "networks")]
+        networks: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
     Field {
@@ -124,12 +187,14 @@ fn check_plot_ext(p: &Path, what: &str) -> Result<(), String> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn cmd_run(
     file: &Path,
     model: Option<ModelKind>,
     protection: Option<Protection>,
     case: usize,
     qp: Option<QpBackend>,
+    q: Option<f64>,
     json: Option<&Path>,
     plot_out: Option<&Path>,
 ) -> Result<(), String> {
@@ -143,8 +208,14 @@ fn cmd_run(
     if let Some(p) = protection {
         c = c.with_protection(p);
     }
-    if let Some(q) = qp {
-        c.file.mpc.qp = q;
+    if let Some(b) = qp {
+        c.file.mpc.qp = b;
+    }
+    if let Some(q) = q {
+        if !(q >= 0.0 && q.is_finite()) {
+            return Err(format!("--q {q}: must be a finite charge >= 0"));
+        }
+        c.file.protection_q = q;
     }
     let run = c.run().map_err(|e| format!("{}: {e}", file.display()))?;
     let mut times = run.solve_times();
@@ -236,6 +307,183 @@ fn cmd_field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<Vec<f6
     Ok(())
 }
 
+fn parse_models(s: &str) -> Result<Vec<ModelKind>, String> {
+    match s {
+        "both" => Ok(vec![ModelKind::Unicycle, ModelKind::Bicycle]),
+        o => Ok(vec![o.parse().map_err(|e: String| format!("--model: {e} (or both)"))?]),
+    }
+}
+
+fn parse_protections(s: &str) -> Result<Vec<Protection>, String> {
+    match s {
+        "both" => Ok(vec![Protection::On, Protection::Off]),
+        o => Ok(vec![o.parse().map_err(|e: String| format!("--protection: {e} (or both)"))?]),
+    }
+}
+
+fn default_jobs(jobs: Option<usize>) -> Result<usize, String> {
+    match jobs {
+        Some(0) => Err("--jobs 0: must be at least 1".into()),
+        Some(j) => Ok(j),
+        None => Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+    }
+}
+
+fn command_line() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!("ecam {}", args.join(" "))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_campaign(
+    model: &str,
+    protection: &str,
+    scenarios: Option<Vec<u32>>,
+    q: Option<f64>,
+    json: Option<&Path>,
+    report: Option<&Path>,
+    jobs: Option<usize>,
+    networks: &Path,
+    quiet: bool,
+) -> Result<(), String> {
+    if let Some(q) = q {
+        if !(q >= 0.0 && q.is_finite()) {
+            return Err(format!("--q {q}: must be a finite charge >= 0"));
+        }
+    }
+    let plan = campaign::Plan {
+        networks: networks.to_path_buf(),
+        models: parse_models(model)?,
+        protections: parse_protections(protection)?,
+        scenarios: scenarios.unwrap_or_else(|| (1..=8).collect()),
+        q_on: q,
+        jobs: default_jobs(jobs)?,
+        progress: !quiet,
+    };
+    let out = campaign::run(&plan)?;
+    for r in &out.runs {
+        let per: Vec<String> = r
+            .scenarios
+            .iter()
+            .map(|s| format!("{}:{}/{}", s.id, s.successes, s.cases))
+            .collect();
+        say!(
+            "{} model, protection {}: success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
+            r.model,
+            r.protection,
+            r.successes,
+            r.cases,
+            r.success_rate,
+            r.driver_collisions,
+            r.cases,
+            r.driver_collision_rate,
+            per.join(" ")
+        );
+    }
+    say!(
+        "{} runs in {:.1} s wall time ({} jobs); solve time per step: median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        out.cases.len(),
+        out.wall_time_s,
+        out.jobs,
+        out.solve_time.median_ms,
+        out.solve_time.p99_ms,
+        out.solve_time.max_ms
+    );
+    if let Some(j) = json {
+        write_parent(j)?;
+        let text = serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?;
+        std::fs::write(j, text).map_err(|e| format!("{}: cannot write: {e}", j.display()))?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(d) = report {
+        let p = campaign::write_report(d, &out, &command_line(), networks)?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_sweep(
+    charges: &[f64],
+    model: ModelKind,
+    scenarios: Option<Vec<u32>>,
+    json: Option<&Path>,
+    report: Option<&Path>,
+    jobs: Option<usize>,
+    networks: &Path,
+    quiet: bool,
+) -> Result<(), String> {
+    if charges.is_empty() || charges.iter().any(|q| !(*q >= 0.0 && q.is_finite())) {
+        return Err(format!("--charges {charges:?}: need finite charges >= 0"));
+    }
+    let mut rows = vec![];
+    for &q in charges {
+        let plan = campaign::Plan {
+            networks: networks.to_path_buf(),
+            models: vec![model],
+            protections: vec![Protection::On],
+            scenarios: scenarios.clone().unwrap_or_else(|| (1..=8).collect()),
+            q_on: Some(q),
+            jobs: default_jobs(jobs)?,
+            progress: !quiet,
+        };
+        let out = campaign::run(&plan)?;
+        let r = &out.runs[0];
+        say!(
+            "Q = {q} C: success {:.2} % ({}/{}), driver-position collisions {:.2} % ({}/{})",
+            r.success_rate,
+            r.successes,
+            r.cases,
+            r.driver_collision_rate,
+            r.driver_collisions,
+            r.cases
+        );
+        rows.push(serde_json::json!({"q": q, "cases": r.cases, "successes": r.successes, "driver_collisions": r.driver_collisions, "success_rate": r.success_rate, "driver_collision_rate": r.driver_collision_rate, "scenarios": r.scenarios}));
+    }
+    let doc = serde_json::json!({"model": model.to_string(), "sweep": rows});
+    if let Some(j) = json {
+        write_parent(j)?;
+        std::fs::write(j, serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?)
+            .map_err(|e| format!("{}: cannot write: {e}", j.display()))?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(d) = report {
+        std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+        let mut md = format!(
+            "# Charge sweep ({model} model, protection on)
+
+Produced by `{}`.
+
+| Q [C] | success rate | driver-position collision rate |
+|---|---|---|
+",
+            command_line()
+        );
+        let (mut s, mut dr) = (vec![], vec![]);
+        for r in &rows {
+            let sr = r["success_rate"].as_f64().unwrap_or(f64::NAN);
+            let dd = r["driver_collision_rate"].as_f64().unwrap_or(f64::NAN);
+            md += &format!(
+                "| {} | {:.2} % | {:.2} % |
+",
+                r["q"], sr, dd
+            );
+            s.push(sr);
+            dr.push(dd);
+        }
+        md += "
+The paper (Fig. SRDC) finds 3 C the better trade-off: a much lower driver-position collision rate than 1 C and a higher success rate than 5 C and 7 C.
+
+![sweep](sweep.png)
+";
+        let p = d.join("sweep.png");
+        plot::sweep_chart(&p, charges, &s, &dr).map_err(|e| format!("{}: {e}", p.display()))?;
+        std::fs::write(d.join("sweep.md"), md).map_err(|e| format!("{}: {e}", d.display()))?;
+        say!("wrote {}", d.join("sweep.md").display());
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
@@ -245,9 +493,50 @@ fn main() -> ExitCode {
             protection,
             case,
             qp,
+            q,
             json,
             plot,
-        } => cmd_run(&file, model, protection, case, qp, json.as_deref(), plot.as_deref()),
+        } => cmd_run(&file, model, protection, case, qp, q, json.as_deref(), plot.as_deref()),
+        Cmd::Campaign {
+            model,
+            protection,
+            scenarios,
+            q,
+            json,
+            report,
+            jobs,
+            networks,
+            quiet,
+        } => cmd_campaign(
+            &model,
+            &protection,
+            scenarios,
+            q,
+            json.as_deref(),
+            report.as_deref(),
+            jobs,
+            &networks,
+            quiet,
+        ),
+        Cmd::Sweep {
+            charges,
+            model,
+            scenarios,
+            json,
+            report,
+            jobs,
+            networks,
+            quiet,
+        } => cmd_sweep(
+            &charges,
+            model,
+            scenarios,
+            json.as_deref(),
+            report.as_deref(),
+            jobs,
+            &networks,
+            quiet,
+        ),
         Cmd::Field {
             file,
             plot,

@@ -14,6 +14,7 @@
 
 pub mod boxqp;
 mod clarabel_qp;
+pub mod coop;
 pub mod settings;
 
 pub use settings::{MpcSettings, MpcSettingsBuilder, QpBackend, SettingsError};
@@ -71,6 +72,8 @@ pub enum MpcError {
     StateLength { got: usize, want: usize, model: &'static str },
     #[error("state component {index} ({name}) is {value}: must be finite")]
     StateNotFinite { index: usize, name: &'static str, value: f64 },
+    #[error("controller memory: {why}")]
+    Memory { why: String },
     #[error("obstacle {index}: {field} = {value}: {why}")]
     Obstacle {
         index: usize,
@@ -100,6 +103,20 @@ pub struct StepOutput {
     pub next_state: Vec<f64>,
     /// Wall-clock solve time (s).
     pub solve_time: f64,
+}
+
+/// Everything a controller remembers between steps (warm start, curvature memory, damping):
+/// what an FMU must save and restore for `fmi2GetFMUstate`/`fmi2SetFMUstate` and serialise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControllerMemory {
+    pub plan: Vec<[f64; NU]>,
+    pub has_plan: bool,
+    pub collision_predicted: bool,
+    pub mu: f64,
+    pub hk: Vec<[f64; 9]>,
+    pub hk_valid: Vec<bool>,
+    pub pose_prev: Vec<[f64; 3]>,
+    pub g_prev: Vec<[f64; 3]>,
 }
 
 /// Preallocated buffers of one controller.
@@ -242,6 +259,44 @@ impl Controller {
             self.ws.mu = mu;
         }
     }
+    /// A copy of the controller's memory between steps.
+    pub fn memory(&self) -> ControllerMemory {
+        ControllerMemory {
+            plan: self.plan.clone(),
+            has_plan: self.has_plan,
+            collision_predicted: self.collision_predicted,
+            mu: self.ws.mu,
+            hk: self.ws.hk.clone(),
+            hk_valid: self.ws.hk_valid.clone(),
+            pose_prev: self.ws.pose_prev.clone(),
+            g_prev: self.ws.g_prev.clone(),
+        }
+    }
+
+    /// Restore a memory taken from a controller with the same horizon.
+    pub fn restore_memory(&mut self, m: &ControllerMemory) -> Result<(), MpcError> {
+        let n = self.settings.horizon;
+        if m.plan.len() != n || m.hk.len() != n + 1 || m.hk_valid.len() != n + 1 || m.pose_prev.len() != n + 1 || m.g_prev.len() != n + 1 {
+            return Err(MpcError::Memory {
+                why: format!("memory for horizon {} does not fit a controller with horizon {n}", m.plan.len()),
+            });
+        }
+        if !(m.mu.is_finite() && m.mu > 0.0) {
+            return Err(MpcError::Memory {
+                why: format!("damping {} must be positive", m.mu),
+            });
+        }
+        self.plan.copy_from_slice(&m.plan);
+        self.has_plan = m.has_plan;
+        self.collision_predicted = m.collision_predicted;
+        self.ws.mu = m.mu;
+        self.ws.hk.copy_from_slice(&m.hk);
+        self.ws.hk_valid.copy_from_slice(&m.hk_valid);
+        self.ws.pose_prev.copy_from_slice(&m.pose_prev);
+        self.ws.g_prev.copy_from_slice(&m.g_prev);
+        Ok(())
+    }
+
     /// Forget the plan (the next step starts cold).
     pub fn reset(&mut self) {
         self.has_plan = false;
@@ -744,7 +799,7 @@ fn stage_grad(scene: &Scene, pred: &Prediction, k: usize, pose: [f64; 3], rho: f
 
 /// Damped BFGS update (Powell) of a 3×3 stage Hessian from the pose step `s = p1 − p0` and the
 /// gradient change `y = g1 − g0`; keeps it positive definite.
-fn bfgs_update(b: &mut [f64; 9], p0: [f64; 3], p1: [f64; 3], g0: [f64; 3], g1: [f64; 3]) {
+pub(crate) fn bfgs_update(b: &mut [f64; 9], p0: [f64; 3], p1: [f64; 3], g0: [f64; 3], g1: [f64; 3]) {
     let s = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
     let y = [g1[0] - g0[0], g1[1] - g0[1], g1[2] - g0[2]];
     let ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
@@ -779,7 +834,7 @@ fn bfgs_update(b: &mut [f64; 9], p0: [f64; 3], p1: [f64; 3], g0: [f64; 3], g1: [
 }
 
 /// Symmetrise and clip the eigenvalues of a 3×3 matrix to make it positive semidefinite.
-fn psd_clip(h: [f64; 9]) -> [f64; 9] {
+pub(crate) fn psd_clip(h: [f64; 9]) -> [f64; 9] {
     use nalgebra::Matrix3;
     let m = Matrix3::new(
         h[0],

@@ -219,3 +219,24 @@ fn kkt_residual(h: &[f64], g: &[f64], lo: &[f64], hi: &[f64], d: &[f64]) -> f64 
     }
     r
 }
+
+#[test]
+fn memory_round_trip_reproduces_the_run_exactly() {
+    let model = AnyModel::Unicycle(Unicycle::default());
+    let obs = case_ii_obstacles();
+    let mut a = controller(model.clone(), QpBackend::Boxqp);
+    let x0 = model.state_from_unicycle([4.0, 5.4, 0.0, 30.0]);
+    let o1 = a.step(&x0, &obs).expect("step");
+    let saved = a.memory();
+    let o2 = a.step(&o1.next_state, &obs).expect("step");
+    let mut b = controller(model.clone(), QpBackend::Boxqp);
+    b.restore_memory(&saved).expect("restore");
+    let o2b = b.step(&o1.next_state, &obs).expect("step");
+    assert_eq!(o2.u, o2b.u);
+    assert_eq!(o2.cost, o2b.cost);
+    let bad = ControllerMemory {
+        plan: vec![[0.0; NU]; 3],
+        ..saved
+    };
+    assert!(b.restore_memory(&bad).is_err());
+}

@@ -124,11 +124,21 @@ pub struct ObstacleSpec {
 }
 
 /// One grid axis: a dotted path into the case (`ego.state.3`, `obstacle.0.state.1`, …) and
-/// its values.
+/// its values. `also` lists more paths that take the same value (e.g. the ego's and the
+/// obstacle's speed); `offset` is added to the value for every path in order
+/// (`offset = [7.0]` for `field` puts an obstacle at 7 + value).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Axis {
     pub field: String,
+    #[serde(default)]
+    pub also: Vec<String>,
+    /// Added to the value, per path (`field` first, then `also`); missing entries are 0.
+    #[serde(default)]
+    pub offset: Vec<f64>,
+    /// Multiplies the value, per path; missing entries are 1.
+    #[serde(default)]
+    pub factor: Vec<f64>,
     pub values: Vec<f64>,
     /// `"mph"` converts the values to m/s; `"deg"` to rad; absent: SI.
     #[serde(default)]
@@ -175,6 +185,10 @@ pub struct ScenarioFile {
     pub bicycle: BicycleParams,
     #[serde(default)]
     pub grid: Option<Grid>,
+    /// Indices of obstacles that are controlled too (cooperative control, paper Case IV):
+    /// they become egos of one shared MPC whose cost is the system's total potential energy.
+    #[serde(default)]
+    pub cooperative: Vec<usize>,
 }
 
 fn default_q() -> f64 {
@@ -319,16 +333,29 @@ pub fn load_str(text: &str, path: &Path) -> Result<Vec<Case>, ScenarioError> {
         None => vec![vec![]],
         Some(g) => expand(g, &ps)?,
     };
+    let extra: Vec<(String, Vec<String>, Vec<f64>, Vec<f64>)> = grid
+        .as_ref()
+        .map(|g| {
+            g.axis
+                .iter()
+                .map(|a| (a.field.clone(), a.also.clone(), a.offset.clone(), a.factor.clone()))
+                .collect()
+        })
+        .unwrap_or_default();
     let mut cases = Vec::with_capacity(combos.len());
     for (ci, combo) in combos.iter().enumerate() {
         let mut t = table.clone();
-        for (field, v) in combo {
-            set_path(&mut t, field, *v).map_err(|why| ScenarioError::Invalid {
-                path: ps.clone(),
-                field: format!("grid.axis[field = {field:?}]"),
-                value: v.to_string(),
-                why,
-            })?;
+        for (ai, (field, v)) in combo.iter().enumerate() {
+            let (also, offset, factor) = extra.get(ai).map(|e| (&e.1[..], &e.2[..], &e.3[..])).unwrap_or((&[], &[], &[]));
+            for (pi, path_i) in std::iter::once(field).chain(also.iter()).enumerate() {
+                let val = v * factor.get(pi).copied().unwrap_or(1.0) + offset.get(pi).copied().unwrap_or(0.0);
+                set_path(&mut t, path_i, val).map_err(|why| ScenarioError::Invalid {
+                    path: ps.clone(),
+                    field: format!("grid.axis[field = {path_i:?}]"),
+                    value: val.to_string(),
+                    why,
+                })?;
+            }
         }
         let mut file: ScenarioFile = toml::Value::Table(t)
             .try_into()
@@ -380,6 +407,14 @@ fn expand(g: &Grid, ps: &str) -> Result<Vec<Vec<(String, f64)>>, ScenarioError> 
             });
         }
         axes.push((a.field.clone(), a.values.iter().map(|v| v * f).collect()));
+        if a.offset.len() > 1 + a.also.len() || a.factor.len() > 1 + a.also.len() {
+            return Err(ScenarioError::Invalid {
+                path: ps.to_string(),
+                field: format!("grid.axis[{i}].offset/factor"),
+                value: format!("{} / {} entries", a.offset.len(), a.factor.len()),
+                why: format!("at most one entry per path ({})", 1 + a.also.len()),
+            });
+        }
     }
     match g.mode.as_deref() {
         None | Some("product") => {

@@ -101,3 +101,29 @@ fn errors_name_the_file_the_field_and_the_value() {
     .to_string();
     assert!(e.contains("tricycle"), "{e}");
 }
+
+#[test]
+fn axes_can_set_several_fields_with_offsets_and_factors() {
+    let text = base()
+        + r#"
+[grid]
+[[grid.axis]]
+field = "ego.state.3"
+also = ["obstacle.0.state.3"]
+factor = [1.0, 0.5]
+unit = "mph"
+values = [40, 80]
+[[grid.axis]]
+field = "obstacle.0.state.0"
+offset = [7.0]
+values = [-2, 4]
+"#;
+    let cases = in_3lane(&text).expect("grid");
+    assert_eq!(cases.len(), 4);
+    let c = &cases[3];
+    assert!((c.file.ego.state[3] - 80.0 * MPH).abs() < 1e-12);
+    assert!((c.file.obstacles[0].state[3] - 40.0 * MPH).abs() < 1e-12);
+    assert_eq!(c.file.obstacles[0].state[0], 11.0);
+    let bad = text.replace("offset = [7.0]", "offset = [7.0, 1.0, 2.0]");
+    assert!(in_3lane(&bad).unwrap_err().to_string().contains("offset/factor"));
+}
