@@ -34,8 +34,7 @@ fn ego_rect(c: V2, psi: f64) -> [V2<Dual3>; 4] {
 
 fn rect(c: V2, psi: f64) -> [V2; 4] {
     let (s, co) = psi.sin_cos();
-    [(2.25, 0.9), (-2.25, 0.9), (-2.25, -0.9), (2.25, -0.9)]
-        .map(|(lx, ly)| v2(c.x + co * lx - s * ly, c.y + s * lx + co * ly))
+    [(2.25, 0.9), (-2.25, 0.9), (-2.25, -0.9), (2.25, -0.9)].map(|(lx, ly)| v2(c.x + co * lx - s * ly, c.y + s * lx + co * ly))
 }
 
 fn sum16(ego: &[V2<Dual3>; 4], other: &[V2; 4]) -> Dual3 {
@@ -105,6 +104,13 @@ fn benches(c: &mut Criterion) {
         g.bench_function("32-pt GL (Dual3)", |b| {
             b.iter(|| segment_segment_gl(black_box(p1), black_box(p2), q1, q2, black_box(32)))
         });
+        let (f1, f2) = (p1.val(), p2.val());
+        g.bench_function("closed form (f64)", |b| {
+            b.iter(|| segment_segment(black_box(f1), black_box(f2), black_box(q1), black_box(q2)))
+        });
+        g.bench_function("32-pt GL (f64)", |b| {
+            b.iter(|| segment_segment_gl(black_box(f1), black_box(f2), q1, q2, black_box(32)))
+        });
         g.finish();
     }
     let other = rect(v2(0.0, 0.0), 0.0);
@@ -135,9 +141,7 @@ fn benches(c: &mut Criterion) {
 
 fn report() {
     let min = Duration::from_millis(300);
-    println!(
-        "\n=== energy kernels: closed form vs 32-point Gauss-Legendre (Dual3, value+gradient) ==="
-    );
+    println!("\n=== energy kernels: closed form vs 32-point Gauss-Legendre (Dual3, value+gradient) ===");
     for cf in configs() {
         let (p1, p2) = cf.p;
         let (q1, q2) = cf.q;
@@ -157,17 +161,15 @@ fn report() {
         );
         let rd = (gl.v - exact.v).abs() / exact.v.abs();
         let gn = exact.g.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let rg = exact
-            .g
-            .iter()
-            .zip(gl.g)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f64>()
-            .sqrt()
-            / gn;
+        let rg = exact.g.iter().zip(gl.g).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt() / gn;
         println!(
             "{:28} closed form {:7.1} ns, 32-pt GL {:7.1} ns: ratio {:5.1}x; rel. diff value {:.1e}, gradient {:.1e}",
-            cf.name, t_cf, t_gl, t_gl / t_cf, rd, rg
+            cf.name,
+            t_cf,
+            t_gl,
+            t_gl / t_cf,
+            rd,
+            rg
         );
     }
     let other = rect(v2(0.0, 0.0), 0.0);

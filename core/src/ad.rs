@@ -338,7 +338,8 @@ mod tests {
     fn elementary_derivatives_match_finite_differences() {
         let x0 = 0.37;
         let x = Dual3::var(x0, 1);
-        let cases: Vec<(Dual3, fn(f64) -> f64)> = vec![
+        type Case = (Dual3, fn(f64) -> f64);
+        let cases: Vec<Case> = vec![
             (x.sqrt(), f64::sqrt),
             (x.ln(), f64::ln),
             (x.ln_1p(), f64::ln_1p),

@@ -7,6 +7,8 @@
 //!
 //! SI units everywhere: m, s, rad, m/s, N. Angles counter-clockwise from the +X axis.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod ad;
 pub mod charge;
 pub mod geometry;

@@ -107,10 +107,17 @@ pub struct Plan {
     pub q_on: Option<f64>,
     pub jobs: usize,
     pub progress: bool,
+    /// Numeric overrides of scenario fields (`--set mpc.penalty_weight=10`).
+    pub overrides: Vec<(String, f64)>,
 }
 
 /// Load every case of the selected scenarios.
 pub fn load_cases(networks: &Path, ids: &[u32]) -> Result<Vec<(u32, Case)>, String> {
+    load_cases_with(networks, ids, &[])
+}
+
+/// [`load_cases`] with overrides.
+pub fn load_cases_with(networks: &Path, ids: &[u32], overrides: &[(String, f64)]) -> Result<Vec<(u32, Case)>, String> {
     let mut out = vec![];
     for &id in ids {
         let (_, rel) = SCENARIOS
@@ -118,7 +125,7 @@ pub fn load_cases(networks: &Path, ids: &[u32]) -> Result<Vec<(u32, Case)>, Stri
             .find(|(i, _)| *i == id)
             .ok_or_else(|| format!("--scenarios: no scenario {id} (expected 1..=8)"))?;
         let path = networks.join(rel);
-        let cases = scenario::load(&path).map_err(|e| e.to_string())?;
+        let cases = scenario::load_with(&path, overrides).map_err(|e| e.to_string())?;
         out.extend(cases.into_iter().map(|c| (id, c)));
     }
     Ok(out)
@@ -179,7 +186,7 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
 /// Run the plan. Returns the JSON summary (with the case results, and for case 0 of each
 /// scenario and run the full trajectory, for plots).
 pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
-    let base = load_cases(&plan.networks, &plan.scenarios)?;
+    let base = load_cases_with(&plan.networks, &plan.scenarios, &plan.overrides)?;
     let mut jobs: Vec<(u32, Case)> = vec![];
     for &m in &plan.models {
         for &p in &plan.protections {

@@ -74,6 +74,10 @@ enum Cmd {
         /// The networks folder holding the scenario files.
         #[arg(long, default_value = "networks")]
         networks: PathBuf,
+        /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
+        /// (repeatable; dotted paths as in scenario grids).
+        #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
+        set: Vec<(String, f64)>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -96,6 +100,34 @@ enum Cmd {
         /// Write a table (sweep.md) and a plot (sweep.png) into this directory.
         #[arg(long, value_name = "DIR")]
         report: Option<PathBuf>,
+        /// Parallel jobs (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The networks folder holding the scenario files.
+        #[arg(long, default_value = "networks")]
+        networks: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Offline upper bound: for every case, search (no time limit) for any collision-free
+    /// open-loop input sequence; report how many cases are avoidable at all.
+    Bound {
+        /// Vehicle model.
+        #[arg(long, default_value = "unicycle")]
+        model: ModelKind,
+        /// Scenarios (default: all 8).
+        #[arg(long, value_delimiter = ',')]
+        scenarios: Option<Vec<u32>>,
+        /// Random sequences tried after the exhaustive part, per case.
+        #[arg(long, default_value_t = 2000)]
+        random: usize,
+        /// Write the JSON here (per case: avoidable, the plan found, sequences tried).
+        #[arg(long, value_name = "OUT.json")]
+        json: Option<PathBuf>,
+        /// Compare with a campaign JSON (from `ecam campaign --json`): success against the bound.
+        #[arg(long, value_name = "CAMPAIGN.json")]
+        against: Option<PathBuf>,
         /// Parallel jobs (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
@@ -307,6 +339,16 @@ fn cmd_field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<Vec<f6
     Ok(())
 }
 
+/// `FIELD=VALUE` with a numeric value.
+fn parse_override(s: &str) -> Result<(String, f64), String> {
+    let (k, v) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected FIELD=VALUE"))?;
+    let v: f64 = v.trim().parse().map_err(|_| format!("{s:?}: the value must be a number"))?;
+    if k.trim().is_empty() || !v.is_finite() {
+        return Err(format!("{s:?}: needs a field name and a finite value"));
+    }
+    Ok((k.trim().to_string(), v))
+}
+
 fn parse_models(s: &str) -> Result<Vec<ModelKind>, String> {
     match s {
         "both" => Ok(vec![ModelKind::Unicycle, ModelKind::Bicycle]),
@@ -344,6 +386,7 @@ fn cmd_campaign(
     report: Option<&Path>,
     jobs: Option<usize>,
     networks: &Path,
+    overrides: Vec<(String, f64)>,
     quiet: bool,
 ) -> Result<(), String> {
     if let Some(q) = q {
@@ -359,6 +402,7 @@ fn cmd_campaign(
         q_on: q,
         jobs: default_jobs(jobs)?,
         progress: !quiet,
+        overrides,
     };
     let out = campaign::run(&plan)?;
     for r in &out.runs {
@@ -426,6 +470,7 @@ fn cmd_sweep(
             q_on: Some(q),
             jobs: default_jobs(jobs)?,
             progress: !quiet,
+            overrides: vec![],
         };
         let out = campaign::run(&plan)?;
         let r = &out.runs[0];
@@ -484,6 +529,122 @@ The paper (Fig. SRDC) finds 3 C the better trade-off: a much lower driver-positi
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn cmd_bound(
+    model: ModelKind,
+    scenarios: Option<Vec<u32>>,
+    random: usize,
+    json: Option<&Path>,
+    against: Option<&Path>,
+    jobs: Option<usize>,
+    networks: &Path,
+    quiet: bool,
+) -> Result<(), String> {
+    use ecam_core::sim::bound::{search, BoundConfig};
+    use rayon::prelude::*;
+    let ids = scenarios.unwrap_or_else(|| (1..=8).collect());
+    let cases = campaign::load_cases(networks, &ids)?;
+    let cfg = BoundConfig {
+        random,
+        ..BoundConfig::default()
+    };
+    let pb = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(cases.len() as u64)
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(default_jobs(jobs)?)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let t0 = std::time::Instant::now();
+    let results: Vec<(u32, usize, ecam_core::sim::bound::BoundResult)> = pool.install(|| {
+        cases
+            .par_iter()
+            .map(|(id, c)| {
+                let c = c.clone().with_model(model);
+                let r = search(&c.model(), &c.body(), &c.road, &c.ego_state(), &c.obstacles(), &c.file.sim, &cfg);
+                pb.inc(1);
+                (*id, c.grid_index.unwrap_or(0), r)
+            })
+            .collect()
+    });
+    pb.finish_and_clear();
+    let campaign_json: Option<serde_json::Value> = match against {
+        None => None,
+        Some(p) => Some(
+            serde_json::from_str(&std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?)
+                .map_err(|e| format!("{}: {e}", p.display()))?,
+        ),
+    };
+    let mut total = (0, 0);
+    let mut per = vec![];
+    for &id in &ids {
+        let sel: Vec<_> = results.iter().filter(|r| r.0 == id).collect();
+        let av = sel.iter().filter(|r| r.2.avoidable).count();
+        total.0 += av;
+        total.1 += sel.len();
+        let mut line = format!("scenario {id}: {av}/{} avoidable", sel.len());
+        if let Some(cj) = &campaign_json {
+            for run in cj["runs"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter(|r| r["model"] == model.to_string())
+            {
+                let ok: Vec<(usize, bool)> = cj["cases"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter(|c| c["scenario"] == id && c["model"] == run["model"] && c["protection"] == run["protection"])
+                    .map(|c| (c["case"].as_u64().unwrap_or(0) as usize, c["success"].as_bool().unwrap_or(false)))
+                    .collect();
+                let succ_avoidable = ok
+                    .iter()
+                    .filter(|(k, s)| *s && sel.iter().any(|r| r.1 == *k && r.2.avoidable))
+                    .count();
+                let succ_not_found = ok
+                    .iter()
+                    .filter(|(k, s)| *s && sel.iter().any(|r| r.1 == *k && !r.2.avoidable))
+                    .count();
+                line += &format!(
+                    "; protection {}: MPC solved {succ_avoidable}/{av} of them{}",
+                    run["protection"].as_str().unwrap_or("?"),
+                    if succ_not_found > 0 {
+                        format!(" (+{succ_not_found} the search missed)")
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+        }
+        say!("{line}");
+        per.push(serde_json::json!({"id": id, "cases": sel.len(), "avoidable": av}));
+    }
+    say!(
+        "all: {}/{} cases avoidable ({:.2} %), search took {:.1} s",
+        total.0,
+        total.1,
+        100.0 * total.0 as f64 / total.1.max(1) as f64,
+        t0.elapsed().as_secs_f64()
+    );
+    if let Some(j) = json {
+        write_parent(j)?;
+        let doc = serde_json::json!({
+            "model": model.to_string(),
+            "config": cfg,
+            "scenarios": per,
+            "avoidable": total.0,
+            "cases": total.1,
+            "per_case": results.iter().map(|(id, k, r)| serde_json::json!({"scenario": id, "case": k, "avoidable": r.avoidable, "tried": r.tried, "plan": r.plan})).collect::<Vec<_>>(),
+        });
+        std::fs::write(j, serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?)
+            .map_err(|e| format!("{}: cannot write: {e}", j.display()))?;
+        say!("wrote {}", j.display());
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
@@ -506,6 +667,7 @@ fn main() -> ExitCode {
             report,
             jobs,
             networks,
+            set,
             quiet,
         } => cmd_campaign(
             &model,
@@ -514,6 +676,26 @@ fn main() -> ExitCode {
             q,
             json.as_deref(),
             report.as_deref(),
+            jobs,
+            &networks,
+            set,
+            quiet,
+        ),
+        Cmd::Bound {
+            model,
+            scenarios,
+            random,
+            json,
+            against,
+            jobs,
+            networks,
+            quiet,
+        } => cmd_bound(
+            model,
+            scenarios,
+            random,
+            json.as_deref(),
+            against.as_deref(),
             jobs,
             &networks,
             quiet,

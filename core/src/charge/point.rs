@@ -1,6 +1,6 @@
 //! Potentials of a unit point charge in the field of unit-density line charges (kernel 1/R).
 
-use super::util::{crossc, dotc, inf, pot, r_minus_x, subc};
+use super::util::{crossc, dotc, inf, pot_c, r_minus_x, subc};
 use crate::ad::Real;
 use crate::geometry::{Line, Ray, V2};
 
@@ -22,7 +22,7 @@ pub fn point_segment<T: Real>(p: V2<T>, a: V2, b: V2) -> T {
     let rb_v = subc(p, b);
     let u = dotc(ra_v, e);
     let h = crossc(ra_v, e);
-    pot(ra_v.norm(), rb_v.norm(), u, h, T::cst(l))
+    pot_c(ra_v.norm(), rb_v.norm(), u, h, l)
 }
 
 /// Potential at `p` of an infinite unit-density line: `−2·ln(|ρ|/d₀)`, `ρ` the distance of `p`

@@ -1,7 +1,7 @@
 //! Rectangle–rectangle energy with shared corner data.
 
 use super::segment::{ss_pair, PairData};
-use super::util::{crossc, dotc, pot, subc};
+use super::util::{crossc, dotc, pot, pot_c, subc};
 use crate::ad::Real;
 use crate::geometry::V2;
 
@@ -57,13 +57,12 @@ pub fn polygon_polygon<T: Real>(ego: &[V2<T>; 4], other: &[V2; 4]) -> T {
             continue;
         }
         let jn = (j + 1) % 4;
-        let l2t = T::cst(l2[j]);
         for i in 0..4 {
             let x = dotc(r[i][j], e2[j]);
             let h = crossc(r[i][j], e2[j]);
             xp[i][j] = x;
             hp[i][j] = h;
-            vp[i][j] = pot(d[i][j], d[i][jn], x, h, l2t);
+            vp[i][j] = pot_c(d[i][j], d[i][jn], x, h, l2[j]);
         }
     }
     for i in 0..4 {

@@ -1,7 +1,7 @@
 //! Energies of a unit-density ego segment with a unit-density segment, infinite line or ray.
 
 use super::point::ray_pot;
-use super::util::{crossc, dotc, eps_corner, eps_form_ok, hv, inf, log1p_div, pot, subc, well_separated};
+use super::util::{crossc, dotc, eps_corner, eps_form_ok, hv, inf, log1p_div, pot, pot_c, subc, well_separated};
 use crate::ad::Real;
 use crate::geometry::{Line, Ray, V2};
 
@@ -55,12 +55,16 @@ pub fn segment_segment<T: Real>(p1: V2<T>, p2: V2<T>, q1: V2, q2: V2) -> T {
         return T::zero();
     };
     let e2 = d2 * (1.0 / l2);
+    let cr = crossc(e1, e2);
+    let dt = dotc(e1, e2);
+    if cr.val().abs() >= EPS_FORM_TAN * dt.val().abs() {
+        return ss_general(p1, p2, e1, l1, q1, q2, e2, l2, cr);
+    }
     let r11 = subc(p1, q1);
     let r12 = subc(p1, q2);
     let r21 = subc(p2, q1);
     let r22 = subc(p2, q2);
     let (d11, d12, d21, d22) = (r11.norm(), r12.norm(), r21.norm(), r22.norm());
-    let l2t = T::cst(l2);
     let (x1, h1) = (dotc(r11, e2), crossc(r11, e2));
     let (x2, h2) = (dotc(r21, e2), crossc(r21, e2));
     let (g1, k1) = (-r11.dot(e1), -r11.cross(e1));
@@ -78,12 +82,12 @@ pub fn segment_segment<T: Real>(p1: V2<T>, p2: V2<T>, q1: V2, q2: V2) -> T {
         x: [x1, x2],
         h: [h1, h2],
         k: [k1, k2],
-        vp: [pot(d11, d12, x1, h1, l2t), pot(d21, d22, x2, h2, l2t)],
+        vp: [pot_c(d11, d12, x1, h1, l2), pot_c(d21, d22, x2, h2, l2)],
         vq: [pot(d11, d21, g1, k1, l1), pot(d12, d22, g2, k2, l1)],
-        cr: crossc(e1, e2),
-        dt: dotc(e1, e2),
+        cr,
+        dt,
     };
-    ss_pair(&pd)
+    ss_near_parallel(&pd)
 }
 
 /// Everything the segment–segment closed forms need about one pair, computed once (and shared
@@ -177,13 +181,15 @@ fn ss_near_parallel<T: Real>(pd: &PairData<T>) -> T {
     let thv = th.val();
     let valid = corners.iter().all(|k| eps_form_ok(k.r.val(), k.x.val(), k.y.val(), thv));
     let separated = corners.iter().all(|k| well_separated(k.r.val(), k.y.val()));
+    let noise = corners.iter().any(|k| k.y.val().abs() < 1e-12 * k.r.val());
     let (xa, xb) = (corners[0].x.val(), corners[2].x.val());
-    let overlap = xa.max(xb) > 0.0 && xa.min(xb) < l2;
+    let gap = (xa.min(xb) - l2).max(-xa.max(xb));
+    let apart = gap >= 10.0 * INTERP_TAU * pd.l1.val();
     let (p1, p2, e1, l1) = (pd.p1, pd.p2, pd.e1, pd.l1);
-    match route(valid, separated, cr.val(), dt.val(), overlap) {
+    match route(valid, separated, noise, cr.val(), dt.val(), apart) {
         Route::EpsForm => ss_eps_form(p1, p2, &corners, pd.vp, vq, l1, q1, q2, e2, l2, th, dt),
         Route::General => general_from(pd),
-        Route::Interp => ss_interp(p1, p2, e1, l1, q1, q2, e2, l2, cr, dt),
+        Route::Interp => ss_interp(INTERP_TAU, p1, p2, e1, l1, q1, q2, e2, l2, cr, dt),
         Route::Parallel => ss_parallel((p1 + p2) * 0.5, l1 * 0.5, q1, e2, l2),
     }
 }
@@ -200,12 +206,11 @@ pub(crate) fn ss_general<T: Real>(p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, q1: V2
     let d12 = r12.norm();
     let d21 = r21.norm();
     let d22 = r22.norm();
-    let l2t = T::cst(l2);
     // Ego end points in the field of Q.
     let h1 = crossc(r11, e2);
     let h2 = crossc(r21, e2);
-    let vp1 = pot(d11, d12, dotc(r11, e2), h1, l2t);
-    let vp2 = pot(d21, d22, dotc(r21, e2), h2, l2t);
+    let vp1 = pot_c(d11, d12, dotc(r11, e2), h1, l2);
+    let vp2 = pot_c(d21, d22, dotc(r21, e2), h2, l2);
     // Q's end points in the field of the ego segment: Q_j − P₁ = −r_1j.
     let k1 = -r11.cross(e1);
     let k2 = -r12.cross(e1);
@@ -233,8 +238,8 @@ pub(crate) fn ss_eps_form<T: Real>(
     th: T,
     dt: T,
 ) -> T {
-    let c2 = (dt + 1.0) * 0.5; // cos²(ε/2)
-    let a = |k: &CornerPair<T>| eps_corner(k.r, k.x, k.y, th, c2);
+    let inv_c2 = T::cst(2.0) / (dt + 1.0); // 1/cos²(ε/2)
+    let a = |k: &CornerPair<T>| eps_corner(k.r, k.x, k.y, th, inv_c2);
     let kk = a(&c[2]) + a(&c[1]) - a(&c[0]) - a(&c[3]);
     let m1 = (p1 + p2) * 0.5;
     let m2 = (q1 + q2) * 0.5;
@@ -256,20 +261,23 @@ pub(crate) enum Route {
 
 /// Route choice: the ε-form when every corner passes the margin test and is well separated
 /// from the other carrier line; otherwise the general form when `|tan ε| ≥ τ`; otherwise
-/// (nearly collinear) angle interpolation if the projections do not overlap, else (near
-/// contact) the ε-form if its margin test passes, the general form if `ε ≠ 0`, the parallel
-/// form if `ε = 0`.
+/// (nearly collinear) angle interpolation if the projections on the common direction are
+/// apart by at least `10·τ·L₁` (the interpolated function is then analytic well beyond ±2τ).
+/// Otherwise the pair is nearly collinear and overlapping or touching, i.e. near contact: the
+/// ε-form if its margin test passes and no corner is within rounding noise of the other carrier
+/// line (`|y| < 1e-12·R`), else the general form if `|tan ε| ≥ 1e-8`, else the parallel form
+/// (`+∞` on exact contact).
 #[inline(always)]
-pub(crate) fn route(valid: bool, separated: bool, cr: f64, dt: f64, overlap: bool) -> Route {
+pub(crate) fn route(valid: bool, separated: bool, noise: bool, cr: f64, dt: f64, apart: bool) -> Route {
     if valid && separated {
         Route::EpsForm
     } else if cr.abs() >= INTERP_TAU * dt {
         Route::General
-    } else if !overlap {
+    } else if apart {
         Route::Interp
-    } else if valid {
+    } else if valid && !noise {
         Route::EpsForm
-    } else if cr != 0.0 {
+    } else if cr.abs() >= 1e-8 * dt {
         Route::General
     } else {
         Route::Parallel
@@ -307,6 +315,7 @@ fn rot(v: V2, alpha: f64) -> V2 {
 /// `parallel`. `eps` is the actual relative angle. `None` if the parallel node is singular.
 #[inline(always)]
 fn interp_angle<T: Real>(
+    tau: f64,
     eps: T,
     m: V2<T>,
     half: T,
@@ -318,10 +327,10 @@ fn interp_angle<T: Real>(
     if !f0.val().is_finite() {
         return None;
     }
-    let w = lagrange5(eps / INTERP_TAU);
+    let w = lagrange5(eps / tau);
     let mut acc = w[2] * f0;
     for (k, wk) in [(-2.0, w[0]), (-1.0, w[1]), (1.0, w[3]), (2.0, w[4])] {
-        let dir = rot(e, k * INTERP_TAU);
+        let dir = rot(e, k * tau);
         let off = V2 {
             x: half * dir.x,
             y: half * dir.y,
@@ -333,13 +342,13 @@ fn interp_angle<T: Real>(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn ss_interp<T: Real>(p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, q1: V2, q2: V2, e2: V2, l2: f64, cr: T, dt: T) -> T {
+pub(crate) fn ss_interp<T: Real>(tau: f64, p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, q1: V2, q2: V2, e2: V2, l2: f64, cr: T, dt: T) -> T {
     let eps = (-cr).atan2(dt);
     let m = (p1 + p2) * 0.5;
     let half = l1 * 0.5;
     let general = |a: V2<T>, b: V2<T>, dir: V2| ss_general(a, b, V2::cst(dir), l1, q1, q2, e2, l2, crossc(V2::<T>::cst(dir), e2));
     let parallel = |m: V2<T>, half: T| ss_parallel(m, half, q1, e2, l2);
-    match interp_angle(eps, m, half, e2, general, parallel) {
+    match interp_angle(tau, eps, m, half, e2, general, parallel) {
         Some(v) => v,
         None if cr.val() != 0.0 => ss_general(p1, p2, e1, l1, q1, q2, e2, l2, cr),
         None => inf(),
@@ -493,10 +502,11 @@ fn sr_near_parallel<T: Real>(p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, o: V2, f: V
     let valid =
         y1.val() * y2.val() > 0.0 && eps_form_ok(d1.val(), a1.val(), y1.val(), thv) && eps_form_ok(d2.val(), a2.val(), y2.val(), thv);
     let separated = well_separated(d1.val(), y1.val()) && well_separated(d2.val(), y2.val());
-    let overlap = a1.val().max(a2.val()) > 0.0;
-    match route(valid, separated, cr.val(), dt.val(), overlap) {
+    let noise = y1.val().abs() < 1e-12 * d1.val() || y2.val().abs() < 1e-12 * d2.val();
+    let apart = -a1.val().max(a2.val()) >= 10.0 * INTERP_TAU * l1.val();
+    match route(valid, separated, noise, cr.val(), dt.val(), apart) {
         Route::EpsForm => {
-            let c2 = (dt + 1.0) * 0.5;
+            let c2 = T::cst(2.0) / (dt + 1.0); // 1/cos²(ε/2)
             let vr1 = ray_pot(d1, a1, y1);
             let vr2 = ray_pot(d2, a2, y2);
             let ve = pot(d1, d2, -r1.dot(e1), -r1.cross(e1), l1);
@@ -514,7 +524,7 @@ fn sr_near_parallel<T: Real>(p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, o: V2, f: V
             let half = l1 * 0.5;
             let general = |a: V2<T>, b: V2<T>, dir: V2| sr_general(a, b, V2::cst(dir), l1, o, f, crossc(V2::<T>::cst(dir), f));
             let parallel = |m: V2<T>, half: T| sr_parallel(m, half, o, f);
-            match interp_angle(eps, m, half, f, general, parallel) {
+            match interp_angle(INTERP_TAU, eps, m, half, f, general, parallel) {
                 Some(v) => v,
                 None if cr.val() != 0.0 => sr_general(p1, p2, e1, l1, o, f, cr),
                 None => inf(),

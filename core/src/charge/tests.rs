@@ -153,6 +153,7 @@ fn point_segment_matches_oracle() {
     assert_eq!(point_segment(v2(3.0, -1e-300), a0, b0), f64::INFINITY);
     let far = v2(1000.0, 400.0);
     worst = worst.max(rel(point_segment(far, a, b), point_segment_oracle(far, a, b).value));
+    println!("point_segment: worst rel err {worst:.2e}");
     assert!(worst < 1e-12, "worst {worst:e}");
     // Contact: +∞; zero length: 0.
     assert_eq!(point_segment((a + b) * 0.5, a, b), f64::INFINITY);
@@ -282,6 +283,7 @@ fn segment_segment_near_parallel_sweep() {
         0.0, 1e-12, -1e-12, 1e-9, -1e-9, 1e-7, -1e-7, 1e-5, -1e-5, 1e-3, -1e-3, 2e-3, -3e-3, 1e-2, -1e-2, 1.1e-2, -0.05,
     ];
     let mut worst: f64 = 0.0;
+    let mut worst_at = String::new();
     // (lateral offset, along offset, length 1, length 2), rotated about the ego mid-point;
     // plus a global rotation to avoid axis-aligned coordinates.
     let configs = [
@@ -303,7 +305,10 @@ fn segment_segment_near_parallel_sweep() {
             let (p1, p2) = (rg(m - d), rg(m + d));
             let (q1, q2) = (rg(v2(-0.5 * lb, 0.0)), rg(v2(0.5 * lb, 0.0)));
             let (v, e) = ss(p1, p2, q1, q2);
-            worst = worst.max(e);
+            if e > worst {
+                worst = e;
+                worst_at = format!("{name}, ε = {eps:e}");
+            }
             assert!(e < 1e-9, "{name} ε={eps:e}: {v} rel err {e:e}");
             if eps == 1e-12 {
                 assert!(rel(v, prev) < 1e-10, "{name}: jump at 0: {v} vs {prev}");
@@ -311,7 +316,7 @@ fn segment_segment_near_parallel_sweep() {
             prev = v;
         }
     }
-    println!("near-parallel sweep: worst rel err {worst:.2e}");
+    println!("near-parallel sweep: worst rel err {worst:.2e} ({worst_at})");
 }
 
 #[test]
@@ -381,6 +386,7 @@ fn segment_line_matches_oracle_and_gradients() {
         assert!(e < 1e-12, "{name}: {v} vs {}", o.value);
         worst = worst.max(e);
     }
+    println!("segment_line: worst rel err {worst:.2e}");
     assert!(worst < 1e-12, "worst {worst:e}");
     assert_eq!(segment_line(base, base + t * 3.0, &line, 1.0), f64::INFINITY);
     assert_eq!(segment_line(base, base, &line, 1.0), 0.0);
@@ -568,52 +574,195 @@ fn polygon_polygon_equals_sum_of_sides() {
     }
 }
 
-/// The paper's numerical route (16-point Gauss–Legendre of the inner closed form) against the
-/// closed form, for side-by-side car sides at 0.5 m and 0.05 m gaps (printed for the docs).
+/// The paper's numerical route (n-point Gauss–Legendre over the ego segment of the inner closed
+/// form) against the closed form, for car sides at 0.5 m and 0.05 m gaps (printed for the docs).
 #[test]
 fn gl16_error_of_the_papers_route() {
     for gap in [0.5, 0.05] {
-        let (p1, p2) = (v2(0.0, gap), v2(4.5, gap));
-        let (q1, q2) = (v2(0.0, 0.0), v2(4.5, 0.0));
-        let exact = segment_segment(p1, p2, q1, q2);
-        let o = segment_segment_oracle(p1, p2, q1, q2).value;
-        assert!(rel(exact, o) < 1e-12);
-        for n in [16usize, 32] {
-            let gl = segment_segment_gl(p1, p2, q1, q2, n);
-            println!("gap {gap} m: {n}-pt GL rel err {:.2e} (I = {exact:.12})", rel(gl, exact));
+        let configs = [
+            ("parallel, ends aligned", v2(0.0, gap), v2(4.5, gap), v2(0.0, 0.0), v2(4.5, 0.0)),
+            ("parallel, offset 1 m", v2(0.0, gap), v2(4.5, gap), v2(1.0, 0.0), v2(5.5, 0.0)),
+            (
+                "T, end facing the middle",
+                v2(2.25, gap),
+                v2(2.25, gap + 1.8),
+                v2(0.0, 0.0),
+                v2(4.5, 0.0),
+            ),
+            ("T, side facing an end", v2(-2.25, gap), v2(2.25, gap), v2(0.0, 0.0), v2(0.0, -1.8)),
+        ];
+        for (name, p1, p2, q1, q2) in configs {
+            let exact = segment_segment(p1, p2, q1, q2);
+            let o = segment_segment_oracle(p1, p2, q1, q2).value;
+            assert!(rel(exact, o) < 1e-12, "{name}: {exact} vs {o}");
+            let errs: Vec<String> = [16usize, 32, 64]
+                .iter()
+                .map(|&n| format!("{n}-pt {:.1e}", rel(segment_segment_gl(p1, p2, q1, q2, n), exact)))
+                .collect();
+            println!("gap {gap:4} m, {name:26}: GL rel err {}", errs.join(", "));
         }
-        // Offset along by half a car.
-        let (q1, q2) = (v2(2.25, 0.0), v2(6.75, 0.0));
-        let exact = segment_segment(p1, p2, q1, q2);
-        let gl = segment_segment_gl(p1, p2, q1, q2, 16);
-        println!("gap {gap} m, offset 2.25 m: 16-pt GL rel err {:.2e}", rel(gl, exact));
     }
 }
 
+/// Measurement behind [`INTERP_TAU`]: value and gradient error of the angle interpolation
+/// (the route for nearly collinear pairs) as a function of τ, against the oracle and a
+/// 4th-order finite difference of the oracle. Prints the table used in `docs/maths.md`.
 #[test]
-fn tmp_measure_regime_b() {
+fn interp_tau_measurement() {
+    use super::segment::ss_interp;
+    let g = 0.7f64;
+    let rg = |p: V2| v2(g.cos() * p.x - g.sin() * p.y, g.sin() * p.x + g.cos() * p.y);
+    let (q1, q2) = (rg(v2(-2.25, 0.0)), rg(v2(2.25, 0.0)));
+    let e2 = (q2 - q1) * (1.0 / (q2 - q1).norm());
+    let interp = |tau: f64, p1: V2<Dual3>, p2: V2<Dual3>| -> Dual3 {
+        let d = p2 - p1;
+        let l1 = d.norm();
+        let e1 = d.scale(Dual3::cst(1.0) / l1);
+        let cr = e1.x * e2.y - e1.y * e2.x;
+        let dt = e1.x * e2.x + e1.y * e2.y;
+        ss_interp(tau, p1, p2, e1, l1, q1, q2, e2, 4.5, cr, dt)
+    };
+    let mut egos = vec![];
+    for gap in [0.1, 0.3, 1.0, 3.0] {
+        for y0 in [0.0, 1e-6] {
+            for eps in [1e-7, 2e-5, -4e-5] {
+                let m = v2(4.5 + gap, y0);
+                let d = v2(eps.cos(), eps.sin()) * 2.25;
+                egos.push(Ego::from_ends(rg(m - d), rg(m + d)));
+            }
+        }
+    }
+    // Reference values and gradients from the oracle.
+    let refs: Vec<(f64, [f64; 3])> = egos
+        .iter()
+        .map(|ego| {
+            let (p1, p2) = ego.f64_ends();
+            let v = segment_segment_oracle(p1, p2, q1, q2).value;
+            let h = 1e-4;
+            let mut gr = [0.0; 3];
+            for (k, slot) in gr.iter_mut().enumerate() {
+                let mut dd = [0.0; 3];
+                dd[k] = h;
+                let e = |s: f64| {
+                    let (a, b) = ego.ends(ego.c.x + s * dd[0], ego.c.y + s * dd[1], ego.psi + s * dd[2]);
+                    segment_segment_oracle(a, b, q1, q2).value
+                };
+                *slot = (8.0 * (e(1.0) - e(-1.0)) - (e(2.0) - e(-2.0))) / (12.0 * h);
+            }
+            (v, gr)
+        })
+        .collect();
+    println!("tau      max value rel err   max gradient rel err");
+    let mut chosen = (0.0, 0.0);
+    for tau in [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2] {
+        let (mut ev, mut eg) = (0.0f64, 0.0f64);
+        for (ego, (v, gr)) in egos.iter().zip(&refs) {
+            let (a, b) = ego.dual_ends();
+            let r = interp(tau, a, b);
+            ev = ev.max(rel(r.v, *v));
+            let sc = gr.iter().map(|x| x.abs()).fold(1e-3, f64::max);
+            for (a, b) in r.g.iter().zip(gr) {
+                eg = eg.max((a - b).abs() / sc);
+            }
+        }
+        println!("{tau:7.0e}  {ev:18.1e}  {eg:20.1e}");
+        if tau == INTERP_TAU {
+            chosen = (ev, eg);
+        }
+    }
+    assert!(chosen.0 < 1e-12 && chosen.1 < 1e-8, "{chosen:?}");
+}
+
+/// Degenerate and contact configurations never produce NaN (value or Dual3 value): contact is
+/// `+∞`, touching/crossing configurations are finite.
+#[test]
+fn contact_and_degenerate_configurations_are_never_nan() {
+    let mut rng = Rng(8);
+    for _ in 0..300 {
+        let (a, b) = (rng.point(5.0), rng.point(5.0));
+        let t = rng.uni(0.0, 1.0);
+        let m = a + (b - a) * t;
+        let c = rng.point(5.0);
+        let sub = (a + (b - a) * 0.2, a + (b - a) * 0.7);
+        let ray = Ray::new(m, b - a);
+        let ray_back = Ray::new(a, a - b);
+        let line = Line { origin: m, dir: ray.dir };
+        let others = [(a, b), (b, a), (a, c), (c, m), (m, c), sub, (b, b + (b - a)), (m, m)];
+        for (q1, q2) in others {
+            let v = segment_segment(a, b, q1, q2);
+            let d: Dual3 = segment_segment(V2::cst(a), V2::cst(b), q1, q2);
+            assert!(!v.is_nan() && !d.v.is_nan(), "{a:?} {b:?} {q1:?} {q2:?}");
+            assert!(v >= 0.0, "negative {v} for {a:?} {b:?} {q1:?} {q2:?}");
+        }
+        let vals = [
+            segment_ray(a, b, &ray, 1.0),
+            segment_ray(a, b, &ray_back, 1.0),
+            segment_ray(c, m, &ray, 1.0),
+            segment_line(a, b, &line, 1.0),
+            segment_line(c, m, &line, 1.0),
+            point_segment(m, a, b),
+            point_ray(m, &ray, 1.0),
+            point_line(m, &line, 1.0),
+        ];
+        assert!(vals.iter().all(|v| !v.is_nan()), "{vals:?}");
+        let rect_a = [a, b, b + (c - a), c];
+        let rect_b = [m, c, b, a];
+        assert!(!polygon_polygon(&rect_a, &rect_b).is_nan());
+    }
+    // The named contact cases.
+    let (a, b) = (v2(0.0, 0.0), v2(4.0, 0.0));
+    assert_eq!(segment_segment(a, b, a, b), f64::INFINITY);
+    assert_eq!(segment_segment(a, b, v2(1.0, 0.0), v2(2.0, 0.0)), f64::INFINITY);
+    assert!(segment_segment(a, b, v2(2.0, 0.0), v2(2.0, 1.0)).is_finite());
+    assert!(segment_segment(a, b, v2(4.0, 0.0), v2(5.0, 0.0)).is_finite());
+}
+
+/// Measurement behind [`EPS_FORM_TAN`]: error of the *general* form for side-by-side pairs as
+/// the relative angle shrinks (the ε-form, used below the threshold, stays at rounding level:
+/// see `segment_segment_near_parallel_sweep`). Prints the table used in `docs/maths.md`.
+#[test]
+fn general_form_near_parallel_measurement() {
     use super::segment::ss_general;
     let g = 0.7f64;
     let rg = |p: V2| v2(g.cos() * p.x - g.sin() * p.y, g.sin() * p.x + g.cos() * p.y);
-    for gap in [1.0, 0.1] {
-        for y0 in [0.0, 1e-9, 1e-7, 1e-5] {
-            for eps in [1e-12, 1e-10, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3] {
-                let m = v2(4.5 + gap, y0);
-                let d = v2(eps.cos(), eps.sin()) * 2.25;
-                let (p1, p2) = (rg(m - d), rg(m + d));
-                let (q1, q2) = (rg(v2(-2.25, 0.0)), rg(v2(2.25, 0.0)));
-                let o = segment_segment_oracle(p1, p2, q1, q2).value;
-                let l1 = (p2 - p1).norm();
-                let e1 = (p2 - p1) * (1.0 / l1);
-                let e2 = (q2 - q1) * (1.0 / (q2 - q1).norm());
-                let gen = ss_general(p1, p2, e1, l1, q1, q2, e2, 4.5, e1.cross(e2));
-                let cur = segment_segment(p1, p2, q1, q2);
-                println!(
-                    "gap {gap} y0 {y0:e} eps {eps:e}: general {:.1e} current {:.1e}",
-                    rel(gen, o),
-                    rel(cur, o)
-                );
+    let (q1, q2) = (rg(v2(-2.25, 0.0)), rg(v2(2.25, 0.0)));
+    let e2 = (q2 - q1) * (1.0 / (q2 - q1).norm());
+    let general = |p1: V2<Dual3>, p2: V2<Dual3>| -> Dual3 {
+        let d = p2 - p1;
+        let l1 = d.norm();
+        let e1 = d.scale(Dual3::cst(1.0) / l1);
+        let cr = e1.x * e2.y - e1.y * e2.x;
+        ss_general(p1, p2, e1, l1, q1, q2, e2, 4.5, cr)
+    };
+    println!("eps      general: max value rel err   max gradient rel err   eps-form value");
+    for eps in [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4, 1e-5] {
+        let (mut ev, mut eg, mut ee) = (0.0f64, 0.0f64, 0.0f64);
+        for (lat, along) in [(0.5, 0.3), (1.8, -1.0), (3.5, 2.0)] {
+            let m = v2(along, lat);
+            let d = v2(eps.cos(), eps.sin()) * 2.25;
+            let ego = Ego::from_ends(rg(m - d), rg(m + d));
+            let (p1, p2) = ego.f64_ends();
+            let v = segment_segment_oracle(p1, p2, q1, q2).value;
+            let (a, b) = ego.dual_ends();
+            let r = general(a, b);
+            ev = ev.max(rel(r.v, v));
+            ee = ee.max(rel(segment_segment(p1, p2, q1, q2), v));
+            let h = 1e-4;
+            let sc = r.g.iter().map(|x| x.abs()).fold(1e-3, f64::max);
+            for k in 0..3 {
+                let mut dd = [0.0; 3];
+                dd[k] = h;
+                let e = |s: f64| {
+                    let (a, b) = ego.ends(ego.c.x + s * dd[0], ego.c.y + s * dd[1], ego.psi + s * dd[2]);
+                    segment_segment_oracle(a, b, q1, q2).value
+                };
+                let fd = (8.0 * (e(1.0) - e(-1.0)) - (e(2.0) - e(-2.0))) / (12.0 * h);
+                eg = eg.max((r.g[k] - fd).abs() / sc);
             }
+        }
+        println!("{eps:7.0e}  {ev:27.1e}  {eg:21.1e}  {ee:14.1e}");
+        if eps <= 1e-2 {
+            assert!(ee < 1e-13, "segment_segment {ee:e} at {eps:e}");
         }
     }
 }

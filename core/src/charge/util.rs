@@ -31,10 +31,11 @@ pub(crate) fn inf<T: Real>() -> T {
     T::cst(f64::INFINITY)
 }
 
-/// `R − x ≥ 0` for `R = |(x, y)|`, without cancellation when `x > 0`.
+/// `R − x ≥ 0` for `R = |(x, y)|`, without cancellation: directly while `x ≤ R/2` (relative
+/// error ≤ 4 ulp), as `y²/(R + x)` beyond.
 #[inline(always)]
 pub(crate) fn r_minus_x<T: Real>(r: T, x: T, y: T) -> T {
-    if x.val() <= 0.0 {
+    if x.val() <= 0.5 * r.val() {
         r - x
     } else {
         y * y / (r + x)
@@ -50,15 +51,50 @@ pub(crate) fn r_minus_x<T: Real>(r: T, x: T, y: T) -> T {
 /// close `p` is to the segment. Returns `+∞` when `p` lies on the closed segment (`S = L`).
 #[inline(always)]
 pub(crate) fn pot<T: Real>(ra: T, rb: T, u: T, h: T, l: T) -> T {
-    let w = l - u;
-    let a = r_minus_x(ra, u, h);
-    let b = r_minus_x(rb, w, h);
-    let den = a + b;
+    let s = ra + rb;
+    let direct = s - l;
+    // S − L directly when that loses at most a factor 2 (S ≥ 2L), else term by term.
+    let den = if direct.val() >= l.val() {
+        direct
+    } else {
+        let a = r_minus_x(ra, u, h);
+        let b = r_minus_x(rb, l - u, h);
+        a + b
+    };
     if den.val() <= 0.0 {
         return inf();
     }
-    // ln((S+L)/(S−L)) = ln(1 + 2L/(S−L)): accurate also far away, where V ≈ L/R is small.
-    (l * 2.0 / den).ln_1p()
+    // ln((S+L)/(S−L)) = ln(1 + 2L/(S−L)); log1p where the argument is small (far away,
+    // V ≈ L/R), the plain logarithm of the ratio elsewhere (cheaper).
+    let q = l * 2.0 / den;
+    if q.val() < 1.0 {
+        q.ln_1p()
+    } else {
+        (q + 1.0).ln()
+    }
+}
+
+/// [`pot`] with a constant length (the other segment's): saves the dual arithmetic on `l`.
+#[inline(always)]
+pub(crate) fn pot_c<T: Real>(ra: T, rb: T, u: T, h: T, l: f64) -> T {
+    let s = ra + rb;
+    let direct = s - l;
+    let den = if direct.val() >= l {
+        direct
+    } else {
+        let a = r_minus_x(ra, u, h);
+        let b = r_minus_x(rb, -(u - l), h);
+        a + b
+    };
+    if den.val() <= 0.0 {
+        return inf();
+    }
+    let q = T::cst(2.0 * l) / den;
+    if q.val() < 1.0 {
+        q.ln_1p()
+    } else {
+        (q + 1.0).ln()
+    }
 }
 
 /// `h · V` with the limit `0 · ∞ = 0` (an end point touching the other segment: the energy of
@@ -93,16 +129,16 @@ pub(crate) fn log1p_div<T: Real>(w: T) -> T {
 ///
 /// evaluated without cancellation as `s·log1p_div(w)·R/(cos²(ε/2)·den)`,
 /// `w = 2R t/den`, `den = |y| − (R − x)t`, `t = s·tan(ε/2)`, `s = sign y`.
-/// `th = tan(ε/2)`, `c2 = cos²(ε/2)`. Valid while the rotation does not carry `r` across the
+/// `th = tan(ε/2)`, `inv_c2 = 1/cos²(ε/2)`. Valid while the rotation does not carry `r` across the
 /// line (checked by the caller with [`eps_form_ok`]).
 #[inline(always)]
-pub(crate) fn eps_corner<T: Real>(r: T, x: T, y: T, th: T, c2: T) -> T {
+pub(crate) fn eps_corner<T: Real>(r: T, x: T, y: T, th: T, inv_c2: T) -> T {
     let pos = y.val() > 0.0;
     let ay = if pos { y } else { -y };
     let t = if pos { th } else { -th };
-    let den = ay - r_minus_x(r, x, y) * t;
-    let w = (r * t * 2.0) / den;
-    let a = log1p_div(w) * r / (c2 * den);
+    let inv_den = T::one() / (ay - r_minus_x(r, x, y) * t);
+    let rd = r * inv_den;
+    let a = log1p_div(rd * t * 2.0) * rd * inv_c2;
     if pos {
         a
     } else {

@@ -165,6 +165,8 @@ pub struct Controller {
     model: AnyModel,
     settings: MpcSettings,
     scene: Scene,
+    /// The full road; `scene.road` is its window around the ego for the current step.
+    road_full: Road,
     ws: Workspace,
     plan: Vec<[f64; NU]>,
     has_plan: bool,
@@ -187,7 +189,7 @@ impl Controller {
         let scene = Scene {
             body,
             charges: settings.charges.clone(),
-            road,
+            road: road.clone(),
         };
         let ws = Workspace {
             z: vec![0.0; (n + 1) * nx],
@@ -216,6 +218,7 @@ impl Controller {
             model,
             settings,
             scene,
+            road_full: road,
             ws,
             plan: vec![[0.0; NU]; n],
             has_plan: false,
@@ -231,8 +234,13 @@ impl Controller {
     pub fn model(&self) -> &AnyModel {
         &self.model
     }
+    /// The scene of the last step (its road is the window of the full road around the ego).
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+    /// The full road.
+    pub fn road(&self) -> &Road {
+        &self.road_full
     }
     /// The current plan (inputs u_0 … u_{N−1}).
     pub fn plan(&self) -> &[[f64; NU]] {
@@ -367,6 +375,12 @@ impl Controller {
         let n = self.settings.horizon;
         let nx = self.model.nx();
         self.ws.pred.fill(obstacles, n, self.settings.dt);
+        if self.road_full.polyline_segments() > 0 {
+            // polyline charges beyond what the horizon can reach add a nearly constant energy
+            let reach = x0[self.model.speed_index()].abs() * self.settings.dt * n as f64 + 20.0;
+            self.road_full
+                .window_into(crate::geometry::v2(x0[0], x0[1]), reach, &mut self.scene.road);
+        }
 
         // Warm start: shift the previous plan by one step.
         let fresh = !self.has_plan;
@@ -513,8 +527,8 @@ impl Controller {
         }
         let w = self.settings.input_weight;
         for uk in u.iter() {
-            for j in 0..NU {
-                let s = (uk[j] - self.center[j]) / self.scale[j];
+            for ((ukj, c), sc) in uk.iter().zip(&self.center).zip(&self.scale) {
+                let s = (ukj - c) / sc;
                 merit += w * s * s;
             }
         }
@@ -539,21 +553,38 @@ impl Controller {
             AnyModel::Unicycle(_) => (0, 1),
             AnyModel::Bicycle(_) => (1, 0),
         };
-        let mut cands: [[f64; NU]; 7] = [neutral; 7];
-        cands[1][lon] = b[lon];
-        cands[2][steer] = hi[steer];
-        cands[3][steer] = lo[steer];
-        cands[4][steer] = hi[steer];
-        cands[4][lon] = b[lon];
-        cands[5][steer] = lo[steer];
-        cands[5][lon] = b[lon];
-        cands[6][lon] = hi[lon];
-        for c in cands {
-            self.ws.u_try.fill(c);
-            let v = self.value_of(x0, Which::Try);
-            if better(&v, &best) {
-                best = v;
-                self.plan.copy_from_slice(&self.ws.u_try);
+        // steering {left, straight, right} × longitudinal {brake, hold, accelerate}, held over
+        // the horizon, then two-phase swerves (one way for the first third, the other after)
+        let steer_levels = [hi[steer], neutral[steer], lo[steer]];
+        let lon_levels = [b[lon], neutral[lon], hi[lon]];
+        let n = self.settings.horizon;
+        let switch = (n / 3).max(1);
+        let try_plan = |this: &mut Self, first: [f64; NU], second: [f64; NU], best: &mut PlanValue| {
+            for k in 0..n {
+                this.ws.u_try[k] = if k < switch { first } else { second };
+            }
+            let v = this.value_of(x0, Which::Try);
+            if better(&v, best) {
+                *best = v;
+                this.plan.copy_from_slice(&this.ws.u_try);
+            }
+        };
+        for s1 in steer_levels {
+            for l in lon_levels {
+                let mut u = neutral;
+                u[steer] = s1;
+                u[lon] = l;
+                try_plan(self, u, u, &mut best);
+            }
+        }
+        for (s1, s2) in [(hi[steer], lo[steer]), (lo[steer], hi[steer])] {
+            for l in [b[lon], hi[lon]] {
+                let (mut u1, mut u2) = (neutral, neutral);
+                u1[steer] = s1;
+                u2[steer] = s2;
+                u1[lon] = l;
+                u2[lon] = l;
+                try_plan(self, u1, u2, &mut best);
             }
         }
         // restore the plan's rollout buffer
@@ -618,9 +649,7 @@ impl Controller {
         // adjoint gradient
         let mut lam = [0.0; NX_MAX];
         let mut lam_next = [0.0; NX_MAX];
-        for i in 0..3 {
-            lam_next[i] = ws.gz[n][i];
-        }
+        lam_next[..3].copy_from_slice(&ws.gz[n]);
         for k in (0..n).rev() {
             let a = &ws.a[k * nx * nx..(k + 1) * nx * nx];
             let b = &ws.b[k * nx * NU..(k + 1) * nx * NU];
@@ -813,7 +842,7 @@ pub(crate) fn bfgs_update(b: &mut [f64; 9], p0: [f64; 3], p1: [f64; 3], g0: [f64
     ];
     let sbs = s[0] * bs[0] + s[1] * bs[1] + s[2] * bs[2];
     let sy = s[0] * y[0] + s[1] * y[1] + s[2] * y[2];
-    if !(sbs > 1e-300) || !sy.is_finite() {
+    if sbs.is_nan() || sbs <= 1e-300 || !sy.is_finite() {
         return;
     }
     let theta = if sy >= 0.2 * sbs { 1.0 } else { 0.8 * sbs / (sbs - sy) };
@@ -823,7 +852,7 @@ pub(crate) fn bfgs_update(b: &mut [f64; 9], p0: [f64; 3], p1: [f64; 3], g0: [f64
         theta * y[2] + (1.0 - theta) * bs[2],
     ];
     let sr = s[0] * r[0] + s[1] * r[1] + s[2] * r[2];
-    if !(sr > 1e-300) {
+    if sr.is_nan() || sr <= 1e-300 {
         return;
     }
     for i in 0..3 {

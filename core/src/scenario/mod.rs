@@ -213,6 +213,9 @@ pub enum ScenarioError {
     Road { path: String, source: RoadError },
 }
 
+/// An axis' paths and per-path offsets and factors: (field, also, offset, factor).
+type AxisPaths = (String, Vec<String>, Vec<f64>, Vec<f64>);
+
 /// A fully resolved case, ready to run.
 #[derive(Clone, Debug)]
 pub struct Case {
@@ -307,11 +310,32 @@ pub fn load(path: &Path) -> Result<Vec<Case>, ScenarioError> {
 
 /// Parse scenario TOML; `path` names the file and anchors the road path.
 pub fn load_str(text: &str, path: &Path) -> Result<Vec<Case>, ScenarioError> {
+    load_str_with(text, path, &[])
+}
+
+/// Load a scenario file with numeric overrides applied first, e.g.
+/// `("mpc.penalty_weight", 10.0)` (dotted paths as in grid axes; missing tables are created).
+pub fn load_with(path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
+    let ps = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: ps.clone(), source })?;
+    load_str_with(&text, path, overrides)
+}
+
+/// [`load_str`] with overrides (see [`load_with`]).
+pub fn load_str_with(text: &str, path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
     let ps = path.display().to_string();
     let mut table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
         path: ps.clone(),
         msg: e.to_string(),
     })?;
+    for (field, v) in overrides {
+        set_or_insert(&mut table, field, *v).map_err(|why| ScenarioError::Invalid {
+            path: ps.clone(),
+            field: format!("--set {field}"),
+            value: v.to_string(),
+            why,
+        })?;
+    }
     let grid: Option<Grid> = match table.remove("grid") {
         None => None,
         Some(v) => Some(v.try_into().map_err(|e: toml::de::Error| ScenarioError::Parse {
@@ -333,7 +357,7 @@ pub fn load_str(text: &str, path: &Path) -> Result<Vec<Case>, ScenarioError> {
         None => vec![vec![]],
         Some(g) => expand(g, &ps)?,
     };
-    let extra: Vec<(String, Vec<String>, Vec<f64>, Vec<f64>)> = grid
+    let extra: Vec<AxisPaths> = grid
         .as_ref()
         .map(|g| {
             g.axis
@@ -453,6 +477,37 @@ fn expand(g: &Grid, ps: &str) -> Result<Vec<Vec<(String, f64)>>, ScenarioError> 
     }
 }
 
+/// Like [`set_path`], but creates missing tables on the way and a missing last key (for
+/// overrides of fields that have defaults, such as `mpc.penalty_weight`).
+fn set_or_insert(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
+    let parts: Vec<&str> = path.split('.').collect();
+    if parts.iter().any(|p| p.parse::<usize>().is_ok()) {
+        return set_path(t, path, v);
+    }
+    let mut cur = t;
+    for p in &parts[..parts.len() - 1] {
+        let e = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match e {
+            toml::Value::Table(tt) => tt,
+            _ => return Err(format!("{p:?} is not a table")),
+        };
+    }
+    let last = parts[parts.len() - 1];
+    let int_like = matches!(cur.get(last), Some(toml::Value::Integer(_))) || INTEGER_FIELDS.contains(&last);
+    cur.insert(
+        last.to_string(),
+        if int_like && v.fract() == 0.0 {
+            toml::Value::Integer(v as i64)
+        } else {
+            toml::Value::Float(v)
+        },
+    );
+    Ok(())
+}
+
+/// Fields that are integers in the file format (an override `mpc.horizon=40` must stay one).
+const INTEGER_FIELDS: [&str; 4] = ["horizon", "max_iter", "substeps", "levels"];
+
 /// Set a dotted path (`ego.state.3`, `obstacle.1.state.0`, `mpc.horizon`) to a number.
 fn set_path(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
     let parts: Vec<&str> = path.split('.').collect();
@@ -568,7 +623,7 @@ fn validate(f: &ScenarioFile, ps: &str) -> Result<(), ScenarioError> {
         return Err(bad("sim.hold".into(), f.sim.hold.to_string(), "must be positive"));
     }
     let u = &f.unicycle;
-    if !(u.r_max > 0.0 && u.a_min < 0.0 && u.a_max > 0.0) || ![u.r_max, u.a_min, u.a_max].iter().all(|v| v.is_finite()) {
+    if !(u.r_max > 0.0 && u.a_min < 0.0 && u.a_max > 0.0 && [u.r_max, u.a_min, u.a_max].iter().all(|v| v.is_finite())) {
         return Err(bad(
             "unicycle".into(),
             format!("r_max = {}, a_min = {}, a_max = {}", u.r_max, u.a_min, u.a_max),

@@ -3,8 +3,12 @@
 //! rays, polylines of finite line charges).
 //!
 //! The potential energy of the ego at a pose is paper eq. PEEQ:
+//!
+//! ```text
 //! E = Σ_o w_o (λ_e λ_o Σ_{i,j} E_{L_i F_j} + Q λ_o Σ_j E_{p F_j})
 //!   + Σ_r w_r (λ_e λ_r Σ_i E_{L_i Inf_r} + Q λ_r E_{p Inf_r})
+//! ```
+//!
 //! with the Coulomb constant k folded into the densities (k = 1).
 
 mod road;

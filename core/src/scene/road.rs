@@ -219,10 +219,14 @@ impl Road {
                     };
                     Prepared::Corner { rays: [r1, r2], block }
                 }
-                Boundary::Polyline { points, offroad } => Prepared::Polyline {
-                    segs: points.windows(2).map(|w| (p2(w[0]), p2(w[1]))).collect(),
-                    sign: if *offroad == Side::Left { 1.0 } else { -1.0 },
-                },
+                Boundary::Polyline { points, offroad } => {
+                    let pts: Vec<V2> = points.iter().map(|p| p2(*p)).collect();
+                    let kept = simplify(&pts, POLYLINE_TOLERANCE);
+                    Prepared::Polyline {
+                        segs: kept.windows(2).map(|w| (w[0], w[1])).collect(),
+                        sign: if *offroad == Side::Left { 1.0 } else { -1.0 },
+                    }
+                }
             })
             .collect();
     }
@@ -337,6 +341,51 @@ impl Road {
         out
     }
 
+    /// Number of finite line charges in polylines (the part of a road whose cost grows with
+    /// its detail).
+    pub fn polyline_segments(&self) -> usize {
+        self.prepared
+            .iter()
+            .map(|p| if let Prepared::Polyline { segs, .. } = p { segs.len() } else { 0 })
+            .sum()
+    }
+
+    /// Fill `out` with this road, keeping of each polyline only the segments within `radius`
+    /// of `center` (lines and corners are kept whole). Used once per control step: the
+    /// horizon covers at most a few tens of metres, and far segments add a nearly constant
+    /// energy. `out`'s buffers are reused.
+    pub fn window_into(&self, center: V2, radius: f64, out: &mut Road) {
+        out.name.clone_from(&self.name);
+        out.lane_width = self.lane_width;
+        out.boundaries.clear();
+        out.prepared.truncate(self.prepared.len());
+        while out.prepared.len() < self.prepared.len() {
+            out.prepared.push(Prepared::Polyline { segs: vec![], sign: 1.0 });
+        }
+        for (dst, src) in out.prepared.iter_mut().zip(&self.prepared) {
+            match src {
+                Prepared::Polyline { segs, sign } => {
+                    let mut kept = match std::mem::replace(dst, Prepared::Polyline { segs: vec![], sign: *sign }) {
+                        Prepared::Polyline { segs, .. } => segs,
+                        _ => vec![],
+                    };
+                    kept.clear();
+                    kept.extend(
+                        segs.iter()
+                            .copied()
+                            .filter(|(a, b)| point_segment_distance(center, *a, *b) <= radius),
+                    );
+                    if kept.is_empty() {
+                        // keep the nearest one so that the side test still has a reference
+                        kept.push(nearest_segment(segs, center));
+                    }
+                    *dst = Prepared::Polyline { segs: kept, sign: *sign };
+                }
+                other => *dst = other.clone(),
+            }
+        }
+    }
+
     /// Potential at a point (unit charge) of all road structures, for field plots.
     pub fn potential_at(&self, p: V2, c: &ChargeParams) -> f64 {
         let mut v = 0.0;
@@ -391,6 +440,37 @@ impl Road {
         }
         (0.0, 0.0, maxd)
     }
+}
+
+/// Polylines are simplified (Douglas–Peucker) to within this distance (m) before they become
+/// line charges: finely sampled arcs and ramps otherwise multiply the cost per stage.
+pub const POLYLINE_TOLERANCE: f64 = 0.05;
+
+/// Douglas–Peucker simplification keeping the end points.
+fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
+    if pts.len() <= 2 {
+        return pts.to_vec();
+    }
+    let mut keep = vec![false; pts.len()];
+    keep[0] = true;
+    keep[pts.len() - 1] = true;
+    let mut stack = vec![(0usize, pts.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        let (mut worst, mut wd) = (a, 0.0);
+        for i in a + 1..b {
+            let d = point_segment_distance(pts[i], pts[a], pts[b]);
+            if d > wd {
+                wd = d;
+                worst = i;
+            }
+        }
+        if wd > tol {
+            keep[worst] = true;
+            stack.push((a, worst));
+            stack.push((worst, b));
+        }
+    }
+    pts.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect()
 }
 
 fn ccw_clip(ego: &[V2; 4], region: &[V2; 4]) -> Option<Vec<V2>> {

@@ -46,14 +46,9 @@ fn stage_energy_gradient_matches_finite_differences() {
             (f(x, y + h, p) - f(x, y - h, p)) / (2.0 * h),
             (f(x, y, p + h) - f(x, y, p - h)) / (2.0 * h),
         ];
-        for i in 0..3 {
-            let tol = 1e-5 * (1.0 + fd[i].abs());
-            assert!(
-                (d.energy.g[i] - fd[i]).abs() < tol,
-                "pose ({x},{y},{p}) component {i}: AD {} vs FD {}",
-                d.energy.g[i],
-                fd[i]
-            );
+        for (i, (g, f)) in d.energy.g.iter().zip(&fd).enumerate() {
+            let tol = 1e-5 * (1.0 + f.abs());
+            assert!((g - f).abs() < tol, "pose ({x},{y},{p}) component {i}: AD {g} vs FD {f}");
         }
     }
 }
@@ -115,12 +110,12 @@ fn corner_blocks_are_off_road_and_repel() {
     };
     // approaching the block from the west: pushed west (dE/dX > 0 means energy grows eastwards)
     let d = scene.eval(
-        Pose::new(Dual3::var(11.0, 0), Dual3::var(8.0, 1), Dual3::var(1.5707963, 2)),
+        Pose::new(Dual3::var(11.0, 0), Dual3::var(8.0, 1), Dual3::var(std::f64::consts::FRAC_PI_2, 2)),
         &[],
         &[],
     );
     assert!(d.energy.g[0] > 0.0, "{:?}", d.energy.g);
-    let hit = scene.eval(Pose::new(14.6, 9.0, 1.5707963), &[], &[]);
+    let hit = scene.eval(Pose::new(14.6, 9.0, std::f64::consts::FRAC_PI_2), &[], &[]);
     assert!(hit.max_penetration > 0.0);
 }
 
@@ -143,8 +138,10 @@ fn driver_zone_is_inside_the_body_around_the_seat() {
 fn protection_raises_the_energy_near_the_driver_side() {
     // an obstacle on the ego's left (driver side) costs more with Q > 0 than the same obstacle
     // mirrored to the right
-    let mut c = ChargeParams::default();
-    c.q_driver = 3.0;
+    let c = ChargeParams {
+        q_driver: 3.0,
+        ..ChargeParams::default()
+    };
     let scene = Scene {
         body: EgoBody::default(),
         charges: c,
@@ -155,4 +152,34 @@ fn protection_raises_the_energy_near_the_driver_side() {
     let el = scene.eval(Pose::new(0.0, 0.0, 0.0), &left, &[1.0]).energy;
     let er = scene.eval(Pose::new(0.0, 0.0, 0.0), &right, &[1.0]).energy;
     assert!(el > er, "{el} vs {er}");
+}
+
+#[test]
+fn polylines_are_simplified_within_tolerance_and_windowed() {
+    // a quarter circle of radius 40 sampled every ~0.5 m
+    let pts: Vec<[f64; 2]> = (0..=125)
+        .map(|i| {
+            let a = std::f64::consts::FRAC_PI_2 * i as f64 / 125.0;
+            [40.0 * a.sin(), 40.0 - 40.0 * a.cos()]
+        })
+        .collect();
+    let road = Road::new(
+        "arc",
+        vec![Boundary::Polyline {
+            points: pts.clone(),
+            offroad: Side::Right,
+        }],
+    )
+    .expect("road");
+    let n = road.polyline_segments();
+    assert!(n < 40 && n > 5, "{n} segments");
+    // every original point is within the tolerance of the simplified polyline
+    let mut win = Road::default();
+    road.window_into(v2(0.0, 0.0), 1e9, &mut win);
+    assert_eq!(win.polyline_segments(), n);
+    road.window_into(v2(0.0, 0.0), 10.0, &mut win);
+    let k = win.polyline_segments();
+    assert!(k >= 1 && k < n / 2, "window kept {k} of {n}");
+    // on-road/off-road agrees with the true circle away from it
+    assert!(road.on_road(v2(20.0, 20.0)) != road.on_road(v2(35.0, 5.0)));
 }

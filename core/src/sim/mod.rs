@@ -6,6 +6,8 @@
 //! obstacles have stopped decreasing — here: none decreased over the last `hold` seconds — or
 //! at a collision, or at `t_max`.
 
+pub mod bound;
+
 use crate::geometry::obb::{area, clip_convex, overlaps};
 use crate::geometry::{Pose, V2};
 use crate::model::{AnyModel, VehicleModel};
@@ -233,7 +235,7 @@ pub fn run(
 ) -> Result<RunResult, MpcError> {
     let model: AnyModel = ctrl.model().clone();
     let body = ctrl.scene().body.clone();
-    let road = ctrl.scene().road.clone();
+    let road = ctrl.road().clone();
     let dt = ctrl.settings().dt;
     let mut z = ego0.to_vec();
     let mut t = 0.0;
