@@ -27,11 +27,17 @@ use boxqp::{BoxQp, BoxQpStatus};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+/// The SQP stops when an accepted step changes the merit by less than this, relatively
+/// (the plan is then converged to far better than the controller's resolution: a merit of
+/// ~10³ changes by ~10⁻⁴).
+const REL_TOL: f64 = 1e-7;
+
 /// How a control step ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SolveStatus {
-    /// The projected gradient (scaled inputs) fell below `tol`, or the merit stopped changing.
+    /// The projected gradient (scaled inputs) fell below `tol`, or an accepted step changed the
+    /// merit by less than 1e-7 relatively.
     Converged,
     /// `max_iter` SQP iterations were used; the plan is the best found (feasible inputs).
     IterationLimit,
@@ -127,6 +133,10 @@ struct Workspace {
     b: Vec<f64>,
     /// merit gradient w.r.t. the pose of stage k (3 per stage, k = 0..=N)
     gz: Vec<[f64; 3]>,
+    /// the same for the line search's full step
+    gz_try: Vec<[f64; 3]>,
+    /// whether `gz` already holds the gradients at the current plan (from the line search)
+    grad_cached: bool,
     /// PSD stage Hessians w.r.t. the pose, row-major 3×3 (damped-BFGS updated between
     /// linearisations, seeded by finite differences)
     hk: Vec<[f64; 9]>,
@@ -196,6 +206,8 @@ impl Controller {
             a: vec![0.0; n * nx * nx],
             b: vec![0.0; n * nx * NU],
             gz: vec![[0.0; 3]; n + 1],
+            gz_try: vec![[0.0; 3]; n + 1],
+            grad_cached: false,
             hk: vec![[0.0; 9]; n + 1],
             hk_valid: vec![false; n + 1],
             pose_prev: vec![[0.0; 3]; n + 1],
@@ -372,6 +384,7 @@ impl Controller {
     pub fn step(&mut self, x0: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
         self.check_inputs(x0, obstacles)?;
         let t0 = Instant::now();
+        self.ws.grad_cached = false;
         let n = self.settings.horizon;
         let nx = self.model.nx();
         self.ws.pred.fill(obstacles, n, self.settings.dt);
@@ -446,7 +459,7 @@ impl Controller {
                     }
                     cur = v;
                     self.ws.mu = (self.ws.mu / 3.0).max(1e-6);
-                    if rel < 1e-10 {
+                    if rel < REL_TOL {
                         status = SolveStatus::Converged;
                         break;
                     }
@@ -496,6 +509,12 @@ impl Controller {
 
     /// Rollout of `which` plan into the corresponding state buffer, and its value.
     fn value_of(&mut self, x0: &[f64], which: Which) -> PlanValue {
+        self.value_of_impl(x0, which, false)
+    }
+
+    /// Rollout and value; with `grad`, the stage merit gradients too (into `gz_try`), by the
+    /// same AD evaluation, so an accepted line-search step needs no second evaluation.
+    fn value_of_impl(&mut self, x0: &[f64], which: Which, grad: bool) -> PlanValue {
         let nx = self.model.nx();
         let n = self.settings.horizon;
         let dt = self.settings.dt;
@@ -515,15 +534,23 @@ impl Controller {
         let mut max_pen = f64::NEG_INFINITY;
         for k in 1..=n {
             let zk = &z[k * nx..];
-            let ev = self
-                .scene
-                .eval(Pose::new(zk[0], zk[1], zk[2]), self.ws.pred.stage(k), &self.ws.pred.weights);
-            merit += ev.energy + rho * ev.penalty;
-            energy += ev.energy;
+            let (e, pen, mp) = if grad {
+                let p = Pose::new(Dual3::var(zk[0], 0), Dual3::var(zk[1], 1), Dual3::var(zk[2], 2));
+                let ev = self.scene.eval(p, self.ws.pred.stage(k), &self.ws.pred.weights);
+                self.ws.gz_try[k] = (ev.energy + ev.penalty * rho).g;
+                (ev.energy.v, ev.penalty.v, ev.max_penetration)
+            } else {
+                let ev = self
+                    .scene
+                    .eval(Pose::new(zk[0], zk[1], zk[2]), self.ws.pred.stage(k), &self.ws.pred.weights);
+                (ev.energy, ev.penalty, ev.max_penetration)
+            };
+            merit += e + rho * pen;
+            energy += e;
             if k == 1 {
-                energy1 = ev.energy;
+                energy1 = e;
             }
-            max_pen = max_pen.max(ev.max_penetration);
+            max_pen = max_pen.max(mp);
         }
         let w = self.settings.input_weight;
         for uk in u.iter() {
@@ -618,7 +645,11 @@ impl Controller {
         for k in 1..=n {
             let zk = &ws.z[k * nx..k * nx + 3];
             let pose = [zk[0], zk[1], zk[2]];
-            let g0 = stage_grad(&self.scene, &ws.pred, k, pose, rho);
+            let g0 = if ws.grad_cached {
+                ws.gz[k]
+            } else {
+                stage_grad(&self.scene, &ws.pred, k, pose, rho)
+            };
             if !g0.iter().all(|v| v.is_finite()) {
                 return None;
             }
@@ -646,6 +677,7 @@ impl Controller {
             ws.g_prev[k] = g0;
             ws.gz[k] = g0;
         }
+        ws.grad_cached = false;
         // adjoint gradient
         let mut lam = [0.0; NX_MAX];
         let mut lam_next = [0.0; NX_MAX];
@@ -789,11 +821,18 @@ impl Controller {
                     self.ws.u_try[k][j] = u.clamp(lo[j], hi[j]);
                 }
             }
-            let v = self.value_of(x0, Which::Try);
+            // the full step is usually accepted: evaluate it with gradients, for the next
+            // linearisation
+            let first = alpha == 1.0;
+            let v = self.value_of_impl(x0, Which::Try, first);
             let keep_out = cur.max_pen <= 0.0 && v.max_pen > 0.0;
             if !keep_out && v.merit <= cur.merit + 1e-4 * alpha * slope {
                 self.plan.copy_from_slice(&self.ws.u_try);
                 std::mem::swap(&mut self.ws.z, &mut self.ws.z_try);
+                if first {
+                    std::mem::swap(&mut self.ws.gz, &mut self.ws.gz_try);
+                    self.ws.grad_cached = true;
+                }
                 return Some(v);
             }
             alpha *= 0.5;

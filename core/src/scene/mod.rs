@@ -206,6 +206,8 @@ impl Scene {
         let mut e = T::zero();
         let mut pen = T::zero();
         let mut maxp = f64::NEG_INFINITY;
+        let pose_c = v2(pose.x.val(), pose.y.val());
+        let re = 0.5 * self.body.length.hypot(self.body.width);
         for (o, w) in obstacles.iter().zip(weights) {
             let wo = c.w_obstacle * w;
             let mut eo = charge::polygon_polygon(&ego, o) * (c.lambda_ego * c.lambda_obstacle);
@@ -217,6 +219,15 @@ impl Scene {
                 eo += ep * (q * c.lambda_obstacle);
             }
             e += eo * wo;
+            // bounding circles first: separated circles mean no overlap (the exact SAT depth is
+            // only needed near contact; its sign is all that counts when clear)
+            let oc = (o[0] + o[2]) * 0.5;
+            let ro = 0.5 * (o[2] - o[0]).norm();
+            let gap = (pose_c - oc).norm() - re - ro;
+            if gap > 0.0 {
+                maxp = maxp.max(-gap);
+                continue;
+            }
             let p = penetration(&ego, &o.map(V2::<T>::cst));
             maxp = maxp.max(p.val());
             if p.val() > 0.0 {
