@@ -150,6 +150,8 @@ pub struct Prediction {
     pub weights: Vec<f64>,
     pub n_obs: usize,
     pub n_stages: usize,
+    /// scratch copy of the obstacles being advanced (reused)
+    scratch: Vec<Obstacle>,
 }
 
 impl Prediction {
@@ -160,14 +162,15 @@ impl Prediction {
         self.corners.clear();
         self.weights.clear();
         self.weights.extend(obstacles.iter().map(|o| o.weight));
-        let mut states: Vec<Obstacle> = obstacles.to_vec();
+        self.scratch.clear();
+        self.scratch.extend_from_slice(obstacles);
         for k in 0..=n {
             if k > 0 {
-                for o in states.iter_mut() {
+                for o in self.scratch.iter_mut() {
                     o.advance(t, 4);
                 }
             }
-            self.corners.extend(states.iter().map(|o| o.corners()));
+            self.corners.extend(self.scratch.iter().map(|o| o.corners()));
         }
     }
     #[inline]
