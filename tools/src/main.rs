@@ -1,6 +1,7 @@
 //! `ecam`: emergency collision avoidance and mitigation by APF+MPC — command-line tool.
 
 mod campaign;
+mod cases;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -137,6 +138,16 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// The paper's case studies I–III: protection on/off and the HJ-comparison states, with
+    /// trajectory and input-vs-time plots, into a report directory.
+    Cases {
+        /// Write cases.md and the plots into this directory.
+        #[arg(long, value_name = "DIR", default_value = "out/cases")]
+        report: PathBuf,
+        /// The networks folder holding the case files.
+        #[arg(long, default_value = "networks")]
+        networks: PathBuf,
     },
     /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
     Field {
@@ -681,6 +692,15 @@ fn main() -> ExitCode {
             set,
             quiet,
         ),
+        Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
+            for l in md
+                .lines()
+                .filter(|l| l.starts_with("| protection") || l.starts_with("| HJ") || l.starts_with("## "))
+            {
+                say!("{l}");
+            }
+            say!("wrote {}", report.join("cases.md").display());
+        }),
         Cmd::Bound {
             model,
             scenarios,

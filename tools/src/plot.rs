@@ -486,3 +486,57 @@ where
         .draw()?;
     Ok(())
 }
+
+/// Inputs over time of several runs of one case (Figs. CONINPUT*): one panel per input.
+pub fn plot_inputs_compare(path: &Path, title: &str, case: &Case, runs: &[(&str, &RunResult)]) -> PlotResult {
+    let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_inputs_compare(root, title, case, runs);
+    let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_inputs_compare(root, title, case, runs);
+    with_backend(path, (1200, 500), &draw_svg, &draw_png)
+}
+
+fn draw_inputs_compare<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    case: &Case,
+    runs: &[(&str, &RunResult)],
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    let model = case.model();
+    let names = model.input_names();
+    let (b_lo, b_hi) = model.input_bounds();
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let parts = root.split_evenly((1, 2));
+    let colours = [BLUE, RED, RGBColor(0, 150, 0), MAGENTA];
+    let t_end = runs
+        .iter()
+        .filter_map(|(_, r)| r.samples.last().map(|s| s.t + r.dt))
+        .fold(0.1, f64::max);
+    for j in 0..2 {
+        let (lo, hi) = (b_lo[j] * 1.05, b_hi[j] * 1.05);
+        let mut c = ChartBuilder::on(&parts[j])
+            .caption(format!("{} vs time", names[j]), ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, lo..hi)?;
+        c.configure_mesh().x_desc("t [s]").y_desc(names[j]).draw()?;
+        for (k, (label, run)) in runs.iter().enumerate() {
+            let col = colours[k % colours.len()];
+            let mut pts = vec![];
+            for s in &run.samples {
+                pts.push((s.t, s.u[j]));
+                pts.push((s.t + run.dt, s.u[j]));
+            }
+            c.draw_series(LineSeries::new(pts, col.stroke_width(2)))?
+                .label(*label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+        }
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    Ok(())
+}

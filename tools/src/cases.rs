@@ -1,0 +1,78 @@
+//! The paper's case studies I–III (section III.B): the protection on/off comparison and the
+//! APF+MPC side of the comparison with HJ reachability, with trajectory and input plots
+//! (Figs. PTON*, PTOFF*, COMPHJ*, CONINPUT*).
+
+use crate::plot;
+use ecam_core::scenario::{self, Case, Protection};
+use ecam_core::sim::RunResult;
+use std::path::Path;
+
+/// (label, protection-comparison file, HJ-comparison file, the paper's words on our side).
+pub const CASES: [(&str, &str, &str, &str); 3] = [
+    (
+        "I",
+        "highway-3lane/case-i.toml",
+        "highway-3lane/case-i-hj.toml",
+        "HJ comparison: the ego first turns right to get space to decelerate, then turns left and avoids the collision. Protection comparison: in both modes the ego turns right and decelerates, then turns left and hits the obstacle; with protection on it keeps turning left from 0.3 s to 0.6 s instead of oscillating.",
+    ),
+    (
+        "II",
+        "highway-2lane/case-ii.toml",
+        "highway-2lane/case-ii-hj.toml",
+        "HJ comparison: the ego accelerates to overtake obstacle two, turns right to avoid obstacle one, then left to avoid the roadside. Protection comparison: in both modes the ego decelerates until it hits obstacle one; from 0.2 s to 0.35 s it turns left with protection on and right with it off.",
+    ),
+    (
+        "III",
+        "intersection/case-iii.toml",
+        "intersection/case-iii-hj.toml",
+        "HJ comparison: the ego decelerates to make a U-turn, then accelerates to avoid a rear-end collision; the turning rate stays at its maximum. Protection comparison: in both modes the ego decelerates until it hits the left avoidance area; from 0.35 s to 0.45 s it turns left with protection on and right with it off.",
+    ),
+];
+
+fn load(networks: &Path, rel: &str) -> Result<Case, String> {
+    let p = networks.join(rel);
+    let mut v = scenario::load(&p).map_err(|e| e.to_string())?;
+    if v.is_empty() {
+        return Err(format!("{}: no case", p.display()));
+    }
+    Ok(v.swap_remove(0))
+}
+
+fn outcome(r: &RunResult) -> String {
+    r.outcome.summary()
+}
+
+/// Run the case studies, write plots and `cases.md` into `dir`; returns the Markdown.
+pub fn run(networks: &Path, dir: &Path) -> Result<String, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut md = String::from("# Case studies I–III (paper section III.B)\n\nProduced by `ecam cases`. The HJ-reachability trajectories of Figs. COMPHJ1–3 come with the baselines (not yet implemented); here is the APF+MPC side. Case IV (cooperative control) is in docs/cooperative.md.\n\n");
+    for (label, pc, hj, words) in CASES {
+        let base = load(networks, pc)?;
+        let on = base.clone().with_protection(Protection::On);
+        let off = base.clone().with_protection(Protection::Off);
+        let r_on = on.run().map_err(|e| format!("Case {label}: {e}"))?;
+        let r_off = off.run().map_err(|e| format!("Case {label}: {e}"))?;
+        let hjc = load(networks, hj)?;
+        let r_hj = hjc.run().map_err(|e| format!("Case {label}: {e}"))?;
+        let f_on = format!("case-{}-protection-on.png", label.to_lowercase());
+        let f_off = format!("case-{}-protection-off.png", label.to_lowercase());
+        let f_hj = format!("case-{}-apf-mpc.png", label.to_lowercase());
+        let f_in = format!("case-{}-inputs.png", label.to_lowercase());
+        plot::plot_run(&dir.join(&f_on), &on, &r_on).map_err(|e| e.to_string())?;
+        plot::plot_run(&dir.join(&f_off), &off, &r_off).map_err(|e| e.to_string())?;
+        plot::plot_run(&dir.join(&f_hj), &hjc, &r_hj).map_err(|e| e.to_string())?;
+        plot::plot_inputs_compare(
+            &dir.join(&f_in),
+            &format!("Case {label}: control inputs, protection on vs off"),
+            &on,
+            &[("protection on", &r_on), ("protection off", &r_off)],
+        )
+        .map_err(|e| e.to_string())?;
+        md += &format!("## Case {label}\n\nThe paper: {words}\n\n");
+        md += &format!("| run | file | outcome |\n|---|---|---|\n| protection on | `{pc}` | {} |\n| protection off | `{pc}` | {} |\n| HJ-comparison states (protection on) | `{hj}` | {} |\n\n", outcome(&r_on), outcome(&r_off), outcome(&r_hj));
+        md +=
+            &format!("![protection on]({f_on})\n\n![protection off]({f_off})\n\n![HJ-comparison states]({f_hj})\n\n![inputs]({f_in})\n\n");
+    }
+    std::fs::write(dir.join("cases.md"), &md).map_err(|e| format!("{}: {e}", dir.display()))?;
+    Ok(md)
+}
