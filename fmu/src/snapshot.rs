@@ -180,6 +180,7 @@ impl Snapshot {
             w.bools(&m.hk_valid);
             w.arrays(&m.pose_prev);
             w.arrays(&m.g_prev);
+            w.b(m.mitigating);
         }
         w.f64s(&self.z);
         w.0
@@ -225,6 +226,7 @@ impl Snapshot {
                 hk_valid: r.bools()?,
                 pose_prev: r.arrays()?,
                 g_prev: r.arrays()?,
+                mitigating: r.b()?,
             })
         } else {
             None
@@ -285,6 +287,7 @@ mod tests {
                 hk_valid: vec![true, false, true, true],
                 pose_prev: vec![[1.0, 2.0, 3.0]; 4],
                 g_prev: vec![[4.0, 5.0, 6.0]; 4],
+                mitigating: true,
             }),
             z: vec![],
         };

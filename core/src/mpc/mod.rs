@@ -123,6 +123,9 @@ pub struct ControllerMemory {
     pub hk_valid: Vec<bool>,
     pub pose_prev: Vec<[f64; 3]>,
     pub g_prev: Vec<[f64; 3]>,
+    /// Mitigation mode (no collision-free plan found; the mitigation penalty weight in force).
+    #[serde(default)]
+    pub mitigating: bool,
 }
 
 /// Preallocated buffers of one controller.
@@ -167,6 +170,8 @@ struct PlanValue {
     energy: f64,
     energy1: f64,
     max_pen: f64,
+    /// first stage with a predicted collision (N + 1 when none)
+    first_hit: usize,
 }
 
 /// The APF+MPC controller of one ego vehicle.
@@ -182,6 +187,10 @@ pub struct Controller {
     has_plan: bool,
     /// whether the last step's plan predicted a collision
     collision_predicted: bool,
+    /// mitigation mode: no collision-free plan found, the penalty weight is the mitigation one
+    mitigating: bool,
+    /// the collision-penalty weight in force
+    rho: f64,
     scale: [f64; NU],
     center: [f64; NU],
 }
@@ -195,6 +204,7 @@ impl Controller {
         let nv = n * NU;
         let (lo, hi) = model.input_bounds();
         let scale = [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])];
+        let rho0 = settings.penalty_weight;
         let center = [0.5 * (hi[0] + lo[0]), 0.5 * (hi[1] + lo[1])];
         let scene = Scene {
             body,
@@ -235,6 +245,8 @@ impl Controller {
             plan: vec![[0.0; NU]; n],
             has_plan: false,
             collision_predicted: false,
+            mitigating: false,
+            rho: rho0,
             scale,
             center,
         })
@@ -290,6 +302,7 @@ impl Controller {
             hk_valid: self.ws.hk_valid.clone(),
             pose_prev: self.ws.pose_prev.clone(),
             g_prev: self.ws.g_prev.clone(),
+            mitigating: self.mitigating,
         }
     }
 
@@ -314,6 +327,12 @@ impl Controller {
         self.ws.hk_valid.copy_from_slice(&m.hk_valid);
         self.ws.pose_prev.copy_from_slice(&m.pose_prev);
         self.ws.g_prev.copy_from_slice(&m.g_prev);
+        self.mitigating = m.mitigating;
+        self.rho = if m.mitigating {
+            self.settings.mitigation_weight
+        } else {
+            self.settings.penalty_weight
+        };
         Ok(())
     }
 
@@ -321,6 +340,8 @@ impl Controller {
     pub fn reset(&mut self) {
         self.has_plan = false;
         self.collision_predicted = false;
+        self.mitigating = false;
+        self.rho = self.settings.penalty_weight;
         self.ws.mu = 1e-6;
         self.ws.hk_valid.fill(false);
     }
@@ -422,58 +443,34 @@ impl Controller {
         let mut best = self.value_of(x0, Which::Plan);
         // multi-start on a cold start and when a collision is newly predicted (once the
         // extremes did not help, repeating them every step would only cost time)
-        if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && !self.collision_predicted)) {
+        if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && (!self.collision_predicted || self.mitigating))) {
             best = self.multi_start(x0, best);
         }
 
-        let mut status = SolveStatus::IterationLimit;
-        let mut iters = 0;
-        let mut cur = best;
-        for it in 0..self.settings.max_iter {
-            iters = it + 1;
-            let lin = self.linearise(x0);
-            let Some(pg) = lin else {
-                status = SolveStatus::Stalled;
-                break;
-            };
-            if pg < self.settings.tol {
-                status = SolveStatus::Converged;
-                iters = it;
-                break;
-            }
-            match self.qp_step() {
-                Some(dd) => dd,
-                None => {
-                    status = SolveStatus::Stalled;
-                    break;
-                }
-            };
-            match self.line_search(x0, cur) {
-                Some(v) => {
-                    let rel = (cur.merit - v.merit).abs() / (1.0 + cur.merit.abs());
-                    if std::env::var_os("ECAM_TRACE").is_some() {
-                        eprintln!(
-                            "  it {it}: pg {pg:.3e} merit {:.9e} -> {:.9e} rel {rel:.2e} mu {:.1e} pen {:.3}",
-                            cur.merit, v.merit, self.ws.mu, v.max_pen
-                        );
-                    }
-                    cur = v;
-                    self.ws.mu = (self.ws.mu / 3.0).max(1e-6);
-                    if rel < REL_TOL {
-                        status = SolveStatus::Converged;
-                        break;
-                    }
-                }
-                None => {
-                    self.ws.mu = (self.ws.mu * 10.0).min(1e6);
-                    status = SolveStatus::Stalled;
-                    break;
-                }
-            }
-            if self.settings.time_limit > 0.0 && t0.elapsed().as_secs_f64() > self.settings.time_limit {
-                status = SolveStatus::TimeLimit;
-                break;
-            }
+        // Mitigation (our addition, see MpcSettings::mitigation_weight): while no
+        // collision-free plan is found, the collision penalty would only minimise the depth of
+        // the predicted overlap, which drowns the energy that decides where the car is hit; so
+        // once the full-penalty solve still predicts a collision, the plan is optimised again
+        // with the mitigation weight — the paper's energy, whose driver charge protects the
+        // driver. The mode sticks while collisions stay predicted; a collision-free plan (from
+        // the multi-start, or found by the solve) ends it.
+        // Only an imminent collision (within `mitigation_horizon`) counts: one predicted late
+        // in the horizon may vanish as the obstacles' inputs change.
+        let (dt, mh) = (self.settings.dt, self.settings.mitigation_horizon);
+        let imminent = move |v: &PlanValue| v.max_pen > 0.0 && (v.first_hit as f64) * dt <= mh + 1e-9;
+        if self.mitigating && !imminent(&best) {
+            self.set_mitigating(false);
+            best = self.value_of(x0, Which::Plan);
+        }
+        let (mut status, mut iters, mut cur) = self.sqp(x0, best, t0);
+        let mitigation_lower = self.settings.mitigation_weight < self.settings.penalty_weight;
+        if !self.mitigating && mitigation_lower && imminent(&cur) && status != SolveStatus::TimeLimit {
+            self.set_mitigating(true);
+            let start = self.value_of(x0, Which::Plan);
+            let (s2, i2, c2) = self.sqp(x0, start, t0);
+            status = s2;
+            iters += i2;
+            cur = c2;
         }
 
         // Safety net: never hand out NaN.
@@ -507,6 +504,77 @@ impl Controller {
         })
     }
 
+    /// SQP iterations from the current plan with value `start`.
+    fn sqp(&mut self, x0: &[f64], start: PlanValue, t0: Instant) -> (SolveStatus, usize, PlanValue) {
+        let mut status = SolveStatus::IterationLimit;
+        let mut iters = 0;
+        let mut cur = start;
+        for it in 0..self.settings.max_iter {
+            iters = it + 1;
+            let lin = self.linearise(x0);
+            let Some(pg) = lin else {
+                status = SolveStatus::Stalled;
+                break;
+            };
+            if pg < self.settings.tol {
+                status = SolveStatus::Converged;
+                iters = it;
+                break;
+            }
+            if self.qp_step().is_none() {
+                status = SolveStatus::Stalled;
+                break;
+            }
+            match self.line_search(x0, cur) {
+                Some(v) => {
+                    let rel = (cur.merit - v.merit).abs() / (1.0 + cur.merit.abs());
+                    if std::env::var_os("ECAM_TRACE").is_some() {
+                        eprintln!(
+                            "  it {it}: pg {pg:.3e} merit {:.9e} -> {:.9e} rel {rel:.2e} mu {:.1e} pen {:.3} rho {}",
+                            cur.merit, v.merit, self.ws.mu, v.max_pen, self.rho
+                        );
+                    }
+                    cur = v;
+                    self.ws.mu = (self.ws.mu / 3.0).max(1e-6);
+                    if rel < REL_TOL {
+                        status = SolveStatus::Converged;
+                        break;
+                    }
+                }
+                None => {
+                    self.ws.mu = (self.ws.mu * 10.0).min(1e6);
+                    status = SolveStatus::Stalled;
+                    break;
+                }
+            }
+            if self.settings.time_limit > 0.0 && t0.elapsed().as_secs_f64() > self.settings.time_limit {
+                status = SolveStatus::TimeLimit;
+                break;
+            }
+        }
+        (status, iters, cur)
+    }
+
+    /// Enter or leave mitigation: the penalty weight changes, so the curvature memory (which
+    /// includes the penalty's) is reseeded.
+    fn set_mitigating(&mut self, on: bool) {
+        if self.mitigating != on {
+            self.mitigating = on;
+            self.rho = if on {
+                self.settings.mitigation_weight
+            } else {
+                self.settings.penalty_weight
+            };
+            self.ws.hk_valid.fill(false);
+            self.ws.grad_cached = false;
+        }
+    }
+
+    /// Whether the controller is in mitigation mode (no collision-free plan found).
+    pub fn mitigating(&self) -> bool {
+        self.mitigating
+    }
+
     /// Rollout of `which` plan into the corresponding state buffer, and its value.
     fn value_of(&mut self, x0: &[f64], which: Which) -> PlanValue {
         self.value_of_impl(x0, which, false)
@@ -527,30 +595,35 @@ impl Controller {
             let (head, tail) = z.split_at_mut((k + 1) * nx);
             self.model.euler_step(&head[k * nx..], &u[k], dt, &mut tail[..nx]);
         }
-        let rho = self.settings.penalty_weight;
+        let rho = self.rho;
+        let rho_road = self.settings.penalty_weight;
         let mut merit = 0.0;
         let mut energy = 0.0;
         let mut energy1 = 0.0;
         let mut max_pen = f64::NEG_INFINITY;
+        let mut first_hit = n + 1;
         for k in 1..=n {
             let zk = &z[k * nx..];
-            let (e, pen, mp) = if grad {
+            let (e, pen, mp, pen_road) = if grad {
                 let p = Pose::new(Dual3::var(zk[0], 0), Dual3::var(zk[1], 1), Dual3::var(zk[2], 2));
                 let ev = self.scene.eval(p, self.ws.pred.stage(k), &self.ws.pred.weights);
-                self.ws.gz_try[k] = (ev.energy + ev.penalty * rho).g;
-                (ev.energy.v, ev.penalty.v, ev.max_penetration)
+                self.ws.gz_try[k] = (ev.energy + (ev.penalty - ev.penalty_road) * rho + ev.penalty_road * rho_road).g;
+                (ev.energy.v, ev.penalty.v - ev.penalty_road.v, ev.max_penetration, ev.penalty_road.v)
             } else {
                 let ev = self
                     .scene
                     .eval(Pose::new(zk[0], zk[1], zk[2]), self.ws.pred.stage(k), &self.ws.pred.weights);
-                (ev.energy, ev.penalty, ev.max_penetration)
+                (ev.energy, ev.penalty - ev.penalty_road, ev.max_penetration, ev.penalty_road)
             };
-            merit += e + rho * pen;
+            merit += e + rho * pen + rho_road * pen_road;
             energy += e;
             if k == 1 {
                 energy1 = e;
             }
             max_pen = max_pen.max(mp);
+            if mp > 0.0 && first_hit > n {
+                first_hit = k;
+            }
         }
         let w = self.settings.input_weight;
         for uk in u.iter() {
@@ -567,6 +640,7 @@ impl Controller {
             energy,
             energy1,
             max_pen,
+            first_hit,
         }
     }
 
@@ -626,7 +700,8 @@ impl Controller {
         let n = self.settings.horizon;
         let nv = n * NU;
         let dt = self.settings.dt;
-        let rho = self.settings.penalty_weight;
+        let rho = self.rho;
+        let rho_road = self.settings.penalty_weight;
         let ws = &mut self.ws;
         ws.z[..nx].copy_from_slice(x0);
         for k in 0..n {
@@ -648,7 +723,7 @@ impl Controller {
             let g0 = if ws.grad_cached {
                 ws.gz[k]
             } else {
-                stage_grad(&self.scene, &ws.pred, k, pose, rho)
+                stage_grad(&self.scene, &ws.pred, k, pose, (rho, rho_road))
             };
             if !g0.iter().all(|v| v.is_finite()) {
                 return None;
@@ -662,7 +737,7 @@ impl Controller {
                     let h = 1e-6 * (1.0 + pose[i].abs()).min(10.0);
                     let mut p = pose;
                     p[i] += h;
-                    let gi = stage_grad(&self.scene, &ws.pred, k, p, rho);
+                    let gi = stage_grad(&self.scene, &ws.pred, k, p, (rho, rho_road));
                     for j in 0..3 {
                         hm[j * 3 + i] = (gi[j] - g0[j]) / h;
                     }
@@ -856,12 +931,13 @@ fn better(a: &PlanValue, b: &PlanValue) -> bool {
     }
 }
 
-/// Gradient of stage k's merit (energy + ρ·penalty) w.r.t. the pose, by forward-mode AD.
+/// Gradient of stage k's merit (energy + ρ·obstacle penalty + ρ_road·road penalty) w.r.t.
+/// the pose, by forward-mode AD.
 #[inline]
-fn stage_grad(scene: &Scene, pred: &Prediction, k: usize, pose: [f64; 3], rho: f64) -> [f64; 3] {
+fn stage_grad(scene: &Scene, pred: &Prediction, k: usize, pose: [f64; 3], (rho, rho_road): (f64, f64)) -> [f64; 3] {
     let p = Pose::new(Dual3::var(pose[0], 0), Dual3::var(pose[1], 1), Dual3::var(pose[2], 2));
     let ev = scene.eval(p, pred.stage(k), &pred.weights);
-    let m = ev.energy + ev.penalty * rho;
+    let m = ev.energy + (ev.penalty - ev.penalty_road) * rho + ev.penalty_road * rho_road;
     m.g
 }
 

@@ -43,6 +43,14 @@ pub struct MpcSettings {
     /// Weight ρ of the collision penalty ρ·Σ depth² (m⁻²) added to the energy: the paper's
     /// energy is finite when charges cross, so collision is penalised explicitly.
     pub penalty_weight: f64,
+    /// The obstacle-collision penalty weight once no collision-free plan is found and the
+    /// collision is imminent (mitigation mode, our addition; leaving the road stays penalised
+    /// by `penalty_weight`). 0 leaves the paper's energy alone to decide where the predicted
+    /// collision happens, instead of minimising the overlap's depth. The default equals
+    /// `penalty_weight`: the mode is off (see docs/performance.md for what it measured).
+    pub mitigation_weight: f64,
+    /// Mitigation starts only when the first predicted collision is at most this far ahead (s).
+    pub mitigation_horizon: f64,
     /// Regularisation weight on the inputs, scaled by their ranges: Σ w·(u/u_range)².
     /// Small: it only makes inputs without effect on the horizon's energy well defined.
     pub input_weight: f64,
@@ -64,6 +72,8 @@ impl Default for MpcSettings {
             time_limit: 0.0,
             tol: 1e-4,
             penalty_weight: 1e3,
+            mitigation_weight: 1e3,
+            mitigation_horizon: 0.5,
             input_weight: 1e-4,
             multi_start: true,
             qp: QpBackend::Boxqp,
@@ -106,6 +116,12 @@ impl MpcSettings {
         }
         if !(self.penalty_weight >= 0.0 && self.penalty_weight.is_finite()) {
             return err("penalty_weight", self.penalty_weight.to_string(), "must be >= 0");
+        }
+        if !(self.mitigation_weight >= 0.0 && self.mitigation_weight.is_finite()) {
+            return err("mitigation_weight", self.mitigation_weight.to_string(), "must be >= 0");
+        }
+        if !(self.mitigation_horizon >= 0.0 && self.mitigation_horizon.is_finite()) {
+            return err("mitigation_horizon", self.mitigation_horizon.to_string(), "must be >= 0 s");
         }
         if !(self.input_weight >= 0.0 && self.input_weight.is_finite()) {
             return err("input_weight", self.input_weight.to_string(), "must be >= 0");
@@ -153,6 +169,8 @@ impl MpcSettingsBuilder {
     setter!(tol, f64);
     setter!(penalty_weight, f64);
     setter!(input_weight, f64);
+    setter!(mitigation_weight, f64);
+    setter!(mitigation_horizon, f64);
     setter!(multi_start, bool);
     setter!(qp, QpBackend);
     setter!(charges, ChargeParams);

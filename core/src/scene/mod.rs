@@ -194,6 +194,8 @@ pub struct StageEval<T> {
     pub energy: T,
     /// Collision penalty measure: Σ (penetration depth)² over obstacles and road (m²).
     pub penalty: T,
+    /// The road's part of `penalty` (off-road depth²).
+    pub penalty_road: T,
     /// Largest penetration into an obstacle or off the road (m); ≤ 0 when collision-free.
     pub max_penetration: f64,
 }
@@ -244,6 +246,7 @@ impl Scene {
         StageEval {
             energy: e,
             penalty: pen,
+            penalty_road: pr,
             max_penetration: maxp,
         }
     }
