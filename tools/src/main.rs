@@ -323,7 +323,7 @@ fn cmd_field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<Vec<f6
     if !(t >= 0.0 && t.is_finite()) {
         return Err(format!("--t {t}: must be a finite time >= 0"));
     }
-    if cells < 10 || cells > 4000 {
+    if !(10..=4000).contains(&cells) {
         return Err(format!("--cells {cells}: must be in 10..=4000"));
     }
     let ext = match extent {
