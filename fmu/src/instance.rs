@@ -607,6 +607,17 @@ impl Instance {
                 });
             }
         }
+        for o in &ix.others {
+            if self.bools[o[6]] {
+                obs.push(Obstacle {
+                    state: [self.reals[o[0]], self.reals[o[1]], self.reals[o[2]], self.reals[o[3]]],
+                    inputs: [self.reals[o[4]], self.reals[o[5]]],
+                    length: self.reals[ix.ego_length],
+                    width: self.reals[ix.ego_width],
+                    weight: 1.0,
+                });
+            }
+        }
         (x0, obs)
     }
 
@@ -1134,6 +1145,42 @@ mod tests {
 
     fn vr(kind: FmuKind, name: &str) -> u32 {
         kind.table().by_name(name).map(|v| v.vr).expect("name")
+    }
+
+    /// An active other ego is part of the controller's scene exactly like an obstacle of the
+    /// ego's size with the same state and inputs; an inactive one is ignored.
+    #[test]
+    fn other_egos_enter_the_scene_as_charged_vehicles() {
+        let k = FmuKind::Controller;
+        let ix = k.table().ctrl.clone();
+        let run = |mode: u8| -> (f64, f64) {
+            let (mut i, _) = inst(k);
+            let set = |i: &mut Instance, n: &str, x: f64| assert_eq!(i.set_real(&[vr(k, n)], &[x]), Status::Ok);
+            set(&mut i, "ego.X", 4.0);
+            set(&mut i, "ego.Y", 5.4);
+            set(&mut i, "ego.u", 30.0);
+            let p = if mode == 1 { "other0" } else { "obs0" };
+            set(&mut i, &format!("{p}.X"), 6.0);
+            set(&mut i, &format!("{p}.Y"), 1.8);
+            set(&mut i, &format!("{p}.u"), 30.0);
+            set(&mut i, &format!("{p}.r_in"), 0.1);
+            if mode == 2 {
+                set(&mut i, "obs0.length", 4.5);
+                set(&mut i, "obs0.width", 1.8);
+            }
+            if mode != 0 {
+                assert_eq!(i.set_boolean(&[vr(k, &format!("{p}.active"))], &[true]), Status::Ok);
+            }
+            assert_eq!(i.set_boolean(&[ix.lines[0][0] as u32], &[true]), Status::Ok);
+            assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+            assert_eq!(i.enter_initialization_mode(), Status::Ok);
+            assert_eq!(i.exit_initialization_mode(), Status::Ok);
+            assert_eq!(i.do_step(0.0, 0.05, true), Status::Ok);
+            (i.reals[ix.u[0]], i.reals[ix.energy])
+        };
+        let (alone, other, as_obstacle) = (run(0), run(1), run(2));
+        assert_eq!(other, as_obstacle, "an other ego is an obstacle of the ego's size");
+        assert_ne!(alone.1, other.1, "the other ego's charges change the energy");
     }
 
     #[test]

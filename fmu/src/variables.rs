@@ -11,6 +11,10 @@ use std::sync::OnceLock;
 
 /// Number of obstacle slots of the controller FMU.
 pub const N_OBS: usize = 4;
+/// Number of slots for the other controlled egos (cooperative use): each FMU instance controls
+/// one ego and sees the others, with their current inputs, as charged vehicles of the ego's
+/// size.
+pub const N_OTHER_EGOS: usize = 2;
 /// Number of lane-edge lines that can be given as parameters.
 pub const N_LINES: usize = 4;
 
@@ -131,6 +135,8 @@ pub struct CtrlIdx {
     pub ego: [usize; 6],
     /// per obstacle: X, Y, psi, u, r, a, length, width, weight, active
     pub obs: [[usize; 10]; N_OBS],
+    /// per other ego: X, Y, psi, u, r, a, active
+    pub others: [[usize; 7]; N_OTHER_EGOS],
     /// r, a, F_xT, delta
     pub u: [usize; 4],
     /// predicted X, Y, psi, u, v, r
@@ -432,6 +438,40 @@ fn controller_table() -> Table {
             ),
         ];
         ix.obs[o] = r;
+    }
+    for k in 0..N_OTHER_EGOS {
+        let p = format!("other{k}");
+        let r = [
+            b.real_in(format!("{p}.X"), "m", 0.0, ANY, &format!("other ego {k}: position X")),
+            b.real_in(format!("{p}.Y"), "m", 0.0, ANY, &format!("other ego {k}: position Y")),
+            b.real_in(format!("{p}.psi"), "rad", 0.0, ANY, &format!("other ego {k}: heading psi")),
+            b.real_in(format!("{p}.u"), "m/s", 0.0, ANY, &format!("other ego {k}: speed u")),
+            b.real_in(
+                format!("{p}.r_in"),
+                "rad/s",
+                0.0,
+                ANY,
+                &format!("other ego {k}: its current yaw-rate input (connect its controller's u.r), held over the prediction"),
+            ),
+            b.real_in(
+                format!("{p}.a_in"),
+                "m/s2",
+                0.0,
+                ANY,
+                &format!("other ego {k}: its current acceleration input (connect its controller's u.a), held over the prediction"),
+            ),
+            b.push(
+                format!("{p}.active"),
+                Type::Boolean,
+                Causality::Input,
+                Variability::Discrete,
+                None,
+                Start::Boolean(false),
+                ANY,
+                &format!("other ego {k} is present: it is then a charged vehicle of the ego's size in this controller's scene"),
+            ),
+        ];
+        ix.others[k] = r;
     }
     let d = Variability::Discrete;
     ix.u = [
