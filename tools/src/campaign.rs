@@ -94,6 +94,49 @@ pub struct CampaignJson {
     pub jobs: usize,
     pub solve_time: SolveTimeStats,
     pub cases: Vec<CaseResult>,
+    /// The offline upper bound per model (when computed).
+    pub bound: Vec<BoundSummary>,
+}
+
+/// How many cases are avoidable at all (offline search), per scenario, for one model.
+#[derive(Clone, Debug, Serialize)]
+pub struct BoundSummary {
+    pub model: String,
+    /// (scenario, case) pairs the search found avoidable
+    pub avoidable: Vec<(u32, usize)>,
+    pub cases: usize,
+    pub search_time_s: f64,
+}
+
+/// Run the offline avoidability search on every case of the plan's scenarios, per model.
+pub fn bound(plan: &Plan) -> Result<Vec<BoundSummary>, String> {
+    use ecam_core::sim::bound::{search, BoundConfig};
+    let base = load_cases_with(&plan.networks, &plan.scenarios, &plan.overrides)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(plan.jobs.max(1))
+        .build()
+        .map_err(|e| e.to_string())?;
+    let cfg = BoundConfig::default();
+    let mut out = vec![];
+    for &m in &plan.models {
+        let t0 = Instant::now();
+        let found: Vec<Option<(u32, usize)>> = pool.install(|| {
+            base.par_iter()
+                .map(|(id, c)| {
+                    let c = c.clone().with_model(m);
+                    let r = search(&c.model(), &c.body(), &c.road, &c.ego_state(), &c.obstacles(), &c.file.sim, &cfg);
+                    r.avoidable.then_some((*id, c.grid_index.unwrap_or(0)))
+                })
+                .collect()
+        });
+        out.push(BoundSummary {
+            model: m.to_string(),
+            avoidable: found.into_iter().flatten().collect(),
+            cases: base.len(),
+            search_time_s: t0.elapsed().as_secs_f64(),
+        });
+    }
+    Ok(out)
 }
 
 /// What to run.
@@ -286,6 +329,7 @@ pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
             max_ms: times.last().copied().unwrap_or(f64::NAN) * 1e3,
         },
         cases,
+        bound: vec![],
     })
 }
 
@@ -425,6 +469,41 @@ pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path
         }
     }
     // one trajectory plot per scenario (case 0, first model and protection run)
+    if !c.bound.is_empty() {
+        md += "## Offline upper bound: how many cases are avoidable at all\n\n";
+        md += "For every case, `ecam bound` searches without a time limit for any collision-free open-loop input sequence (all three-phase combinations of bound and middle inputs, then fixed-seed random sequences), simulated with the closed loop's plant, obstacles, collision checks and termination rule. A found sequence proves the case avoidable; a miss is evidence, not proof.\n\n";
+        md += "| model | scenario | avoidable | MPC success, on | MPC success on avoidable cases, on | MPC success, off |\n|---|---|---|---|---|---|\n";
+        for b in &c.bound {
+            let mut tot = (0, 0, 0, 0);
+            for id in c
+                .runs
+                .first()
+                .map(|r| r.scenarios.iter().map(|s| s.id).collect::<Vec<_>>())
+                .unwrap_or_default()
+            {
+                let av: Vec<usize> = b.avoidable.iter().filter(|(s, _)| *s == id).map(|(_, k)| *k).collect();
+                let sel = |p: &'static str| {
+                    c.cases
+                        .iter()
+                        .filter(move |x| x.scenario == id && x.model == b.model && x.protection == p)
+                };
+                let on = sel("on").filter(|x| x.success).count();
+                let on_av = sel("on").filter(|x| x.success && av.contains(&x.case)).count();
+                let off = sel("off").filter(|x| x.success).count();
+                let n = sel("on").count().max(sel("off").count());
+                tot.0 += av.len();
+                tot.1 += on;
+                tot.2 += on_av;
+                tot.3 += off;
+                md += &format!("| {} | {id} | {}/{n} | {on} | {on_av}/{} | {off} |\n", b.model, av.len(), av.len());
+            }
+            md += &format!(
+                "| {} | **all** | **{}/{}** | {} | {}/{} | {} |\n",
+                b.model, tot.0, b.cases, tot.1, tot.2, tot.0, tot.3
+            );
+        }
+        md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability.\n\n";
+    }
     md += "## Trajectories (case 0 of each scenario)\n\n";
     let base = load_cases(
         networks,

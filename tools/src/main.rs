@@ -79,6 +79,9 @@ enum Cmd {
         /// (repeatable; dotted paths as in scenario grids).
         #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
         set: Vec<(String, f64)>,
+        /// Skip the offline upper bound (how many cases are avoidable at all).
+        #[arg(long)]
+        no_bound: bool,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -398,6 +401,7 @@ fn cmd_campaign(
     jobs: Option<usize>,
     networks: &Path,
     overrides: Vec<(String, f64)>,
+    no_bound: bool,
     quiet: bool,
 ) -> Result<(), String> {
     if let Some(q) = q {
@@ -415,7 +419,10 @@ fn cmd_campaign(
         progress: !quiet,
         overrides,
     };
-    let out = campaign::run(&plan)?;
+    let mut out = campaign::run(&plan)?;
+    if !no_bound {
+        out.bound = campaign::bound(&plan)?;
+    }
     for r in &out.runs {
         let per: Vec<String> = r
             .scenarios
@@ -433,6 +440,20 @@ fn cmd_campaign(
             r.cases,
             r.driver_collision_rate,
             per.join(" ")
+        );
+    }
+    for b in &out.bound {
+        let on_av = out
+            .cases
+            .iter()
+            .filter(|c| c.model == b.model && c.protection == "on" && c.success && b.avoidable.contains(&(c.scenario, c.case)))
+            .count();
+        say!(
+            "{} model: {}/{} cases avoidable at all (offline search, {:.1} s); the MPC (protection on) solved {on_av} of them",
+            b.model,
+            b.avoidable.len(),
+            b.cases,
+            b.search_time_s
         );
     }
     say!(
@@ -679,6 +700,7 @@ fn main() -> ExitCode {
             jobs,
             networks,
             set,
+            no_bound,
             quiet,
         } => cmd_campaign(
             &model,
@@ -690,6 +712,7 @@ fn main() -> ExitCode {
             jobs,
             &networks,
             set,
+            no_bound,
             quiet,
         ),
         Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
