@@ -45,7 +45,7 @@ fn outcome(r: &RunResult) -> String {
 /// Run the case studies, write plots and `cases.md` into `dir`; returns the Markdown.
 pub fn run(networks: &Path, dir: &Path) -> Result<String, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut md = String::from("# Case studies I–III (paper section III.B)\n\nProduced by `ecam cases`. The HJ-reachability trajectories of Figs. COMPHJ1–3 come with the baselines (not yet implemented); here is the APF+MPC side. Case IV (cooperative control) is in docs/cooperative.md.\n\n");
+    let mut md = String::from("# Case studies I–IV (paper section III.B)\n\nProduced by `ecam cases`. The HJ-reachability trajectories of Figs. COMPHJ1–3 come with the baselines (not yet implemented); here is the APF+MPC side.\n\n");
     for (label, pc, hj, words) in CASES {
         let base = load(networks, pc)?;
         let on = base.clone().with_protection(Protection::On);
@@ -73,6 +73,17 @@ pub fn run(networks: &Path, dir: &Path) -> Result<String, String> {
         md +=
             &format!("![protection on]({f_on})\n\n![protection off]({f_off})\n\n![HJ-comparison states]({f_hj})\n\n![inputs]({f_in})\n\n");
     }
+    // Case IV: Case II with obstacle two controlled too (cooperative MPC)
+    let single = load(networks, "highway-2lane/case-ii.toml")?;
+    let r_single = single.run().map_err(|e| format!("Case IV: {e}"))?;
+    let coop = load(networks, "highway-2lane/case-iv.toml")?;
+    let r_coop = ecam_core::mpc::coop::run_cooperative(&coop).map_err(|e| format!("Case IV: {e}"))?;
+    md += "## Case IV (cooperative control)\n\nThe paper: controlling obstacle vehicle two too, the collision that is inevitable with one controlled ego is avoided. `networks/highway-2lane/case-iv.toml` (docs/cooperative.md).\n\n| run | outcome |\n|---|---|\n";
+    md += &format!("| one controlled ego (`case-ii.toml`) | {} |\n", outcome(&r_single));
+    for (i, o) in r_coop.outcomes.iter().enumerate() {
+        md += &format!("| cooperative, ego {i} | {} |\n", o.summary());
+    }
+    md += "\n";
     std::fs::write(dir.join("cases.md"), &md).map_err(|e| format!("{}: {e}", dir.display()))?;
     Ok(md)
 }

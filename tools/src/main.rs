@@ -142,8 +142,9 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
-    /// The paper's case studies I–III: protection on/off and the HJ-comparison states, with
-    /// trajectory and input-vs-time plots, into a report directory.
+    /// The paper's case studies I–IV: protection on/off and the HJ-comparison states, with
+    /// trajectory and input-vs-time plots, and Case IV's cooperative run, into a report
+    /// directory.
     Cases {
         /// Write cases.md and the plots into this directory.
         #[arg(long, value_name = "DIR", default_value = "out/cases")]
