@@ -55,6 +55,11 @@ impl EgoBody {
     }
     /// The driver zone as a counter-clockwise polygon in world coordinates.
     pub fn driver_zone(&self, pose: Pose) -> [V2; 4] {
+        self.driver_zone_t(pose)
+    }
+
+    /// [`EgoBody::driver_zone`] for any scalar (for gradients).
+    pub fn driver_zone_t<T: Real>(&self, pose: Pose<T>) -> [V2<T>; 4] {
         let (hl, hw) = (0.5 * self.length, 0.5 * self.width);
         let [sx, sy] = self.driver_seat;
         let [zx, zy] = self.driver_zone_half;
@@ -88,6 +93,15 @@ pub struct ChargeParams {
     /// Zero-potential distance d0 of infinite and semi-infinite line charges (m). It only
     /// shifts the energy by a constant and does not change the optimum.
     pub d0_road: f64,
+    /// Extra collision penalty on the overlap of an obstacle with the driver zone, per coulomb
+    /// of Q (our extension of the paper's protection to the collision penalty; 0 = off): with
+    /// protection on, an overlap that reaches the driver zone costs Q·driver_penalty·depth²
+    /// more (times the MPC's penalty weight), so an unavoidable collision is pushed away from
+    /// the driver. Without it the depth penalty, not the energy, decides where an unavoidable
+    /// collision happens, and the driver charge has no measurable effect (docs/performance.md).
+    /// Off by default: with it, Case I's first move is to the left, not to the right as in the
+    /// paper.
+    pub driver_penalty: f64,
 }
 
 impl Default for ChargeParams {
@@ -100,6 +114,7 @@ impl Default for ChargeParams {
             w_obstacle: 1.0,
             w_road: 1.0,
             d0_road: 20.0,
+            driver_penalty: 0.0,
         }
     }
 }
@@ -233,10 +248,18 @@ impl Scene {
                 maxp = maxp.max(-gap);
                 continue;
             }
-            let p = penetration(&ego, &o.map(V2::<T>::cst));
+            let oc = o.map(V2::<T>::cst);
+            let p = penetration(&ego, &oc);
             maxp = maxp.max(p.val());
             if p.val() > 0.0 {
                 pen += p * p;
+                if q > 0.0 && c.driver_penalty > 0.0 {
+                    let dz = self.body.driver_zone_t(pose);
+                    let pd = penetration(&dz, &oc);
+                    if pd.val() > 0.0 {
+                        pen += pd * pd * (q * c.driver_penalty);
+                    }
+                }
             }
         }
         let (er, pr, mr) = self.road.eval(&ego, seat, c);

@@ -183,3 +183,32 @@ fn polylines_are_simplified_within_tolerance_and_windowed() {
     // on-road/off-road agrees with the true circle away from it
     assert!(road.on_road(v2(20.0, 20.0)) != road.on_road(v2(35.0, 5.0)));
 }
+
+#[test]
+fn the_driver_zone_penalty_applies_only_to_overlaps_reaching_the_driver() {
+    let mk = |dp: f64, q: f64| Scene {
+        body: EgoBody::default(),
+        charges: ChargeParams {
+            q_driver: q,
+            driver_penalty: dp,
+            ..ChargeParams::default()
+        },
+        road: Road::default(),
+    };
+    // an obstacle overlapping the ego's front-left corner (the driver's side) …
+    let left = [Obb::new(Pose::new(2.5, 1.5, 0.0), 4.5, 1.8).corners()];
+    // … and one overlapping the rear-right corner, away from the driver
+    let right = [Obb::new(Pose::new(-2.5, -1.5, 0.0), 4.5, 1.8).corners()];
+    let at = Pose::new(0.0, 0.0, 0.0);
+    let base_l = mk(0.0, 3.0).eval(at, &left, &[1.0]).penalty;
+    let with_l = mk(100.0, 3.0).eval(at, &left, &[1.0]).penalty;
+    assert!(with_l > base_l, "{with_l} vs {base_l}");
+    assert_eq!(
+        mk(100.0, 0.0).eval(at, &left, &[1.0]).penalty,
+        mk(0.0, 0.0).eval(at, &left, &[1.0]).penalty
+    );
+    assert_eq!(
+        mk(100.0, 3.0).eval(at, &right, &[1.0]).penalty,
+        mk(0.0, 3.0).eval(at, &right, &[1.0]).penalty
+    );
+}
