@@ -719,7 +719,7 @@ fn main() -> ExitCode {
         Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
             for l in md
                 .lines()
-                .filter(|l| l.starts_with("| protection") || l.starts_with("| HJ") || l.starts_with("## "))
+                .filter(|l| ["| protection", "| HJ", "| one", "| coop", "## "].iter().any(|p| l.starts_with(p)))
             {
                 say!("{l}");
             }
