@@ -283,12 +283,16 @@ impl Case {
     pub fn controller(&self) -> Result<Controller, MpcError> {
         Controller::new(self.model(), self.mpc_settings(), self.body(), self.road.clone())
     }
-    /// Run the closed loop.
+    /// Run the closed loop with the MPC.
     pub fn run(&self) -> Result<RunResult, MpcError> {
         let mut ctrl = self.controller()?;
+        self.run_policy(&mut ctrl)
+    }
+    /// Obstacle `i`'s inputs at time t (the scenario's `inputs`, then its `schedule`).
+    pub fn schedule(&self) -> impl Fn(f64, usize) -> Option<[f64; 2]> {
         let schedules: Vec<Vec<ScheduleEntry>> = self.file.obstacles.iter().map(|o| o.schedule.clone()).collect();
         let base: Vec<[f64; 2]> = self.file.obstacles.iter().map(|o| o.inputs).collect();
-        let schedule = move |t: f64, i: usize| -> Option<[f64; 2]> {
+        move |t: f64, i: usize| -> Option<[f64; 2]> {
             let mut u = base[i];
             for e in &schedules[i] {
                 if t + 1e-9 >= e.t {
@@ -296,8 +300,13 @@ impl Case {
                 }
             }
             Some(u)
-        };
-        sim::run(&mut ctrl, &self.ego_state(), self.obstacles(), &schedule, &self.file.sim)
+        }
+    }
+    /// Run the closed loop with any [`sim::Policy`] (the baselines), on this case's plant,
+    /// obstacles, schedule and termination rule.
+    pub fn run_policy(&self, policy: &mut dyn sim::Policy) -> Result<RunResult, MpcError> {
+        let schedule = self.schedule();
+        sim::run_policy(policy, &self.ego_state(), self.obstacles(), &schedule, &self.file.sim)
     }
 }
 

@@ -11,7 +11,7 @@ pub mod bound;
 use crate::geometry::obb::{area, clip_convex, overlaps};
 use crate::geometry::{Pose, V2};
 use crate::model::{AnyModel, VehicleModel};
-use crate::mpc::{Controller, MpcError};
+use crate::mpc::{Controller, MpcError, StepOutput};
 use crate::scene::{EgoBody, Obstacle, Road};
 use serde::{Deserialize, Serialize};
 
@@ -224,19 +224,66 @@ fn road_index_of(road: &Road, ego: &[V2; 4]) -> Option<usize> {
     None
 }
 
+/// A closed-loop controller the simulator can drive: the MPC ([`Controller`]) and the
+/// baselines (HJ reachability, GA+APF) all implement it, so they run on the same plant, the
+/// same collision checks and the same termination rule.
+pub trait Policy {
+    /// The plant model (the simulator integrates it with RK4 under the returned input).
+    fn model(&self) -> &AnyModel;
+    /// The ego's body (collision checks, driver zone).
+    fn body(&self) -> &EgoBody;
+    /// The road (road departure checks).
+    fn road(&self) -> &Road;
+    /// Control period (s).
+    fn dt(&self) -> f64;
+    /// Decide the input to hold over the next period from the ego state `z` and the obstacles
+    /// (current states and inputs). Fields of [`StepOutput`] a policy has no notion of (cost,
+    /// energy) may be 0; `solve_time` must be measured.
+    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError>;
+}
+
+impl Policy for Controller {
+    fn model(&self) -> &AnyModel {
+        Controller::model(self)
+    }
+    fn body(&self) -> &EgoBody {
+        &self.scene().body
+    }
+    fn road(&self) -> &Road {
+        Controller::road(self)
+    }
+    fn dt(&self) -> f64 {
+        self.settings().dt
+    }
+    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+        Controller::step(self, z, obstacles)
+    }
+}
+
 /// Run the closed loop from the ego state `ego0` with `obstacles` (initial states; their inputs
 /// follow `schedule(t, i)`, which returns obstacle `i`'s inputs at time t).
 pub fn run(
     ctrl: &mut Controller,
+    ego0: &[f64],
+    obstacles: Vec<Obstacle>,
+    schedule: &dyn Fn(f64, usize) -> Option<[f64; 2]>,
+    cfg: &SimConfig,
+) -> Result<RunResult, MpcError> {
+    run_policy(ctrl, ego0, obstacles, schedule, cfg)
+}
+
+/// [`run`] with any [`Policy`].
+pub fn run_policy(
+    ctrl: &mut dyn Policy,
     ego0: &[f64],
     mut obstacles: Vec<Obstacle>,
     schedule: &dyn Fn(f64, usize) -> Option<[f64; 2]>,
     cfg: &SimConfig,
 ) -> Result<RunResult, MpcError> {
     let model: AnyModel = ctrl.model().clone();
-    let body = ctrl.scene().body.clone();
+    let body = ctrl.body().clone();
     let road = ctrl.road().clone();
-    let dt = ctrl.settings().dt;
+    let dt = ctrl.dt();
     let mut z = ego0.to_vec();
     let mut t = 0.0;
     let mut samples = Vec::new();
