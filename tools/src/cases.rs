@@ -83,6 +83,19 @@ pub fn run(networks: &Path, dir: &Path) -> Result<String, String> {
     for (i, o) in r_coop.outcomes.iter().enumerate() {
         md += &format!("| cooperative, ego {i} | {} |\n", o.summary());
     }
+    plot::plot_coop(&dir.join("case-iv-cooperative.png"), &coop, &r_coop).map_err(|e| e.to_string())?;
+    md += "\n![Case IV, cooperative](case-iv-cooperative.png)\n";
+    // the same with |r| <= 1 rad/s, where the manoeuvre has room
+    let r1 = load(networks, "highway-2lane/case-iv-r1.toml")?;
+    let r_single1 = r1.run().map_err(|e| format!("Case IV (r1): {e}"))?;
+    let r_coop1 = ecam_core::mpc::coop::run_cooperative(&r1).map_err(|e| format!("Case IV (r1): {e}"))?;
+    md += "\nWith our default yaw-rate limit |r| ≤ π/4 rad/s the paper's manoeuvre has millimetres of room (docs/cooperative.md). With |r| ≤ 1 rad/s (`case-iv-r1.toml`; the paper states no limits):\n\n| run | outcome |\n|---|---|\n";
+    md += &format!("| one controlled ego | {} |\n", outcome(&r_single1));
+    for (i, o) in r_coop1.outcomes.iter().enumerate() {
+        md += &format!("| cooperative, ego {i} | {} |\n", o.summary());
+    }
+    plot::plot_coop(&dir.join("case-iv-r1-cooperative.png"), &r1, &r_coop1).map_err(|e| e.to_string())?;
+    md += "\n![Case IV with |r| ≤ 1 rad/s, cooperative](case-iv-r1-cooperative.png)\n";
     md += "\n";
     std::fs::write(dir.join("cases.md"), &md).map_err(|e| format!("{}: {e}", dir.display()))?;
     Ok(md)

@@ -540,3 +540,189 @@ where
     }
     Ok(())
 }
+
+/// A cooperative run (paper Figs. MVCC and CONINPUT4): the footprints of every ego (one colour
+/// each) and of the uncontrolled obstacles over time, and every ego's inputs over time.
+pub fn plot_coop(path: &Path, case: &Case, run: &ecam_core::mpc::coop::CoopRunResult) -> PlotResult {
+    let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_coop(root, case, run);
+    let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_coop(root, case, run);
+    with_backend(path, (1200, 900), &draw_svg, &draw_png)
+}
+
+const EGO_COLOURS: [RGBColor; 4] = [BLUE, GREEN, RGBColor(230, 140, 0), CYAN];
+
+fn draw_coop<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, case: &Case, run: &ecam_core::mpc::coop::CoopRunResult) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    let (top, bottom) = root.split_vertically(520);
+    let body = case.body();
+    let k = run.ego_sources.len();
+    let all_obs = case.obstacles();
+    let dims: Vec<(f64, f64)> = run
+        .obstacle_indices
+        .iter()
+        .map(|&i| (all_obs[i].length, all_obs[i].width))
+        .collect();
+    // frames: the samples, then the final states
+    let mut frames: Vec<(Vec<Vec<f64>>, Vec<[f64; 4]>)> = run.samples.iter().map(|s| (s.egos.clone(), s.obstacles.clone())).collect();
+    frames.push((run.final_egos.clone(), run.final_obstacles.clone()));
+    let ego_poly = |z: &[f64]| body.obb(Pose::new(z[0], z[1], z[2])).corners();
+    let obs_poly = |st: &[f64; 4], d: &(f64, f64)| Obb::new(Pose::new(st[0], st[1], st[2]), d.0, d.1).corners();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for (egos, obs) in &frames {
+        let polys = egos
+            .iter()
+            .map(|z| ego_poly(z))
+            .chain(obs.iter().zip(&dims).map(|(s, d)| obs_poly(s, d)));
+        for p in polys.flatten() {
+            x0 = x0.min(p.x);
+            x1 = x1.max(p.x);
+            y0 = y0.min(p.y);
+            y1 = y1.max(p.y);
+        }
+    }
+    for b in &case.road.boundaries {
+        if let Boundary::Line { a, b, .. } = b {
+            if (a[1] - b[1]).abs() < 1e-9 {
+                y0 = y0.min(a[1]);
+                y1 = y1.max(a[1]);
+            }
+        }
+    }
+    let pad = 2.0;
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    let (w, h) = (x1 - x0, y1 - y0);
+    let aspect = 1160.0 / 440.0;
+    let (x0, x1, y0, y1) = if w / h > aspect {
+        let c = 0.5 * (y0 + y1);
+        (x0, x1, c - 0.5 * w / aspect, c + 0.5 * w / aspect)
+    } else {
+        let c = 0.5 * (x0 + x1);
+        (c - 0.5 * h * aspect, c + 0.5 * h * aspect, y0, y1)
+    };
+    let verdict = if run.all_success() {
+        "all egos collision-free".to_string()
+    } else {
+        "collision".to_string()
+    };
+    let mut chart = ChartBuilder::on(&top)
+        .caption(format!("{} — {k} egos, cooperative MPC — {verdict}", case.name), ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("X [m]")
+        .y_desc("Y [m]")
+        .light_line_style(WHITE)
+        .draw()?;
+    for l in road_lines(case, x0, x1, y0, y1) {
+        chart.draw_series(LineSeries::new(l, BLACK.stroke_width(2)))?;
+    }
+    let n = frames.len();
+    let every = n.div_ceil(7).max(1);
+    for (i, (egos, obs)) in frames.iter().enumerate() {
+        let last = i + 1 == n;
+        if i % every != 0 && !last {
+            continue;
+        }
+        let a = 0.15 + 0.45 * (i as f64 / (n.max(2) - 1) as f64);
+        for (e, z) in egos.iter().enumerate() {
+            let c = EGO_COLOURS[e % EGO_COLOURS.len()];
+            let p = ego_poly(z);
+            chart.draw_series(std::iter::once(Polygon::new(
+                p.iter().map(|q| (q.x, q.y)).collect::<Vec<_>>(),
+                c.mix(a).filled(),
+            )))?;
+            if last {
+                chart.draw_series(std::iter::once(PathElement::new(poly_points(&p), c.stroke_width(2))))?;
+            }
+        }
+        for (s, d) in obs.iter().zip(&dims) {
+            let p = obs_poly(s, d);
+            chart.draw_series(std::iter::once(Polygon::new(
+                p.iter().map(|q| (q.x, q.y)).collect::<Vec<_>>(),
+                RED.mix(a).filled(),
+            )))?;
+        }
+    }
+    for e in 0..k {
+        let c = EGO_COLOURS[e % EGO_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                run.samples.iter().map(|s| (s.egos[e][0], s.egos[e][1])),
+                c.mix(0.7),
+            ))?
+            .label(format!(
+                "ego {} centre path and footprints: {}",
+                e + 1,
+                short_coop(&run.outcomes[e])
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(Vec::<(f64, f64)>::new(), RED)))?
+        .label("uncontrolled obstacles (red); darker = later")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    for o in &run.outcomes {
+        if let ecam_core::mpc::coop::EgoOutcome::Collision { contact, .. } = o {
+            chart.draw_series(std::iter::once(Cross::new(
+                (contact[0], contact[1]),
+                8,
+                ShapeStyle::from(&BLACK).filled(),
+            )))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    let model = case.model();
+    let names = model.input_names();
+    let (b_lo, b_hi) = model.input_bounds();
+    let parts = bottom.split_evenly((1, 2));
+    let t_end = run.samples.last().map(|s| s.t + run.dt).unwrap_or(1.0).max(run.dt);
+    for j in 0..2 {
+        let mut c = ChartBuilder::on(&parts[j])
+            .caption(format!("{} vs time", names[j]), ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, (b_lo[j] * 1.05)..(b_hi[j] * 1.05))?;
+        c.configure_mesh().x_desc("t [s]").y_desc(names[j]).draw()?;
+        for e in 0..k {
+            let col = EGO_COLOURS[e % EGO_COLOURS.len()];
+            let mut pts = vec![];
+            for s in &run.samples {
+                pts.push((s.t, s.u[e][j]));
+                pts.push((s.t + run.dt, s.u[e][j]));
+            }
+            c.draw_series(LineSeries::new(pts, col.stroke_width(2)))?
+                .label(format!("ego {}", e + 1))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+        }
+        for b in [b_lo[j], b_hi[j]] {
+            c.draw_series(LineSeries::new(vec![(0.0, b), (t_end, b)], BLACK.mix(0.4)))?;
+        }
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    Ok(())
+}
+
+fn short_coop(o: &ecam_core::mpc::coop::EgoOutcome) -> String {
+    use ecam_core::mpc::coop::EgoOutcome;
+    match o {
+        EgoOutcome::Success { .. } => "success".into(),
+        EgoOutcome::Stopped { t } => format!("stopped at {t:.2} s"),
+        EgoOutcome::Collision { t, driver_zone, .. } => {
+            format!("collision at {t:.2} s{}", if *driver_zone { ", driver zone hit" } else { "" })
+        }
+    }
+}

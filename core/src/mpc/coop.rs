@@ -1712,6 +1712,30 @@ mod tests {
         assert!(r.all_success(), "{:?}", r.outcomes);
     }
 
+    /// The paper's Case IV claim with the yaw-rate limit at 1 rad/s (the paper states no
+    /// limits): one controlled ego collides, two cooperating egos do not.
+    #[test]
+    fn case_iv_with_one_rad_per_s_cooperation_avoids_the_collision() {
+        let case = load("networks/highway-2lane/case-iv-r1.toml");
+        assert_eq!(case.file.unicycle.r_max, 1.0);
+        let single = case.run().expect("single-ego run");
+        assert!(
+            !single.outcome.is_success(),
+            "one controlled ego should collide: {:?}",
+            single.outcome
+        );
+        let r = run_cooperative(&case).expect("case IV runs");
+        assert!(r.all_success(), "{:?}", r.outcomes);
+        // the egos keep apart over the whole run
+        let closest = r
+            .samples
+            .iter()
+            .flat_map(|s| s.ego_distances.iter().copied())
+            .fold(f64::INFINITY, f64::min);
+        eprintln!("Case IV (|r| <= 1): closest ego-ego distance {closest:.3} m");
+        assert!(closest > 0.0);
+    }
+
     /// What Case IV measures now: the single ego collides; with cooperation obstacle one is
     /// avoided (ego one passes under it), and the (later) contact is between the two egos.
     #[test]
