@@ -549,6 +549,9 @@ pub fn plot_coop(path: &Path, case: &Case, run: &ecam_core::mpc::coop::CoopRunRe
     with_backend(path, (1200, 900), &draw_svg, &draw_png)
 }
 
+/// Egos' states and obstacles' states at one instant.
+type Frame = (Vec<Vec<f64>>, Vec<[f64; 4]>);
+
 const EGO_COLOURS: [RGBColor; 4] = [BLUE, GREEN, RGBColor(230, 140, 0), CYAN];
 
 fn draw_coop<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, case: &Case, run: &ecam_core::mpc::coop::CoopRunResult) -> PlotResult
@@ -565,7 +568,7 @@ where
         .map(|&i| (all_obs[i].length, all_obs[i].width))
         .collect();
     // frames: the samples, then the final states
-    let mut frames: Vec<(Vec<Vec<f64>>, Vec<[f64; 4]>)> = run.samples.iter().map(|s| (s.egos.clone(), s.obstacles.clone())).collect();
+    let mut frames: Vec<Frame> = run.samples.iter().map(|s| (s.egos.clone(), s.obstacles.clone())).collect();
     frames.push((run.final_egos.clone(), run.final_obstacles.clone()));
     let ego_poly = |z: &[f64]| body.obb(Pose::new(z[0], z[1], z[2])).corners();
     let obs_poly = |st: &[f64; 4], d: &(f64, f64)| Obb::new(Pose::new(st[0], st[1], st[2]), d.0, d.1).corners();
