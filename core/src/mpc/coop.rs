@@ -285,11 +285,6 @@ impl CoopController {
     }
 
     fn check_inputs<S: AsRef<[f64]>>(&self, x0: &[S], obstacles: &[Obstacle]) -> Result<(), MpcError> {
-        let nx = self.model.nx();
-        let model = match self.model.kind() {
-            crate::model::ModelKind::Unicycle => "unicycle",
-            crate::model::ModelKind::Bicycle => "bicycle",
-        };
         if x0.len() != self.n_egos {
             // MpcError has no variant for the number of egos; this one says what was wrong
             return Err(MpcError::StateLength {
@@ -299,40 +294,9 @@ impl CoopController {
             });
         }
         for x in x0 {
-            let x = x.as_ref();
-            if x.len() != nx {
-                return Err(MpcError::StateLength {
-                    got: x.len(),
-                    want: nx,
-                    model,
-                });
-            }
-            if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(MpcError::StateNotFinite {
-                    index: i,
-                    name: self.model.state_names()[i],
-                    value: *v,
-                });
-            }
+            super::check_state(&self.model, x.as_ref())?;
         }
-        for (i, o) in obstacles.iter().enumerate() {
-            let bad = |field, value: String, why| MpcError::Obstacle {
-                index: i,
-                field,
-                value,
-                why,
-            };
-            if o.state.iter().chain(o.inputs.iter()).any(|v| !v.is_finite()) {
-                return Err(bad("state/inputs", format!("{:?}/{:?}", o.state, o.inputs), "must be finite"));
-            }
-            if !(o.length > 0.0 && o.length.is_finite() && o.width > 0.0 && o.width.is_finite()) {
-                return Err(bad("length/width", format!("{}/{}", o.length, o.width), "must be positive"));
-            }
-            if !(o.weight >= 0.0 && o.weight.is_finite()) {
-                return Err(bad("weight", o.weight.to_string(), "must be finite and >= 0"));
-            }
-        }
-        Ok(())
+        super::check_obstacles(obstacles)
     }
 
     /// One control step for all egos from their states `x0` (one per ego, in order) among the

@@ -361,42 +361,8 @@ impl Controller {
     }
 
     fn check_inputs(&self, x0: &[f64], obstacles: &[Obstacle]) -> Result<(), MpcError> {
-        let nx = self.model.nx();
-        if x0.len() != nx {
-            return Err(MpcError::StateLength {
-                got: x0.len(),
-                want: nx,
-                model: match self.model.kind() {
-                    crate::model::ModelKind::Unicycle => "unicycle",
-                    crate::model::ModelKind::Bicycle => "bicycle",
-                },
-            });
-        }
-        if let Some((i, v)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(MpcError::StateNotFinite {
-                index: i,
-                name: self.model.state_names()[i],
-                value: *v,
-            });
-        }
-        for (i, o) in obstacles.iter().enumerate() {
-            let bad = |field, value: String, why| MpcError::Obstacle {
-                index: i,
-                field,
-                value,
-                why,
-            };
-            if o.state.iter().chain(o.inputs.iter()).any(|v| !v.is_finite()) {
-                return Err(bad("state/inputs", format!("{:?}/{:?}", o.state, o.inputs), "must be finite"));
-            }
-            if !(o.length > 0.0 && o.length.is_finite() && o.width > 0.0 && o.width.is_finite()) {
-                return Err(bad("length/width", format!("{}/{}", o.length, o.width), "must be positive"));
-            }
-            if !(o.weight >= 0.0 && o.weight.is_finite()) {
-                return Err(bad("weight", o.weight.to_string(), "must be finite and >= 0"));
-            }
-        }
-        Ok(())
+        check_state(&self.model, x0)?;
+        check_obstacles(obstacles)
     }
 
     /// One control step: plan from state `x0` among `obstacles` (their current states and
@@ -920,6 +886,51 @@ impl Controller {
 enum Which {
     Plan,
     Try,
+}
+
+/// The state must have the model's length and be finite.
+pub(crate) fn check_state(model: &AnyModel, x: &[f64]) -> Result<(), MpcError> {
+    let nx = model.nx();
+    if x.len() != nx {
+        return Err(MpcError::StateLength {
+            got: x.len(),
+            want: nx,
+            model: match model.kind() {
+                crate::model::ModelKind::Unicycle => "unicycle",
+                crate::model::ModelKind::Bicycle => "bicycle",
+            },
+        });
+    }
+    if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(MpcError::StateNotFinite {
+            index: i,
+            name: model.state_names()[i],
+            value: *v,
+        });
+    }
+    Ok(())
+}
+
+/// Obstacles must have finite states and inputs, positive sizes and non-negative weights.
+pub(crate) fn check_obstacles(obstacles: &[Obstacle]) -> Result<(), MpcError> {
+    for (i, o) in obstacles.iter().enumerate() {
+        let bad = |field, value: String, why| MpcError::Obstacle {
+            index: i,
+            field,
+            value,
+            why,
+        };
+        if o.state.iter().chain(o.inputs.iter()).any(|v| !v.is_finite()) {
+            return Err(bad("state/inputs", format!("{:?}/{:?}", o.state, o.inputs), "must be finite"));
+        }
+        if !(o.length > 0.0 && o.length.is_finite() && o.width > 0.0 && o.width.is_finite()) {
+            return Err(bad("length/width", format!("{}/{}", o.length, o.width), "must be positive"));
+        }
+        if !(o.weight >= 0.0 && o.weight.is_finite()) {
+            return Err(bad("weight", o.weight.to_string(), "must be finite and >= 0"));
+        }
+    }
+    Ok(())
 }
 
 /// A plan is better when it is collision-free and the other is not, or else has lower merit.
