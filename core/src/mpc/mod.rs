@@ -494,12 +494,6 @@ impl Controller {
             match self.line_search(x0, cur) {
                 Some(v) => {
                     let rel = (cur.merit - v.merit).abs() / (1.0 + cur.merit.abs());
-                    if std::env::var_os("ECAM_TRACE").is_some() {
-                        eprintln!(
-                            "  it {it}: pg {pg:.3e} merit {:.9e} -> {:.9e} rel {rel:.2e} mu {:.1e} pen {:.3} rho {}",
-                            cur.merit, v.merit, self.ws.mu, v.max_pen, self.rho
-                        );
-                    }
                     cur = v;
                     self.ws.mu = (self.ws.mu / 3.0).max(1e-6);
                     if rel < REL_TOL {
@@ -827,10 +821,7 @@ impl Controller {
         ws.d[..nv].fill(0.0);
         match self.settings.qp {
             QpBackend::Boxqp => {
-                let (st, qit) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
-                if std::env::var_os("ECAM_TRACE").is_some() {
-                    eprintln!("    boxqp {st:?} after {qit} iterations");
-                }
+                let (st, _) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
                 if st == BoxQpStatus::NotPositiveDefinite {
                     return None;
                 }
