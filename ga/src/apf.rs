@@ -326,3 +326,111 @@ pub fn run_case(case: &Case, cfg: &GaApfConfig) -> Result<GaApfResult, GaApfErro
         run,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ecam_core::scenario;
+    use std::path::Path;
+
+    fn case_i() -> Case {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/highway-3lane/case-i.toml");
+        scenario::load(&p).unwrap().remove(0)
+    }
+
+    #[test]
+    fn neutral_genes_reproduce_apf_mpc_with_protection_on() {
+        // multipliers 10^0 = 1 and Q = the file's 3 C: the candidate is the plain controller
+        let c = case_i();
+        let p = params_of(&c, &[0.0, 0.0, 3.0]);
+        assert_eq!(p.obstacle_weights, vec![1.0]);
+        assert_eq!(p.w_road, 1.0);
+        let a = apply(&c, &p).run().unwrap();
+        let b = c.clone().with_protection(Protection::On).run().unwrap();
+        assert_eq!(a.outcome, b.outcome);
+        assert_eq!(a.samples.len(), b.samples.len());
+        // why the objectives are measured in the reference field: in the candidate's own field,
+        // ten times the weights would give ten times the objectives on the very same path
+        let heavy = apply(&c, &params_of(&c, &[1.0, 1.0, 3.0]));
+        let [f1, f2] = objectives(&c, &a);
+        let [h1, h2] = objectives(&heavy, &a);
+        assert!((h1 - 10.0 * f1).abs() < 1e-9 * h1.abs() && (h2 - 10.0 * f2).abs() < 1e-9 * h2.abs());
+        assert!(f1.is_finite() && f2.is_finite());
+        // f2 is at least the seat potential at the start (the maximum includes t = 0)
+        let mut charges = c.file.mpc.charges.clone();
+        charges.q_driver = 0.0;
+        let scene = Scene {
+            body: c.body(),
+            charges,
+            road: c.road.clone(),
+        };
+        let z = &c.file.ego.state;
+        let pose = Pose::new(z[0], z[1], z[2]);
+        let seat = pose.to_world(v2(scene.body.driver_seat[0], scene.body.driver_seat[1]));
+        let obs: Vec<[V2; 4]> = c.obstacles().iter().map(|o| o.corners()).collect();
+        let p0 = scene.potential_at(seat, &obs, &[1.0]);
+        assert!(f2 >= p0 && p0 > 0.0, "f2 = {f2}, start {p0}");
+    }
+
+    #[test]
+    fn same_seed_and_evaluation_count_give_the_same_result() {
+        let mut c = case_i();
+        c.file.sim.t_max = 1.0; // keep the debug-build test short
+        let cfg = |seed| GaApfConfig {
+            nsga: Config {
+                pop_size: 4,
+                seed,
+                ..Config::default()
+            },
+            budget: Budget::evaluations(6),
+            ..GaApfConfig::default()
+        };
+        let a = run_case(&c, &cfg(7)).unwrap();
+        let b = run_case(&c, &cfg(7)).unwrap();
+        let d = run_case(&c, &cfg(8)).unwrap();
+        assert_eq!(a.evaluations, 6);
+        assert_eq!(a.generations, 0); // 4 initial + 2 of the first generation's 4 offspring
+        assert_eq!(a.chosen, b.chosen);
+        assert_eq!(a.front, b.front);
+        assert_eq!(a.run.outcome, b.run.outcome);
+        assert_ne!(a.chosen.genes, d.chosen.genes);
+        // genes stay in their bounds; the chosen member is on the front
+        for m in &a.front {
+            assert!(m.genes[..2].iter().all(|g| (-1.0..=1.0).contains(g)));
+            assert!((0.0..=10.0).contains(&m.genes[2]));
+        }
+        assert!(a.front.contains(&a.chosen));
+        // no schedule in Case I: the evaluated violation is the reported outcome's
+        assert_eq!(a.chosen.violation, violation(&a.run.outcome));
+    }
+
+    #[test]
+    fn selection_rule_picks_the_compromise() {
+        let ind = |f1: f64, f2: f64| nsga2::Individual {
+            x: vec![f1],
+            eval: Evaluation::feasible(vec![f1, f2]),
+            rank: 0,
+            crowding: 0.0,
+        };
+        // normalised: (0,1), (0.25,0.3), (0.5,0.1), (1,0): distances 1, 0.39, 0.51, 1
+        let f = [ind(0.0, 10.0), ind(1.0, 3.0), ind(2.0, 1.0), ind(4.0, 0.0)];
+        let r: Vec<&nsga2::Individual> = f.iter().collect();
+        assert_eq!(choose(&r), 1);
+        // a tie in distance goes to the smaller f2
+        let g = [ind(0.0, 1.0), ind(1.0, 0.0)];
+        let r: Vec<&nsga2::Individual> = g.iter().collect();
+        assert_eq!(choose(&r), 1);
+        // a single member
+        assert_eq!(choose(&[&f[0]]), 0);
+    }
+
+    #[test]
+    fn the_online_view_drops_later_input_changes_only() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/highway-3lane/scenario-4.toml");
+        let c = scenario::load(&p).unwrap().remove(0);
+        assert!(c.file.obstacles.iter().any(|o| !o.schedule.is_empty()));
+        let v = online_view(&c);
+        assert!(v.file.obstacles.iter().all(|o| o.schedule.is_empty()));
+        assert_eq!(v.obstacles(), c.obstacles());
+    }
+}

@@ -139,6 +139,16 @@ pub fn bound(plan: &Plan) -> Result<Vec<BoundSummary>, String> {
     Ok(out)
 }
 
+/// Which controller `ecam campaign` runs on the cases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ControllerKind {
+    /// APF+MPC (this crate's controller; both protection modes).
+    #[default]
+    Mpc,
+    /// GA+APF: NSGA-II tunes the potential's weights and Q per case (docs/ga.md).
+    Ga,
+}
+
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct Plan {

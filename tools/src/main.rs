@@ -2,6 +2,7 @@
 
 mod campaign;
 mod cases;
+mod ga;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -85,6 +86,24 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Controller: mpc (APF+MPC) or ga (GA+APF: NSGA-II tunes the obstacle and road
+        /// weights and Q per case, then runs APF+MPC with its choice; reported beside APF+MPC
+        /// with protection on, Table 3; see docs/ga.md).
+        #[arg(long, value_enum, default_value_t = campaign::ControllerKind::Mpc)]
+        controller: campaign::ControllerKind,
+        /// GA: wall-clock budget per case (s); the paper: 60.
+        #[arg(long, default_value_t = 60.0)]
+        budget_s: f64,
+        /// GA: evaluation budget per case (closed-loop runs) instead of the wall clock; exactly
+        /// reproducible.
+        #[arg(long, value_name = "N")]
+        ga_evals: Option<usize>,
+        /// GA: population size (even, >= 4).
+        #[arg(long, default_value_t = 16)]
+        ga_pop: usize,
+        /// GA: random seed (each case's seed is derived from it and the case).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// The charge sweep (paper Fig. SRDC): all cases with protection on at each driver
     /// charge; success and driver-position collision rate per charge.
@@ -404,6 +423,8 @@ fn cmd_campaign(
     overrides: Vec<(String, f64)>,
     no_bound: bool,
     quiet: bool,
+    controller: campaign::ControllerKind,
+    ga_args: ga::GaArgs,
 ) -> Result<(), String> {
     if let Some(q) = q {
         if !(q >= 0.0 && q.is_finite()) {
@@ -420,6 +441,9 @@ fn cmd_campaign(
         progress: !quiet,
         overrides,
     };
+    if controller == campaign::ControllerKind::Ga {
+        return ga::cmd(&plan, &ga_args, json, report, &command_line());
+    }
     let mut out = campaign::run(&plan)?;
     if !no_bound {
         out.bound = campaign::bound(&plan)?;
@@ -703,6 +727,11 @@ fn main() -> ExitCode {
             set,
             no_bound,
             quiet,
+            controller,
+            budget_s,
+            ga_evals,
+            ga_pop,
+            seed,
         } => cmd_campaign(
             &model,
             &protection,
@@ -715,6 +744,13 @@ fn main() -> ExitCode {
             set,
             no_bound,
             quiet,
+            controller,
+            ga::GaArgs {
+                budget_s,
+                evals: ga_evals,
+                seed,
+                pop: ga_pop,
+            },
         ),
         Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
             for l in md
