@@ -106,3 +106,75 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
 }
+
+#[test]
+fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
+    // scenario 1's runs end in a few tenths of a second; t_max = 0.2 s keeps the debug build quick
+    let run = |name: &str, seed: &str| -> serde_json::Value {
+        let json = tmp(name);
+        let out = ecam()
+            .args([
+                "campaign",
+                "--controller",
+                "ga",
+                "--model",
+                "unicycle",
+                "--scenarios",
+                "1",
+                "--ga-evals",
+                "6",
+                "--ga-pop",
+                "4",
+                "--seed",
+                seed,
+                "--set",
+                "sim.t_max=0.2",
+                "--quiet",
+                "--json",
+            ])
+            .arg(&json)
+            .output()
+            .expect("runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("GA+APF (6 closed-loop evaluations per case)"), "{stdout}");
+        assert!(stdout.contains("48.95 %") && stdout.contains("APF+MPC protection on"), "{stdout}");
+        let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+        // wall times differ between runs; everything else must not
+        v["wall_time_s"] = 0.into();
+        for s in v["summaries"].as_array_mut().expect("summaries") {
+            s["ga_time_mean_s"] = 0.into();
+            s["ga_time_max_s"] = 0.into();
+        }
+        for c in v["cases"].as_array_mut().expect("cases") {
+            assert_eq!(c["evaluations"], 6);
+            c["ga_time_s"] = 0.into();
+            c["final_run_s"] = 0.into();
+        }
+        v
+    };
+    let a = run("ga-a.json", "5");
+    let b = run("ga-b.json", "5");
+    let c = run("ga-c.json", "6");
+    assert_eq!(a["cases"].as_array().map(|x| x.len()), Some(24));
+    assert_eq!(a, b);
+    assert_ne!(a["cases"], c["cases"]);
+    // bad GA flags are named
+    for (flag, val, msg) in [
+        ("--ga-pop", "5", "--ga-pop 5"),
+        ("--ga-evals", "0", "--ga-evals 0"),
+        ("--budget-s=-1", "", "--budget-s -1"),
+    ] {
+        let out = ecam()
+            .args(["campaign", "--controller", "ga", "--scenarios", "1", "--quiet", flag])
+            .args((!val.is_empty()).then_some(val))
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{flag} {val}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(msg),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
