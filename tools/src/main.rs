@@ -88,7 +88,8 @@ enum Cmd {
         quiet: bool,
         /// Controller: mpc (APF+MPC) or ga (GA+APF: NSGA-II tunes the obstacle and road
         /// weights and Q per case, then runs APF+MPC with its choice; reported beside APF+MPC
-        /// with protection on, Table 3; see docs/ga.md).
+        /// with protection on, Table 3; see docs/ga.md). With ga, --protection and --no-bound do
+        /// not apply (Q is one of the GA's genes; --q sets the APF+MPC comparison's charge).
         #[arg(long, value_enum, default_value_t = campaign::ControllerKind::Mpc)]
         controller: campaign::ControllerKind,
         /// GA: wall-clock budget per case (s); the paper: 60.
