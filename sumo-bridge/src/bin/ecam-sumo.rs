@@ -1,0 +1,299 @@
+//! `ecam-sumo`: ecam's egos in real SUMO traffic (libsumo in process). `ecam sumo ...` runs this
+//! binary with the same arguments. See docs/sumo.md.
+
+use clap::{Args, Parser, Subcommand};
+use ecam_sumo::experiment::{self, Report, RunOptions};
+use ecam_sumo::scenario;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "ecam-sumo",
+    about = "Run ecam inside SUMO traffic: SUMO moves the background traffic, rule breakers create the emergency, ecam's MPC controls the egos",
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// SUMO experiment file (networks/<road>/sumo-*.toml; format in docs/sumo.md).
+    #[arg(required = true)]
+    scenario: Option<PathBuf>,
+    /// Control the first N of the file's [[ego]]s (the others drive as ordinary SUMO vehicles); default: all.
+    #[arg(long)]
+    egos: Option<usize>,
+    /// One cooperative MPC for all ecam egos (one potential-energy objective, ego–ego energy included).
+    #[arg(long)]
+    cooperative: bool,
+    /// Stop after S steps (default: the file's t_max / step length).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Watch in sumo-gui (through TraCI; needs a display).
+    #[arg(long)]
+    gui: bool,
+    /// Write SUMO's floating-car data (FCD) here; SUMO's collision output goes beside it (OUT.collisions.xml) unless --collision-output is given.
+    #[arg(long, value_name = "OUT.xml")]
+    fcd: Option<PathBuf>,
+    /// Write SUMO's collision output here.
+    #[arg(long, value_name = "OUT.xml")]
+    collision_output: Option<PathBuf>,
+    /// Write the JSON summary (outcomes, ego trajectories, events, SUMO's collisions, bridge cost) here.
+    #[arg(long, value_name = "OUT")]
+    json: Option<PathBuf>,
+    /// Every ego is driven by SUMO only (the uncontrolled reference run).
+    #[arg(long)]
+    uncontrolled: bool,
+    /// Factor on the background traffic of the route files (overrides the file's `background`; 0 = none).
+    #[arg(long)]
+    background: Option<f64>,
+    /// SUMO's random seed (overrides the file's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Also run the standalone simulator on the experiment's case file and print its outcome beside SUMO's.
+    #[arg(long)]
+    standalone: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run every SUMO experiment (networks/*/sumo-*.toml) with background traffic, one process per
+    /// experiment, and report success rates beside the standalone simulator's.
+    Campaign {
+        /// Folder with the networks.
+        #[arg(long, default_value = "networks")]
+        networks: PathBuf,
+        /// Factor on the background traffic (default 1: the route files' flows).
+        #[arg(long, default_value_t = 1.0)]
+        background: f64,
+        /// Parallel processes (libsumo is one simulation per process).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Write the campaign summary (JSON) here.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+        /// Keep each experiment's JSON report in this folder.
+        #[arg(long, value_name = "DIR")]
+        out_dir: Option<PathBuf>,
+    },
+}
+
+fn print_report(r: &Report) {
+    println!(
+        "{} [{}]: {} steps of {} s{}",
+        r.name,
+        r.scenario,
+        r.steps,
+        r.dt,
+        if r.cooperative { ", cooperative" } else { "" }
+    );
+    for e in &r.egos {
+        let eng = e.engaged_at.map(|t| format!(", ecam engaged at t = {t:.2} s")).unwrap_or_default();
+        println!("  ego {} ({:?}{eng}): {}", e.id, e.control, e.outcome.summary());
+        if let Some(s) = &e.sumo_reported {
+            println!(
+                "    SUMO reported a {} collision with {} at t = {:.2} s (footprints overlap: {})",
+                s.kind, s.with, s.t, s.footprints_overlap
+            );
+        }
+    }
+    for ev in &r.events {
+        println!("  event t = {:.2} s {}: {}", ev.t, ev.vehicle, ev.what);
+    }
+    if let Some(s) = &r.standalone {
+        for (i, o) in s.outcomes.iter().enumerate() {
+            println!("  standalone ego {i}: {o}");
+        }
+    }
+    println!(
+        "  bridge cost per step: mean {:.1} µs, max {:.1} µs ({:.1} vehicles in context on average)",
+        r.bridge_cost.mean_us, r.bridge_cost.max_us, r.bridge_cost.mean_context_vehicles
+    );
+}
+
+fn run_one(a: &RunArgs) -> Result<(), String> {
+    let path = a.scenario.as_ref().ok_or("missing SCENARIO")?;
+    let loaded = scenario::load(path).map_err(|e| e.to_string())?;
+    let collision_output = a
+        .collision_output
+        .clone()
+        .or_else(|| a.fcd.as_ref().map(|f| f.with_extension("collisions.xml")));
+    let opt = RunOptions {
+        egos: a.egos,
+        cooperative: a.cooperative || loaded.file.cooperative,
+        steps: a.steps,
+        gui: a.gui,
+        fcd: a.fcd.clone(),
+        collision_output,
+        uncontrolled: a.uncontrolled,
+        background: a.background,
+        seed: a.seed,
+        standalone: a.standalone,
+    };
+    for p in [&opt.fcd, &opt.collision_output, &a.json].into_iter().flatten() {
+        if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+        }
+    }
+    let report = experiment::run(&loaded, &opt).map_err(|e| e.to_string())?;
+    print_report(&report);
+    if let Some(j) = &a.json {
+        let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+        std::fs::write(j, text).map_err(|e| format!("{}: {e}", j.display()))?;
+    }
+    Ok(())
+}
+
+fn experiments(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let mut v = vec![];
+    let rd = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    for d in rd.flatten() {
+        if let Ok(inner) = std::fs::read_dir(d.path()) {
+            for f in inner.flatten() {
+                let n = f.file_name().to_string_lossy().to_string();
+                if n.starts_with("sumo-") && n.ends_with(".toml") {
+                    v.push(f.path());
+                }
+            }
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+fn campaign(networks: &Path, background: f64, jobs: usize, json: Option<&Path>, out_dir: Option<&Path>) -> Result<(), String> {
+    let files = experiments(networks)?;
+    if files.is_empty() {
+        return Err(format!("{}: no sumo-*.toml experiment files", networks.display()));
+    }
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let tmp = match out_dir {
+        Some(d) => d.to_path_buf(),
+        None => std::env::temp_dir().join(format!("ecam-sumo-campaign-{}", std::process::id())),
+    };
+    std::fs::create_dir_all(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let jobs = jobs.max(1);
+    let mut results: Vec<(PathBuf, Result<String, String>)> = vec![];
+    for chunk in files.chunks(jobs) {
+        let children: Vec<_> = chunk
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let out = tmp.join(format!(
+                    "{}.json",
+                    f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(i.to_string())
+                ));
+                let child = Command::new(&exe)
+                    .arg(f)
+                    .arg("--json")
+                    .arg(&out)
+                    .arg("--standalone")
+                    .arg("--background")
+                    .arg(background.to_string())
+                    .stdout(std::process::Stdio::null())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn();
+                (f.clone(), out, child)
+            })
+            .collect();
+        for (f, out, child) in children {
+            let r = child
+                .map_err(|e| e.to_string())
+                .and_then(|c| c.wait_with_output().map_err(|e| e.to_string()))
+                .and_then(|o| {
+                    if o.status.success() {
+                        let text = std::fs::read_to_string(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+                        Ok(text)
+                    } else {
+                        Err(String::from_utf8_lossy(&o.stderr).trim().to_string())
+                    }
+                });
+            results.push((f, r));
+        }
+    }
+    let mut rows = vec![];
+    let (mut n, mut ok_sumo, mut ok_alone) = (0usize, 0usize, 0usize);
+    println!("{:<50} {:<60} {}", "experiment", "SUMO (ecam egos)", "standalone");
+    for (f, r) in &results {
+        let text = match r {
+            Ok(t) => t,
+            Err(t) => {
+                println!("{:<50} ERROR {t}", f.display());
+                rows.push(serde_json::json!({"experiment": f.display().to_string(), "error": t}));
+                continue;
+            }
+        };
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        let egos = v["egos"].as_array().cloned().unwrap_or_default();
+        let ecam: Vec<&serde_json::Value> = egos.iter().filter(|e| e["control"] == "ecam").collect();
+        let s_ok = ecam.iter().filter(|e| e["outcome"]["result"] == "success").count();
+        let alone: Vec<bool> = v["standalone"]["success"]
+            .as_array()
+            .map(|a| a.iter().map(|b| b.as_bool().unwrap_or(false)).collect())
+            .unwrap_or_default();
+        let a_ok = alone.iter().filter(|&&b| b).count();
+        n += ecam.len();
+        ok_sumo += s_ok;
+        ok_alone += a_ok.min(ecam.len());
+        let desc: Vec<String> = ecam
+            .iter()
+            .map(|e| {
+                let o = &e["outcome"];
+                match o["result"].as_str() {
+                    Some("collision") => format!(
+                        "{}: collision with {}",
+                        e["id"].as_str().unwrap_or("?"),
+                        o["with"].as_str().unwrap_or("?")
+                    ),
+                    Some(r) => format!("{}: {r}", e["id"].as_str().unwrap_or("?")),
+                    None => "?".into(),
+                }
+            })
+            .collect();
+        println!("{:<50} {:<60} {a_ok}/{} success", f.display(), desc.join("; "), alone.len());
+        rows.push(serde_json::json!({
+            "experiment": f.display().to_string(),
+            "sumo_success": s_ok, "egos": ecam.len(),
+            "standalone_success": a_ok, "standalone_egos": alone.len(),
+            "report": v,
+        }));
+    }
+    let rate = |a: usize| if n > 0 { 100.0 * a as f64 / n as f64 } else { 0.0 };
+    println!(
+        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background}",
+        rate(ok_sumo),
+        rate(ok_alone)
+    );
+    if let Some(j) = json {
+        let s = serde_json::json!({"background": background, "egos": n, "sumo_success": ok_sumo, "standalone_success": ok_alone, "experiments": rows});
+        std::fs::write(j, serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", j.display()))?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match &cli.cmd {
+        Some(Cmd::Campaign {
+            networks,
+            background,
+            jobs,
+            json,
+            out_dir,
+        }) => campaign(networks, *background, *jobs, json.as_deref(), out_dir.as_deref()),
+        None => run_one(&cli.run),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ecam-sumo: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

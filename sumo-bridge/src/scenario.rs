@@ -1,0 +1,366 @@
+//! SUMO experiment files (`networks/<road>/sumo-*.toml`): which SUMO config, which ecam case
+//! (road, vehicle model, MPC settings, ego body), the egos and the rule breakers. The format is
+//! documented in docs/sumo.md.
+
+use ecam_core::scenario::{self, Case};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Errors name the file, the field and the value.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: field `{field}` = {value}: {why}")]
+    Field {
+        path: PathBuf,
+        field: String,
+        value: String,
+        why: String,
+    },
+    #[error("{path}: case file: {source}")]
+    Case {
+        path: PathBuf,
+        #[source]
+        source: scenario::ScenarioError,
+    },
+}
+
+fn d_background() -> f64 {
+    0.0
+}
+fn d_seed() -> u64 {
+    42
+}
+fn d_t_max() -> f64 {
+    6.0
+}
+fn d_ttc() -> f64 {
+    2.0
+}
+fn d_range() -> f64 {
+    80.0
+}
+fn d_release() -> f64 {
+    1.0
+}
+fn d_control() -> Control {
+    Control::Ecam
+}
+fn d_lane() -> String {
+    "best".into()
+}
+fn d_pos() -> String {
+    "base".into()
+}
+fn d_speed() -> String {
+    "max".into()
+}
+
+/// The experiment file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SumoScenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// The .sumocfg, relative to this file.
+    pub sumocfg: String,
+    /// The ecam case file (road, model, MPC settings, ego body; its states are the standalone
+    /// reference run), relative to this file.
+    pub case: String,
+    /// Factor on the route files' background flows (SUMO `--scale`); 0 = none.
+    #[serde(default = "d_background")]
+    pub background: f64,
+    /// Warm-up before the egos and breakers are inserted (s of SUMO time; lets background
+    /// traffic fill the roads).
+    #[serde(default)]
+    pub warmup: f64,
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// Length of the experiment (s after the insertion of the egos).
+    #[serde(default = "d_t_max")]
+    pub t_max: f64,
+    /// Time-to-collision threshold that engages the safe controller (s).
+    #[serde(default = "d_ttc")]
+    pub ttc: f64,
+    /// Context subscription radius around each ego (m).
+    #[serde(default = "d_range")]
+    pub context_range: f64,
+    /// An engaged ego goes back to SUMO's driving after no threat for this long (s).
+    #[serde(default = "d_release")]
+    pub release: f64,
+    /// Run the egos under one cooperative MPC (as `--cooperative`).
+    #[serde(default)]
+    pub cooperative: bool,
+    #[serde(rename = "ego", default)]
+    pub egos: Vec<EgoDecl>,
+    #[serde(rename = "breaker", default)]
+    pub breakers: Vec<BreakerDecl>,
+}
+
+/// Who drives an ego.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Control {
+    /// SUMO drives it; ecam's MPC takes over while a threat is detected (TTC rule).
+    Ecam,
+    /// SUMO only (the uncontrolled reference).
+    Sumo,
+}
+
+/// Initial placement of a vehicle: an ecam state, or SUMO depart attributes.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EgoDecl {
+    pub id: String,
+    pub route: String,
+    /// ecam state [X, Y, ψ, u] (centre, rad CCW from east): placed with moveToXY at insertion.
+    #[serde(default)]
+    pub state: Option<[f64; 4]>,
+    #[serde(default = "d_lane")]
+    pub depart_lane: String,
+    #[serde(default = "d_pos")]
+    pub depart_pos: String,
+    #[serde(default = "d_speed")]
+    pub depart_speed: String,
+    #[serde(default = "d_control")]
+    pub control: Control,
+}
+
+/// When a breaker starts breaking the rules.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trigger {
+    /// at this time (s after insertion)
+    #[serde(default)]
+    pub time: Option<f64>,
+    /// when its centre is within this distance of any ego's centre (m)
+    #[serde(default)]
+    pub distance: Option<f64>,
+}
+
+/// What a breaker does.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BreakerKind {
+    /// speed mode 39 (ignores red lights and right of way), lane-change mode 0
+    RedLight,
+    /// leaves SUMO's control: unicycle under `inputs` (then `schedule`), moveToXY keepRoute=2
+    /// every step
+    LossOfControl,
+    /// forced lane change into `target_lane` within `duration` s, ignoring gaps (lane-change
+    /// mode 0, speed mode 0)
+    CutIn,
+    /// leaves SUMO's control and drifts left into the oncoming lane: yaw rate `yaw_rate` for
+    /// `duration` s, then straight (moveToXY keepRoute=2 every step)
+    WrongWay,
+    /// brakes to a standstill at `decel` m/s² and stays
+    SuddenStop,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleStep {
+    /// s after the trigger
+    pub t: f64,
+    pub inputs: [f64; 2],
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BreakerDecl {
+    pub id: String,
+    pub kind: BreakerKind,
+    pub route: String,
+    #[serde(default)]
+    pub state: Option<[f64; 4]>,
+    #[serde(default = "d_lane")]
+    pub depart_lane: String,
+    #[serde(default = "d_pos")]
+    pub depart_pos: String,
+    #[serde(default = "d_speed")]
+    pub depart_speed: String,
+    pub trigger: Trigger,
+    /// loss_of_control: unicycle inputs [r (rad/s), a (m/s²)] from the trigger on
+    #[serde(default)]
+    pub inputs: Option<[f64; 2]>,
+    #[serde(default)]
+    pub schedule: Vec<ScheduleStep>,
+    /// cut_in: SUMO lane index to change into
+    #[serde(default)]
+    pub target_lane: Option<i32>,
+    /// cut_in: lane-change duration; wrong_way: drift duration (s)
+    #[serde(default)]
+    pub duration: Option<f64>,
+    /// wrong_way: yaw rate of the drift (rad/s, positive = left)
+    #[serde(default)]
+    pub yaw_rate: Option<f64>,
+    /// sudden_stop: deceleration (m/s²)
+    #[serde(default)]
+    pub decel: Option<f64>,
+    /// red_light / cut_in: hold this speed (m/s) from the trigger on
+    #[serde(default)]
+    pub speed: Option<f64>,
+    /// loss_of_control / wrong_way: the egos' MPC and TTC know this vehicle's inputs from the
+    /// trigger on (as the paper assumes, e.g. by V2V) instead of estimating them from two SUMO
+    /// steps (which lags one step)
+    #[serde(default)]
+    pub known_inputs: bool,
+    /// remove the vehicle from SUMO at this time (s after insertion): a vehicle that vanishes
+    #[serde(default)]
+    pub remove_at: Option<f64>,
+}
+
+/// A loaded experiment: the file, its directory and the ecam case.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub path: PathBuf,
+    pub file: SumoScenario,
+    pub sumocfg: PathBuf,
+    pub case: Case,
+}
+
+impl BreakerDecl {
+    /// The unicycle inputs of a breaker that left SUMO's control, `t` s after its trigger.
+    pub fn inputs_at(&self, t: f64) -> [f64; 2] {
+        match self.kind {
+            BreakerKind::WrongWay => {
+                if t + 1e-9 < self.duration.unwrap_or(1.0) {
+                    [self.yaw_rate.unwrap_or(0.3), 0.0]
+                } else {
+                    [0.0, 0.0]
+                }
+            }
+            _ => {
+                let mut u = self.inputs.unwrap_or([0.0, 0.0]);
+                for s in &self.schedule {
+                    if t + 1e-9 >= s.t {
+                        u = s.inputs;
+                    }
+                }
+                u
+            }
+        }
+    }
+    /// Whether the breaker is driven by ecam's unicycle (moveToXY every step) once triggered.
+    pub fn leaves_sumo(&self) -> bool {
+        matches!(self.kind, BreakerKind::LossOfControl | BreakerKind::WrongWay)
+    }
+}
+
+pub fn load(path: &Path) -> Result<Loaded, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file: SumoScenario = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let field = |field: &str, value: String, why: &str| ScenarioError::Field {
+        path: path.to_path_buf(),
+        field: field.into(),
+        value,
+        why: why.into(),
+    };
+    let sumocfg = dir.join(&file.sumocfg);
+    if !sumocfg.is_file() {
+        return Err(field(
+            "sumocfg",
+            format!("{:?}", file.sumocfg),
+            &format!("no such file {}", sumocfg.display()),
+        ));
+    }
+    let case_path = dir.join(&file.case);
+    let mut cases = scenario::load(&case_path).map_err(|source| ScenarioError::Case {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if cases.len() != 1 {
+        return Err(field(
+            "case",
+            format!("{:?}", file.case),
+            "must name a file with exactly one case (no grid)",
+        ));
+    }
+    let case = cases.remove(0);
+    let pos = |name: &str, v: f64| -> Result<(), ScenarioError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(field(name, v.to_string(), "must be positive"))
+        }
+    };
+    pos("t_max", file.t_max)?;
+    pos("ttc", file.ttc)?;
+    pos("context_range", file.context_range)?;
+    pos("release", file.release)?;
+    if !(file.background >= 0.0 && file.background.is_finite()) {
+        return Err(field("background", file.background.to_string(), "must be ≥ 0"));
+    }
+    if !(file.warmup >= 0.0 && file.warmup.is_finite()) {
+        return Err(field("warmup", file.warmup.to_string(), "must be ≥ 0"));
+    }
+    if file.egos.is_empty() {
+        return Err(field("ego", "[]".into(), "at least one [[ego]] is needed"));
+    }
+    let mut ids: Vec<&str> = vec![];
+    for (i, e) in file.egos.iter().enumerate() {
+        if ids.contains(&e.id.as_str()) {
+            return Err(field(&format!("ego[{i}].id"), format!("{:?}", e.id), "duplicate vehicle id"));
+        }
+        ids.push(&e.id);
+        if let Some(s) = e.state {
+            if s.iter().any(|v| !v.is_finite()) || s[3] < 0.0 {
+                return Err(field(&format!("ego[{i}].state"), format!("{s:?}"), "must be finite with speed ≥ 0"));
+            }
+        }
+    }
+    for (i, b) in file.breakers.iter().enumerate() {
+        if ids.contains(&b.id.as_str()) {
+            return Err(field(&format!("breaker[{i}].id"), format!("{:?}", b.id), "duplicate vehicle id"));
+        }
+        ids.push(&b.id);
+        let t = &b.trigger;
+        if t.time.is_none() && t.distance.is_none() {
+            return Err(field(&format!("breaker[{i}].trigger"), "{}".into(), "needs `time` or `distance`"));
+        }
+        for (name, v) in [("trigger.time", t.time), ("trigger.distance", t.distance)] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(field(&format!("breaker[{i}].{name}"), v.to_string(), "must be ≥ 0"));
+                }
+            }
+        }
+        if b.kind == BreakerKind::LossOfControl && b.inputs.is_none() {
+            return Err(field(
+                &format!("breaker[{i}].inputs"),
+                "missing".into(),
+                "loss_of_control needs inputs = [r, a]",
+            ));
+        }
+        if b.kind == BreakerKind::CutIn && b.target_lane.is_none() {
+            return Err(field(
+                &format!("breaker[{i}].target_lane"),
+                "missing".into(),
+                "cut_in needs target_lane",
+            ));
+        }
+        if let Some(d) = b.decel {
+            pos(&format!("breaker[{i}].decel"), d)?;
+        }
+        if let Some(d) = b.duration {
+            pos(&format!("breaker[{i}].duration"), d)?;
+        }
+    }
+    Ok(Loaded {
+        path: path.to_path_buf(),
+        file,
+        sumocfg,
+        case,
+    })
+}
