@@ -29,6 +29,10 @@ pub enum RunError {
     Options(String),
 }
 
+/// An engaged ego is handed back to SUMO only within this distance of a lane centre of its
+/// route (m): SUMO then snaps it onto the lane (moveToXY keepRoute=1).
+pub const RELEASE_LATERAL: f64 = 0.5;
+
 /// Command-line choices on top of the file.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -111,6 +115,8 @@ pub struct EgoSample {
     /// input applied over [t, t + dt) while engaged
     pub u: Option<[f64; 2]>,
     pub ttc: Option<f64>,
+    /// vehicles in the ego's context (its surroundings) at t
+    pub context: usize,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -231,6 +237,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
     cfg.gui = opt.gui;
     cfg.fcd = opt.fcd.clone();
     cfg.collision_output = opt.collision_output.clone();
+    cfg.extra = f.sumo_options.clone();
     let mut session = Session::start(&cfg)?;
     let mut events: Vec<Event> = vec![];
 
@@ -491,6 +498,48 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
         }
         cost_total += tic.elapsed().as_secs_f64();
         let mut cost_step = tic.elapsed().as_secs_f64();
+        // Context subscriptions search lanes: a vehicle placed off the road (a breaker out of
+        // SUMO's control that left the road) is not in any context. The breakers the bridge
+        // drives itself are therefore added from their SUMO state when they are within range.
+        for (b, br) in f.breakers.iter().zip(&breakers) {
+            if !(b.leaves_sumo() && br.triggered_at.is_some() && !br.gone) {
+                continue;
+            }
+            let missing: Vec<usize> = (0..egos.len())
+                .filter(|&i| egos[i].outcome.is_none() && !obs_of[i].iter().any(|(id, _)| *id == b.id))
+                .collect();
+            if missing.is_empty() {
+                continue;
+            }
+            let Some((p, v, l)) = session.vehicle_state(&b.id)? else {
+                continue;
+            };
+            let q = to_ecam(&p, l);
+            let mut st = [q.x, q.y, q.psi, v];
+            let inputs = match prev.get(&b.id) {
+                _ if b.known_inputs => b.inputs_at(t - br.triggered_at.unwrap_or(t)),
+                Some(&(psi0, u0)) => {
+                    st[2] = unwrap_near(st[2], psi0);
+                    [(st[2] - psi0) / dt, (st[3] - u0) / dt]
+                }
+                None => [0.0, 0.0],
+            };
+            seen.insert(b.id.clone(), (st[2], st[3]));
+            for i in missing {
+                if (egos[i].z[0] - st[0]).hypot(egos[i].z[1] - st[1]) <= f.context_range {
+                    obs_of[i].push((
+                        b.id.clone(),
+                        Obstacle {
+                            state: st,
+                            inputs,
+                            length: l,
+                            width: 1.8,
+                            weight: 1.0,
+                        },
+                    ));
+                }
+            }
+        }
 
         // 2. the egos' own states (engaged egos: the plant; others: SUMO)
         for e in egos.iter_mut() {
@@ -631,6 +680,22 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                     }
                     continue;
                 };
+                let lat: f64 = match session.call_with("vehicle.getLateralLanePosition", (e.id.as_str(),), |r| r.extract()) {
+                    Ok(x) => x,
+                    Err(err) if err.is_vanished() => continue,
+                    Err(err) => return Err(err.into()),
+                };
+                if lat.abs() > RELEASE_LATERAL {
+                    if !e.release_deferred {
+                        e.release_deferred = true;
+                        events.push(Event {
+                            t,
+                            vehicle: e.id.clone(),
+                            what: format!("release deferred: the ego is {lat:.2} m off its lane centre"),
+                        });
+                    }
+                    continue;
+                }
                 e.engaged = false;
                 e.release_deferred = false;
                 let rest: Vec<String> = e.route[pos..].to_vec();
@@ -699,6 +764,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                 engaged: e.engaged,
                 u: e.engaged.then_some(e.u),
                 ttc: ttcs[i],
+                context: obs_of[i].len(),
             };
             e.samples.push(sample);
         }

@@ -92,6 +92,10 @@ pub struct SumoScenario {
     /// An engaged ego goes back to SUMO's driving after no threat for this long (s).
     #[serde(default = "d_release")]
     pub release: f64,
+    /// More SUMO command-line options, e.g. `["--lanechange.duration", "1"]` (gradual lane
+    /// changes instead of SUMO's default jump to the next lane in one step).
+    #[serde(default)]
+    pub sumo_options: Vec<String>,
     /// Run the egos under one cooperative MPC (as `--cooperative`).
     #[serde(default)]
     pub cooperative: bool,
