@@ -4,6 +4,7 @@
 use clap::{Args, Parser, Subcommand};
 use ecam_sumo::experiment::{self, Report, RunOptions};
 use ecam_sumo::scenario;
+use pyo3::types::PyAnyMethods;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
@@ -63,6 +64,21 @@ struct RunArgs {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
+    /// Smoke check of a network: insert one vehicle on ROUTE, let SUMO drive it, print (JSON) the
+    /// edges it visited and the distance it covered.
+    Drive {
+        /// The .sumocfg.
+        sumocfg: PathBuf,
+        /// Route id of the .rou.xml.
+        #[arg(long)]
+        route: String,
+        /// Simulated time (s).
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+        /// Step length (s).
+        #[arg(long, default_value_t = 0.1)]
+        step_length: f64,
+    },
     /// Run every SUMO experiment (networks/*/sumo-*.toml) with background traffic, one process per
     /// experiment, and report success rates beside the standalone simulator's.
     Campaign {
@@ -277,6 +293,48 @@ fn campaign(networks: &Path, background: f64, jobs: usize, json: Option<&Path>, 
     Ok(())
 }
 
+fn drive(sumocfg: &Path, route: &str, seconds: f64, step_length: f64) -> Result<(), String> {
+    use ecam_sumo::session::{Session, SessionConfig};
+    let mut cfg = SessionConfig::new(sumocfg, step_length);
+    cfg.scale = 0.0;
+    let mut s = Session::start(&cfg).map_err(|e| e.to_string())?;
+    s.add_vehicle("probe", route, "base", "max", "best").map_err(|e| e.to_string())?;
+    let mut edges: Vec<String> = vec![];
+    let mut distance = 0.0;
+    let mut last: Option<(f64, f64)> = None;
+    let mut arrived_at = None;
+    let n = (seconds / step_length).round() as usize;
+    for k in 0..n {
+        s.step().map_err(|e| e.to_string())?;
+        match s.vehicle_state("probe").map_err(|e| e.to_string())? {
+            Some((p, _, _)) => {
+                if let Some((x, y)) = last {
+                    distance += (p.x - x).hypot(p.y - y);
+                }
+                last = Some((p.x, p.y));
+                let e: String = s
+                    .call_with("vehicle.getRoadID", ("probe",), |r| r.extract())
+                    .map_err(|e| e.to_string())?;
+                if !e.starts_with(':') && edges.last() != Some(&e) {
+                    edges.push(e);
+                }
+            }
+            None if last.is_some() => {
+                arrived_at = Some((k + 1) as f64 * step_length);
+                break;
+            }
+            None => {}
+        }
+    }
+    let route_edges: Vec<String> = s
+        .call_with("route.getEdges", (route,), |r| r.extract())
+        .map_err(|e| e.to_string())?;
+    s.close().map_err(|e| e.to_string())?;
+    let v = serde_json::json!({"route": route, "route_edges": route_edges, "edges": edges, "distance": distance, "arrived_at": arrived_at});
+    println!("{v}");
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
@@ -287,6 +345,12 @@ fn main() -> ExitCode {
             json,
             out_dir,
         }) => campaign(networks, *background, *jobs, json.as_deref(), out_dir.as_deref()),
+        Some(Cmd::Drive {
+            sumocfg,
+            route,
+            seconds,
+            step_length,
+        }) => drive(sumocfg, route, *seconds, *step_length),
         None => run_one(&cli.run),
     };
     match r {
