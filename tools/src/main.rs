@@ -3,6 +3,7 @@
 mod campaign;
 mod cases;
 mod plot;
+mod sumo;
 
 use clap::{Parser, Subcommand};
 use ecam_core::model::ModelKind;
@@ -152,6 +153,15 @@ enum Cmd {
         /// The networks folder holding the case files.
         #[arg(long, default_value = "networks")]
         networks: PathBuf,
+    },
+    /// Run ecam inside SUMO traffic: `ecam sumo SCENARIO [--egos N] [--cooperative] [--steps S] [--gui]
+    /// [--fcd OUT.xml] [--json OUT]`, `ecam sumo campaign` (runs the `ecam-sumo` binary with these
+    /// arguments; `ecam sumo --help` lists them; docs/sumo.md).
+    #[command(disable_help_flag = true)]
+    Sumo {
+        /// Arguments of ecam-sumo.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
     },
     /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
     Field {
@@ -771,6 +781,7 @@ fn main() -> ExitCode {
             extent,
             cells,
         } => cmd_field(&file, &plot, case, t, extent, cells),
+        Cmd::Sumo { args } => sumo::exec(&args),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
