@@ -3,12 +3,16 @@
 # the Python tests (SUMO networks with libsumo; the Python venv is created on first use).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The SUMO bridge (sumo-bridge/) embeds this venv's Python and calls its libsumo: create the venv
+# first, and build pyo3 against the interpreter that made it.
+echo "== python venv (tools/setup-python.sh)"
+bash tools/setup-python.sh
+export PYO3_PYTHON="${PYO3_PYTHON:-$PWD/.venv/bin/python}"
 echo "== cargo test (workspace)"
 cargo test --workspace --all-targets
 echo "== cargo doc tests"
 cargo test --workspace --doc
 echo "== lint: cargo fmt --check, cargo clippy -D warnings"
 cargo xtask lint
-echo "== python tests (venv: tools/setup-python.sh)"
-bash tools/setup-python.sh
+echo "== python tests"
 .venv/bin/python -m pytest tests/python -q
