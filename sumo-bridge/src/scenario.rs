@@ -24,7 +24,7 @@ pub enum ScenarioError {
     Case {
         path: PathBuf,
         #[source]
-        source: scenario::ScenarioError,
+        source: Box<scenario::ScenarioError>,
     },
 }
 
@@ -282,7 +282,7 @@ pub fn load(path: &Path) -> Result<Loaded, ScenarioError> {
     let case_path = dir.join(&file.case);
     let mut cases = scenario::load(&case_path).map_err(|source| ScenarioError::Case {
         path: path.to_path_buf(),
-        source,
+        source: Box::new(source),
     })?;
     if cases.len() != 1 {
         return Err(field(

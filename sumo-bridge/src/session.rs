@@ -234,6 +234,8 @@ pub struct Session {
     f_ctx: Py<PyAny>,
     open: bool,
     step_length: f64,
+    /// length and width per vehicle id (constant; read once)
+    dims: std::cell::RefCell<std::collections::HashMap<String, (f64, f64)>>,
     /// the module used: "libsumo" or "traci"
     backend: &'static str,
 }
@@ -286,6 +288,7 @@ impl Session {
                 module: m.unbind(),
                 open: true,
                 step_length: cfg.step_length,
+                dims: Default::default(),
                 backend,
             })
         })
@@ -424,9 +427,10 @@ impl Session {
         }
     }
 
-    /// Subscribe to the vehicles within `range` m of `ego` (position, angle, speed, length, width).
+    /// Subscribe to the vehicles within `range` m of `ego`: position, angle and speed every step;
+    /// length and width are constant per vehicle and read once, on first sight, by getters.
     pub fn subscribe_context(&self, ego: &str, range: f64) -> Result<(), SumoError> {
-        let vars = vec![var::VAR_POSITION, var::VAR_ANGLE, var::VAR_SPEED, var::VAR_LENGTH, var::VAR_WIDTH];
+        let vars = vec![var::VAR_POSITION, var::VAR_ANGLE, var::VAR_SPEED];
         self.call("vehicle.subscribeContext", (ego, var::CMD_GET_VEHICLE_VARIABLE, range, vars))
     }
 
@@ -468,11 +472,25 @@ impl Session {
                 let (x, y): (f64, f64) = get(var::VAR_POSITION)?.extract().map_err(|_| bad("position"))?;
                 let angle_deg: f64 = get(var::VAR_ANGLE)?.extract().map_err(|_| bad("angle"))?;
                 let speed: f64 = get(var::VAR_SPEED)?.extract().map_err(|_| bad("speed"))?;
-                let length: f64 = get(var::VAR_LENGTH)?.extract().map_err(|_| bad("length"))?;
-                let width: f64 = get(var::VAR_WIDTH)?.extract().map_err(|_| bad("width"))?;
                 if coords::is_invalid(x) || coords::is_invalid(speed) {
                     continue;
                 }
+                let cached = self.dims.borrow().get(&id).copied();
+                let (length, width) = match cached {
+                    Some(d) => d,
+                    None => {
+                        let m = self.module.bind(py).getattr("vehicle").map_err(|_| bad("vehicle module"))?;
+                        let (Ok(l), Ok(w)) = (
+                            m.call_method1("getLength", (id.as_str(),)),
+                            m.call_method1("getWidth", (id.as_str(),)),
+                        ) else {
+                            continue;
+                        };
+                        let d: (f64, f64) = (l.extract().map_err(|_| bad("length"))?, w.extract().map_err(|_| bad("width"))?);
+                        self.dims.borrow_mut().insert(id.clone(), d);
+                        d
+                    }
+                };
                 out.push(RawVehicle {
                     id,
                     pose: SumoPose { x, y, angle_deg },

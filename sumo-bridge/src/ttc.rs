@@ -71,7 +71,12 @@ mod tests {
         // the neighbour lane, parallel: no collision
         assert!(time_to_collision(&ego, &[car(2.0, 3.6, 0.0, 10.0, 0.0)], 3.0, 0.05).is_none());
         // the neighbour turning into the ego's lane (Case I's obstacle): detected
-        let t = time_to_collision(&car(7.0, 5.4, 0.0, 25.0, 0.0), &[car(9.0, 9.0, 0.0, 25.0, -1.5707963)], 2.0, 0.05);
+        let t = time_to_collision(
+            &car(7.0, 5.4, 0.0, 25.0, 0.0),
+            &[car(9.0, 9.0, 0.0, 25.0, -std::f64::consts::FRAC_PI_2)],
+            2.0,
+            0.05,
+        );
         assert!(t.is_some_and(|(t, _)| t < 0.5), "{t:?}");
         // beyond the horizon
         assert!(time_to_collision(&ego, &[car(300.0, 0.0, std::f64::consts::PI, 10.0, 0.0)], 3.0, 0.05).is_none());

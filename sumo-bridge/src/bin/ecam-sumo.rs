@@ -235,7 +235,7 @@ fn campaign(networks: &Path, background: f64, jobs: usize, json: Option<&Path>, 
     }
     let mut rows = vec![];
     let (mut n, mut ok_sumo, mut ok_alone) = (0usize, 0usize, 0usize);
-    println!("{:<50} {:<60} {}", "experiment", "SUMO (ecam egos)", "standalone");
+    println!("{:<50} {:<60} standalone", "experiment", "SUMO (ecam egos)");
     for (f, r) in &results {
         let text = match r {
             Ok(t) => t,
