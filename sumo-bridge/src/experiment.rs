@@ -33,6 +33,10 @@ pub enum RunError {
 /// route (m): SUMO then snaps it onto the lane (moveToXY keepRoute=1).
 pub const RELEASE_LATERAL: f64 = 0.5;
 
+/// After a warm-up, background vehicles closer than this to a declared ego or breaker state are
+/// removed before the experiment's vehicles are inserted (m).
+pub const CLEAR_RADIUS: f64 = 15.0;
+
 /// Command-line choices on top of the file.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -49,6 +53,8 @@ pub struct RunOptions {
     pub uncontrolled: bool,
     /// Override the file's `background`.
     pub background: Option<f64>,
+    /// Override the file's `warmup` (s).
+    pub warmup: Option<f64>,
     pub seed: Option<u64>,
     /// Also run the standalone simulator on the case file and include it in the report.
     pub standalone: bool,
@@ -242,9 +248,36 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
     let mut events: Vec<Event> = vec![];
 
     // warm-up, then insert egos and breakers at their declared places
-    let warm = (f.warmup / dt).round() as usize;
+    let warmup = opt.warmup.unwrap_or(f.warmup);
+    let warm = (warmup / dt).round() as usize;
     for _ in 0..warm {
         session.step()?;
+    }
+    if warm > 0 {
+        // make room for the experiment: background vehicles near a declared state are removed
+        let places: Vec<[f64; 4]> = f
+            .egos
+            .iter()
+            .filter_map(|e| e.state)
+            .chain(f.breakers.iter().filter_map(|b| b.state))
+            .collect();
+        let mut removed = 0;
+        for id in session.vehicle_ids()? {
+            let Some((p, _, l)) = session.vehicle_state(&id)? else { continue };
+            let q = to_ecam(&p, l);
+            if places.iter().any(|s| (s[0] - q.x).hypot(s[1] - q.y) < CLEAR_RADIUS) {
+                session.call("vehicle.remove", (id.as_str(),))?;
+                removed += 1;
+            }
+        }
+        events.push(Event {
+            t: 0.0,
+            vehicle: String::new(),
+            what: format!(
+                "after {warmup} s of warm-up: {} background vehicles, {removed} removed within {CLEAR_RADIUS} m of the declared states",
+                session.vehicle_ids()?.len()
+            ),
+        });
     }
     let all_egos = &f.egos;
     for e in all_egos {

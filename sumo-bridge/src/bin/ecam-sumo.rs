@@ -54,6 +54,9 @@ struct RunArgs {
     /// Factor on the background traffic of the route files (overrides the file's `background`; 0 = none).
     #[arg(long)]
     background: Option<f64>,
+    /// Seconds of SUMO time before the egos and breakers are inserted, so that background traffic fills the roads (overrides the file's `warmup`).
+    #[arg(long)]
+    warmup: Option<f64>,
     /// SUMO's random seed (overrides the file's `seed`).
     #[arg(long)]
     seed: Option<u64>,
@@ -80,7 +83,8 @@ enum Cmd {
         step_length: f64,
     },
     /// Run every SUMO experiment (networks/*/sumo-*.toml) with background traffic, one process per
-    /// experiment, and report success rates beside the standalone simulator's.
+    /// experiment, and report success rates beside the standalone simulator's (experiments whose
+    /// case file names cooperative vehicles run with --cooperative).
     Campaign {
         /// Folder with the networks.
         #[arg(long, default_value = "networks")]
@@ -88,6 +92,9 @@ enum Cmd {
         /// Factor on the background traffic (default 1: the route files' flows).
         #[arg(long, default_value_t = 1.0)]
         background: f64,
+        /// Seconds of warm-up before each experiment, so that the background traffic has reached the scene.
+        #[arg(long, default_value_t = 60.0)]
+        warmup: f64,
         /// Parallel processes (libsumo is one simulation per process).
         #[arg(long, default_value_t = 2)]
         jobs: usize,
@@ -149,6 +156,7 @@ fn run_one(a: &RunArgs) -> Result<(), String> {
         collision_output,
         uncontrolled: a.uncontrolled,
         background: a.background,
+        warmup: a.warmup,
         seed: a.seed,
         standalone: a.standalone,
     };
@@ -183,7 +191,7 @@ fn experiments(dir: &Path) -> Result<Vec<PathBuf>, String> {
     Ok(v)
 }
 
-fn campaign(networks: &Path, background: f64, jobs: usize, json: Option<&Path>, out_dir: Option<&Path>) -> Result<(), String> {
+fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Option<&Path>, out_dir: Option<&Path>) -> Result<(), String> {
     let files = experiments(networks)?;
     if files.is_empty() {
         return Err(format!("{}: no sumo-*.toml experiment files", networks.display()));
@@ -205,13 +213,19 @@ fn campaign(networks: &Path, background: f64, jobs: usize, json: Option<&Path>, 
                     "{}.json",
                     f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(i.to_string())
                 ));
+                // experiments whose case names cooperative vehicles (Case IV) run cooperatively,
+                // so that SUMO and the standalone simulator run the same setting
+                let coop = scenario::load(f).map(|l| !l.case.file.cooperative.is_empty()).unwrap_or(false);
                 let child = Command::new(&exe)
                     .arg(f)
+                    .args(if coop { &["--cooperative"][..] } else { &[][..] })
                     .arg("--json")
                     .arg(&out)
                     .arg("--standalone")
                     .arg("--background")
                     .arg(background.to_string())
+                    .arg("--warmup")
+                    .arg(warmup.to_string())
                     .stdout(std::process::Stdio::null())
                     .stderr(std::process::Stdio::piped())
                     .spawn();
@@ -282,12 +296,12 @@ fn campaign(networks: &Path, background: f64, jobs: usize, json: Option<&Path>, 
     }
     let rate = |a: usize| if n > 0 { 100.0 * a as f64 / n as f64 } else { 0.0 };
     println!(
-        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background}",
+        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up",
         rate(ok_sumo),
         rate(ok_alone)
     );
     if let Some(j) = json {
-        let s = serde_json::json!({"background": background, "egos": n, "sumo_success": ok_sumo, "standalone_success": ok_alone, "experiments": rows});
+        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "standalone_success": ok_alone, "experiments": rows});
         std::fs::write(j, serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", j.display()))?;
     }
     Ok(())
@@ -341,10 +355,11 @@ fn main() -> ExitCode {
         Some(Cmd::Campaign {
             networks,
             background,
+            warmup,
             jobs,
             json,
             out_dir,
-        }) => campaign(networks, *background, *jobs, json.as_deref(), out_dir.as_deref()),
+        }) => campaign(networks, *background, *warmup, *jobs, json.as_deref(), out_dir.as_deref()),
         Some(Cmd::Drive {
             sumocfg,
             route,
