@@ -27,7 +27,9 @@ pub fn exec(args: &[String]) -> Result<(), String> {
     let Some(bin) = locate() else {
         return Err(format!(
             "`ecam sumo` needs the ecam-sumo binary, which is not beside {} nor on PATH: {BUILD_HINT}",
-            std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "ecam".into())
+            std::env::current_exe()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|_| "ecam".into())
         ));
     };
     let mut cmd = Command::new(&bin);
@@ -40,7 +42,9 @@ pub fn exec(args: &[String]) -> Result<(), String> {
     }
     #[cfg(not(unix))]
     {
-        let st = cmd.status().map_err(|e| format!("cannot run {}: {e} ({BUILD_HINT})", bin.display()))?;
+        let st = cmd
+            .status()
+            .map_err(|e| format!("cannot run {}: {e} ({BUILD_HINT})", bin.display()))?;
         std::process::exit(st.code().unwrap_or(1))
     }
 }
