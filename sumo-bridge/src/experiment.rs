@@ -190,6 +190,8 @@ struct EgoRun {
     /// the route's edges at insertion (restored when ecam hands the ego back to SUMO)
     route: Vec<String>,
     release_deferred: bool,
+    /// inserted at a declared state
+    declared: bool,
     samples: Vec<EgoSample>,
     solve_time_max: f64,
     length: f64,
@@ -343,7 +345,9 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
         egos.push(EgoRun {
             id: e.id.clone(),
             control,
-            z: model.state_from_unicycle([q.x, q.y, q.psi, v]),
+            // a declared state is exact at t = 0 (SUMO may cap the reported speed at the lane's
+            // allowed speed, e.g. inside a junction)
+            z: model.state_from_unicycle(e.state.unwrap_or([q.x, q.y, q.psi, v])),
             engaged: false,
             engaged_at: None,
             last_threat: f64::NEG_INFINITY,
@@ -353,6 +357,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
             sumo_reported: None,
             route: session.call_with("vehicle.getRoute", (e.id.as_str(),), |r| r.extract())?,
             release_deferred: false,
+            declared: e.state.is_some(),
             samples: vec![],
             solve_time_max: 0.0,
             length: l,
@@ -481,7 +486,12 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                 Ok(()) => {}
             }
             if b.leaves_sumo() {
-                br.state = Some([q.x, q.y, q.psi, v]);
+                // at t = 0 a declared state is exact (SUMO may cap the reported speed)
+                br.state = Some(if k == 0 {
+                    b.state.unwrap_or([q.x, q.y, q.psi, v])
+                } else {
+                    [q.x, q.y, q.psi, v]
+                });
             }
             events.push(Event {
                 t,
@@ -502,6 +512,19 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
             ctx_total += raw.len();
             for v in &raw {
                 let mut s = state_from_raw(v);
+                // A vehicle the bridge places itself is where the bridge put it (position and
+                // angle read back from SUMO), but SUMO caps its reported speed at the lane's
+                // allowed speed (a car placed at 10 m/s on a 6.3 m/s left-turn lane reads 6.8)
+                // or reports the chord over the last step: use the bridge's own speed for it.
+                if let Some(own) = f
+                    .breakers
+                    .iter()
+                    .zip(&breakers)
+                    .find(|(b, br)| b.id == v.id && b.leaves_sumo() && !br.gone)
+                    .and_then(|(_, br)| br.state)
+                {
+                    s[3] = own[3];
+                }
                 let known = f
                     .breakers
                     .iter()
@@ -544,11 +567,11 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
             if missing.is_empty() {
                 continue;
             }
-            let Some((p, v, l)) = session.vehicle_state(&b.id)? else {
+            // the bridge's own state of the car (what it placed in SUMO)
+            let Some(mut st) = br.state else {
                 continue;
             };
-            let q = to_ecam(&p, l);
-            let mut st = [q.x, q.y, q.psi, v];
+            let l = lengths.get(b.id.as_str()).copied().unwrap_or(4.5);
             let inputs = match prev.get(&b.id) {
                 _ if b.known_inputs => b.inputs_at(t - br.triggered_at.unwrap_or(t)),
                 Some(&(psi0, u0)) => {
@@ -576,7 +599,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
 
         // 2. the egos' own states (engaged egos: the plant; others: SUMO)
         for e in egos.iter_mut() {
-            if e.outcome.is_some() || e.engaged {
+            if e.outcome.is_some() || e.engaged || (k == 0 && e.declared) {
                 continue;
             }
             match session.vehicle_state(&e.id)? {

@@ -116,17 +116,23 @@ fn max_deviation(sumo: &Value, alone: &Value) -> (f64, usize) {
     (worst, n)
 }
 
-#[test]
-fn case_i_loss_of_control_matches_the_standalone_run() {
-    // Tolerance: ego centre within 0.5 m of the standalone trajectory at every common control
-    // step, collision time within 0.1 s, same obstacle, same driver-zone verdict. Measured:
-    // identical to 1e-4 m up to t = 0.2 s, 0.22 m at 0.35 s; collision at 0.36 s vs 0.39 s (SUMO
-    // reports the loss-of-control car's speed as its displacement over the last step).
-    let r = experiment("networks/highway-3lane/sumo-case-i.toml", &[], "case-i");
+/// The standalone collision time from its one-line summary.
+fn standalone_collision_time(text: &str) -> f64 {
+    text.split("at t = ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .expect("standalone collision time")
+}
+
+/// The experiment reproduces the standalone run: same outcome (collision with `with`, driver zone
+/// not hit), same collision time, ego trajectory within `tol` m at every common control step.
+fn matches_standalone(file: &str, tag: &str, with: &str, tol: f64) {
+    let r = experiment(file, &[], tag);
     let e = ego(&r, "ego");
     let o = &e["outcome"];
     assert_eq!(o["result"], "collision", "{o}");
-    assert_eq!(o["with"], "loc");
+    assert_eq!(o["with"], with);
     assert_eq!(o["driver_zone"], false);
     assert_eq!(e["engaged_at"].as_f64(), Some(0.0));
     let alone = &r["standalone"];
@@ -136,20 +142,28 @@ fn case_i_loss_of_control_matches_the_standalone_run() {
         text.contains("collision with obstacle 0") && text.contains("driver zone not hit"),
         "{text}"
     );
-    let t_alone: f64 = text
-        .split("at t = ")
-        .nth(1)
-        .and_then(|s| s.split(' ').next())
-        .and_then(|s| s.parse().ok())
-        .expect("standalone collision time");
-    let t_sumo = o["t"].as_f64().expect("t");
+    let (t_sumo, t_alone) = (o["t"].as_f64().expect("t"), standalone_collision_time(text));
     assert!(
-        (t_sumo - t_alone).abs() <= 0.1,
+        (t_sumo - t_alone).abs() < 0.006,
         "collision at {t_sumo} s in SUMO, {t_alone} s standalone"
     );
     let (dev, n) = max_deviation(e, &alone["trajectories"][0]);
-    assert!(n >= 6, "only {n} common samples");
-    assert!(dev <= 0.5, "ego trajectory deviates {dev:.3} m from the standalone run");
+    assert!(n >= 5, "only {n} common samples");
+    assert!(dev <= tol, "ego trajectory deviates {dev:.4} m from the standalone run");
+}
+
+#[test]
+fn case_i_loss_of_control_matches_the_standalone_run() {
+    // Tolerance: 1 mm at every common control step, collision time within one plant sub-step
+    // (0.005 s; the summary rounds to 0.01 s). Measured: 0.0 m, 0.39 s in both. The obstacle's
+    // inputs are known to the MPC (`known_inputs`, as in the standalone run); with the bridge's
+    // estimate instead, the MPC sees the loss of control one step late (docs/sumo.md).
+    matches_standalone("networks/highway-3lane/sumo-case-i.toml", "case-i", "loc", 1e-3);
+}
+
+#[test]
+fn case_iii_intersection_violator_matches_the_standalone_run() {
+    matches_standalone("networks/intersection/sumo-case-iii.toml", "case-iii", "violator", 1e-3);
 }
 
 #[test]
