@@ -238,6 +238,8 @@ pub struct Session {
     dims: std::cell::RefCell<std::collections::HashMap<String, (f64, f64)>>,
     /// the module used: "libsumo" or "traci"
     backend: &'static str,
+    /// libsumo is not thread-safe: keep the session on the thread that started it (!Send, !Sync)
+    _one_thread: std::marker::PhantomData<*const ()>,
 }
 
 impl Session {
@@ -290,6 +292,7 @@ impl Session {
                 step_length: cfg.step_length,
                 dims: Default::default(),
                 backend,
+                _one_thread: std::marker::PhantomData,
             })
         })
     }
