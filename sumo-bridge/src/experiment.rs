@@ -774,6 +774,8 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
         // 6. control of the engaged egos, plant over one step with collision checks at the sub-steps
         let live: Vec<usize> = (0..egos.len()).filter(|&i| egos[i].outcome.is_none()).collect();
         let engaged: Vec<usize> = live.iter().copied().filter(|&i| egos[i].engaged).collect();
+        // the egos the cooperative MPC controls in this step (all of the group, engaged together)
+        let mut coop_ran: Vec<usize> = vec![];
         if let Some(cc) = coop.as_mut() {
             let idx: Vec<usize> = coop_idx.iter().copied().filter(|&i| egos[i].outcome.is_none()).collect();
             if idx.len() == coop_idx.len() && idx.iter().all(|&i| egos[i].engaged) {
@@ -793,6 +795,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                     egos[i].u = out.u[n];
                     egos[i].solve_time_max = egos[i].solve_time_max.max(out.solve_time);
                 }
+                coop_ran = idx;
             } else if idx.len() != coop_idx.len() {
                 // an ego of the cooperative group ended (collision/vanished): the rest go on alone
                 for &i in &idx {
@@ -804,6 +807,14 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
             }
         }
         for &i in &engaged {
+            if coop_ran.contains(&i) {
+                continue;
+            }
+            // an engaged ego outside a cooperative step (its group is not engaged as a whole,
+            // e.g. one member's release was deferred): its own MPC, the others as obstacles
+            if egos[i].ctrl.is_none() {
+                egos[i].ctrl = Some(case.controller()?);
+            }
             let e = &mut egos[i];
             if let Some(c) = e.ctrl.as_mut() {
                 let obs: Vec<Obstacle> = obs_of[i].iter().map(|(_, o)| o.clone()).collect();
@@ -831,7 +842,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                 .map(|&i| {
                     obs_of[i]
                         .iter()
-                        .filter(|(id, _)| !(coop.is_some() && ego_ids.iter().any(|e| e == id)))
+                        .filter(|(id, _)| !(coop_ran.contains(&i) && ego_ids.iter().any(|e| e == id)))
                         .map(|(_, o)| o.clone())
                         .collect()
                 })
@@ -854,7 +865,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                     if let Some((hit, _, dz)) = check_collision(&egos[i].z, &obs[n], &body, &road) {
                         let ids: Vec<&String> = obs_of[i]
                             .iter()
-                            .filter(|(id, _)| !(coop.is_some() && ego_ids.iter().any(|e| e == id)))
+                            .filter(|(id, _)| !(coop_ran.contains(&i) && ego_ids.iter().any(|e| e == id)))
                             .map(|(id, _)| id)
                             .collect();
                         egos[i].outcome = Some(EgoOutcome::Collision {
@@ -869,7 +880,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                     }
                 }
                 // ego-ego contact inside the cooperative group
-                if coop.is_some() {
+                if !coop_ran.is_empty() {
                     for a in 0..engaged.len() {
                         for b in a + 1..engaged.len() {
                             let (ia, ib) = (engaged[a], engaged[b]);
