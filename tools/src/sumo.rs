@@ -12,14 +12,16 @@ const BUILD_HINT: &str = "build it with `cargo build --release -p ecam-sumo` (it
 
 /// Where `ecam-sumo` is: beside this executable, else on PATH.
 fn locate() -> Option<PathBuf> {
+    let dir = std::env::current_exe().ok().and_then(|p| p.parent().map(|d| d.to_path_buf()));
+    locate_in(dir.as_deref(), std::env::var_os("PATH").as_deref())
+}
+
+fn locate_in(beside: Option<&std::path::Path>, path_var: Option<&std::ffi::OsStr>) -> Option<PathBuf> {
     let name = format!("ecam-sumo{}", std::env::consts::EXE_SUFFIX);
-    if let Some(dir) = std::env::current_exe().ok().and_then(|p| p.parent().map(|d| d.to_path_buf())) {
-        let p = dir.join(&name);
-        if p.is_file() {
-            return Some(p);
-        }
+    if let Some(p) = beside.map(|d| d.join(&name)).filter(|p| p.is_file()) {
+        return Some(p);
     }
-    std::env::var_os("PATH").and_then(|paths| std::env::split_paths(&paths).map(|d| d.join(&name)).find(|p| p.is_file()))
+    path_var.and_then(|paths| std::env::split_paths(paths).map(|d| d.join(&name)).find(|p| p.is_file()))
 }
 
 /// Replace this process by `ecam-sumo ARGS` (Unix), or run it and exit with its exit code.
@@ -46,5 +48,25 @@ pub fn exec(args: &[String]) -> Result<(), String> {
             .status()
             .map_err(|e| format!("cannot run {}: {e} ({BUILD_HINT})", bin.display()))?;
         std::process::exit(st.code().unwrap_or(1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_the_binary_beside_then_on_path() {
+        let root = std::env::temp_dir().join(format!("ecam-sumo-locate-{}", std::process::id()));
+        let (a, b) = (root.join("a"), root.join("b"));
+        std::fs::create_dir_all(&a).expect("dir");
+        std::fs::create_dir_all(&b).expect("dir");
+        let name = format!("ecam-sumo{}", std::env::consts::EXE_SUFFIX);
+        assert_eq!(locate_in(Some(&a), Some(b.as_os_str())), None);
+        std::fs::write(b.join(&name), "").expect("write");
+        assert_eq!(locate_in(Some(&a), Some(b.as_os_str())), Some(b.join(&name)));
+        std::fs::write(a.join(&name), "").expect("write");
+        assert_eq!(locate_in(Some(&a), Some(b.as_os_str())), Some(a.join(&name)));
+        std::fs::remove_dir_all(&root).ok();
     }
 }
