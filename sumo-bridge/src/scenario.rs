@@ -96,6 +96,9 @@ pub struct SumoScenario {
     /// changes instead of SUMO's default jump to the next lane in one step).
     #[serde(default)]
     pub sumo_options: Vec<String>,
+    /// Which case of a grid case file (the paper's scenario files); `--case` overrides.
+    #[serde(default)]
+    pub case_index: Option<usize>,
     /// Run the egos under one cooperative MPC (as `--cooperative`).
     #[serde(default)]
     pub cooperative: bool,
@@ -132,6 +135,9 @@ pub struct EgoDecl {
     pub depart_speed: String,
     #[serde(default = "d_control")]
     pub control: Control,
+    /// take `state` from the case file's ego (e.g. a case of a paper scenario grid)
+    #[serde(default)]
+    pub from_case: bool,
 }
 
 /// When a breaker starts breaking the rules.
@@ -213,6 +219,10 @@ pub struct BreakerDecl {
     /// steps (which lags one step)
     #[serde(default)]
     pub known_inputs: bool,
+    /// take `state` (and, for loss_of_control without `inputs`, the inputs and schedule) from
+    /// this obstacle of the case file
+    #[serde(default)]
+    pub obstacle: Option<usize>,
     /// remove the vehicle from SUMO at this time (s after insertion): a vehicle that vanishes
     #[serde(default)]
     pub remove_at: Option<f64>,
@@ -222,6 +232,10 @@ pub struct BreakerDecl {
 #[derive(Clone, Debug)]
 pub struct Loaded {
     pub path: PathBuf,
+    /// number of cases in the case file (a grid has several)
+    pub n_cases: usize,
+    /// the case used
+    pub case_index: usize,
     pub file: SumoScenario,
     pub sumocfg: PathBuf,
     pub case: Case,
@@ -256,11 +270,16 @@ impl BreakerDecl {
 }
 
 pub fn load(path: &Path) -> Result<Loaded, ScenarioError> {
+    load_case(path, None)
+}
+
+/// [`load`] with case `case` of a grid case file (overrides the file's `case_index`).
+pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioError> {
     let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let file: SumoScenario = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+    let mut file: SumoScenario = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
@@ -284,14 +303,50 @@ pub fn load(path: &Path) -> Result<Loaded, ScenarioError> {
         path: path.to_path_buf(),
         source: Box::new(source),
     })?;
-    if cases.len() != 1 {
+    let n_cases = cases.len();
+    let index = case.or(file.case_index).unwrap_or(0);
+    if n_cases > 1 && case.or(file.case_index).is_none() {
         return Err(field(
             "case",
             format!("{:?}", file.case),
-            "must name a file with exactly one case (no grid)",
+            &format!("is a grid of {n_cases} cases: set case_index or pass --case"),
         ));
     }
-    let case = cases.remove(0);
+    if index >= n_cases {
+        return Err(field(
+            "case_index",
+            index.to_string(),
+            &format!("the case file has {n_cases} cases"),
+        ));
+    }
+    let case = cases.swap_remove(index);
+    for (i, e) in file.egos.iter_mut().enumerate() {
+        if e.from_case {
+            if e.state.is_some() {
+                return Err(field(&format!("ego[{i}].from_case"), "true".into(), "conflicts with `state`"));
+            }
+            e.state = Some(case.file.ego.state);
+        }
+    }
+    for (i, b) in file.breakers.iter_mut().enumerate() {
+        if let Some(k) = b.obstacle {
+            let Some(o) = case.file.obstacles.get(k) else {
+                return Err(field(
+                    &format!("breaker[{i}].obstacle"),
+                    k.to_string(),
+                    &format!("the case has {} obstacles", case.file.obstacles.len()),
+                ));
+            };
+            if b.state.is_some() {
+                return Err(field(&format!("breaker[{i}].obstacle"), k.to_string(), "conflicts with `state`"));
+            }
+            b.state = Some(o.state);
+            if b.kind == BreakerKind::LossOfControl && b.inputs.is_none() {
+                b.inputs = Some(o.inputs);
+                b.schedule = o.schedule.iter().map(|e| ScheduleStep { t: e.t, inputs: e.inputs }).collect();
+            }
+        }
+    }
     let pos = |name: &str, v: f64| -> Result<(), ScenarioError> {
         if v.is_finite() && v > 0.0 {
             Ok(())
@@ -363,6 +418,8 @@ pub fn load(path: &Path) -> Result<Loaded, ScenarioError> {
     }
     Ok(Loaded {
         path: path.to_path_buf(),
+        n_cases,
+        case_index: index,
         file,
         sumocfg,
         case,

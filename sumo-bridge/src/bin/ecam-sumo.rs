@@ -27,6 +27,9 @@ struct RunArgs {
     /// SUMO experiment file (networks/<road>/sumo-*.toml; format in docs/sumo.md).
     #[arg(required = true)]
     scenario: Option<PathBuf>,
+    /// Which case of a grid case file (the paper's scenario files; overrides the file's case_index).
+    #[arg(long)]
+    case: Option<usize>,
     /// Control the first N of the file's [[ego]]s (the others drive as ordinary SUMO vehicles); default: all.
     #[arg(long)]
     egos: Option<usize>,
@@ -142,7 +145,7 @@ fn print_report(r: &Report) {
 
 fn run_one(a: &RunArgs) -> Result<(), String> {
     let path = a.scenario.as_ref().ok_or("missing SCENARIO")?;
-    let loaded = scenario::load(path).map_err(|e| e.to_string())?;
+    let loaded = scenario::load_case(path, a.case).map_err(|e| e.to_string())?;
     let collision_output = a
         .collision_output
         .clone()
@@ -202,23 +205,40 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
         None => std::env::temp_dir().join(format!("ecam-sumo-campaign-{}", std::process::id())),
     };
     std::fs::create_dir_all(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    // one job per experiment, or per case when the experiment names a grid without case_index
+    // (the paper's scenario files); experiments whose case names cooperative vehicles (Case IV)
+    // run cooperatively, so that SUMO and the standalone simulator run the same setting
+    let mut work: Vec<(usize, Option<usize>, bool)> = vec![];
+    for (fi, f) in files.iter().enumerate() {
+        let l = scenario::load_case(f, Some(0)).map_err(|e| e.to_string())?;
+        let coop = !l.case.file.cooperative.is_empty();
+        if l.n_cases > 1 && l.file.case_index.is_none() {
+            work.extend((0..l.n_cases).map(|k| (fi, Some(k), coop)));
+        } else {
+            work.push((fi, None, coop));
+        }
+    }
     let jobs = jobs.max(1);
-    let mut results: Vec<(PathBuf, Result<String, String>)> = vec![];
-    for chunk in files.chunks(jobs) {
+    let mut results: Vec<(usize, Option<usize>, Result<String, String>)> = vec![];
+    for chunk in work.chunks(jobs) {
         let children: Vec<_> = chunk
             .iter()
-            .enumerate()
-            .map(|(i, f)| {
-                let out = tmp.join(format!(
-                    "{}.json",
-                    f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(i.to_string())
-                ));
-                // experiments whose case names cooperative vehicles (Case IV) run cooperatively,
-                // so that SUMO and the standalone simulator run the same setting
-                let coop = scenario::load(f).map(|l| !l.case.file.cooperative.is_empty()).unwrap_or(false);
-                let child = Command::new(&exe)
-                    .arg(f)
-                    .args(if coop { &["--cooperative"][..] } else { &[][..] })
+            .map(|&(fi, case, coop)| {
+                let f = &files[fi];
+                let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(fi.to_string());
+                let out = tmp.join(match case {
+                    Some(k) => format!("{stem}-case{k}.json"),
+                    None => format!("{stem}.json"),
+                });
+                let mut cmd = Command::new(&exe);
+                cmd.arg(f);
+                if let Some(k) = case {
+                    cmd.arg("--case").arg(k.to_string());
+                }
+                if coop {
+                    cmd.arg("--cooperative");
+                }
+                let child = cmd
                     .arg("--json")
                     .arg(&out)
                     .arg("--standalone")
@@ -229,80 +249,99 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
                     .stdout(std::process::Stdio::null())
                     .stderr(std::process::Stdio::piped())
                     .spawn();
-                (f.clone(), out, child)
+                (fi, case, out, child)
             })
             .collect();
-        for (f, out, child) in children {
+        for (fi, case, out, child) in children {
             let r = child
                 .map_err(|e| e.to_string())
                 .and_then(|c| c.wait_with_output().map_err(|e| e.to_string()))
                 .and_then(|o| {
                     if o.status.success() {
-                        let text = std::fs::read_to_string(&out).map_err(|e| format!("{}: {e}", out.display()))?;
-                        Ok(text)
+                        std::fs::read_to_string(&out).map_err(|e| format!("{}: {e}", out.display()))
                     } else {
                         Err(String::from_utf8_lossy(&o.stderr).trim().to_string())
                     }
                 });
-            results.push((f, r));
+            results.push((fi, case, r));
         }
     }
     let mut rows = vec![];
-    let (mut n, mut ok_sumo, mut ok_alone) = (0usize, 0usize, 0usize);
-    println!("{:<50} {:<60} standalone", "experiment", "SUMO (ecam egos)");
-    for (f, r) in &results {
-        let text = match r {
-            Ok(t) => t,
-            Err(t) => {
-                println!("{:<50} ERROR {t}", f.display());
-                rows.push(serde_json::json!({"experiment": f.display().to_string(), "error": t}));
-                continue;
-            }
-        };
-        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
-        let egos = v["egos"].as_array().cloned().unwrap_or_default();
-        let ecam: Vec<&serde_json::Value> = egos.iter().filter(|e| e["control"] == "ecam").collect();
-        let s_ok = ecam.iter().filter(|e| e["outcome"]["result"] == "success").count();
-        let alone: Vec<bool> = v["standalone"]["success"]
-            .as_array()
-            .map(|a| a.iter().map(|b| b.as_bool().unwrap_or(false)).collect())
-            .unwrap_or_default();
-        let a_ok = alone.iter().filter(|&&b| b).count();
-        n += ecam.len();
-        ok_sumo += s_ok;
-        ok_alone += a_ok.min(ecam.len());
-        let desc: Vec<String> = ecam
-            .iter()
-            .map(|e| {
-                let o = &e["outcome"];
-                match o["result"].as_str() {
-                    Some("collision") => format!(
-                        "{}: collision with {}",
-                        e["id"].as_str().unwrap_or("?"),
-                        o["with"].as_str().unwrap_or("?")
-                    ),
-                    Some(r) => format!("{}: {r}", e["id"].as_str().unwrap_or("?")),
-                    None => "?".into(),
+    let (mut n, mut ok_sumo, mut ok_alone, mut errors) = (0usize, 0usize, 0usize, 0usize);
+    println!(
+        "{:<48} {:>6} {:>12} {:>12}  first case",
+        "experiment", "cases", "SUMO", "standalone"
+    );
+    for (fi, f) in files.iter().enumerate() {
+        let (mut fn_, mut fs, mut fa, mut cases, mut first) = (0usize, 0usize, 0usize, 0usize, String::new());
+        for (_, case, r) in results.iter().filter(|(i, _, _)| *i == fi) {
+            let text = match r {
+                Ok(t) => t,
+                Err(t) => {
+                    errors += 1;
+                    println!("{:<48} case {case:?}: ERROR {t}", f.display());
+                    rows.push(serde_json::json!({"experiment": f.display().to_string(), "case": case, "error": t}));
+                    continue;
                 }
-            })
-            .collect();
-        println!("{:<50} {:<60} {a_ok}/{} success", f.display(), desc.join("; "), alone.len());
-        rows.push(serde_json::json!({
-            "experiment": f.display().to_string(),
-            "sumo_success": s_ok, "egos": ecam.len(),
-            "standalone_success": a_ok, "standalone_egos": alone.len(),
-            "report": v,
-        }));
+            };
+            let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+            let egos = v["egos"].as_array().cloned().unwrap_or_default();
+            let ecam: Vec<&serde_json::Value> = egos.iter().filter(|e| e["control"] == "ecam").collect();
+            let s_ok = ecam.iter().filter(|e| e["outcome"]["result"] == "success").count();
+            let alone: Vec<bool> = v["standalone"]["success"]
+                .as_array()
+                .map(|a| a.iter().map(|b| b.as_bool().unwrap_or(false)).collect())
+                .unwrap_or_default();
+            let a_ok = alone.iter().take(ecam.len()).filter(|&&b| b).count();
+            cases += 1;
+            fn_ += ecam.len();
+            fs += s_ok;
+            fa += a_ok;
+            if first.is_empty() {
+                let desc: Vec<String> = ecam
+                    .iter()
+                    .map(|e| {
+                        let o = &e["outcome"];
+                        let id = e["id"].as_str().unwrap_or("?");
+                        match o["result"].as_str() {
+                            Some("collision") => format!("{id}: collision with {}", o["with"].as_str().unwrap_or("?")),
+                            Some(r) => format!("{id}: {r}"),
+                            None => "?".into(),
+                        }
+                    })
+                    .collect();
+                first = desc.join("; ");
+            }
+            rows.push(serde_json::json!({
+                "experiment": f.display().to_string(), "case": case,
+                "sumo_success": s_ok, "egos": ecam.len(),
+                "standalone_success": a_ok, "standalone_egos": alone.len(),
+                "report": v,
+            }));
+        }
+        n += fn_;
+        ok_sumo += fs;
+        ok_alone += fa;
+        println!(
+            "{:<48} {cases:>6} {:>12} {:>12}  {first}",
+            f.display(),
+            format!("{fs}/{fn_}"),
+            format!("{fa}/{fn_}")
+        );
     }
     let rate = |a: usize| if n > 0 { 100.0 * a as f64 / n as f64 } else { 0.0 };
     println!(
-        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up",
+        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up{}",
         rate(ok_sumo),
-        rate(ok_alone)
+        rate(ok_alone),
+        if errors > 0 { format!("; {errors} runs FAILED") } else { String::new() }
     );
     if let Some(j) = json {
-        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "standalone_success": ok_alone, "experiments": rows});
+        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
         std::fs::write(j, serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", j.display()))?;
+    }
+    if errors > 0 {
+        return Err(format!("{errors} experiment runs failed"));
     }
     Ok(())
 }
