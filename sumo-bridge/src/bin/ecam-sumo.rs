@@ -267,13 +267,13 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
         }
     }
     let mut rows = vec![];
-    let (mut n, mut ok_sumo, mut ok_alone, mut errors) = (0usize, 0usize, 0usize, 0usize);
+    let (mut n, mut ok_sumo, mut ok_early, mut ok_alone, mut errors) = (0usize, 0usize, 0usize, 0usize, 0usize);
     println!(
-        "{:<48} {:>6} {:>12} {:>12}  first case",
-        "experiment", "cases", "SUMO", "standalone"
+        "{:<48} {:>6} {:>8} {:>12} {:>11}  first case",
+        "experiment", "cases", "SUMO", "SUMO@t_end", "standalone"
     );
     for (fi, f) in files.iter().enumerate() {
-        let (mut fn_, mut fs, mut fa, mut cases, mut first) = (0usize, 0usize, 0usize, 0usize, String::new());
+        let (mut fn_, mut fs, mut fa, mut fe, mut cases, mut first) = (0usize, 0usize, 0usize, 0usize, 0usize, String::new());
         for (_, case, r) in results.iter().filter(|(i, _, _)| *i == fi) {
             let text = match r {
                 Ok(t) => t,
@@ -293,6 +293,22 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
                 .map(|a| a.iter().map(|b| b.as_bool().unwrap_or(false)).collect())
                 .unwrap_or_default();
             let a_ok = alone.iter().take(ecam.len()).filter(|&&b| b).count();
+            // SUMO's outcome judged at the standalone run's end (its termination rule: distances
+            // non-decreasing), for a like-with-like comparison: a later collision counts as success
+            let s_early = ecam
+                .iter()
+                .enumerate()
+                .filter(|(j, e)| {
+                    let o = &e["outcome"];
+                    let t_end = v["standalone"]["trajectories"][*j]
+                        .as_array()
+                        .and_then(|t| t.last())
+                        .and_then(|l| l[0].as_f64())
+                        .unwrap_or(f64::INFINITY);
+                    o["result"] == "success" || (o["result"] == "collision" && o["t"].as_f64().is_some_and(|t| t > t_end + 1e-9))
+                })
+                .count();
+            fe += s_early;
             cases += 1;
             fn_ += ecam.len();
             fs += s_ok;
@@ -314,30 +330,33 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
             }
             rows.push(serde_json::json!({
                 "experiment": f.display().to_string(), "case": case,
-                "sumo_success": s_ok, "egos": ecam.len(),
+                "sumo_success": s_ok, "sumo_success_at_standalone_end": s_early, "egos": ecam.len(),
                 "standalone_success": a_ok, "standalone_egos": alone.len(),
                 "report": v,
             }));
         }
         n += fn_;
         ok_sumo += fs;
+        ok_early += fe;
         ok_alone += fa;
         println!(
-            "{:<48} {cases:>6} {:>12} {:>12}  {first}",
+            "{:<48} {cases:>6} {:>8} {:>12} {:>11}  {first}",
             f.display(),
             format!("{fs}/{fn_}"),
+            format!("{fe}/{fn_}"),
             format!("{fa}/{fn_}")
         );
     }
     let rate = |a: usize| if n > 0 { 100.0 * a as f64 / n as f64 } else { 0.0 };
     println!(
-        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up{}",
+        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%; {ok_early}/{n} = {:.0}% judged at the standalone run's end), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up{}",
         rate(ok_sumo),
+        rate(ok_early),
         rate(ok_alone),
         if errors > 0 { format!("; {errors} runs FAILED") } else { String::new() }
     );
     if let Some(j) = json {
-        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
+        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "sumo_success_at_standalone_end": ok_early, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
         std::fs::write(j, serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", j.display()))?;
     }
     if errors > 0 {
