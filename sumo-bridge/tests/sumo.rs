@@ -253,3 +253,26 @@ fn bad_config_path_is_a_clear_error_and_a_clean_exit() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("libsumo.start(") && err.contains("broken.sumocfg"), "{err}");
 }
+
+#[test]
+fn a_case_of_a_paper_scenario_grid_runs_like_the_standalone_case() {
+    // scenario 1 (Case I's grid): the ego is engaged at t = 0 and hit as in the standalone run
+    let r = experiment("networks/highway-3lane/sumo-scenario-1.toml", &["--case", "5"], "scenario-1-case-5");
+    let e = ego(&r, "ego");
+    assert_eq!(e["outcome"]["result"], "collision", "{}", e["outcome"]);
+    assert_eq!(e["outcome"]["with"], "obstacle0");
+    assert_eq!(r["standalone"]["success"][0], false);
+    let t_alone = standalone_collision_time(r["standalone"]["outcomes"][0].as_str().expect("outcome"));
+    let t_sumo = e["outcome"]["t"].as_f64().expect("t");
+    assert!(
+        (t_sumo - t_alone).abs() < 0.006,
+        "collision at {t_sumo} s in SUMO, {t_alone} s standalone"
+    );
+    // a grid without a case index is refused with the reason; so is a case beyond the grid
+    let out = ecam_sumo(&["networks/highway-3lane/sumo-scenario-1.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is a grid of 24 cases"));
+    let out = ecam_sumo(&["networks/highway-3lane/sumo-scenario-1.toml", "--case", "24"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("case_index"));
+}
