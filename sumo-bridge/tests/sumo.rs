@@ -189,6 +189,26 @@ fn case_iv_two_cooperating_egos_avoid_the_collision() {
     }
 }
 
+/// Case IV with the yaw-rate limit at 1 rad/s (case-iv-r1.toml), where the standalone
+/// cooperative run avoids the collision that one ego alone cannot (docs/cooperative.md): the same
+/// in SUMO. SUMO's lane-based collision check reports contacts between the two egos driving
+/// side by side in adjacent lanes; the outcome is ecam's footprint check (docs/sumo.md).
+#[test]
+fn case_iv_r1_two_cooperating_egos_avoid_the_collision_one_ego_cannot() {
+    let one = experiment("networks/highway-2lane/sumo-case-iv-r1.toml", &["--egos", "1"], "case-iv-r1-one");
+    let e = ego(&one, "ego1");
+    assert_eq!(e["outcome"]["result"], "collision", "{}", e["outcome"]);
+    let r = experiment(
+        "networks/highway-2lane/sumo-case-iv-r1.toml",
+        &["--egos", "2", "--cooperative"],
+        "case-iv-r1-two",
+    );
+    for id in ["ego1", "ego2"] {
+        let e = ego(&r, id);
+        assert_eq!(e["outcome"]["result"], "success", "{id}: {}", e["outcome"]);
+    }
+}
+
 #[test]
 fn vanishing_vehicles_are_events_not_crashes() {
     let file = repo().join("sumo-bridge/tests/data/vanish.toml");
