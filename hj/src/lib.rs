@@ -16,6 +16,7 @@ pub mod cache;
 pub mod controller;
 pub mod grid;
 pub mod interp;
+pub mod problems;
 pub mod sdf;
 pub mod solver;
 pub mod systems;

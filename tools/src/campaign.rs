@@ -89,6 +89,8 @@ pub struct SolveTimeStats {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct CampaignJson {
+    /// The controller (mpc, hj).
+    pub controller: String,
     pub runs: Vec<RunSummary>,
     pub wall_time_s: f64,
     pub jobs: usize,
@@ -139,9 +141,43 @@ pub fn bound(plan: &Plan) -> Result<Vec<BoundSummary>, String> {
     Ok(out)
 }
 
+/// The closed-loop controller of a campaign (`--controller`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// APF+MPC (ours).
+    #[default]
+    Mpc,
+    /// HJ reachability with system decomposition (baseline, docs/hj.md).
+    Hj,
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "mpc" => Ok(ControllerKind::Mpc),
+            "hj" => Ok(ControllerKind::Hj),
+            o => Err(format!("--controller {o}: expected mpc or hj")),
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ControllerKind::Mpc => "mpc",
+            ControllerKind::Hj => "hj",
+        })
+    }
+}
+
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct Plan {
+    /// The controller.
+    pub controller: ControllerKind,
+    /// Where `ecam hj build` cached the value functions (`--controller hj`).
+    pub hj_cache: PathBuf,
     pub networks: PathBuf,
     pub models: Vec<ModelKind>,
     pub protections: Vec<Protection>,
@@ -196,12 +232,17 @@ pub fn replay_command(case: &Case, q: f64) -> String {
 /// Run one case (already set to its model, protection and charge).
 pub fn run_case(id: u32, case: &Case, keep_run: bool) -> Result<CaseResult, String> {
     let run = case.run().map_err(|e| format!("{}: {e}", case.name))?;
+    Ok(case_result(id, case, run, keep_run))
+}
+
+/// The result record of a finished run.
+pub fn case_result(id: u32, case: &Case, run: RunResult, keep_run: bool) -> CaseResult {
     let q = case.mpc_settings().charges.q_driver;
     let (success, driver, with, t_end) = match &run.outcome {
         Outcome::Success { t_end, .. } => (true, false, None, *t_end),
         Outcome::Collision { t, with, driver_zone, .. } => (false, *driver_zone, Some(hit_name(with)), *t),
     };
-    Ok(CaseResult {
+    CaseResult {
         scenario: id,
         case: case.grid_index.unwrap_or(0),
         model: case.file.model.to_string(),
@@ -216,7 +257,7 @@ pub fn run_case(id: u32, case: &Case, keep_run: bool) -> Result<CaseResult, Stri
         replay: replay_command(case, case.file.protection_q),
         solve_times: run.solve_times(),
         run: if keep_run { Some(run) } else { None },
-    })
+    }
 }
 
 fn pct(sorted: &[f64], p: f64) -> f64 {
@@ -256,11 +297,19 @@ pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
         .num_threads(plan.jobs.max(1))
         .build()
         .map_err(|e| e.to_string())?;
+    let hj_set = match plan.controller {
+        ControllerKind::Hj => Some(crate::hj::load_set(&plan.hj_cache)?),
+        ControllerKind::Mpc => None,
+    };
     let t0 = Instant::now();
     let results: Vec<Result<CaseResult, String>> = pool.install(|| {
         jobs.par_iter()
             .map(|(id, c)| {
-                let r = run_case(*id, c, c.grid_index.unwrap_or(0) == 0);
+                let keep = c.grid_index.unwrap_or(0) == 0;
+                let r = match &hj_set {
+                    Some(set) => crate::hj::run_case(*id, c, keep, set),
+                    None => run_case(*id, c, keep),
+                };
                 pb.inc(1);
                 r
             })
@@ -319,6 +368,7 @@ pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
     let mut times: Vec<f64> = cases.iter().flat_map(|c| c.solve_times.iter().copied()).collect();
     times.sort_by(|a, b| a.total_cmp(b));
     Ok(CampaignJson {
+        controller: plan.controller.to_string(),
         runs,
         wall_time_s: wall,
         jobs: plan.jobs,
@@ -349,6 +399,12 @@ pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path
         c.jobs,
         c.cases.len()
     );
+    if c.controller != "mpc" {
+        md += &format!(
+            "Controller: `{}` (a baseline; \"ours\" below means this controller; the HJ controller ignores the protection mode, see docs/hj.md).\n\n",
+            c.controller
+        );
+    }
     md += &format!(
         "Per-step MPC solve time over all {} steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms.\n\n",
         c.solve_time.steps, c.solve_time.median_ms, c.solve_time.p99_ms, c.solve_time.max_ms

@@ -2,6 +2,7 @@
 
 mod campaign;
 mod cases;
+mod hj;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -85,6 +86,18 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Closed-loop controller: mpc (APF+MPC) or hj (HJ reachability baseline; run
+        /// `ecam hj build` first; unicycle only).
+        #[arg(long, default_value = "mpc")]
+        controller: campaign::ControllerKind,
+        /// The HJ value-function cache (`ecam hj build --out`).
+        #[arg(long, default_value = hj::DEFAULT_CACHE)]
+        hj_cache: PathBuf,
+    },
+    /// HJ reachability baseline: build and cache value functions, Air3D, solver timings.
+    Hj {
+        #[command(subcommand)]
+        cmd: hj::HjCmd,
     },
     /// The charge sweep (paper Fig. SRDC): all cases with protection on at each driver
     /// charge; success and driver-position collision rate per charge.
@@ -404,6 +417,8 @@ fn cmd_campaign(
     overrides: Vec<(String, f64)>,
     no_bound: bool,
     quiet: bool,
+    controller: campaign::ControllerKind,
+    hj_cache: &Path,
 ) -> Result<(), String> {
     if let Some(q) = q {
         if !(q >= 0.0 && q.is_finite()) {
@@ -411,6 +426,8 @@ fn cmd_campaign(
         }
     }
     let plan = campaign::Plan {
+        controller,
+        hj_cache: hj_cache.to_path_buf(),
         networks: networks.to_path_buf(),
         models: parse_models(model)?,
         protections: parse_protections(protection)?,
@@ -496,6 +513,8 @@ fn cmd_sweep(
     let mut rows = vec![];
     for &q in charges {
         let plan = campaign::Plan {
+            controller: campaign::ControllerKind::Mpc,
+            hj_cache: hj::DEFAULT_CACHE.into(),
             networks: networks.to_path_buf(),
             models: vec![model],
             protections: vec![Protection::On],
@@ -703,6 +722,8 @@ fn main() -> ExitCode {
             set,
             no_bound,
             quiet,
+            controller,
+            hj_cache,
         } => cmd_campaign(
             &model,
             &protection,
@@ -715,7 +736,10 @@ fn main() -> ExitCode {
             set,
             no_bound,
             quiet,
+            controller,
+            &hj_cache,
         ),
+        Cmd::Hj { cmd } => hj::run(cmd),
         Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
             for l in md
                 .lines()

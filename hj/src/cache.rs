@@ -1,0 +1,177 @@
+//! On-disk value functions.
+//!
+//! Layout (little-endian):
+//!
+//! | bytes | content |
+//! |---|---|
+//! | 8 | magic `ECAMHJV\0` |
+//! | 4 | format version (u32) |
+//! | 8 | header length L (u64) |
+//! | L | header: UTF-8 JSON `{ "spec": Spec, "input_hash": "16 hex", "build": BuildInfo, "created_by": "ecam-hj x.y.z" }` |
+//! | 4·N | the values, f32, row-major over the grid (last dimension fastest), N = Π n_i |
+//!
+//! A reader states the [`Spec`] it needs; the file is rejected (with the differing fields named)
+//! when the magic, version, hash, spec or data length do not match — a stale or foreign cache is
+//! never silently used.
+
+use crate::interp::ValueFn;
+use crate::problems::{BuildInfo, Spec, FORMAT_VERSION};
+use serde::{Deserialize, Serialize};
+use std::io::{Read, Write};
+use std::path::Path;
+
+pub const MAGIC: &[u8; 8] = b"ECAMHJV\0";
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Header {
+    pub spec: Spec,
+    pub input_hash: String,
+    pub build: BuildInfo,
+    pub created_by: String,
+}
+
+/// Write a value function with its header.
+pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result<(), String> {
+    let ps = path.display();
+    if v.grid != spec.grid || v.data.len() != spec.grid.len() {
+        return Err(format!("{ps}: the values do not match the spec's grid"));
+    }
+    let header = Header {
+        spec: spec.clone(),
+        input_hash: spec.hash(),
+        build: build.clone(),
+        created_by: format!("ecam-hj {}", env!("CARGO_PKG_VERSION")),
+    };
+    let h = serde_json::to_vec(&header).map_err(|e| format!("{ps}: {e}"))?;
+    let mut buf = Vec::with_capacity(20 + h.len() + 4 * v.data.len());
+    buf.extend_from_slice(MAGIC);
+    buf.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    buf.extend_from_slice(&(h.len() as u64).to_le_bytes());
+    buf.extend_from_slice(&h);
+    for x in &v.data {
+        buf.extend_from_slice(&x.to_le_bytes());
+    }
+    if let Some(dir) = path.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
+    }
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    f.write_all(&buf).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(|e| format!("{ps}: {e}"))
+}
+
+/// Read only the header.
+pub fn read_header(path: &Path) -> Result<Header, String> {
+    let ps = path.display();
+    let mut f = std::fs::File::open(path).map_err(|e| format!("{ps}: cannot open: {e} (build it with `ecam hj build`)"))?;
+    let mut pre = [0u8; 20];
+    f.read_exact(&mut pre).map_err(|e| format!("{ps}: truncated header: {e}"))?;
+    if &pre[..8] != MAGIC {
+        return Err(format!("{ps}: not an ecam HJ value function (bad magic)"));
+    }
+    let ver = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
+    if ver != FORMAT_VERSION {
+        return Err(format!("{ps}: format version {ver}, this build reads {FORMAT_VERSION}: rebuild with `ecam hj build`"));
+    }
+    let hl = u64::from_le_bytes(pre[12..20].try_into().map_err(|_| format!("{ps}: bad header length"))?) as usize;
+    if hl > 1 << 24 {
+        return Err(format!("{ps}: header length {hl} is implausible"));
+    }
+    let mut h = vec![0u8; hl];
+    f.read_exact(&mut h).map_err(|e| format!("{ps}: truncated header: {e}"))?;
+    serde_json::from_slice(&h).map_err(|e| format!("{ps}: header: {e}"))
+}
+
+/// Read a value function, requiring it to have been built for `expected`.
+pub fn read(path: &Path, expected: &Spec) -> Result<(Header, ValueFn), String> {
+    let ps = path.display();
+    let header = read_header(path)?;
+    if header.input_hash != header.spec.hash() {
+        return Err(format!(
+            "{ps}: header hash {} does not match its own spec ({}): corrupt or written by another version; rebuild with `ecam hj build`",
+            header.input_hash,
+            header.spec.hash()
+        ));
+    }
+    if header.spec != *expected {
+        return Err(format!(
+            "{ps}: stale or foreign cache: built for a different problem ({}); rebuild with `ecam hj build`",
+            diff(&header.spec, expected)
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("{ps}: {e}"))?;
+    let hl = u64::from_le_bytes(bytes[12..20].try_into().map_err(|_| format!("{ps}: bad header"))?) as usize;
+    let body = &bytes[20 + hl..];
+    let n = expected.grid.len();
+    if body.len() != 4 * n {
+        return Err(format!("{ps}: {} data bytes, expected {} for the {} grid", body.len(), 4 * n, expected.grid.shape_string()));
+    }
+    let data: Vec<f32> = body.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    if let Some(i) = data.iter().position(|x| !x.is_finite()) {
+        return Err(format!("{ps}: value {i} is not finite"));
+    }
+    Ok((header, ValueFn::new(expected.grid.clone(), data)?))
+}
+
+/// The top-level spec fields that differ, as "field: file … vs expected …".
+fn diff(a: &Spec, b: &Spec) -> String {
+    let (ja, jb) = (serde_json::to_value(a).unwrap_or_default(), serde_json::to_value(b).unwrap_or_default());
+    let mut out = vec![];
+    if let (Some(ma), Some(mb)) = (ja.as_object(), jb.as_object()) {
+        for (k, va) in ma {
+            let vb = mb.get(k).cloned().unwrap_or_default();
+            if *va != vb {
+                out.push(format!("{k}: file has {va}, expected {vb}"));
+            }
+        }
+    }
+    out.join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problems::{build, default_settings, Kind};
+    use crate::systems::{InputBox, Road4d};
+
+    fn spec() -> Spec {
+        Spec {
+            kind: Kind::RoadHalfPlane,
+            grid: Road4d::grid_with(&[6, 9, 8, 6]),
+            ego_inputs: InputBox::from_unicycle(&ecam_core::model::Unicycle::default()),
+            obstacle_inputs: None,
+            ego_size: [4.5, 1.8],
+            obstacle_size: None,
+            settings: default_settings(),
+            horizon: 0.1,
+        }
+    }
+
+    #[test]
+    fn round_trip_and_stale_caches_are_rejected() {
+        let s = spec();
+        let (v, info) = build(&s, &mut |_, _| {}).expect("build");
+        let dir = std::env::temp_dir().join(format!("ecam-hj-cache-{}", std::process::id()));
+        let p = dir.join("t.hjv");
+        write(&p, &s, &info, &v).expect("write");
+        let (h, r) = read(&p, &s).expect("read");
+        assert_eq!(r.data, v.data);
+        assert_eq!(h.input_hash, s.hash());
+        // a different horizon: rejected, naming the field
+        let mut other = s.clone();
+        other.horizon = 0.2;
+        let e = read(&p, &other).expect_err("stale");
+        assert!(e.contains("horizon") && e.contains("stale"), "{e}");
+        // a foreign file
+        std::fs::write(dir.join("x.hjv"), b"hello world, not a cache").expect("write");
+        assert!(read(&dir.join("x.hjv"), &s).expect_err("foreign").contains("magic"));
+        // a truncated body
+        let bytes = std::fs::read(&p).expect("read");
+        std::fs::write(&p, &bytes[..bytes.len() - 4]).expect("write");
+        assert!(read(&p, &s).expect_err("truncated").contains("data bytes"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

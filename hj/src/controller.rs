@@ -1,0 +1,140 @@
+//! The HJ controller (paper section II.F): V = min over the subsystems — subsystem one per
+//! obstacle (6D relative game), subsystem two per road boundary (4D, in the boundary's frame) —
+//! and the optimal control of the minimising subsystem, bang-bang from the sign of pᵀ∂f/∂a with
+//! p the interpolated gradient: r = r_max·sign(∂V/∂ψ_ego), a = a_max or a_min by the sign of
+//! ∂V/∂u_ego. It is applied at every control period (not only near the boundary of the
+//! unsafe set), as the paper describes; hence the switching between subsystems and the
+//! chattering inputs.
+
+use crate::interp::ValueFn;
+use crate::sdf::{frames_at, wrap, RoadKind};
+use crate::systems::InputBox;
+use ecam_core::geometry::v2;
+use ecam_core::model::{AnyModel, VehicleModel};
+use ecam_core::mpc::{MpcError, SolveStatus, StepOutput};
+use ecam_core::scene::{EgoBody, Obstacle, Road};
+use ecam_core::sim::Policy;
+use std::sync::Arc;
+
+/// The value functions the controller composes.
+#[derive(Debug)]
+pub struct ValueSet {
+    /// Subsystem one, z = [x_rel, y_rel, ψ_e, ψ_o, u_e, u_o].
+    pub relative: ValueFn,
+    /// Subsystem two in a half-plane frame, z = [x, y, ψ, u].
+    pub half_plane: ValueFn,
+    /// Subsystem two in a 90° corner frame.
+    pub corner: ValueFn,
+    /// The ego's input box the values were computed with.
+    pub ego_inputs: InputBox,
+}
+
+/// Which subsystem attained the minimum.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Active {
+    Obstacle(usize),
+    Road(usize),
+}
+
+#[derive(Debug)]
+pub struct HjController {
+    model: AnyModel,
+    body: EgoBody,
+    road: Road,
+    dt: f64,
+    set: Arc<ValueSet>,
+    /// The subsystem and value of the last step.
+    pub last: Option<(Active, f64)>,
+}
+
+impl HjController {
+    /// A controller for a unicycle ego; errors when the model is not the unicycle or the road has
+    /// unsupported boundaries.
+    pub fn new(model: AnyModel, body: EgoBody, road: Road, dt: f64, set: Arc<ValueSet>) -> Result<Self, String> {
+        if !matches!(model, AnyModel::Unicycle(_)) {
+            return Err("the HJ controller supports the unicycle model only (the paper's comparison)".into());
+        }
+        frames_at(&road, v2(0.0, 0.0))?;
+        Ok(HjController {
+            model,
+            body,
+            road,
+            dt,
+            set,
+            last: None,
+        })
+    }
+
+    /// V and its minimising subsystem with the gradient, at ego state z.
+    pub fn evaluate(&self, z: &[f64], obstacles: &[Obstacle]) -> (f64, Active, [f64; 6]) {
+        let mut best = (f64::INFINITY, Active::Road(0), [0.0; 6]);
+        for (i, o) in obstacles.iter().enumerate() {
+            let x = [
+                o.state[0] - z[0],
+                o.state[1] - z[1],
+                wrap(z[2]),
+                wrap(o.state[2]),
+                z[3],
+                o.state[3],
+            ];
+            let v = self.set.relative.value(&x);
+            if v < best.0 {
+                let mut p = [0.0; 6];
+                self.set.relative.gradient(&x, &mut p);
+                best = (v, Active::Obstacle(i), [p[2], p[4], 0.0, 0.0, 0.0, v]);
+            }
+        }
+        if let Ok(frames) = frames_at(&self.road, v2(z[0], z[1])) {
+            for (k, f) in frames.iter().enumerate() {
+                let l = f.to_local(z[0], z[1], z[2]);
+                let x = [l[0], l[1], l[2], z[3]];
+                let vf = match f.kind {
+                    RoadKind::HalfPlane => &self.set.half_plane,
+                    RoadKind::Corner => &self.set.corner,
+                };
+                let v = vf.value(&x);
+                if v < best.0 {
+                    let mut p = [0.0; 4];
+                    vf.gradient(&x, &mut p);
+                    best = (v, Active::Road(k), [p[2], p[3], 0.0, 0.0, 0.0, v]);
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Policy for HjController {
+    fn model(&self) -> &AnyModel {
+        &self.model
+    }
+    fn body(&self) -> &EgoBody {
+        &self.body
+    }
+    fn road(&self) -> &Road {
+        &self.road
+    }
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+        let t0 = std::time::Instant::now();
+        let (v, active, p) = self.evaluate(z, obstacles);
+        // pᵀ∂f/∂r = ∂V/∂ψ_ego, pᵀ∂f/∂a = ∂V/∂u_ego: maximise
+        let u = self.set.ego_inputs.bang_bang(p[0], p[1]);
+        self.last = Some((active, v));
+        let mut next = z.to_vec();
+        self.model.rk4(&mut next, &u, self.dt, 1);
+        Ok(StepOutput {
+            u,
+            status: SolveStatus::Converged,
+            iterations: 0,
+            cost: v,
+            energy: 0.0,
+            energy_next: 0.0,
+            predicted_collision: v < 0.0,
+            next_state: next,
+            solve_time: t0.elapsed().as_secs_f64(),
+        })
+    }
+}
