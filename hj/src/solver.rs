@@ -142,6 +142,9 @@ pub struct Solver<'a, D: Dynamics> {
     v: Vec<f32>,
     s1: Vec<f32>,
     s2: Vec<f32>,
+    /// Per dimension: (p⁻ + p⁺)/2 and (p⁺ − p⁻)/2 of the current stage.
+    pbar: Vec<Vec<f32>>,
+    dp: Vec<Vec<f32>>,
     coords: Vec<Vec<f32>>,
     inv_dx: [f32; MAX_DIM],
     /// Per-dimension grid maxima of α (for [`Dissipation::Global`]).
@@ -165,6 +168,9 @@ impl<'a, D: Dynamics> Solver<'a, D> {
         }
         if !(settings.cfl > 0.0 && settings.cfl <= 1.0) {
             return Err(format!("cfl = {}: must be in (0, 1]", settings.cfl));
+        }
+        if grid.n[nd - 1] > MAX_LAST {
+            return Err(format!("grid n[{}] = {}: the last dimension may have at most {MAX_LAST} nodes", nd - 1, grid.n[nd - 1]));
         }
         for d in 0..nd {
             if grid.n[d] < 2 * settings.scheme.pad() {
@@ -227,6 +233,8 @@ impl<'a, D: Dynamics> Solver<'a, D> {
             v: g,
             s1: vec![0.0; n],
             s2: vec![0.0; n],
+            pbar: vec![vec![0.0; n]; nd],
+            dp: vec![vec![0.0; n]; nd],
             coords,
             inv_dx,
             alpha_max: amax,
@@ -307,41 +315,79 @@ impl<'a, D: Dynamics> Solver<'a, D> {
     }
 
     /// `out = a·other + b·(inp + h·L(inp))` (or `inp + h·L(inp)` without weights), where
-    /// `other` is `v`.
+    /// `other` is `v` (stage 2 of RK3) or `out`'s previous value.
     fn apply(&mut self, src: Src, dst: Dst, w: Option<(f32, f32)>, h: f32) {
+        let Solver {
+            grid,
+            dynamics,
+            settings,
+            v,
+            s1,
+            s2,
+            pbar,
+            dp,
+            coords,
+            inv_dx,
+            alpha_max,
+            ..
+        } = self;
         let (inp, out, other): (&[f32], &mut [f32], Option<&[f32]>) = match (src, dst) {
-            (Src::V, Dst::S1) => (&self.v, &mut self.s1, None),
-            (Src::S1, Dst::V) => (&self.s1, &mut self.v, None),
-            (Src::S1, Dst::S2FromV) => (&self.s1, &mut self.s2, Some(&self.v)),
-            (Src::S2, Dst::V) => (&self.s2, &mut self.v, None),
+            (Src::V, Dst::S1) => (v, s1, None),
+            (Src::S1, Dst::V) => (s1, v, None),
+            (Src::S1, Dst::S2FromV) => (s1, s2, Some(v)),
+            (Src::S2, Dst::V) => (s2, v, None),
             _ => unreachable!("stage combination not used"),
         };
-        let k = Kernel {
-            grid: &self.grid,
-            dynamics: self.dynamics,
-            settings: &self.settings,
-            coords: &self.coords,
-            inv_dx: self.inv_dx,
-            alpha_max: self.alpha_max,
-            strides: self.grid.strides(),
-        };
+        // pass 1: one-sided derivatives, dimension by dimension, along contiguous rows
+        for d in 0..grid.ndim() {
+            derivatives(grid, settings.scheme, inp, d, inv_dx[d], &mut pbar[d], &mut dp[d]);
+        }
+        // pass 2: the numerical Hamiltonian and the stage combination, point by point
+        let nd = grid.ndim();
+        let (pbar, dp): (&[Vec<f32>], &[Vec<f32>]) = (pbar, dp);
+        let (dynamics, settings, coords, alpha_max): (&D, &Settings, &[Vec<f32>], [f32; MAX_DIM]) = (*dynamics, settings, coords, *alpha_max);
+        let grid: &Grid = grid;
         out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
             let start = c * CHUNK;
-            let mut idx = k.grid.unravel(start);
+            let mut idx = grid.unravel(start);
+            let mut x = [0.0f32; MAX_DIM];
+            let mut p = [0.0f32; MAX_DIM];
+            let mut a = [0.0f32; MAX_DIM];
             for (j, o) in chunk.iter_mut().enumerate() {
                 let i = start + j;
-                let upd = inp[i] + h * k.rate(inp, i, &idx);
+                for d in 0..nd {
+                    x[d] = coords[d][idx[d]];
+                    p[d] = pbar[d][i];
+                }
+                let ham = dynamics.hamiltonian(&idx, &x, &p);
+                let mut diss = 0.0f32;
+                match settings.dissipation {
+                    Dissipation::Global => {
+                        for d in 0..nd {
+                            diss += alpha_max[d] * dp[d][i];
+                        }
+                    }
+                    Dissipation::Local => {
+                        dynamics.partial_max(&idx, &x, &mut a);
+                        for d in 0..nd {
+                            diss += a[d] * dp[d][i];
+                        }
+                    }
+                }
+                let hn = ham + diss;
+                let rate = if settings.tube { hn.min(0.0) } else { hn };
+                let upd = inp[i] + h * rate;
                 *o = match w {
                     None => upd,
-                    Some((a, b)) => {
+                    Some((wa, wb)) => {
                         let base = match other {
                             Some(ov) => ov[i],
                             None => *o,
                         };
-                        a * base + b * upd
+                        wa * base + wb * upd
                     }
                 };
-                advance(&mut idx, &k.grid.n);
+                advance(&mut idx, &grid.n);
             }
         });
     }
@@ -360,89 +406,145 @@ enum Dst {
     S2FromV,
 }
 
-struct Kernel<'k, D: Dynamics> {
-    grid: &'k Grid,
-    dynamics: &'k D,
-    settings: &'k Settings,
-    coords: &'k [Vec<f32>],
-    inv_dx: [f32; MAX_DIM],
-    alpha_max: [f32; MAX_DIM],
-    strides: [usize; MAX_DIM],
+/// Where stencil entry k of a row comes from: a row of `v` (offset of its first element), or a
+/// ghost row extrapolated away from zero from the edge rows `r0` (edge) and `r1` (next).
+#[derive(Clone, Copy)]
+enum Src1 {
+    Row(usize),
+    Ghost { r0: usize, r1: usize, m: f32 },
 }
 
-impl<D: Dynamics> Kernel<'_, D> {
-    /// `v_τ` at node `i`: `min[0, Ĥ]` (tube) or `Ĥ`.
-    #[inline]
-    fn rate(&self, v: &[f32], i: usize, idx: &[usize; MAX_DIM]) -> f32 {
-        let nd = self.grid.ndim();
-        let mut x = [0.0f32; MAX_DIM];
-        let mut pbar = [0.0f32; MAX_DIM];
-        let mut dp = [0.0f32; MAX_DIM];
-        for d in 0..nd {
-            x[d] = self.coords[d][idx[d]];
-            let s = self.stencil(v, i, idx, d);
-            let (l, r) = one_sided(&s, self.settings.scheme, self.inv_dx[d]);
-            pbar[d] = 0.5 * (l + r);
-            dp[d] = 0.5 * (r - l);
-        }
-        let ham = self.dynamics.hamiltonian(idx, &x, &pbar);
-        let mut diss = 0.0f32;
-        match self.settings.dissipation {
-            Dissipation::Global => {
-                for d in 0..nd {
-                    diss += self.alpha_max[d] * dp[d];
-                }
-            }
-            Dissipation::Local => {
-                let mut a = [0.0f32; MAX_DIM];
-                self.dynamics.partial_max(idx, &x, &mut a);
-                for d in 0..nd {
-                    diss += a[d] * dp[d];
-                }
-            }
-        }
-        let hn = ham + diss;
-        if self.settings.tube {
-            hn.min(0.0)
-        } else {
-            hn
-        }
+/// `pbar = (p⁻ + p⁺)/2` and `dp = (p⁺ − p⁻)/2` along dimension `d`, for every node.
+///
+/// The grid is viewed as (outer, n_d, inner) with inner = stride_d; the stencil of the row
+/// (o, i) is the rows (o, i−3..=i+3), each `inner` contiguous values, so the sweep streams
+/// seven rows at a time (cache- and prefetch-friendly for every dimension).
+fn derivatives(grid: &Grid, scheme: Scheme, v: &[f32], d: usize, inv_dx: f32, pbar: &mut [f32], dp: &mut [f32]) {
+    let n = grid.n[d];
+    let inner = grid.strides()[d];
+    let periodic = grid.periodic[d];
+    let pad = scheme.pad() as isize;
+    if inner == 1 {
+        return derivatives_last(grid, scheme, v, d, inv_dx, pbar, dp);
     }
-
-    /// The 7-point stencil `v[i-3..=i+3]` along dimension `d` (entries beyond the scheme's pad
-    /// are left 0), with the boundary conditions.
-    #[inline]
-    fn stencil(&self, v: &[f32], i: usize, idx: &[usize; MAX_DIM], d: usize) -> [f32; 7] {
-        let pad = self.settings.scheme.pad() as isize;
-        let n = self.grid.n[d] as isize;
-        let st = self.strides[d] as isize;
-        let id = idx[d] as isize;
-        let mut s = [0.0f32; 7];
-        if id >= pad && id + pad < n {
-            for k in -pad..=pad {
-                s[(3 + k) as usize] = v[(i as isize + k * st) as usize];
-            }
-        } else if self.grid.periodic[d] {
-            for k in -pad..=pad {
-                let j = (id + k).rem_euclid(n);
-                s[(3 + k) as usize] = v[(i as isize + (j - id) * st) as usize];
-            }
-        } else {
-            let at = |j: isize| v[(i as isize + (j - id) * st) as usize];
-            for k in -pad..=pad {
-                let j = id + k;
-                s[(3 + k) as usize] = if j < 0 {
-                    let (v0, v1) = (at(0), at(1));
-                    v0 + sign(v0) * (v1 - v0).abs() * (-j) as f32
-                } else if j >= n {
-                    let (v0, v1) = (at(n - 1), at(n - 2));
-                    v0 + sign(v0) * (v0 - v1).abs() * (j - n + 1) as f32
+    // rows per task: at least ~4096 values
+    let rows = (4096 / inner).max(1);
+    pbar.par_chunks_mut(rows * inner)
+        .zip(dp.par_chunks_mut(rows * inner))
+        .enumerate()
+        .for_each(|(t, (pb, dq))| {
+            let r0 = t * rows;
+            for (k, (pbr, dqr)) in pb.chunks_mut(inner).zip(dq.chunks_mut(inner)).enumerate() {
+                let r = r0 + k;
+                let (o, i) = (r / n, (r % n) as isize);
+                let base = o * n * inner;
+                let row = |j: isize| base + j as usize * inner;
+                let mut src = [Src1::Row(0); 7];
+                for kk in -pad..=pad {
+                    let j = i + kk;
+                    src[(3 + kk) as usize] = if j >= 0 && j < n as isize {
+                        Src1::Row(row(j))
+                    } else if periodic {
+                        Src1::Row(row(j.rem_euclid(n as isize)))
+                    } else if j < 0 {
+                        Src1::Ghost {
+                            r0: row(0),
+                            r1: row(1),
+                            m: (-j) as f32,
+                        }
+                    } else {
+                        Src1::Ghost {
+                            r0: row(n as isize - 1),
+                            r1: row(n as isize - 2),
+                            m: (j - n as isize + 1) as f32,
+                        }
+                    };
+                }
+                let all_rows = src.iter().all(|s| matches!(s, Src1::Row(_)));
+                if all_rows {
+                    let rs: [&[f32]; 7] = std::array::from_fn(|q| match src[q] {
+                        Src1::Row(x) => &v[x..x + inner],
+                        Src1::Ghost { .. } => &v[..inner],
+                    });
+                    row_kernel(scheme, inv_dx, pbr, dqr, |q, jj| rs[q][jj]);
                 } else {
-                    at(j)
-                };
+                    row_kernel(scheme, inv_dx, pbr, dqr, |q, jj| match src[q] {
+                        Src1::Row(x) => v[x + jj],
+                        Src1::Ghost { r0, r1, m } => {
+                            let (a, b) = (v[r0 + jj], v[r1 + jj]);
+                            a + sign(a) * (b - a).abs() * m
+                        }
+                    });
+                }
+            }
+        });
+}
+
+/// The longest last dimension (its lines are padded on the stack).
+pub const MAX_LAST: usize = 1024 - 6;
+
+/// [`derivatives`] along the last (contiguous) dimension: whole lines, padded on the stack.
+fn derivatives_last(grid: &Grid, scheme: Scheme, v: &[f32], d: usize, inv_dx: f32, pbar: &mut [f32], dp: &mut [f32]) {
+    let n = grid.n[d];
+    let periodic = grid.periodic[d];
+    let lines = (4096 / n).max(1);
+    pbar.par_chunks_mut(lines * n)
+        .zip(dp.par_chunks_mut(lines * n))
+        .enumerate()
+        .for_each(|(t, (pb, dq))| {
+            let mut buf = [0.0f32; MAX_LAST + 6];
+            for (k, (pbl, dql)) in pb.chunks_mut(n).zip(dq.chunks_mut(n)).enumerate() {
+                let o = (t * lines + k) * n;
+                let line = &v[o..o + n];
+                buf[3..3 + n].copy_from_slice(line);
+                for m in 1..=3usize {
+                    if periodic {
+                        buf[3 - m] = line[(n - m % n) % n];
+                        buf[2 + n + m] = line[(m - 1) % n];
+                    } else {
+                        let (a, b) = (line[0], line[1]);
+                        buf[3 - m] = a + sign(a) * (b - a).abs() * m as f32;
+                        let (a, b) = (line[n - 1], line[n - 2]);
+                        buf[2 + n + m] = a + sign(a) * (a - b).abs() * m as f32;
+                    }
+                }
+                for i in 0..n {
+                    let s: &[f32; 7] = buf[i..i + 7].try_into().unwrap_or(&[0.0; 7]);
+                    let (l, r) = one_sided(s, scheme, inv_dx);
+                    pbl[i] = 0.5 * (l + r);
+                    dql[i] = 0.5 * (r - l);
+                }
+            }
+        });
+}
+
+#[inline(always)]
+fn row_kernel(scheme: Scheme, inv_dx: f32, pb: &mut [f32], dq: &mut [f32], get: impl Fn(usize, usize) -> f32) {
+    match scheme {
+        Scheme::First => {
+            for j in 0..pb.len() {
+                let (a, b, c) = (get(2, j), get(3, j), get(4, j));
+                let (l, r) = ((b - a) * inv_dx, (c - b) * inv_dx);
+                pb[j] = 0.5 * (l + r);
+                dq[j] = 0.5 * (r - l);
             }
         }
-        s
+        Scheme::Eno2 => {
+            for j in 0..pb.len() {
+                let s = [0.0, get(1, j), get(2, j), get(3, j), get(4, j), get(5, j), 0.0];
+                let (l, r) = one_sided(&s, Scheme::Eno2, inv_dx);
+                pb[j] = 0.5 * (l + r);
+                dq[j] = 0.5 * (r - l);
+            }
+        }
+        Scheme::Weno5 => {
+            for j in 0..pb.len() {
+                let s = [get(0, j), get(1, j), get(2, j), get(3, j), get(4, j), get(5, j), get(6, j)];
+                let (l, r) = one_sided(&s, Scheme::Weno5, inv_dx);
+                pb[j] = 0.5 * (l + r);
+                dq[j] = 0.5 * (r - l);
+            }
+        }
     }
 }
 
@@ -493,9 +595,9 @@ fn weno5(v1: f32, v2: f32, v3: f32, v4: f32, v5: f32) -> f32 {
     let s1 = 13.0 / 12.0 * sq(v1 - 2.0 * v2 + v3) + 0.25 * sq(v1 - 4.0 * v2 + 3.0 * v3);
     let s2 = 13.0 / 12.0 * sq(v2 - 2.0 * v3 + v4) + 0.25 * sq(v2 - v4);
     let s3 = 13.0 / 12.0 * sq(v3 - 2.0 * v4 + v5) + 0.25 * sq(3.0 * v3 - 4.0 * v4 + v5);
-    let a1 = 0.1 / sq(s1 + WENO_EPS);
-    let a2 = 0.6 / sq(s2 + WENO_EPS);
-    let a3 = 0.3 / sq(s3 + WENO_EPS);
+    // weights d_k/(s_k+ε)², normalised; multiplied through by Π(s_k+ε)² (one division)
+    let (q1, q2, q3) = (sq(s1 + WENO_EPS), sq(s2 + WENO_EPS), sq(s3 + WENO_EPS));
+    let (a1, a2, a3) = (0.1 * q2 * q3, 0.6 * q1 * q3, 0.3 * q1 * q2);
     (a1 * p1 + a2 * p2 + a3 * p3) / (a1 + a2 + a3)
 }
 
