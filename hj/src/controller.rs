@@ -138,3 +138,57 @@ impl Policy for HjController {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problems::{build, Kind, Spec};
+    use crate::systems::{Relative6d, Road4d};
+    use ecam_core::model::Unicycle;
+
+    fn spec(kind: Kind, grid: crate::Grid) -> Spec {
+        let b = InputBox::from_unicycle(&Unicycle::default());
+        let rel = kind == Kind::Relative6d;
+        Spec {
+            kind,
+            grid,
+            ego_inputs: b,
+            obstacle_inputs: rel.then_some(b),
+            ego_size: [4.5, 1.8],
+            obstacle_size: rel.then_some([4.5, 1.8]),
+            settings: crate::Settings::with_accuracy("medium").expect("preset"),
+            horizon: 0.5,
+        }
+    }
+
+    #[test]
+    fn tube_values_bound_g_and_the_controller_steers_away_from_the_edge() {
+        let g4 = Road4d::grid_with(&[11, 11, 11, 11]);
+        let (hp, _) = build(&spec(Kind::RoadHalfPlane, g4.clone()), &mut |_, _| {}).expect("build");
+        let (co, _) = build(&spec(Kind::RoadCorner, g4), &mut |_, _| {}).expect("build");
+        let sp = spec(Kind::Relative6d, Relative6d::grid_with(&[7, 7, 6, 6, 6, 6]));
+        let (rel, _) = build(&sp, &mut |_, _| {}).expect("build");
+        // the tube never exceeds g (min with 0 in the PDE)
+        let g = sp.initial();
+        assert!(rel.data.iter().zip(&g).all(|(v, g)| *v <= g + 1e-5));
+        let set = Arc::new(ValueSet {
+            relative: rel,
+            half_plane: hp,
+            corner: co,
+            ego_inputs: InputBox::from_unicycle(&Unicycle::default()),
+        });
+        let road = Road::from_file(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../networks/highway-3lane/road.toml")))
+            .expect("road");
+        let mut c = HjController::new(AnyModel::Unicycle(Unicycle::default()), EgoBody::default(), road, 0.05, set).expect("ctrl");
+        // 2 m from the right edge (y = 0), heading into it: the road subsystem is the minimum,
+        // the input turns left (r = +r_max)
+        let z = [20.0, 2.0, -0.4, 20.0];
+        let out = c.step(&z, &[]).expect("step");
+        assert!(matches!(c.last, Some((Active::Road(0), _))), "{:?}", c.last);
+        assert!(out.u[0] > 0.0, "{:?}", out.u);
+        // mirrored at the left edge (y = 10.8): turns right
+        let z = [20.0, 8.8, 0.4, 20.0];
+        let out = c.step(&z, &[]).expect("step");
+        assert!(out.u[0] < 0.0, "{:?}", out.u);
+    }
+}
