@@ -131,6 +131,18 @@ pub trait Dynamics: Sync {
     fn hamiltonian(&self, idx: &[usize; MAX_DIM], x: &[f32; MAX_DIM], p: &[f32; MAX_DIM]) -> f32;
     /// `α_i(x) ≥ max_{a,b} |f_i(x, a, b)|` (a bound of |∂H/∂p_i|), into `out[..ndim]`.
     fn partial_max(&self, idx: &[usize; MAX_DIM], x: &[f32; MAX_DIM], out: &mut [f32; MAX_DIM]);
+    /// The local Lax–Friedrichs numerical Hamiltonian `H(x, p) + Σ_i α_i(x)·dp_i`; override to
+    /// share work between the two.
+    #[inline]
+    fn hamiltonian_llf(&self, idx: &[usize; MAX_DIM], x: &[f32; MAX_DIM], p: &[f32; MAX_DIM], dp: &[f32; MAX_DIM]) -> f32 {
+        let mut a = [0.0f32; MAX_DIM];
+        self.partial_max(idx, x, &mut a);
+        let mut h = self.hamiltonian(idx, x, p);
+        for d in 0..self.ndim() {
+            h += a[d] * dp[d];
+        }
+        h
+    }
 }
 
 /// The solver state: the grid, the dynamics, the value function and two work buffers.
@@ -349,39 +361,38 @@ impl<'a, D: Dynamics> Solver<'a, D> {
         let grid: &Grid = grid;
         out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
             let start = c * CHUNK;
+            let len = chunk.len();
+            let pb: [&[f32]; MAX_DIM] = std::array::from_fn(|d| if d < nd { &pbar[d][start..start + len] } else { &[][..] });
+            let dq: [&[f32]; MAX_DIM] = std::array::from_fn(|d| if d < nd { &dp[d][start..start + len] } else { &[][..] });
+            let inp = &inp[start..start + len];
+            let other = other.map(|o| &o[start..start + len]);
             let mut idx = grid.unravel(start);
             let mut x = [0.0f32; MAX_DIM];
             let mut p = [0.0f32; MAX_DIM];
-            let mut a = [0.0f32; MAX_DIM];
+            let mut q = [0.0f32; MAX_DIM];
             for (j, o) in chunk.iter_mut().enumerate() {
-                let i = start + j;
                 for d in 0..nd {
                     x[d] = coords[d][idx[d]];
-                    p[d] = pbar[d][i];
+                    p[d] = pb[d][j];
+                    q[d] = dq[d][j];
                 }
-                let ham = dynamics.hamiltonian(&idx, &x, &p);
-                let mut diss = 0.0f32;
-                match settings.dissipation {
+                let hn = match settings.dissipation {
                     Dissipation::Global => {
+                        let mut h = dynamics.hamiltonian(&idx, &x, &p);
                         for d in 0..nd {
-                            diss += alpha_max[d] * dp[d][i];
+                            h += alpha_max[d] * q[d];
                         }
+                        h
                     }
-                    Dissipation::Local => {
-                        dynamics.partial_max(&idx, &x, &mut a);
-                        for d in 0..nd {
-                            diss += a[d] * dp[d][i];
-                        }
-                    }
-                }
-                let hn = ham + diss;
+                    Dissipation::Local => dynamics.hamiltonian_llf(&idx, &x, &p, &q),
+                };
                 let rate = if settings.tube { hn.min(0.0) } else { hn };
-                let upd = inp[i] + h * rate;
+                let upd = inp[j] + h * rate;
                 *o = match w {
                     None => upd,
                     Some((wa, wb)) => {
                         let base = match other {
-                            Some(ov) => ov[i],
+                            Some(ov) => ov[j],
                             None => *o,
                         };
                         wa * base + wb * upd

@@ -189,6 +189,22 @@ impl Dynamics for Relative6d {
         out[4] = self.ego.a_mag();
         out[5] = self.obstacle.a_mag();
     }
+    #[inline]
+    fn hamiltonian_llf(&self, idx: &[usize; MAX_DIM], x: &[f32; MAX_DIM], p: &[f32; MAX_DIM], dp: &[f32; MAX_DIM]) -> f32 {
+        let (ce, se, co, so) = (self.ce[idx[2]], self.se[idx[2]], self.co[idx[3]], self.so[idx[3]]);
+        let f0 = x[5] * co - x[4] * ce;
+        let f1 = x[5] * so - x[4] * se;
+        let (re, ro) = (self.ego.r_max as f32, self.obstacle.r_max as f32);
+        p[0] * f0 + p[1] * f1 + re * p[2].abs() - ro * p[3].abs()
+            + self.ego.max_a(p[4])
+            + self.obstacle.min_a(p[5])
+            + f0.abs() * dp[0]
+            + f1.abs() * dp[1]
+            + re * dp[2]
+            + ro * dp[3]
+            + self.ego.a_mag() * dp[4]
+            + self.obstacle.a_mag() * dp[5]
+    }
 }
 
 /// Subsystem two (paper section II.F): the ego alone, z = [x, y, ψ, u], ẋ = u cos ψ,
