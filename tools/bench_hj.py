@@ -7,7 +7,7 @@ on the same 6D (subsystem one) and 4D (subsystem two) grids, dynamics, scheme an
 
 Prints seconds per step for both and the ratio hj_reachability / ours (target ≥ 10).
 The accuracy preset (default "low", hj_reachability's cheapest: first-order upwind + forward
-Euler) applies to both. JIT compilation is excluded (one warm-up call)."""
+Euler) applies to both. JIT compilation and first-touch page faults are excluded (one warm-up step each)."""
 
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--full", action="store_true", help="the paper's grids instead of the reduced ones")
     ap.add_argument("--accuracy", default="low", choices=["low", "medium", "very_high"], help="scheme preset for both")
-    ap.add_argument("--steps", type=int, default=5, help="time steps timed per solver")
+    ap.add_argument("--steps", type=int, default=10, help="time steps timed per solver")
     ap.add_argument("--only", choices=["relative6d", "road4d"], help="one problem only")
     args = ap.parse_args()
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "ecam-cli", "--bin", "ecam"], cwd=REPO, check=True)

@@ -44,6 +44,24 @@ pub enum HjCmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run one case closed-loop with the HJ controller (the paper's Figs. COMPHJ1–3): print the
+    /// outcome, plot the trajectory and inputs, optionally beside the APF+MPC inputs.
+    Run {
+        /// Scenario file.
+        file: PathBuf,
+        /// Case index in the file's grid.
+        #[arg(long, default_value_t = 0)]
+        case: usize,
+        /// The value-function cache.
+        #[arg(long, default_value = DEFAULT_CACHE)]
+        cache: PathBuf,
+        /// Plot the HJ run (trajectory and inputs) to this .png/.svg.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Also run APF+MPC and plot both runs' inputs to this .png/.svg.
+        #[arg(long)]
+        compare: Option<PathBuf>,
+    },
     /// Show the headers of the cached value functions in DIR.
     Info {
         #[arg(long, default_value = DEFAULT_CACHE)]
@@ -198,6 +216,41 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             }
             Ok(())
         }
+        HjCmd::Run {
+            file,
+            case,
+            cache,
+            plot,
+            compare,
+        } => {
+            let mut cases = ecam_core::scenario::load(&file).map_err(|e| e.to_string())?;
+            if case >= cases.len() {
+                return Err(format!("{}: --case {case} out of range: the file has {} case(s)", file.display(), cases.len()));
+            }
+            let c = cases.swap_remove(case);
+            let set = load_set(&cache)?;
+            let r = run_case(0, &c, true, &set)?;
+            let run = r.run.ok_or("no run kept")?;
+            let switches = run.samples.windows(2).filter(|w| w[0].u[0] != w[1].u[0]).count();
+            println!(
+                "{} (HJ): {} — {} steps, yaw-rate input switched {switches} times",
+                c.name,
+                run.outcome.summary(),
+                run.samples.len()
+            );
+            if let Some(p) = &plot {
+                crate::plot::plot_run(p, &c, &run).map_err(|e| format!("{}: {e}", p.display()))?;
+                println!("wrote {}", p.display());
+            }
+            if let Some(p) = &compare {
+                let mpc = c.run().map_err(|e| format!("{}: {e}", c.name))?;
+                println!("{} (APF+MPC): {}", c.name, mpc.outcome.summary());
+                crate::plot::plot_inputs_compare(p, &format!("{}: inputs, HJ vs APF+MPC", c.name), &c, &[("HJ", &run), ("APF+MPC", &mpc)])
+                    .map_err(|e| format!("{}: {e}", p.display()))?;
+                println!("wrote {}", p.display());
+            }
+            Ok(())
+        }
         HjCmd::Info { dir } => {
             for kind in KINDS {
                 let p = cache_path(&dir, kind);
@@ -273,6 +326,8 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
 fn time_steps<D: ecam_hj::Dynamics>(grid: Grid, d: &D, s: Settings, g: Vec<f32>, steps: usize) -> Result<(f64, f64), String> {
     let mut solver = ecam_hj::Solver::new(grid, d, s, g)?;
     let dt = solver.dt();
+    // one warm-up step (first touch of the work buffers), as hj_reachability gets its JIT call
+    solver.step(dt);
     let t0 = std::time::Instant::now();
     for _ in 0..steps.max(1) {
         solver.step(dt);
