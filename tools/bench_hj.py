@@ -2,8 +2,13 @@
 """Time per time step: hj_reachability (JAX, CPU, float32) against our solver (`ecam hj bench`)
 on the same 6D (subsystem one) and 4D (subsystem two) grids, dynamics, scheme and CFL step.
 
-    .venv/bin/python tools/bench_hj.py            # reduced grids, about a minute
-    .venv/bin/python tools/bench_hj.py --full     # the paper's grids (several minutes)
+    .venv/bin/python tools/bench_hj.py                 # reduced grids, about a minute
+    .venv/bin/python tools/bench_hj.py --grid small    # the `ecam hj build --grid reduced` grids
+    .venv/bin/python tools/bench_hj.py --grid full     # the paper's grids (several minutes)
+
+Our cost per node is flat in the grid size, hj_reachability's grows (≈0.6 µs/node on the small
+grids, ≈1.4 µs/node on the full 6D grid), so the ratio grows with the grid; docs/performance.md
+lists all three.
 
 Prints seconds per step for both and the ratio hj_reachability / ours (target ≥ 10).
 The accuracy preset (default "low", hj_reachability's cheapest: first-order upwind + forward
@@ -23,7 +28,8 @@ REPO = Path(__file__).resolve().parents[1]
 ECAM = REPO / "target" / "release" / "ecam"
 
 GRIDS = {
-    "reduced": {"relative6d": (11, 15, 7, 7, 7, 7), "road4d": (21, 21, 11, 21)},
+    "small": {"relative6d": (11, 15, 7, 7, 7, 7), "road4d": (21, 21, 11, 21)},  # `ecam hj build --grid reduced`
+    "reduced": {"relative6d": (15, 21, 9, 9, 9, 9), "road4d": (31, 31, 15, 31)},
     "full": {"relative6d": (21, 31, 11, 11, 11, 11), "road4d": (41, 41, 21, 41)},
 }
 R_MAX, A_MIN, A_MAX = np.pi / 4, -8.0, 4.0  # ecam-core's Unicycle defaults
@@ -96,13 +102,13 @@ def ours(kind: str, n, accuracy: str, steps: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--full", action="store_true", help="the paper's grids instead of the reduced ones")
+    ap.add_argument("--grid", default="reduced", choices=list(GRIDS), help="which grids (default: reduced)")
     ap.add_argument("--accuracy", default="low", choices=["low", "medium", "very_high"], help="scheme preset for both")
     ap.add_argument("--steps", type=int, default=10, help="time steps timed per solver")
     ap.add_argument("--only", choices=["relative6d", "road4d"], help="one problem only")
     args = ap.parse_args()
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "ecam-cli", "--bin", "ecam"], cwd=REPO, check=True)
-    grids = GRIDS["full" if args.full else "reduced"]
+    grids = GRIDS[args.grid]
     for kind, n in grids.items():
         if args.only and kind != args.only:
             continue

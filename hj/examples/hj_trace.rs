@@ -36,7 +36,17 @@ fn main() -> Result<(), String> {
             o.state = *st;
         }
         let (vv, act, _) = ctrl.evaluate(&s.ego, &obs);
-        println!("t {:.2} ego [{:.2} {:.2} {:.3} {:.2}] obs {:?} V {vv:.3} {act:?} u [{:.3} {:.1}]", s.t, s.ego[0], s.ego[1], s.ego[2], s.ego[3], s.obstacles.first(), s.u[0], s.u[1]);
+        println!(
+            "t {:.2} ego [{:.2} {:.2} {:.3} {:.2}] obs {:?} V {vv:.3} {act:?} u [{:.3} {:.1}]",
+            s.t,
+            s.ego[0],
+            s.ego[1],
+            s.ego[2],
+            s.ego[3],
+            s.obstacles.first(),
+            s.u[0],
+            s.u[1]
+        );
     }
     println!("{}", run.outcome.summary());
     Ok(())

@@ -74,7 +74,9 @@ pub fn read_header(path: &Path) -> Result<Header, String> {
     }
     let ver = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
     if ver != FORMAT_VERSION {
-        return Err(format!("{ps}: format version {ver}, this build reads {FORMAT_VERSION}: rebuild with `ecam hj build`"));
+        return Err(format!(
+            "{ps}: format version {ver}, this build reads {FORMAT_VERSION}: rebuild with `ecam hj build`"
+        ));
     }
     let hl = u64::from_le_bytes(pre[12..20].try_into().map_err(|_| format!("{ps}: bad header length"))?) as usize;
     if hl > 1 << 24 {
@@ -107,7 +109,12 @@ pub fn read(path: &Path, expected: &Spec) -> Result<(Header, ValueFn), String> {
     let body = &bytes[20 + hl..];
     let n = expected.grid.len();
     if body.len() != 4 * n {
-        return Err(format!("{ps}: {} data bytes, expected {} for the {} grid", body.len(), 4 * n, expected.grid.shape_string()));
+        return Err(format!(
+            "{ps}: {} data bytes, expected {} for the {} grid",
+            body.len(),
+            4 * n,
+            expected.grid.shape_string()
+        ));
     }
     let data: Vec<f32> = body.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     if let Some(i) = data.iter().position(|x| !x.is_finite()) {
@@ -118,7 +125,10 @@ pub fn read(path: &Path, expected: &Spec) -> Result<(Header, ValueFn), String> {
 
 /// The top-level spec fields that differ, as "field: file … vs expected …".
 fn diff(a: &Spec, b: &Spec) -> String {
-    let (ja, jb) = (serde_json::to_value(a).unwrap_or_default(), serde_json::to_value(b).unwrap_or_default());
+    let (ja, jb) = (
+        serde_json::to_value(a).unwrap_or_default(),
+        serde_json::to_value(b).unwrap_or_default(),
+    );
     let mut out = vec![];
     if let (Some(ma), Some(mb)) = (ja.as_object(), jb.as_object()) {
         for (k, va) in ma {

@@ -69,14 +69,7 @@ impl HjController {
     pub fn evaluate(&self, z: &[f64], obstacles: &[Obstacle]) -> (f64, Active, [f64; 6]) {
         let mut best = (f64::INFINITY, Active::Road(0), [0.0; 6]);
         for (i, o) in obstacles.iter().enumerate() {
-            let x = [
-                o.state[0] - z[0],
-                o.state[1] - z[1],
-                wrap(z[2]),
-                wrap(o.state[2]),
-                z[3],
-                o.state[3],
-            ];
+            let x = [o.state[0] - z[0], o.state[1] - z[1], wrap(z[2]), wrap(o.state[2]), z[3], o.state[3]];
             let v = self.set.relative.value(&x);
             if v < best.0 {
                 let mut p = [0.0; 6];
@@ -177,8 +170,11 @@ mod tests {
             corner: co,
             ego_inputs: InputBox::from_unicycle(&Unicycle::default()),
         });
-        let road = Road::from_file(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../networks/highway-3lane/road.toml")))
-            .expect("road");
+        let road = Road::from_file(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../networks/highway-3lane/road.toml"
+        )))
+        .expect("road");
         let mut c = HjController::new(AnyModel::Unicycle(Unicycle::default()), EgoBody::default(), road, 0.05, set).expect("ctrl");
         // 2 m from the right edge (y = 0), heading into it: the road subsystem is the minimum,
         // the input turns left (r = +r_max)

@@ -35,8 +35,11 @@ impl Grid {
             if n[k] < 4 {
                 return Err(format!("grid: n[{k}] = {}: needs at least 4 nodes", n[k]));
             }
-            if !(hi[k] > lo[k]) || !lo[k].is_finite() || !hi[k].is_finite() {
-                return Err(format!("grid: dimension {k}: bounds [{}, {}] must be finite with lo < hi", lo[k], hi[k]));
+            if hi[k] <= lo[k] || !lo[k].is_finite() || !hi[k].is_finite() {
+                return Err(format!(
+                    "grid: dimension {k}: bounds [{}, {}] must be finite with lo < hi",
+                    lo[k], hi[k]
+                ));
             }
         }
         Ok(Grid { lo, hi, n, periodic })

@@ -85,8 +85,13 @@ mod tests {
 
     #[test]
     fn interpolation_is_exact_on_multilinear_functions_and_wraps() {
-        let g = Grid::new(vec![0.0, -1.0, -std::f64::consts::PI], vec![2.0, 1.0, std::f64::consts::PI], vec![5, 9, 8], vec![false, false, true])
-            .expect("grid");
+        let g = Grid::new(
+            vec![0.0, -1.0, -std::f64::consts::PI],
+            vec![2.0, 1.0, std::f64::consts::PI],
+            vec![5, 9, 8],
+            vec![false, false, true],
+        )
+        .expect("grid");
         let mut data = vec![0.0; g.len()];
         g.sample(&mut data, &|x| 1.0 + 2.0 * x[0] - 0.5 * x[1] + x[0] * x[1]);
         let v = ValueFn::new(g.clone(), data).expect("vf");

@@ -12,8 +12,8 @@
 
 use ecam_core::geometry::obb::penetration;
 use ecam_core::geometry::{v2, Obb, Pose, V2};
-use ecam_core::scene::{Boundary, Side};
 use ecam_core::scene::Road;
+use ecam_core::scene::{Boundary, Side};
 use ecam_core::sim::polygon_distance;
 use serde::{Deserialize, Serialize};
 
@@ -178,16 +178,22 @@ mod tests {
 
     #[test]
     fn road_frames_map_the_off_road_side_to_negative_values() {
-        let road = Road::from_file(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../networks/highway-3lane/road.toml")))
-            .expect("road");
+        let road = Road::from_file(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../networks/highway-3lane/road.toml"
+        )))
+        .expect("road");
         // ego in the middle lane, heading +x: 5.4 − 0.9 = 4.5 m to the right edge, the same to the left
         let fr = frames_at(&road, v2(7.0, 5.4)).expect("frames");
         for f in &fr {
             let l = f.to_local(7.0, 5.4, 0.0);
             assert!((road_g(f.kind, &l, (4.5, 1.8)) - 4.5).abs() < 1e-9, "{f:?} {l:?}");
         }
-        let inter = Road::from_file(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../networks/intersection/road.toml")))
-            .expect("road");
+        let inter = Road::from_file(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../networks/intersection/road.toml"
+        )))
+        .expect("road");
         // the intersection centre (10.8, 14.4) is on the road, the corner block (20, 5) is off it
         let c = v2(10.8, 14.4);
         for f in frames_at(&inter, c).expect("frames") {
@@ -195,7 +201,10 @@ mod tests {
             assert!(road_g(f.kind, &l, (1.0, 1.0)) > 2.0);
         }
         let off = frames_at(&inter, v2(20.0, 5.0)).expect("frames");
-        let vals: Vec<f64> = off.iter().map(|f| road_g(f.kind, &f.to_local(20.0, 5.0, 0.0), (1.0, 1.0))).collect();
+        let vals: Vec<f64> = off
+            .iter()
+            .map(|f| road_g(f.kind, &f.to_local(20.0, 5.0, 0.0), (1.0, 1.0)))
+            .collect();
         assert!(vals.iter().cloned().fold(f64::INFINITY, f64::min) < -4.0, "{vals:?}");
     }
 }

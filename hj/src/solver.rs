@@ -182,11 +182,19 @@ impl<'a, D: Dynamics> Solver<'a, D> {
             return Err(format!("cfl = {}: must be in (0, 1]", settings.cfl));
         }
         if grid.n[nd - 1] > MAX_LAST {
-            return Err(format!("grid n[{}] = {}: the last dimension may have at most {MAX_LAST} nodes", nd - 1, grid.n[nd - 1]));
+            return Err(format!(
+                "grid n[{}] = {}: the last dimension may have at most {MAX_LAST} nodes",
+                nd - 1,
+                grid.n[nd - 1]
+            ));
         }
         for d in 0..nd {
             if grid.n[d] < 2 * settings.scheme.pad() {
-                return Err(format!("grid n[{d}] = {}: the scheme needs at least {}", grid.n[d], 2 * settings.scheme.pad()));
+                return Err(format!(
+                    "grid n[{d}] = {}: the scheme needs at least {}",
+                    grid.n[d],
+                    2 * settings.scheme.pad()
+                ));
             }
         }
         let coords: Vec<Vec<f32>> = (0..nd).map(|d| (0..grid.n[d]).map(|i| grid.coord(d, i) as f32).collect()).collect();
@@ -357,7 +365,8 @@ impl<'a, D: Dynamics> Solver<'a, D> {
         // pass 2: the numerical Hamiltonian and the stage combination, point by point
         let nd = grid.ndim();
         let (pbar, dp): (&[Vec<f32>], &[Vec<f32>]) = (pbar, dp);
-        let (dynamics, settings, coords, alpha_max): (&D, &Settings, &[Vec<f32>], [f32; MAX_DIM]) = (*dynamics, settings, coords, *alpha_max);
+        let (dynamics, settings, coords, alpha_max): (&D, &Settings, &[Vec<f32>], [f32; MAX_DIM]) =
+            (*dynamics, settings, coords, *alpha_max);
         let grid: &Grid = grid;
         out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
             let start = c * CHUNK;

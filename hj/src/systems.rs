@@ -68,7 +68,9 @@ impl InputBox {
 }
 
 fn angle_tables(grid: &Grid, d: usize) -> (Vec<f32>, Vec<f32>) {
-    (0..grid.n[d]).map(|i| (grid.coord(d, i).cos() as f32, grid.coord(d, i).sin() as f32)).unzip()
+    (0..grid.n[d])
+        .map(|i| (grid.coord(d, i).cos() as f32, grid.coord(d, i).sin() as f32))
+        .unzip()
 }
 
 /// Air3D (Mitchell's toolbox, hj_reachability `Air3d`): evader at the origin facing +x, pursuer

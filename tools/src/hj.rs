@@ -225,7 +225,11 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
         } => {
             let mut cases = ecam_core::scenario::load(&file).map_err(|e| e.to_string())?;
             if case >= cases.len() {
-                return Err(format!("{}: --case {case} out of range: the file has {} case(s)", file.display(), cases.len()));
+                return Err(format!(
+                    "{}: --case {case} out of range: the file has {} case(s)",
+                    file.display(),
+                    cases.len()
+                ));
             }
             let c = cases.swap_remove(case);
             let set = load_set(&cache)?;
@@ -245,8 +249,13 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             if let Some(p) = &compare {
                 let mpc = c.run().map_err(|e| format!("{}: {e}", c.name))?;
                 println!("{} (APF+MPC): {}", c.name, mpc.outcome.summary());
-                crate::plot::plot_inputs_compare(p, &format!("{}: inputs, HJ vs APF+MPC", c.name), &c, &[("HJ", &run), ("APF+MPC", &mpc)])
-                    .map_err(|e| format!("{}: {e}", p.display()))?;
+                crate::plot::plot_inputs_compare(
+                    p,
+                    &format!("{}: inputs, HJ vs APF+MPC", c.name),
+                    &c,
+                    &[("HJ", &run), ("APF+MPC", &mpc)],
+                )
+                .map_err(|e| format!("{}: {e}", p.display()))?;
                 println!("wrote {}", p.display());
             }
             Ok(())
@@ -296,7 +305,11 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             let (k, grid) = match kind.as_str() {
                 "relative6d" if n.len() == 6 => (Kind::Relative6d, Relative6d::grid_with(&n)),
                 "road4d" if n.len() == 4 => (Kind::RoadHalfPlane, Road4d::grid_with(&n)),
-                o => return Err(format!("--kind {o} with --n {n:?}: expected relative6d with 6 counts or road4d with 4")),
+                o => {
+                    return Err(format!(
+                        "--kind {o} with --n {n:?}: expected relative6d with 6 counts or road4d with 4"
+                    ))
+                }
             };
             let settings = Settings::with_accuracy(&accuracy).map_err(|e| format!("--accuracy: {e}"))?;
             let spec = spec_of(k, grid.clone(), settings.clone(), 1.0);
@@ -369,7 +382,12 @@ fn check_case(case: &Case) -> Result<(), String> {
     }
     let b = case.body();
     if (b.length, b.width) != (4.5, 1.8) {
-        return Err(format!("{}: ego {} × {} m, the cache is for 4.5 × 1.8 m", case.source.display(), b.length, b.width));
+        return Err(format!(
+            "{}: ego {} × {} m, the cache is for 4.5 × 1.8 m",
+            case.source.display(),
+            b.length,
+            b.width
+        ));
     }
     for (i, o) in case.file.obstacles.iter().enumerate() {
         if (o.length, o.width) != (4.5, 1.8) {
@@ -388,7 +406,8 @@ fn check_case(case: &Case) -> Result<(), String> {
 pub fn run_case(id: u32, case: &Case, keep_run: bool, set: &Arc<ValueSet>) -> Result<CaseResult, String> {
     check_case(case)?;
     let dt = case.mpc_settings().dt;
-    let mut ctrl = HjController::new(case.model(), case.body(), case.road.clone(), dt, set.clone()).map_err(|e| format!("{}: {e}", case.name))?;
+    let mut ctrl =
+        HjController::new(case.model(), case.body(), case.road.clone(), dt, set.clone()).map_err(|e| format!("{}: {e}", case.name))?;
     let run = case.run_policy(&mut ctrl).map_err(|e| format!("{}: {e}", case.name))?;
     let mut r = crate::campaign::case_result(id, case, run, keep_run);
     r.replay = format!("ecam campaign --controller hj --model unicycle --protection on --scenarios {id}");

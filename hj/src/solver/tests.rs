@@ -150,7 +150,10 @@ fn growth_at_constant_speed_and_the_tube() {
     grid.sample(&mut g, &|x| x[0].abs() - r);
     for s in all_schemes() {
         // growth: v = max(|x| − s τ, 0) − r (the min over the ball of radius s τ)
-        let grow = Speed { s: sp as f32, disturbance: true };
+        let grow = Speed {
+            s: sp as f32,
+            disturbance: true,
+        };
         let mut solver = Solver::new(grid.clone(), &grow, s.clone(), g.clone()).expect("solver");
         solver.solve_to(tau, &mut |_, _| {});
         let err = band_error(&grid, solver.values(), &|x: &[f64]| (x[0].abs() - sp * tau).max(0.0) - r, 0.5);
@@ -158,7 +161,10 @@ fn growth_at_constant_speed_and_the_tube() {
         let tol = if s.scheme == Scheme::First { dx } else { 0.05 * dx };
         assert!(err < tol, "grow {:?}: {err:.2e}", s.scheme);
         // the escaping control would shrink the set (|x| − r + s τ), the tube keeps v = g
-        let esc = Speed { s: sp as f32, disturbance: false };
+        let esc = Speed {
+            s: sp as f32,
+            disturbance: false,
+        };
         let mut tube = Solver::new(grid.clone(), &esc, s.clone(), g.clone()).expect("solver");
         tube.solve_to(tau, &mut |_, _| {});
         let diff = tube.values().iter().zip(&g).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
