@@ -179,6 +179,11 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             }
             let settings = settings_for_scheme(&scheme)?;
             let (g6, g4) = grids(&grid)?;
+            if let Some(o) = &only {
+                if let Some(bad) = o.iter().find(|s| !KINDS.iter().any(|k| k.file_stem() == s.as_str())) {
+                    return Err(format!("--only {bad}: expected relative6d, road4d-half_plane or road4d-corner"));
+                }
+            }
             for kind in KINDS {
                 if let Some(o) = &only {
                     if !o.iter().any(|s| s == kind.file_stem()) {
