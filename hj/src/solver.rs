@@ -363,16 +363,67 @@ impl<'a, D: Dynamics> Solver<'a, D> {
             derivatives(grid, settings.scheme, inp, d, inv_dx[d], &mut pbar[d], &mut dp[d]);
         }
         // pass 2: the numerical Hamiltonian and the stage combination, point by point
-        let nd = grid.ndim();
-        let (pbar, dp): (&[Vec<f32>], &[Vec<f32>]) = (pbar, dp);
-        let (dynamics, settings, coords, alpha_max): (&D, &Settings, &[Vec<f32>], [f32; MAX_DIM]) =
-            (*dynamics, settings, coords, *alpha_max);
-        let grid: &Grid = grid;
+        let pass = Pointwise {
+            grid,
+            dynamics: *dynamics,
+            settings,
+            coords,
+            alpha_max: *alpha_max,
+            pbar,
+            dp,
+            inp,
+            other,
+            w,
+            h,
+        };
+        match grid.ndim() {
+            1 => pass.run::<1>(out),
+            2 => pass.run::<2>(out),
+            3 => pass.run::<3>(out),
+            4 => pass.run::<4>(out),
+            5 => pass.run::<5>(out),
+            _ => pass.run::<6>(out),
+        }
+    }
+}
+
+/// The pointwise pass of a stage, monomorphised per dimension (unrolled loops).
+struct Pointwise<'p, D: Dynamics> {
+    grid: &'p Grid,
+    dynamics: &'p D,
+    settings: &'p Settings,
+    coords: &'p [Vec<f32>],
+    alpha_max: [f32; MAX_DIM],
+    pbar: &'p [Vec<f32>],
+    dp: &'p [Vec<f32>],
+    inp: &'p [f32],
+    other: Option<&'p [f32]>,
+    w: Option<(f32, f32)>,
+    h: f32,
+}
+
+impl<D: Dynamics> Pointwise<'_, D> {
+    fn run<const N: usize>(&self, out: &mut [f32]) {
+        let Pointwise {
+            grid,
+            dynamics,
+            settings,
+            coords,
+            alpha_max,
+            pbar,
+            dp,
+            inp,
+            other,
+            w,
+            h,
+        } = *self;
+        let n: [usize; N] = std::array::from_fn(|d| grid.n[d]);
         out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
             let start = c * CHUNK;
             let len = chunk.len();
-            let pb: [&[f32]; MAX_DIM] = std::array::from_fn(|d| if d < nd { &pbar[d][start..start + len] } else { &[][..] });
-            let dq: [&[f32]; MAX_DIM] = std::array::from_fn(|d| if d < nd { &dp[d][start..start + len] } else { &[][..] });
+            let pb: [&[f32]; N] = std::array::from_fn(|d| &pbar[d][start..start + len]);
+            let dq: [&[f32]; N] = std::array::from_fn(|d| &dp[d][start..start + len]);
+            let cs: [&[f32]; N] = std::array::from_fn(|d| &coords[d][..]);
             let inp = &inp[start..start + len];
             let other = other.map(|o| &o[start..start + len]);
             let mut idx = grid.unravel(start);
@@ -380,18 +431,18 @@ impl<'a, D: Dynamics> Solver<'a, D> {
             let mut p = [0.0f32; MAX_DIM];
             let mut q = [0.0f32; MAX_DIM];
             for (j, o) in chunk.iter_mut().enumerate() {
-                for d in 0..nd {
-                    x[d] = coords[d][idx[d]];
+                for d in 0..N {
+                    x[d] = cs[d][idx[d]];
                     p[d] = pb[d][j];
                     q[d] = dq[d][j];
                 }
                 let hn = match settings.dissipation {
                     Dissipation::Global => {
-                        let mut h = dynamics.hamiltonian(&idx, &x, &p);
-                        for d in 0..nd {
-                            h += alpha_max[d] * q[d];
+                        let mut hh = dynamics.hamiltonian(&idx, &x, &p);
+                        for d in 0..N {
+                            hh += alpha_max[d] * q[d];
                         }
-                        h
+                        hh
                     }
                     Dissipation::Local => dynamics.hamiltonian_llf(&idx, &x, &p, &q),
                 };
@@ -407,7 +458,16 @@ impl<'a, D: Dynamics> Solver<'a, D> {
                         wa * base + wb * upd
                     }
                 };
-                advance(&mut idx, &grid.n);
+                // odometer, last dimension fastest
+                let mut d = N;
+                while d > 0 {
+                    d -= 1;
+                    idx[d] += 1;
+                    if idx[d] < n[d] {
+                        break;
+                    }
+                    idx[d] = 0;
+                }
             }
         });
     }
