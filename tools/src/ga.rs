@@ -212,6 +212,7 @@ pub fn run(plan: &Plan, args: &GaArgs) -> Result<(GaCampaign, campaign::Campaign
     let cases: Vec<GaCase> = results.into_iter().collect::<Result<_, _>>()?;
     let mpc_plan = Plan {
         protections: vec![ecam_core::scenario::Protection::On],
+        controller: campaign::ControllerKind::Mpc,
         ..plan.clone()
     };
     let mpc = campaign::run(&mpc_plan)?;

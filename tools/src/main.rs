@@ -3,6 +3,7 @@
 mod campaign;
 mod cases;
 mod ga;
+mod hj;
 mod plot;
 mod sumo;
 
@@ -87,7 +88,8 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
-        /// Controller: mpc (APF+MPC) or ga (GA+APF: NSGA-II tunes the obstacle and road
+        /// Controller: mpc (APF+MPC), hj (HJ reachability baseline; run `ecam hj build` first;
+        /// unicycle only; docs/hj.md) or ga (GA+APF: NSGA-II tunes the obstacle and road
         /// weights and Q per case, then runs APF+MPC with its choice; reported beside APF+MPC
         /// with protection on, Table 3; see docs/ga.md). With ga, --protection and --no-bound do
         /// not apply (Q is one of the GA's genes; --q sets the APF+MPC comparison's charge).
@@ -106,6 +108,14 @@ enum Cmd {
         /// GA: random seed (each case's seed is derived from it and the case).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// The HJ value-function cache (`ecam hj build --out`).
+        #[arg(long, default_value = hj::DEFAULT_CACHE)]
+        hj_cache: PathBuf,
+    },
+    /// HJ reachability baseline: build and cache value functions, Air3D, solver timings.
+    Hj {
+        #[command(subcommand)]
+        cmd: hj::HjCmd,
     },
     /// The charge sweep (paper Fig. SRDC): all cases with protection on at each driver
     /// charge; success and driver-position collision rate per charge.
@@ -436,6 +446,7 @@ fn cmd_campaign(
     quiet: bool,
     controller: campaign::ControllerKind,
     ga_args: ga::GaArgs,
+    hj_cache: &Path,
 ) -> Result<(), String> {
     if let Some(q) = q {
         if !(q >= 0.0 && q.is_finite()) {
@@ -443,6 +454,8 @@ fn cmd_campaign(
         }
     }
     let plan = campaign::Plan {
+        controller,
+        hj_cache: hj_cache.to_path_buf(),
         networks: networks.to_path_buf(),
         models: parse_models(model)?,
         protections: parse_protections(protection)?,
@@ -531,6 +544,8 @@ fn cmd_sweep(
     let mut rows = vec![];
     for &q in charges {
         let plan = campaign::Plan {
+            controller: campaign::ControllerKind::Mpc,
+            hj_cache: hj::DEFAULT_CACHE.into(),
             networks: networks.to_path_buf(),
             models: vec![model],
             protections: vec![Protection::On],
@@ -743,6 +758,7 @@ fn main() -> ExitCode {
             ga_evals,
             ga_pop,
             seed,
+            hj_cache,
         } => cmd_campaign(
             &model,
             &protection,
@@ -762,7 +778,9 @@ fn main() -> ExitCode {
                 seed,
                 pop: ga_pop,
             },
+            &hj_cache,
         ),
+        Cmd::Hj { cmd } => hj::run(cmd),
         Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
             for l in md
                 .lines()
