@@ -2,6 +2,7 @@
 
 mod campaign;
 mod cases;
+mod peers;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
+    /// Benchmarks against peers: `ecam bench peers` (ecam vs the same MPC in CasADi/IPOPT).
+    Bench {
+        #[command(subcommand)]
+        what: peers::BenchCmd,
+    },
     /// Run one case closed-loop: print the outcome, write the trajectory (JSON) and a plot.
     Run {
         /// Scenario file (TOML): one case, or a grid (then --case picks one).
@@ -681,6 +687,7 @@ fn cmd_bound(
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
+        Cmd::Bench { what } => peers::run(what),
         Cmd::Run {
             file,
             model,

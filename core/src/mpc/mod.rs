@@ -163,6 +163,17 @@ struct Workspace {
     mu: f64,
 }
 
+/// The merit of a plan, as [`Controller::evaluate_plan`] computes it.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct PlanMerit {
+    /// Σ_k E(z_k) + ρ·penalty + input regularisation (the quantity the SQP minimises).
+    pub merit: f64,
+    /// Σ_k E(z_k) alone.
+    pub energy: f64,
+    /// Largest penetration into an obstacle or off the road over the horizon (m; ≤ 0 when clear).
+    pub max_penetration: f64,
+}
+
 /// Merit and collision summary of a plan.
 #[derive(Clone, Copy, Debug)]
 struct PlanValue {
@@ -405,9 +416,14 @@ impl Controller {
     pub fn step(&mut self, x0: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
         self.check_inputs(x0, obstacles)?;
         let t0 = Instant::now();
+        let (prev_plan_valid, best) = self.start(x0, obstacles);
+        Ok(self.solve_and_finish(x0, t0, prev_plan_valid, best))
+    }
+
+    /// Scene of this step: obstacle prediction and road window.
+    fn load_scene(&mut self, x0: &[f64], obstacles: &[Obstacle]) {
         self.ws.grad_cached = false;
         let n = self.settings.horizon;
-        let nx = self.model.nx();
         self.ws.pred.fill(obstacles, n, self.settings.dt);
         if self.road_full.polyline_segments() > 0 {
             // polyline charges beyond what the horizon can reach add a nearly constant energy
@@ -415,6 +431,64 @@ impl Controller {
             self.road_full
                 .window_into(crate::geometry::v2(x0[0], x0[1]), reach, &mut self.scene.road);
         }
+    }
+
+    /// The plan the SQP of [`Controller::step`] would start from at `x0` (the shifted previous
+    /// plan, or the best multi-start plan when the step runs the multi-start), without solving:
+    /// the warm start to hand to another solver. The controller is left unchanged.
+    pub fn initial_plan(&self, x0: &[f64], obstacles: &[Obstacle]) -> Result<Vec<[f64; NU]>, MpcError> {
+        self.check_inputs(x0, obstacles)?;
+        let mut c = self.clone();
+        c.start(x0, obstacles);
+        Ok(c.plan)
+    }
+
+    /// The merit of [`Controller::step`] (Σ_k E(z_k) + ρ·penalty + input regularisation, with
+    /// the penalty weight currently in force) of the input sequence `plan` (N inputs) from
+    /// `x0`, with the states rolled out by the Euler model: the yardstick for comparing plans
+    /// of different solvers. The controller's plan and memory are unchanged.
+    pub fn evaluate_plan(&mut self, x0: &[f64], obstacles: &[Obstacle], plan: &[[f64; NU]]) -> Result<PlanMerit, MpcError> {
+        self.check_inputs(x0, obstacles)?;
+        let n = self.settings.horizon;
+        if plan.len() != n {
+            return Err(MpcError::Memory {
+                why: format!("plan has {} inputs, the horizon is {n}", plan.len()),
+            });
+        }
+        self.load_scene(x0, obstacles);
+        self.ws.u_try.copy_from_slice(plan);
+        let v = self.value_of(x0, Which::Try);
+        Ok(PlanMerit {
+            merit: v.merit,
+            energy: v.energy,
+            max_penetration: v.max_pen,
+        })
+    }
+
+    /// Solve one state from the given warm start `warm` (N inputs): the SQP of
+    /// [`Controller::step`] without the shift of the previous plan and without the
+    /// multi-start. The curvature memory is reseeded; the mitigation mode in force is kept.
+    pub fn solve_from(&mut self, x0: &[f64], obstacles: &[Obstacle], warm: &[[f64; NU]]) -> Result<StepOutput, MpcError> {
+        self.check_inputs(x0, obstacles)?;
+        let n = self.settings.horizon;
+        if warm.len() != n {
+            return Err(MpcError::Memory {
+                why: format!("warm start has {} inputs, the horizon is {n}", warm.len()),
+            });
+        }
+        let t0 = Instant::now();
+        self.load_scene(x0, obstacles);
+        self.set_plan(warm, true);
+        self.ws.u_best.copy_from_slice(&self.plan);
+        let best = self.value_of(x0, Which::Plan);
+        Ok(self.solve_and_finish(x0, t0, true, best))
+    }
+
+    /// Scene, warm start (shift or neutral plan) and multi-start of a step; returns whether
+    /// a previous plan existed and the value of the start plan.
+    fn start(&mut self, x0: &[f64], obstacles: &[Obstacle]) -> (bool, PlanValue) {
+        let n = self.settings.horizon;
+        self.load_scene(x0, obstacles);
 
         // Warm start: shift the previous plan by one step.
         let fresh = !self.has_plan;
@@ -446,6 +520,12 @@ impl Controller {
         if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && (!self.collision_predicted || self.mitigating))) {
             best = self.multi_start(x0, best);
         }
+        (prev_plan_valid, best)
+    }
+
+    /// Mitigation switch, SQP, safety net and output of a step from the start plan `best`.
+    fn solve_and_finish(&mut self, x0: &[f64], t0: Instant, prev_plan_valid: bool, mut best: PlanValue) -> StepOutput {
+        let nx = self.model.nx();
 
         // Mitigation (our addition, see MpcSettings::mitigation_weight): while no
         // collision-free plan is found, the collision penalty would only minimise the depth of
@@ -491,7 +571,7 @@ impl Controller {
 
         let mut next = [0.0; NX_MAX];
         self.model.euler_step(x0, &self.plan[0], self.settings.dt, &mut next[..nx]);
-        Ok(StepOutput {
+        StepOutput {
             u: self.plan[0],
             status,
             iterations: iters,
@@ -501,7 +581,7 @@ impl Controller {
             predicted_collision: cur.max_pen > 0.0,
             next_state: next[..nx].to_vec(),
             solve_time: t0.elapsed().as_secs_f64(),
-        })
+        }
     }
 
     /// SQP iterations from the current plan with value `start`.
