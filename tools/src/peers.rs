@@ -68,6 +68,13 @@ pub struct PeersArgs {
     /// Repetitions of each ecam solve (the median time is kept; IPOPT solves once).
     #[arg(long, default_value_t = 3)]
     pub reps: usize,
+    /// IPOPT's wall-time limit per solve (s; its `max_wall_time`) in the per-state and
+    /// closed-loop parts; IPOPT also stops after 200 iterations.
+    #[arg(long, default_value_t = 10.0)]
+    pub ipopt_time_limit: f64,
+    /// The same limit in the scaling study (large problems need longer to converge).
+    #[arg(long, default_value_t = 120.0)]
+    pub scaling_time_limit: f64,
 }
 
 pub fn run(cmd: BenchCmd) -> Result<(), String> {
@@ -86,6 +93,8 @@ pub struct Peer {
     stdin: ChildStdin,
     stdout: BufReader<ChildStdout>,
     pub jit: bool,
+    /// IPOPT's max_wall_time (s).
+    pub time_limit: f64,
 }
 
 impl Peer {
@@ -110,6 +119,7 @@ impl Peer {
             stdin,
             stdout,
             jit: false,
+            time_limit: 10.0,
         };
         p.call(&json!({"cmd": "ping"}))?;
         Ok(p)
@@ -140,7 +150,7 @@ impl Drop for Peer {
 }
 
 /// The problem description the peer builds its NLP from (see casadi_mpc.py).
-pub fn problem_json(ctrl: &Controller, n_obs: usize, jit: bool) -> Result<Value, String> {
+pub fn problem_json(ctrl: &Controller, n_obs: usize, jit: bool, time_limit: f64) -> Result<Value, String> {
     let s = ctrl.settings();
     let rho = if ctrl.mitigating() { s.mitigation_weight } else { s.penalty_weight };
     Ok(json!({
@@ -155,6 +165,7 @@ pub fn problem_json(ctrl: &Controller, n_obs: usize, jit: bool) -> Result<Value,
         "lines": road_lines(ctrl.road())?,
         "n_obs": n_obs,
         "jit": jit,
+        "ipopt": {"max_iter": 200, "max_wall_time": time_limit},
     }))
 }
 
@@ -210,7 +221,7 @@ impl Peer {
         let s = ctrl.settings();
         let req = json!({
             "cmd": "solve",
-            "problem": problem_json(ctrl, obstacles.len(), self.jit)?,
+            "problem": problem_json(ctrl, obstacles.len(), self.jit, self.time_limit)?,
             "x0": x0,
             "obstacles": stage_corners(obstacles, s.horizon, s.dt),
             "weights": obstacles.iter().map(|o| o.weight).collect::<Vec<_>>(),
@@ -236,7 +247,7 @@ impl Peer {
     pub fn stage_values(&mut self, ctrl: &Controller, poses: &[[f64; 3]], corners: &[[[f64; 2]; 4]], weights: &[f64]) -> Result<Value, String> {
         let req = json!({
             "cmd": "stage",
-            "problem": problem_json(ctrl, corners.len(), false)?,
+            "problem": problem_json(ctrl, corners.len(), false, 10.0)?,
             "poses": poses,
             "obstacles": corners,
             "weights": weights,
@@ -328,6 +339,10 @@ struct StateRecord {
     warm_cost: f64,
     /// (ecam − IPOPT)/|IPOPT| of the merit.
     rel_gap: f64,
+    /// Diagnosis: ecam's step from the same memory with 200 SQP iterations allowed instead
+    /// of `max_iter` (is a gap the iteration budget or another local minimum?).
+    ecam_long_cost: f64,
+    ecam_long_iterations: usize,
     ratio: f64,
 }
 
@@ -371,14 +386,14 @@ fn ecam_solve(snap: &Controller, x0: &[f64], obs: &[Obstacle], reps: usize) -> R
 }
 
 fn per_state(a: &PeersArgs, peer: &mut Peer, model: ModelKind, records: &mut Vec<StateRecord>) -> Result<(), String> {
-    // cases so that ~`a.cases` states come out at a stride of 4 steps (0.2 s)
-    let n_cases = a.cases.div_ceil(6).max(1);
+    // enough cases that ~`a.cases` states come out at a stride of 2 steps (0.1 s)
+    let n_cases = (a.cases / 5).max(PEER_SCENARIOS.len());
     let cases = pick_cases(&a.networks, model, n_cases)?;
     let mut states = vec![];
     for (id, idx, case) in &cases {
         let mut rec = Recorder {
             ctrl: case.controller().map_err(|e| e.to_string())?,
-            every: 4,
+            every: 2,
             step: 0,
             snaps: vec![],
         };
@@ -404,6 +419,14 @@ fn per_state(a: &PeersArgs, peer: &mut Peer, model: ModelKind, records: &mut Vec
             f64::INFINITY
         };
         let rel_gap = (ecam_cost - ipopt_cost) / ipopt_cost.abs().max(1e-12);
+        let (ecam_long_cost, ecam_long_iterations) = {
+            let mut st = snap.settings().clone();
+            st.max_iter = 200;
+            let mut c = Controller::new(snap.model().clone(), st, snap.scene().body.clone(), snap.road().clone()).map_err(|e| e.to_string())?;
+            c.restore_memory(&snap.memory()).map_err(|e| e.to_string())?;
+            let o = c.step(x0, obs).map_err(|e| e.to_string())?;
+            (judge.evaluate_plan(x0, obs, c.plan()).map_err(|e| e.to_string())?.merit, o.iterations)
+        };
         let r = StateRecord {
             model: model.to_string(),
             scenario: *id,
@@ -420,6 +443,8 @@ fn per_state(a: &PeersArgs, peer: &mut Peer, model: ModelKind, records: &mut Vec
             ipopt_cost,
             warm_cost,
             rel_gap,
+            ecam_long_cost,
+            ecam_long_iterations,
             ratio: ip.solve_time / ecam_time,
         };
         eprintln!(
@@ -757,6 +782,7 @@ fn scaling_plot(path: &Path, pts: &[ScalePoint]) -> Result<(), String> {
 fn run_peers(a: &PeersArgs) -> Result<(), String> {
     let mut peer = Peer::spawn(&a.python, &a.script)?;
     peer.jit = a.jit;
+    peer.time_limit = a.ipopt_time_limit;
     let mut records = vec![];
     let mut loops = vec![];
     let mut scale = vec![];
@@ -815,6 +841,7 @@ fn run_peers(a: &PeersArgs) -> Result<(), String> {
     }
     if a.scaling {
         eprintln!("scaling:");
+        peer.time_limit = a.scaling_time_limit;
         scaling(a, &mut peer, &mut scale)?;
         println!();
         println!("| model | N | obstacles | ecam [ms] | IPOPT [ms] | IPOPT/ecam | ecam cost | IPOPT cost (ecam's merit) |");

@@ -240,3 +240,33 @@ fn memory_round_trip_reproduces_the_run_exactly() {
     };
     assert!(b.restore_memory(&bad).is_err());
 }
+
+#[test]
+fn evaluate_plan_initial_plan_and_solve_from_agree_with_step() {
+    for model in [AnyModel::Unicycle(Unicycle::default()), AnyModel::Bicycle(Bicycle::default())] {
+        let mut c = controller(model.clone(), QpBackend::Boxqp);
+        let x0 = model.state_from_unicycle([4.0, 5.4, 0.05, 30.0]);
+        let obs = case_ii_obstacles();
+        // the warm start a step would use, without changing the controller
+        let before = c.memory();
+        let warm = c.initial_plan(&x0, &obs).expect("valid inputs");
+        assert_eq!(c.memory(), before, "initial_plan leaves the controller unchanged");
+        let mut d = c.clone();
+        let out = d.step(&x0, &obs).expect("step");
+        // the merit of the step's plan, re-evaluated from outside, is the step's cost
+        let m = c.evaluate_plan(&x0, &obs, d.plan()).expect("evaluate");
+        assert!((m.merit - out.cost).abs() <= 1e-12 * out.cost.abs(), "{} vs {}", m.merit, out.cost);
+        assert!((m.energy - out.energy).abs() <= 1e-12 * out.energy.abs());
+        // the step started from `warm` (the best multi-start plan of this cold start): its
+        // result is no worse, and solve_from from the same plan reaches a plan at least as good
+        let mw = c.evaluate_plan(&x0, &obs, &warm).expect("evaluate").merit;
+        assert!(out.cost <= mw + 1e-9 * mw.abs(), "{} vs warm {}", out.cost, mw);
+        let mut e = c.clone();
+        let o2 = e.solve_from(&x0, &obs, &warm).expect("solve_from");
+        assert!(o2.cost <= mw + 1e-9 * mw.abs());
+        assert!(o2.cost.is_finite() && !o2.status.is_fallback());
+        // a wrong plan length is an error naming the lengths
+        let err = c.evaluate_plan(&x0, &obs, &warm[1..]).unwrap_err().to_string();
+        assert!(err.contains("11") && err.contains("12"), "{err}");
+    }
+}
