@@ -244,7 +244,13 @@ impl Peer {
 
     /// Stage energy and penalties of the CasADi expressions at `poses` (for the energy test).
     #[cfg_attr(not(test), allow(dead_code))]
-    pub fn stage_values(&mut self, ctrl: &Controller, poses: &[[f64; 3]], corners: &[[[f64; 2]; 4]], weights: &[f64]) -> Result<Value, String> {
+    pub fn stage_values(
+        &mut self,
+        ctrl: &Controller,
+        poses: &[[f64; 3]],
+        corners: &[[[f64; 2]; 4]],
+        weights: &[f64],
+    ) -> Result<Value, String> {
         let req = json!({
             "cmd": "stage",
             "problem": problem_json(ctrl, corners.len(), false, 10.0)?,
@@ -422,10 +428,14 @@ fn per_state(a: &PeersArgs, peer: &mut Peer, model: ModelKind, records: &mut Vec
         let (ecam_long_cost, ecam_long_iterations) = {
             let mut st = snap.settings().clone();
             st.max_iter = 200;
-            let mut c = Controller::new(snap.model().clone(), st, snap.scene().body.clone(), snap.road().clone()).map_err(|e| e.to_string())?;
+            let mut c =
+                Controller::new(snap.model().clone(), st, snap.scene().body.clone(), snap.road().clone()).map_err(|e| e.to_string())?;
             c.restore_memory(&snap.memory()).map_err(|e| e.to_string())?;
             let o = c.step(x0, obs).map_err(|e| e.to_string())?;
-            (judge.evaluate_plan(x0, obs, c.plan()).map_err(|e| e.to_string())?.merit, o.iterations)
+            (
+                judge.evaluate_plan(x0, obs, c.plan()).map_err(|e| e.to_string())?.merit,
+                o.iterations,
+            )
         };
         let r = StateRecord {
             model: model.to_string(),
@@ -535,10 +545,9 @@ impl Policy for IpoptPolicy<'_> {
         m.hk_valid.fill(false);
         self.ctrl.restore_memory(&m)?;
         let warm = self.ctrl.initial_plan(z, obstacles)?;
-        let sol = self
-            .peer
-            .solve(&self.ctrl, z, obstacles, &warm)
-            .map_err(|why| MpcError::Memory { why: format!("IPOPT peer: {why}") })?;
+        let sol = self.peer.solve(&self.ctrl, z, obstacles, &warm).map_err(|why| MpcError::Memory {
+            why: format!("IPOPT peer: {why}"),
+        })?;
         let finite = sol.plan.iter().all(|u| u[0].is_finite() && u[1].is_finite());
         self.plan = if finite { sol.plan.clone() } else { warm };
         self.has_plan = true;
@@ -584,7 +593,10 @@ fn outcome_str(o: &Outcome) -> String {
     match o {
         Outcome::Success { t_end, .. } => format!("success at {t_end:.2} s"),
         Outcome::Collision { t, with, driver_zone, .. } => {
-            format!("collision with {with:?} at {t:.2} s{}", if *driver_zone { " (driver zone)" } else { "" })
+            format!(
+                "collision with {with:?} at {t:.2} s{}",
+                if *driver_zone { " (driver zone)" } else { "" }
+            )
         }
     }
 }
@@ -646,14 +658,17 @@ struct ScalePoint {
     horizon: usize,
     obstacles: usize,
     ecam_ms: f64,
+    ecam_iterations: usize,
     ipopt_ms: f64,
+    ipopt_iterations: i64,
     ecam_cost: f64,
     ipopt_cost: f64,
     ipopt_status: String,
 }
 
 /// A straight 2-lane highway scene (the road of Case II) with `n_obs` obstacles ahead of an
-/// ego at 20 m/s: obstacles alternate between the lanes, 12 m apart, slower than the ego.
+/// ego at 20 m/s, 0.3 m right of its lane centre: obstacles alternate between the lanes, 12 m
+/// apart, at 18 m/s, so that even the longest horizon (N = 80, 4 s) ends short of them.
 fn scaling_scene(networks: &Path, model: ModelKind, n: usize, n_obs: usize) -> Result<(Controller, Vec<f64>, Vec<Obstacle>), String> {
     let road = Road::from_file(&networks.join("highway-2lane/road.toml")).map_err(|e| e.to_string())?;
     let m = AnyModel::default_of(model);
@@ -663,10 +678,10 @@ fn scaling_scene(networks: &Path, model: ModelKind, n: usize, n_obs: usize) -> R
         .map_err(|e| e.to_string())?;
     let ctrl = Controller::new(m.clone(), settings, EgoBody::default(), road.clone()).map_err(|e| e.to_string())?;
     let w = road.lane_width;
-    let x0 = m.state_from_unicycle([0.0, 0.5 * w, 0.0, 20.0]);
+    let x0 = m.state_from_unicycle([0.0, 0.5 * w - 0.3, 0.0, 20.0]);
     let obs = (0..n_obs)
         .map(|i| Obstacle {
-            state: [14.0 + 12.0 * i as f64, if i % 2 == 0 { 0.5 * w } else { 1.5 * w }, 0.0, 12.0],
+            state: [14.0 + 12.0 * i as f64, if i % 2 == 0 { 0.5 * w } else { 1.5 * w }, 0.0, 18.0],
             inputs: [0.0, 0.0],
             length: 4.5,
             width: 1.8,
@@ -690,11 +705,13 @@ fn scaling(a: &PeersArgs, peer: &mut Peer, out: &mut Vec<ScalePoint>) -> Result<
             let warm = vec![ctrl.model().neutral_input(&x0); n];
             let mut times = vec![];
             let mut plan = vec![];
+            let mut ecam_iterations = 0;
             for _ in 0..a.reps.max(1) {
                 let mut c = ctrl.clone();
                 let o = c.solve_from(&x0, &obs, &warm).map_err(|e| e.to_string())?;
                 times.push(o.solve_time);
                 plan = c.plan().to_vec();
+                ecam_iterations = o.iterations;
             }
             let mut judge = ctrl.clone();
             let ecam_cost = judge.evaluate_plan(&x0, &obs, &plan).map_err(|e| e.to_string())?.merit;
@@ -706,7 +723,9 @@ fn scaling(a: &PeersArgs, peer: &mut Peer, out: &mut Vec<ScalePoint>) -> Result<
                 horizon: n,
                 obstacles: k,
                 ecam_ms: median(&mut times) * 1e3,
+                ecam_iterations,
                 ipopt_ms: ip.solve_time * 1e3,
+                ipopt_iterations: ip.iterations,
                 ecam_cost,
                 ipopt_cost,
                 ipopt_status: ip.status.clone(),
@@ -729,9 +748,12 @@ fn scaling_plot(path: &Path, pts: &[ScalePoint]) -> Result<(), String> {
     let parts = root.split_evenly((1, 2));
     let ymin = pts.iter().map(|p| p.ecam_ms.min(p.ipopt_ms)).fold(f64::INFINITY, f64::min) * 0.5;
     let ymax = pts.iter().map(|p| p.ecam_ms.max(p.ipopt_ms)).fold(0.0, f64::max) * 2.0;
-    for (panel, (axis, xlabel, xs)) in [("horizon", "horizon N", [10.0, 20.0, 40.0, 80.0]), ("obstacles", "obstacles (N = 20)", [1.0, 2.0, 4.0, 8.0])]
-        .into_iter()
-        .enumerate()
+    for (panel, (axis, xlabel, xs)) in [
+        ("horizon", "horizon N", [10.0, 20.0, 40.0, 80.0]),
+        ("obstacles", "obstacles (N = 20)", [1.0, 2.0, 4.0, 8.0]),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let mut c = ChartBuilder::on(&parts[panel])
             .caption(format!("solve time vs {xlabel}"), ("sans-serif", 18))
@@ -836,7 +858,13 @@ fn run_peers(a: &PeersArgs) -> Result<(), String> {
                 .filter(|r| r.ecam_success != r.ipopt_success)
                 .map(|r| format!("scenario {} case {}", r.scenario, r.case))
                 .collect();
-            println!("| {model} | {} | {se}/{} | {si}/{} | {} |", l.len(), l.len(), l.len(), if dis.is_empty() { "none".into() } else { dis.join(", ") });
+            println!(
+                "| {model} | {} | {se}/{} | {si}/{} | {} |",
+                l.len(),
+                l.len(),
+                l.len(),
+                if dis.is_empty() { "none".into() } else { dis.join(", ") }
+            );
         }
     }
     if a.scaling {
@@ -844,16 +872,18 @@ fn run_peers(a: &PeersArgs) -> Result<(), String> {
         peer.time_limit = a.scaling_time_limit;
         scaling(a, &mut peer, &mut scale)?;
         println!();
-        println!("| model | N | obstacles | ecam [ms] | IPOPT [ms] | IPOPT/ecam | ecam cost | IPOPT cost (ecam's merit) |");
+        println!("| model | N | obstacles | ecam [ms] (SQP it.) | IPOPT [ms] (it.) | IPOPT/ecam | ecam cost | IPOPT cost (ecam's merit) |");
         println!("|---|---|---|---|---|---|---|---|");
         for p in &scale {
             println!(
-                "| {} | {} | {} | {:.2} | {:.1} | {:.0}× | {:.6e} | {:.6e} |",
+                "| {} | {} | {} | {:.2} ({}) | {:.1} ({}) | {:.0}× | {:.6e} | {:.6e} |",
                 p.model,
                 p.horizon,
                 p.obstacles,
                 p.ecam_ms,
+                p.ecam_iterations,
                 p.ipopt_ms,
+                p.ipopt_iterations,
                 p.ipopt_ms / p.ecam_ms,
                 p.ecam_cost,
                 p.ipopt_cost
@@ -932,9 +962,16 @@ mod tests {
                 let po_py = v["penalty_obs"][i].as_f64().unwrap();
                 let pr_py = v["penalty_road"][i].as_f64().unwrap();
                 let rel = (e_py - ev.energy).abs() / ev.energy.abs().max(1.0);
-                assert!(rel < 1e-10, "{model} pose {p:?}: energy CasADi {e_py} vs ecam {} (rel {rel:.2e})", ev.energy);
+                assert!(
+                    rel < 1e-10,
+                    "{model} pose {p:?}: energy CasADi {e_py} vs ecam {} (rel {rel:.2e})",
+                    ev.energy
+                );
                 let po = ev.penalty - ev.penalty_road;
-                assert!((po_py - po).abs() <= 1e-12 * (1.0 + po), "{model} pose {p:?}: obstacle penalty {po_py} vs {po}");
+                assert!(
+                    (po_py - po).abs() <= 1e-12 * (1.0 + po),
+                    "{model} pose {p:?}: obstacle penalty {po_py} vs {po}"
+                );
                 assert!(
                     (pr_py - ev.penalty_road).abs() <= 1e-12 * (1.0 + ev.penalty_road),
                     "{model} pose {p:?}: road penalty {pr_py} vs {}",
