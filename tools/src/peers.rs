@@ -914,7 +914,7 @@ mod tests {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let mut peer = Peer::spawn(&root.join(".venv/bin/python"), &root.join("tools/peers/casadi_mpc.py"))
             .expect("the CasADi peer needs the Python venv (tools/setup-python.sh)");
-        let road = Road::from_file(&root.join("networks/highway-2lane/road.toml")).unwrap();
+        let road = Road::from_file(&root.join("networks/highway-2lane/road.toml")).expect("Case II's road");
         for model in [ModelKind::Unicycle, ModelKind::Bicycle] {
             let ctrl = Controller::new(
                 AnyModel::default_of(model),
@@ -922,7 +922,7 @@ mod tests {
                 EgoBody::default(),
                 road.clone(),
             )
-            .unwrap();
+            .expect("controller");
             let obs = [
                 Obstacle {
                     state: [12.0, 1.8, 0.0, 10.0],
@@ -952,15 +952,15 @@ mod tests {
                 [1.0, 0.7, -0.4],
                 [-3.0, 6.5, 1.0],
             ];
-            let v = peer.stage_values(&ctrl, &poses, &corners, &weights).unwrap();
+            let v = peer.stage_values(&ctrl, &poses, &corners, &weights).expect("CasADi stage values");
             let scene = ctrl.scene();
             let oc: Vec<[ecam_core::geometry::V2; 4]> = obs.iter().map(|o| o.corners()).collect();
             let mut any_pen = false;
             for (i, p) in poses.iter().enumerate() {
                 let ev = scene.eval(ecam_core::geometry::Pose::new(p[0], p[1], p[2]), &oc, &weights);
-                let e_py = v["energy"][i].as_f64().unwrap();
-                let po_py = v["penalty_obs"][i].as_f64().unwrap();
-                let pr_py = v["penalty_road"][i].as_f64().unwrap();
+                let e_py = v["energy"][i].as_f64().expect("energy is a number");
+                let po_py = v["penalty_obs"][i].as_f64().expect("penalty_obs is a number");
+                let pr_py = v["penalty_road"][i].as_f64().expect("penalty_road is a number");
                 let rel = (e_py - ev.energy).abs() / ev.energy.abs().max(1.0);
                 assert!(
                     rel < 1e-10,
