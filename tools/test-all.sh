@@ -3,12 +3,13 @@
 # the Python tests (SUMO networks with libsumo; the Python venv is created on first use).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+echo "== python venv (tools/setup-python.sh; the CasADi peer test of ecam-cli needs it)"
+bash tools/setup-python.sh
 echo "== cargo test (workspace)"
 cargo test --workspace --all-targets
 echo "== cargo doc tests"
 cargo test --workspace --doc
 echo "== lint: cargo fmt --check, cargo clippy -D warnings"
 cargo xtask lint
-echo "== python tests (venv: tools/setup-python.sh)"
-bash tools/setup-python.sh
+echo "== python tests"
 .venv/bin/python -m pytest tests/python -q
