@@ -277,16 +277,13 @@ fn scenario_cases(networks: &Path, id: u32) -> Result<Vec<Case>, String> {
     scenario::load(&networks.join(file)).map_err(|e| e.to_string())
 }
 
-/// `k` cases spread evenly over each peer scenario's grid, for `model`.
+/// `⌈k/4⌉` cases from each of the 4 peer scenarios, spread evenly over its grid, for `model`.
 fn pick_cases(networks: &Path, model: ModelKind, k: usize) -> Result<Vec<(u32, usize, Case)>, String> {
     let mut out = vec![];
     let per = k.div_ceil(PEER_SCENARIOS.len()).max(1);
     for (si, &id) in PEER_SCENARIOS.iter().enumerate() {
         let cases = scenario_cases(networks, id)?;
         for j in 0..per {
-            if out.len() >= k {
-                break;
-            }
             // stride through the grid, offset per scenario so that different grid corners appear
             let idx = ((2 * j + 1) * cases.len() / (2 * per) + si) % cases.len();
             out.push((id, idx, cases[idx].clone().with_model(model)));
