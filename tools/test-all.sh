@@ -3,8 +3,9 @@
 # the Python tests (SUMO networks with libsumo; the Python venv is created on first use).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# The SUMO bridge (sumo-bridge/) embeds this venv's Python and calls its libsumo: create the venv
-# first, and build pyo3 against the interpreter that made it.
+# The SUMO bridge (sumo-bridge/) embeds this venv's Python and calls its libsumo, and the CasADi
+# peer test of ecam-cli runs its casadi: create the venv first, and build pyo3 against the
+# interpreter that made it.
 echo "== python venv (tools/setup-python.sh)"
 bash tools/setup-python.sh
 export PYO3_PYTHON="${PYO3_PYTHON:-$PWD/.venv/bin/python}"

@@ -4,6 +4,7 @@ mod campaign;
 mod cases;
 mod ga;
 mod hj;
+mod peers;
 mod plot;
 mod sumo;
 
@@ -25,6 +26,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
+    /// Benchmarks against peers: `ecam bench peers` (ecam vs the same MPC in CasADi/IPOPT).
+    Bench {
+        #[command(subcommand)]
+        what: peers::BenchCmd,
+    },
     /// Run one case closed-loop: print the outcome, write the trajectory (JSON) and a plot.
     Run {
         /// Scenario file (TOML): one case, or a grid (then --case picks one).
@@ -731,6 +737,7 @@ fn cmd_bound(
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
+        Cmd::Bench { what } => peers::run(what),
         Cmd::Run {
             file,
             model,
