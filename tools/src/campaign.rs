@@ -383,7 +383,13 @@ fn fmt_pct(v: f64) -> String {
 
 /// Write the Markdown report with tables beside the paper's numbers, bar charts, and one
 /// trajectory plot per scenario.
-pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path) -> Result<PathBuf, String> {
+pub fn write_report(
+    dir: &Path,
+    c: &CampaignJson,
+    command: &str,
+    networks: &Path,
+    baselines: &[crate::baseline::Baseline],
+) -> Result<PathBuf, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut md = String::new();
     md += "# ecam campaign report\n\n";
@@ -518,6 +524,7 @@ pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path
             md += &format!("![success rate](success-{model}.png)\n\n![driver-position collisions](driver-{model}.png)\n\n");
         }
     }
+    md += &crate::baseline::section(baselines, c)?;
     // one trajectory plot per scenario (case 0, first model and protection run)
     if !c.bound.is_empty() {
         md += "## Offline upper bound: how many cases are avoidable at all\n\n";

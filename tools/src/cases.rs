@@ -42,10 +42,21 @@ fn outcome(r: &RunResult) -> String {
     r.outcome.summary()
 }
 
-/// Run the case studies, write plots and `cases.md` into `dir`; returns the Markdown.
-pub fn run(networks: &Path, dir: &Path) -> Result<String, String> {
+/// Run the case studies, write plots and `cases.md` into `dir`; returns the Markdown. With a
+/// usable HJ cache in `hj_cache`, the HJ-comparison states also run with the HJ controller.
+pub fn run(networks: &Path, dir: &Path, hj_cache: &Path) -> Result<String, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut md = String::from("# Case studies I–IV (paper section III.B)\n\nProduced by `ecam cases`. The HJ-reachability trajectories of Figs. COMPHJ1–3 come with the baselines (not yet implemented); here is the APF+MPC side.\n\n");
+    let hj_set = crate::hj::load_set(hj_cache);
+    let mut md = String::from("# Case studies I–IV (paper section III.B)\n\nProduced by `ecam cases`.");
+    match &hj_set {
+        Ok(_) => {
+            md += &format!(
+                " The HJ-reachability runs (Figs. COMPHJ1–3) use the value functions in `{}`.\n\n",
+                hj_cache.display()
+            )
+        }
+        Err(e) => md += &format!(" No HJ-reachability runs: {e} (build the cache with `ecam hj build`).\n\n"),
+    }
     for (label, pc, hj, words) in CASES {
         let base = load(networks, pc)?;
         let on = base.clone().with_protection(Protection::On);
@@ -68,10 +79,35 @@ pub fn run(networks: &Path, dir: &Path) -> Result<String, String> {
             &[("protection on", &r_on), ("protection off", &r_off)],
         )
         .map_err(|e| e.to_string())?;
+        let mut hj_row = String::new();
+        let mut hj_md = String::new();
+        if let Ok(set) = &hj_set {
+            let r = crate::hj::run_case(0, &hjc, true, set)?;
+            if let Some(run) = r.run {
+                let switches = run.samples.windows(2).filter(|w| w[0].u[0] != w[1].u[0]).count();
+                let f_hjr = format!("case-{}-hj.png", label.to_lowercase());
+                let f_hjin = format!("case-{}-hj-inputs.png", label.to_lowercase());
+                plot::plot_run(&dir.join(&f_hjr), &hjc, &run).map_err(|e| e.to_string())?;
+                plot::plot_inputs_compare(
+                    &dir.join(&f_hjin),
+                    &format!("Case {label}: control inputs, APF+MPC vs HJ reachability"),
+                    &hjc,
+                    &[("APF+MPC", &r_hj), ("HJ reachability", &run)],
+                )
+                .map_err(|e| e.to_string())?;
+                hj_row = format!(
+                    "| HJ reachability, HJ-comparison states | `{hj}` | {} (yaw-rate input switched {switches} times in {} steps) |\n",
+                    outcome(&run),
+                    run.samples.len()
+                );
+                hj_md = format!("![HJ reachability]({f_hjr})\n\n![inputs, APF+MPC vs HJ]({f_hjin})\n\n");
+            }
+        }
         md += &format!("## Case {label}\n\nThe paper: {words}\n\n");
-        md += &format!("| run | file | outcome |\n|---|---|---|\n| protection on | `{pc}` | {} |\n| protection off | `{pc}` | {} |\n| HJ-comparison states (protection on) | `{hj}` | {} |\n\n", outcome(&r_on), outcome(&r_off), outcome(&r_hj));
-        md +=
-            &format!("![protection on]({f_on})\n\n![protection off]({f_off})\n\n![HJ-comparison states]({f_hj})\n\n![inputs]({f_in})\n\n");
+        md += &format!("| run | file | outcome |\n|---|---|---|\n| protection on | `{pc}` | {} |\n| protection off | `{pc}` | {} |\n| HJ-comparison states (protection on) | `{hj}` | {} |\n{hj_row}\n", outcome(&r_on), outcome(&r_off), outcome(&r_hj));
+        md += &format!(
+            "![protection on]({f_on})\n\n![protection off]({f_off})\n\n![HJ-comparison states]({f_hj})\n\n![inputs]({f_in})\n\n{hj_md}"
+        );
     }
     // Case IV: Case II with obstacle two controlled too (cooperative MPC)
     let single = load(networks, "highway-2lane/case-ii.toml")?;

@@ -1,5 +1,6 @@
 //! `ecam`: emergency collision avoidance and mitigation by APF+MPC — command-line tool.
 
+mod baseline;
 mod campaign;
 mod cases;
 mod ga;
@@ -91,6 +92,11 @@ enum Cmd {
         /// Skip the offline upper bound (how many cases are avoidable at all).
         #[arg(long)]
         no_bound: bool,
+        /// Put a baseline's results beside ours in the report (Tables 1 and 3): the JSON of an
+        /// earlier `ecam campaign --controller hj --json …` or `--controller ga --json …` on the
+        /// same cases (repeatable; checked case by case).
+        #[arg(long, value_name = "BASELINE.json")]
+        baseline: Vec<PathBuf>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -189,6 +195,10 @@ enum Cmd {
         /// The networks folder holding the case files.
         #[arg(long, default_value = "networks")]
         networks: PathBuf,
+        /// The HJ value-function cache (`ecam hj build`): when present, the HJ-comparison states
+        /// are also run with the HJ controller (Figs. COMPHJ1–3); when absent, the report says so.
+        #[arg(long, default_value = hj::DEFAULT_CACHE)]
+        hj_cache: PathBuf,
     },
     /// Run ecam inside SUMO traffic: `ecam sumo SCENARIO [--egos N] [--cooperative] [--steps S] [--gui]
     /// [--fcd OUT.xml] [--json OUT]`, `ecam sumo campaign` (runs the `ecam-sumo` binary with these
@@ -453,7 +463,10 @@ fn cmd_campaign(
     controller: campaign::ControllerKind,
     ga_args: ga::GaArgs,
     hj_cache: &Path,
+    baselines: &[PathBuf],
 ) -> Result<(), String> {
+    // read the baselines first: a bad file fails before the runs, not after
+    let baselines = baselines.iter().map(|p| baseline::load(p)).collect::<Result<Vec<_>, _>>()?;
     if let Some(q) = q {
         if !(q >= 0.0 && q.is_finite()) {
             return Err(format!("--q {q}: must be a finite charge >= 0"));
@@ -520,6 +533,9 @@ fn cmd_campaign(
         out.solve_time.p99_ms,
         out.solve_time.max_ms
     );
+    for l in baseline::summary_lines(&baselines) {
+        say!("{l}");
+    }
     if let Some(j) = json {
         write_parent(j)?;
         let text = serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?;
@@ -527,7 +543,7 @@ fn cmd_campaign(
         say!("wrote {}", j.display());
     }
     if let Some(d) = report {
-        let p = campaign::write_report(d, &out, &command_line(), networks)?;
+        let p = campaign::write_report(d, &out, &command_line(), networks, &baselines)?;
         say!("wrote {}", p.display());
     }
     Ok(())
@@ -766,6 +782,7 @@ fn main() -> ExitCode {
             ga_pop,
             seed,
             hj_cache,
+            baseline,
         } => cmd_campaign(
             &model,
             &protection,
@@ -786,9 +803,14 @@ fn main() -> ExitCode {
                 pop: ga_pop,
             },
             &hj_cache,
+            &baseline,
         ),
         Cmd::Hj { cmd } => hj::run(cmd),
-        Cmd::Cases { report, networks } => cases::run(&networks, &report).map(|md| {
+        Cmd::Cases {
+            report,
+            networks,
+            hj_cache,
+        } => cases::run(&networks, &report, &hj_cache).map(|md| {
             for l in md
                 .lines()
                 .filter(|l| ["| protection", "| HJ", "| one", "| coop", "## "].iter().any(|p| l.starts_with(p)))

@@ -178,3 +178,65 @@ fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
         );
     }
 }
+
+/// `--baseline`: a baseline's JSON on the same cases becomes a column of the report; one that
+/// misses cases, or a JSON of something else, is refused with the file named.
+#[test]
+fn campaign_report_takes_baselines_on_the_same_cases_only() {
+    let ours = tmp("base-ours.json");
+    let base = |extra: &[&str]| {
+        let mut c = ecam();
+        c.args([
+            "campaign",
+            "--scenarios",
+            "8",
+            "--model",
+            "unicycle",
+            "--protection",
+            "on",
+            "--no-bound",
+            "--quiet",
+        ]);
+        c.args(extra);
+        c.output().expect("runs")
+    };
+    let out = base(&["--json", ours.to_str().expect("utf-8 path")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // a stand-in HJ baseline: our own results relabelled, with every other case a failure
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&ours).expect("json")).expect("valid");
+    v["controller"] = "hj".into();
+    let cases = v["cases"].as_array_mut().expect("cases");
+    assert_eq!(cases.len(), 24);
+    for (i, c) in cases.iter_mut().enumerate() {
+        c["success"] = (i % 2 == 0).into();
+    }
+    let hj = tmp("base-hj.json");
+    std::fs::write(&hj, serde_json::to_string(&v).expect("json")).expect("write");
+    let dir = tmp("base-report");
+    let out = base(&["--baseline", hj.to_str().expect("path"), "--report", dir.to_str().expect("path")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("HJ reachability (unicycle"), "{stdout}");
+    assert!(stdout.contains("50.00 %"), "{stdout}");
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("report");
+    assert!(md.contains("## Baselines on the same cases"), "{md}");
+    assert!(md.contains("| 8 |") && md.contains("50.00 % / "), "{md}");
+    // one case missing: refused, naming the file
+    v["cases"].as_array_mut().expect("cases").pop();
+    let short = tmp("base-short.json");
+    std::fs::write(&short, serde_json::to_string(&v).expect("json")).expect("write");
+    let out = base(&["--baseline", short.to_str().expect("path"), "--report", dir.to_str().expect("path")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("base-short.json") && err.contains("1 of the campaign's cases missing"),
+        "{err}"
+    );
+    // not a baseline at all: refused before any run
+    let other = tmp("base-other.json");
+    std::fs::write(&other, r#"{"controller": "mpc", "cases": []}"#).expect("write");
+    let out = base(&["--baseline", other.to_str().expect("path")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("base-other.json") && err.contains("controller"), "{err}");
+}
