@@ -259,6 +259,28 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
     sorted[(((sorted.len() - 1) as f64) * p).round() as usize]
 }
 
+/// The progress bar (hidden without `plan.progress`) over `n` items called `what`, and the
+/// thread pool of `plan.jobs` workers, of a campaign-like run.
+pub fn progress_and_pool(plan: &Plan, n: usize, what: &str) -> Result<(ProgressBar, rayon::ThreadPool), String> {
+    let pb = if plan.progress {
+        ProgressBar::new(n as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    pb.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {what} ({{eta}} left) {{msg}}"
+        ))
+        .map_err(|e| e.to_string())?
+        .progress_chars("=> "),
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(plan.jobs.max(1))
+        .build()
+        .map_err(|e| e.to_string())?;
+    Ok((pb, pool))
+}
+
 /// Run the plan. Returns the JSON summary (with the case results, and for case 0 of each
 /// scenario and run the full trajectory, for plots).
 pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
@@ -275,20 +297,7 @@ pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
             }
         }
     }
-    let pb = if plan.progress {
-        ProgressBar::new(jobs.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} cases ({eta} left) {msg}")
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-    );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(plan.jobs.max(1))
-        .build()
-        .map_err(|e| e.to_string())?;
+    let (pb, pool) = progress_and_pool(plan, jobs.len(), "cases")?;
     let hj_set = match plan.controller {
         ControllerKind::Hj => Some(crate::hj::load_set(&plan.hj_cache)?),
         ControllerKind::Mpc => None,

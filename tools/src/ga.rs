@@ -12,7 +12,6 @@ use ecam_core::scenario::Case;
 use ecam_core::sim::{Hit, Outcome};
 use ecam_ga::apf::{self, ApfParams, GaApfConfig};
 use ecam_ga::nsga2::{Budget, Config};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::io::Write;
@@ -183,20 +182,7 @@ pub fn run(plan: &Plan, args: &GaArgs) -> Result<(GaCampaign, campaign::Campaign
         .iter()
         .flat_map(|&m| base.iter().map(move |(id, c)| (*id, c.clone().with_model(m))))
         .collect();
-    let pb = if plan.progress {
-        ProgressBar::new(jobs.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} GA+APF cases ({eta} left)")
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-    );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(plan.jobs.max(1))
-        .build()
-        .map_err(|e| e.to_string())?;
+    let (pb, pool) = campaign::progress_and_pool(plan, jobs.len(), "GA+APF cases")?;
     let t0 = Instant::now();
     let results: Vec<Result<GaCase, String>> = pool.install(|| {
         jobs.par_iter()

@@ -87,6 +87,69 @@ fn road_lines(case: &Case, x0: f64, x1: f64, y0: f64, y1: f64) -> Vec<Vec<(f64, 
     out
 }
 
+/// The view of a trajectory plot: the bounding box of `points` and of the road's horizontal
+/// lines, padded by 2 m, widened to equal axes in the 1160 × 440 chart.
+fn view<'a>(case: &Case, points: impl Iterator<Item = &'a V2>) -> (f64, f64, f64, f64) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for p in points {
+        x0 = x0.min(p.x);
+        x1 = x1.max(p.x);
+        y0 = y0.min(p.y);
+        y1 = y1.max(p.y);
+    }
+    // include nearby road lines
+    for b in &case.road.boundaries {
+        if let Boundary::Line { a, b, .. } = b {
+            if (a[1] - b[1]).abs() < 1e-9 {
+                y0 = y0.min(a[1]);
+                y1 = y1.max(a[1]);
+            }
+        }
+    }
+    let pad = 2.0;
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    // equal axes: widen the shorter span
+    let (w, h) = (x1 - x0, y1 - y0);
+    let aspect = 1160.0 / 440.0;
+    if w / h > aspect {
+        let c = 0.5 * (y0 + y1);
+        (x0, x1, c - 0.5 * w / aspect, c + 0.5 * w / aspect)
+    } else {
+        let c = 0.5 * (x0 + x1);
+        (c - 0.5 * h * aspect, c + 0.5 * h * aspect, y0, y1)
+    }
+}
+
+type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// A trajectory chart over the view `(x0, x1, y0, y1)` with the road's boundaries drawn.
+fn road_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    case: &Case,
+    title: String,
+    (x0, x1, y0, y1): (f64, f64, f64, f64),
+) -> Result<XyChart<'a, DB>, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("X [m]")
+        .y_desc("Y [m]")
+        .light_line_style(WHITE)
+        .draw()?;
+    for l in road_lines(case, x0, x1, y0, y1) {
+        chart.draw_series(LineSeries::new(l, BLACK.stroke_width(2)))?;
+    }
+    Ok(chart)
+}
+
 /// Footprints of ego and obstacles over time, and the inputs over time.
 pub fn plot_run(path: &Path, case: &Case, run: &RunResult) -> PlotResult {
     let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_run(root, case, run);
@@ -125,35 +188,7 @@ where
             .map(|(st, d)| Obb::new(Pose::new(st[0], st[1], st[2]), d.0, d.1).corners())
             .collect(),
     );
-    let all = ego_polys.iter().flatten().chain(obs_polys.iter().flatten().flatten());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for p in all {
-        x0 = x0.min(p.x);
-        x1 = x1.max(p.x);
-        y0 = y0.min(p.y);
-        y1 = y1.max(p.y);
-    }
-    // include nearby road lines
-    for b in &case.road.boundaries {
-        if let Boundary::Line { a, b, .. } = b {
-            if (a[1] - b[1]).abs() < 1e-9 {
-                y0 = y0.min(a[1]);
-                y1 = y1.max(a[1]);
-            }
-        }
-    }
-    let pad = 2.0;
-    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
-    // equal axes: widen the shorter span
-    let (w, h) = (x1 - x0, y1 - y0);
-    let aspect = 1160.0 / 440.0;
-    let (x0, x1, y0, y1) = if w / h > aspect {
-        let c = 0.5 * (y0 + y1);
-        (x0, x1, c - 0.5 * w / aspect, c + 0.5 * w / aspect)
-    } else {
-        let c = 0.5 * (x0 + x1);
-        (c - 0.5 * h * aspect, c + 0.5 * h * aspect, y0, y1)
-    };
+    let (x0, x1, y0, y1) = view(case, ego_polys.iter().flatten().chain(obs_polys.iter().flatten().flatten()));
     let title = format!(
         "{} — {} model, protection {} — {}",
         case.name,
@@ -161,21 +196,7 @@ where
         case.file.protection,
         short_outcome(&run.outcome)
     );
-    let mut chart = ChartBuilder::on(&top)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("X [m]")
-        .y_desc("Y [m]")
-        .light_line_style(WHITE)
-        .draw()?;
-    for l in road_lines(case, x0, x1, y0, y1) {
-        chart.draw_series(LineSeries::new(l, BLACK.stroke_width(2)))?;
-    }
+    let mut chart = road_chart(&top, case, title, (x0, x1, y0, y1))?;
     // footprints at a few instants (filled, later = darker) and at the end (outlined)
     let n = ego_polys.len();
     let every = n.div_ceil(7).max(1);
@@ -572,58 +593,27 @@ where
     frames.push((run.final_egos.clone(), run.final_obstacles.clone()));
     let ego_poly = |z: &[f64]| body.obb(Pose::new(z[0], z[1], z[2])).corners();
     let obs_poly = |st: &[f64; 4], d: &(f64, f64)| Obb::new(Pose::new(st[0], st[1], st[2]), d.0, d.1).corners();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (egos, obs) in &frames {
-        let polys = egos
-            .iter()
-            .map(|z| ego_poly(z))
-            .chain(obs.iter().zip(&dims).map(|(s, d)| obs_poly(s, d)));
-        for p in polys.flatten() {
-            x0 = x0.min(p.x);
-            x1 = x1.max(p.x);
-            y0 = y0.min(p.y);
-            y1 = y1.max(p.y);
-        }
-    }
-    for b in &case.road.boundaries {
-        if let Boundary::Line { a, b, .. } = b {
-            if (a[1] - b[1]).abs() < 1e-9 {
-                y0 = y0.min(a[1]);
-                y1 = y1.max(a[1]);
-            }
-        }
-    }
-    let pad = 2.0;
-    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
-    let (w, h) = (x1 - x0, y1 - y0);
-    let aspect = 1160.0 / 440.0;
-    let (x0, x1, y0, y1) = if w / h > aspect {
-        let c = 0.5 * (y0 + y1);
-        (x0, x1, c - 0.5 * w / aspect, c + 0.5 * w / aspect)
-    } else {
-        let c = 0.5 * (x0 + x1);
-        (c - 0.5 * h * aspect, c + 0.5 * h * aspect, y0, y1)
-    };
+    let polys: Vec<[V2; 4]> = frames
+        .iter()
+        .flat_map(|(egos, obs)| {
+            egos.iter()
+                .map(|z| ego_poly(z))
+                .chain(obs.iter().zip(&dims).map(|(st, d)| obs_poly(st, d)))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let (x0, x1, y0, y1) = view(case, polys.iter().flatten());
     let verdict = if run.all_success() {
         "all egos collision-free".to_string()
     } else {
         "collision".to_string()
     };
-    let mut chart = ChartBuilder::on(&top)
-        .caption(format!("{} — {k} egos, cooperative MPC — {verdict}", case.name), ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("X [m]")
-        .y_desc("Y [m]")
-        .light_line_style(WHITE)
-        .draw()?;
-    for l in road_lines(case, x0, x1, y0, y1) {
-        chart.draw_series(LineSeries::new(l, BLACK.stroke_width(2)))?;
-    }
+    let mut chart = road_chart(
+        &top,
+        case,
+        format!("{} — {k} egos, cooperative MPC — {verdict}", case.name),
+        (x0, x1, y0, y1),
+    )?;
     let n = frames.len();
     let every = n.div_ceil(7).max(1);
     for (i, (egos, obs)) in frames.iter().enumerate() {
