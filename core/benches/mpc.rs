@@ -1,5 +1,6 @@
 //! One warm-started MPC step on the paper's Case II (two obstacles, two road edges), N = 20,
-//! T = 0.05 s, for the unicycle and the bicycle, with both QP backends.
+//! T = 0.05 s, for the unicycle and the bicycle, with the three QP backends (Riccati, the
+//! default; the dense condensed box-QP; Clarabel on the condensed QP).
 //!
 //! Besides criterion's estimate of a single warm-started step, this prints the distribution of
 //! the per-step solve time along whole closed-loop runs (every step warm started from the
@@ -29,7 +30,7 @@ fn pct(v: &[f64], p: f64) -> f64 {
 fn closed_loop_distribution() {
     println!("\n== per-step solve time along closed-loop Case II runs (N = 20, T = 0.05 s, warm started) ==");
     for model in [ModelKind::Unicycle, ModelKind::Bicycle] {
-        for qp in [QpBackend::Boxqp, QpBackend::Clarabel] {
+        for qp in [QpBackend::Riccati, QpBackend::Boxqp, QpBackend::Clarabel] {
             let c = case_ii(model, qp);
             let mut times = vec![];
             let mut outcome = String::new();
@@ -42,7 +43,7 @@ fn closed_loop_distribution() {
             }
             times.sort_by(|a, b| a.total_cmp(b));
             let (med, p99, max) = (pct(&times, 0.5), pct(&times, 0.99), times[times.len() - 1]);
-            let target = if model == ModelKind::Unicycle && qp == QpBackend::Boxqp {
+            let target = if model == ModelKind::Unicycle && qp == QpBackend::default() {
                 format!(
                     "  [target median <= 1 ms: {}; max <= 5 ms: {}]",
                     if med <= 1e-3 { "met" } else { "NOT met" },
@@ -63,8 +64,13 @@ fn closed_loop_distribution() {
 }
 
 fn bench_step(cr: &mut Criterion) {
-    for model in [ModelKind::Unicycle, ModelKind::Bicycle] {
-        let c = case_ii(model, QpBackend::Boxqp);
+    for (model, qp) in [
+        (ModelKind::Unicycle, QpBackend::Riccati),
+        (ModelKind::Unicycle, QpBackend::Boxqp),
+        (ModelKind::Bicycle, QpBackend::Riccati),
+        (ModelKind::Bicycle, QpBackend::Boxqp),
+    ] {
+        let c = case_ii(model, qp);
         let x0 = c.ego_state();
         let obs = c.obstacles();
         let mut ctrl = c.controller().expect("controller");
@@ -72,7 +78,7 @@ fn bench_step(cr: &mut Criterion) {
         let first = ctrl.step(&x0, &obs).expect("step");
         let plan = ctrl.plan().to_vec();
         let x1 = first.next_state.clone();
-        cr.bench_function(&format!("mpc_step_warm/{model}/case_ii_N20"), |b| {
+        cr.bench_function(&format!("mpc_step_warm/{model}/{qp:?}/case_ii_N20"), |b| {
             b.iter(|| {
                 ctrl.set_plan(&plan, true);
                 black_box(ctrl.step(black_box(&x1), &obs).expect("step"))

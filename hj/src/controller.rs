@@ -122,6 +122,7 @@ impl Policy for HjController {
             u,
             status: SolveStatus::Converged,
             iterations: 0,
+            qp_iterations: 0,
             cost: v,
             energy: 0.0,
             energy_next: 0.0,

@@ -3,6 +3,7 @@
 
 use crate::plot;
 use ecam_core::model::ModelKind;
+use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Protection};
 use ecam_core::sim::{Hit, Outcome, RunResult};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -113,7 +114,7 @@ pub struct BoundSummary {
 /// Run the offline avoidability search on every case of the plan's scenarios, per model.
 pub fn bound(plan: &Plan) -> Result<Vec<BoundSummary>, String> {
     use ecam_core::sim::bound::{search, BoundConfig};
-    let base = load_cases_with(&plan.networks, &plan.scenarios, &plan.overrides)?;
+    let base = plan.cases()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(plan.jobs.max(1))
         .build()
@@ -180,6 +181,21 @@ pub struct Plan {
     pub progress: bool,
     /// Numeric overrides of scenario fields (`--set mpc.penalty_weight=10`).
     pub overrides: Vec<(String, f64)>,
+    /// QP backend overriding the files' (`--qp`).
+    pub qp: Option<QpBackend>,
+}
+
+impl Plan {
+    /// Every case of the plan's scenarios, with the overrides applied.
+    pub fn cases(&self) -> Result<Vec<(u32, Case)>, String> {
+        let mut cases = load_cases_with(&self.networks, &self.scenarios, &self.overrides)?;
+        if let Some(qp) = self.qp {
+            for (_, c) in cases.iter_mut() {
+                c.file.mpc.qp = qp;
+            }
+        }
+        Ok(cases)
+    }
 }
 
 /// Load every case of the selected scenarios.
@@ -217,6 +233,9 @@ pub fn replay_command(case: &Case, q: f64) -> String {
     s += &format!(" --model {} --protection {}", case.file.model, case.file.protection);
     if case.file.protection == Protection::On && (q - 3.0).abs() > 1e-12 {
         s += &format!(" --q {q}");
+    }
+    if case.file.mpc.qp != QpBackend::default() {
+        s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
     }
     s
 }
@@ -284,7 +303,7 @@ pub fn progress_and_pool(plan: &Plan, n: usize, what: &str) -> Result<(ProgressB
 /// Run the plan. Returns the JSON summary (with the case results, and for case 0 of each
 /// scenario and run the full trajectory, for plots).
 pub fn run(plan: &Plan) -> Result<CampaignJson, String> {
-    let base = load_cases_with(&plan.networks, &plan.scenarios, &plan.overrides)?;
+    let base = plan.cases()?;
     let mut jobs: Vec<(u32, Case)> = vec![];
     for &m in &plan.models {
         for &p in &plan.protections {

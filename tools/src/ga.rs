@@ -176,7 +176,7 @@ fn pct(n: usize, d: usize) -> f64 {
 /// Run GA+APF on the plan's cases and models, and APF+MPC with protection on beside it.
 pub fn run(plan: &Plan, args: &GaArgs) -> Result<(GaCampaign, campaign::CampaignJson), String> {
     let cfg = args.config()?;
-    let base = campaign::load_cases_with(&plan.networks, &plan.scenarios, &plan.overrides)?;
+    let base = plan.cases()?;
     let jobs: Vec<(u32, Case)> = plan
         .models
         .iter()

@@ -45,7 +45,8 @@ enum Cmd {
         /// Which case of a grid file (0-based).
         #[arg(long, default_value_t = 0)]
         case: usize,
-        /// QP backend of the SQP: boxqp (default) or clarabel.
+        /// QP backend of the SQP: riccati (default: interior point on the stage-wise QP, O(N)),
+        /// boxqp (dense active set on the condensed QP, O(N³)) or clarabel (condensed).
         #[arg(long)]
         qp: Option<QpBackend>,
         /// Driver's point charge Q (C) when protection is on (default: the file's, 3 C).
@@ -89,6 +90,10 @@ enum Cmd {
         /// (repeatable; dotted paths as in scenario grids).
         #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
         set: Vec<(String, f64)>,
+        /// QP backend of the SQP in every case, overriding the files' (riccati, the default;
+        /// boxqp; clarabel).
+        #[arg(long)]
+        qp: Option<QpBackend>,
         /// Skip the offline upper bound (how many cases are avoidable at all).
         #[arg(long)]
         no_bound: bool,
@@ -457,7 +462,7 @@ fn cmd_campaign(
     report: Option<&Path>,
     jobs: Option<usize>,
     networks: &Path,
-    overrides: Vec<(String, f64)>,
+    (overrides, qp): (Vec<(String, f64)>, Option<QpBackend>),
     no_bound: bool,
     quiet: bool,
     controller: campaign::ControllerKind,
@@ -483,6 +488,7 @@ fn cmd_campaign(
         jobs: default_jobs(jobs)?,
         progress: !quiet,
         overrides,
+        qp,
     };
     if controller == campaign::ControllerKind::Ga {
         return ga::cmd(&plan, &ga_args, json, report, &command_line());
@@ -576,6 +582,7 @@ fn cmd_sweep(
             jobs: default_jobs(jobs)?,
             progress: !quiet,
             overrides: vec![],
+            qp: None,
         };
         let out = campaign::run(&plan)?;
         let r = &out.runs[0];
@@ -774,6 +781,7 @@ fn main() -> ExitCode {
             jobs,
             networks,
             set,
+            qp,
             no_bound,
             quiet,
             controller,
@@ -792,7 +800,7 @@ fn main() -> ExitCode {
             report.as_deref(),
             jobs,
             &networks,
-            set,
+            (set, qp),
             no_bound,
             quiet,
             controller,

@@ -17,7 +17,7 @@
 use crate::plot;
 use ecam_core::geometry::Line;
 use ecam_core::model::{AnyModel, ModelKind, VehicleModel, NU};
-use ecam_core::mpc::{Controller, MpcError, SolveStatus, StepOutput};
+use ecam_core::mpc::{Controller, MpcError, QpBackend, SolveStatus, StepOutput};
 use ecam_core::scenario::{self, Case};
 use ecam_core::scene::{Boundary, EgoBody, Obstacle, Prediction, Road, Side};
 use ecam_core::sim::{Outcome, Policy};
@@ -44,7 +44,8 @@ pub struct PeersArgs {
     /// Campaign cases per model run closed-loop with both controllers (0 = skip).
     #[arg(long, default_value_t = 4)]
     pub closed_loop: usize,
-    /// Also measure solve time vs horizon N (10, 20, 40, 80) and vs obstacles (1, 2, 4, 8).
+    /// Also measure solve time vs horizon N (10, 20, 40, 80, and 160 for ecam alone) and vs
+    /// obstacles (1, 2, 4, 8), for ecam with both QP backends and for IPOPT.
     #[arg(long)]
     pub scaling: bool,
     /// Plot of the scaling study (.svg).
@@ -75,6 +76,10 @@ pub struct PeersArgs {
     /// The same limit in the scaling study (large problems need longer to converge).
     #[arg(long, default_value_t = 120.0)]
     pub scaling_time_limit: f64,
+    /// Only ecam's side of the scaling study (both QP backends, no Python peer): implies
+    /// --scaling, --cases 0 and --closed-loop 0.
+    #[arg(long)]
+    pub ecam_only: bool,
 }
 
 pub fn run(cmd: BenchCmd) -> Result<(), String> {
@@ -560,6 +565,7 @@ impl Policy for IpoptPolicy<'_> {
                 SolveStatus::IterationLimit
             },
             iterations: sol.iterations.max(0) as usize,
+            qp_iterations: 0,
             cost: v.merit,
             energy: v.energy,
             energy_next: 0.0,
@@ -654,23 +660,39 @@ struct ScalePoint {
     axis: String,
     horizon: usize,
     obstacles: usize,
+    /// ecam with its default QP backend (Riccati)
     ecam_ms: f64,
     ecam_iterations: usize,
-    ipopt_ms: f64,
-    ipopt_iterations: i64,
+    ecam_qp_iterations: usize,
     ecam_cost: f64,
-    ipopt_cost: f64,
-    ipopt_status: String,
+    /// ecam with the dense condensed box-QP (`qp = "boxqp"`)
+    dense_ms: f64,
+    dense_iterations: usize,
+    dense_qp_iterations: usize,
+    dense_cost: f64,
+    /// IPOPT (None with --ecam-only)
+    ipopt_ms: Option<f64>,
+    ipopt_iterations: Option<i64>,
+    ipopt_cost: Option<f64>,
+    ipopt_status: Option<String>,
 }
 
 /// A straight 2-lane highway scene (the road of Case II) with `n_obs` obstacles ahead of an
 /// ego at 20 m/s, 0.3 m right of its lane centre: obstacles alternate between the lanes, 12 m
-/// apart, at 18 m/s, so that even the longest horizon (N = 80, 4 s) ends short of them.
-fn scaling_scene(networks: &Path, model: ModelKind, n: usize, n_obs: usize) -> Result<(Controller, Vec<f64>, Vec<Obstacle>), String> {
+/// apart, at 19 m/s, so that even the longest horizon (N = 160, 8 s) ends short of them (the
+/// ego closes 8 m of the 9.5 m gap to the first one).
+fn scaling_scene(
+    networks: &Path,
+    model: ModelKind,
+    n: usize,
+    n_obs: usize,
+    qp: QpBackend,
+) -> Result<(Controller, Vec<f64>, Vec<Obstacle>), String> {
     let road = Road::from_file(&networks.join("highway-2lane/road.toml")).map_err(|e| e.to_string())?;
     let m = AnyModel::default_of(model);
     let settings = ecam_core::mpc::MpcSettings::builder()
         .horizon(n)
+        .qp(qp)
         .build()
         .map_err(|e| e.to_string())?;
     let ctrl = Controller::new(m.clone(), settings, EgoBody::default(), road.clone()).map_err(|e| e.to_string())?;
@@ -678,7 +700,7 @@ fn scaling_scene(networks: &Path, model: ModelKind, n: usize, n_obs: usize) -> R
     let x0 = m.state_from_unicycle([0.0, 0.5 * w - 0.3, 0.0, 20.0]);
     let obs = (0..n_obs)
         .map(|i| Obstacle {
-            state: [14.0 + 12.0 * i as f64, if i % 2 == 0 { 0.5 * w } else { 1.5 * w }, 0.0, 18.0],
+            state: [14.0 + 12.0 * i as f64, if i % 2 == 0 { 0.5 * w } else { 1.5 * w }, 0.0, 19.0],
             inputs: [0.0, 0.0],
             length: 4.5,
             width: 1.8,
@@ -688,48 +710,96 @@ fn scaling_scene(networks: &Path, model: ModelKind, n: usize, n_obs: usize) -> R
     Ok((ctrl, x0, obs))
 }
 
-fn scaling(a: &PeersArgs, peer: &mut Peer, out: &mut Vec<ScalePoint>) -> Result<(), String> {
+/// ecam's solve of a scaling scene from the neutral plan.
+struct ScaleSolve {
+    /// median time of the repetitions [ms]
+    ms: f64,
+    sqp_iterations: usize,
+    qp_iterations: usize,
+    /// the plan's merit
+    cost: f64,
+    /// the warm start (the neutral plan)
+    warm: Vec<[f64; NU]>,
+}
+
+fn scaling_ecam(ctrl: &Controller, x0: &[f64], obs: &[Obstacle], reps: usize) -> Result<ScaleSolve, String> {
+    let n = ctrl.settings().horizon;
+    let warm = vec![ctrl.model().neutral_input(x0); n];
+    let mut times = vec![];
+    let mut plan = vec![];
+    let mut iterations = [0; 2];
+    for _ in 0..reps.max(1) {
+        let mut c = ctrl.clone();
+        let o = c.solve_from(x0, obs, &warm).map_err(|e| e.to_string())?;
+        times.push(o.solve_time);
+        plan = c.plan().to_vec();
+        iterations = [o.iterations, o.qp_iterations];
+    }
+    let mut judge = ctrl.clone();
+    let cost = judge.evaluate_plan(x0, obs, &plan).map_err(|e| e.to_string())?.merit;
+    Ok(ScaleSolve {
+        ms: median(&mut times) * 1e3,
+        sqp_iterations: iterations[0],
+        qp_iterations: iterations[1],
+        cost,
+        warm,
+    })
+}
+
+fn scaling(a: &PeersArgs, mut peer: Option<&mut Peer>, out: &mut Vec<ScalePoint>) -> Result<(), String> {
     for model in [ModelKind::Unicycle, ModelKind::Bicycle] {
         let mut grid = vec![];
-        for n in [10, 20, 40, 80] {
+        for n in [10, 20, 40, 80, 160] {
             grid.push(("horizon", n, 2));
         }
         for k in [1, 2, 4, 8] {
             grid.push(("obstacles", 20, k));
         }
         for (axis, n, k) in grid {
-            let (ctrl, x0, obs) = scaling_scene(&a.networks, model, n, k)?;
-            let warm = vec![ctrl.model().neutral_input(&x0); n];
-            let mut times = vec![];
-            let mut plan = vec![];
-            let mut ecam_iterations = 0;
-            for _ in 0..a.reps.max(1) {
-                let mut c = ctrl.clone();
-                let o = c.solve_from(&x0, &obs, &warm).map_err(|e| e.to_string())?;
-                times.push(o.solve_time);
-                plan = c.plan().to_vec();
-                ecam_iterations = o.iterations;
-            }
-            let mut judge = ctrl.clone();
-            let ecam_cost = judge.evaluate_plan(&x0, &obs, &plan).map_err(|e| e.to_string())?.merit;
-            let ip = peer.solve(&ctrl, &x0, &obs, &warm)?;
-            let ipopt_cost = judge.evaluate_plan(&x0, &obs, &ip.plan).map_err(|e| e.to_string())?.merit;
-            let p = ScalePoint {
+            let (ctrl, x0, obs) = scaling_scene(&a.networks, model, n, k, QpBackend::Riccati)?;
+            let e = scaling_ecam(&ctrl, &x0, &obs, a.reps)?;
+            let (dense, _, _) = scaling_scene(&a.networks, model, n, k, QpBackend::Boxqp)?;
+            let dq = scaling_ecam(&dense, &x0, &obs, a.reps)?;
+            let warm = e.warm.clone();
+            let mut p = ScalePoint {
                 model: model.to_string(),
                 axis: axis.to_string(),
                 horizon: n,
                 obstacles: k,
-                ecam_ms: median(&mut times) * 1e3,
-                ecam_iterations,
-                ipopt_ms: ip.solve_time * 1e3,
-                ipopt_iterations: ip.iterations,
-                ecam_cost,
-                ipopt_cost,
-                ipopt_status: ip.status.clone(),
+                ecam_ms: e.ms,
+                ecam_iterations: e.sqp_iterations,
+                ecam_qp_iterations: e.qp_iterations,
+                ecam_cost: e.cost,
+                dense_ms: dq.ms,
+                dense_iterations: dq.sqp_iterations,
+                dense_qp_iterations: dq.qp_iterations,
+                dense_cost: dq.cost,
+                ipopt_ms: None,
+                ipopt_iterations: None,
+                ipopt_cost: None,
+                ipopt_status: None,
             };
+            // IPOPT at N = 160 would take minutes per solve here: ecam only
+            if let Some(peer) = peer.as_deref_mut().filter(|_| n <= 80) {
+                let ip = peer.solve(&ctrl, &x0, &obs, &warm)?;
+                let mut judge = ctrl.clone();
+                p.ipopt_cost = Some(judge.evaluate_plan(&x0, &obs, &ip.plan).map_err(|e| e.to_string())?.merit);
+                p.ipopt_ms = Some(ip.solve_time * 1e3);
+                p.ipopt_iterations = Some(ip.iterations);
+                p.ipopt_status = Some(ip.status.clone());
+            }
             eprintln!(
-                "  scaling {model} N={n} obstacles={k}: ecam {:.2} ms (cost {:.6e}) | IPOPT {:.1} ms (cost {:.6e}, {})",
-                p.ecam_ms, ecam_cost, p.ipopt_ms, ipopt_cost, ip.status
+                "  scaling {model} N={n} obstacles={k}: ecam {:.2} ms ({} it, cost {:.6e}) | dense QP {:.2} ms ({} it, cost {:.6e}) | IPOPT {}",
+                p.ecam_ms,
+                p.ecam_iterations,
+                p.ecam_cost,
+                p.dense_ms,
+                p.dense_iterations,
+                p.dense_cost,
+                match (p.ipopt_ms, p.ipopt_cost, &p.ipopt_status) {
+                    (Some(t), Some(c), Some(st)) => format!("{t:.1} ms (cost {c:.6e}, {st})"),
+                    _ => "not run".into(),
+                }
             );
             out.push(p);
         }
@@ -743,10 +813,16 @@ fn scaling_plot(path: &Path, pts: &[ScalePoint]) -> Result<(), String> {
     let e = |e: &dyn std::fmt::Display| e.to_string();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let parts = root.split_evenly((1, 2));
-    let ymin = pts.iter().map(|p| p.ecam_ms.min(p.ipopt_ms)).fold(f64::INFINITY, f64::min) * 0.5;
-    let ymax = pts.iter().map(|p| p.ecam_ms.max(p.ipopt_ms)).fold(0.0, f64::max) * 2.0;
+    let all = |p: &ScalePoint| {
+        [Some(p.ecam_ms), Some(p.dense_ms), p.ipopt_ms]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<f64>>()
+    };
+    let ymin = pts.iter().flat_map(all).fold(f64::INFINITY, f64::min) * 0.5;
+    let ymax = pts.iter().flat_map(all).fold(0.0, f64::max) * 2.0;
     for (panel, (axis, xlabel, xs)) in [
-        ("horizon", "horizon N", [10.0, 20.0, 40.0, 80.0]),
+        ("horizon", "horizon N", [10.0, 20.0, 40.0, 160.0]),
         ("obstacles", "obstacles (N = 20)", [1.0, 2.0, 4.0, 8.0]),
     ]
     .into_iter()
@@ -764,23 +840,35 @@ fn scaling_plot(path: &Path, pts: &[ScalePoint]) -> Result<(), String> {
             .y_desc("solve time [ms] (log)")
             .draw()
             .map_err(|x| e(&x))?;
+        // (model, solver: 0 ecam, 1 ecam dense QP, 2 IPOPT, colour)
         let series = [
-            ("unicycle", true, BLUE),
-            ("unicycle", false, RGBColor(120, 160, 255)),
-            ("bicycle", true, RED),
-            ("bicycle", false, RGBColor(255, 150, 120)),
+            ("unicycle", 0, BLUE),
+            ("unicycle", 1, RGBColor(0, 170, 200)),
+            ("unicycle", 2, RGBColor(120, 160, 255)),
+            ("bicycle", 0, RED),
+            ("bicycle", 1, RGBColor(200, 120, 0)),
+            ("bicycle", 2, RGBColor(255, 150, 120)),
         ];
-        for (model, ecam, col) in series {
+        for (model, solver, col) in series {
             let line: Vec<(f64, f64)> = pts
                 .iter()
                 .filter(|p| p.axis == axis && p.model == model)
-                .map(|p| {
+                .filter_map(|p| {
                     let x = if axis == "horizon" { p.horizon as f64 } else { p.obstacles as f64 };
-                    (x, if ecam { p.ecam_ms } else { p.ipopt_ms })
+                    let y = match solver {
+                        0 => Some(p.ecam_ms),
+                        1 => Some(p.dense_ms),
+                        _ => p.ipopt_ms,
+                    };
+                    y.map(|y| (x, y))
                 })
                 .collect();
-            let label = format!("{} {model}", if ecam { "ecam" } else { "IPOPT" });
-            c.draw_series(LineSeries::new(line.clone(), col.stroke_width(if ecam { 3 } else { 2 })).point_size(4))
+            if line.is_empty() {
+                continue;
+            }
+            let name = ["ecam (Riccati QP)", "ecam (dense QP)", "IPOPT"][solver];
+            let label = format!("{name} {model}");
+            c.draw_series(LineSeries::new(line.clone(), col.stroke_width(if solver == 0 { 3 } else { 2 })).point_size(4))
                 .map_err(|x| e(&x))?
                 .label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
@@ -799,12 +887,20 @@ fn scaling_plot(path: &Path, pts: &[ScalePoint]) -> Result<(), String> {
 // ---------------------------------------------------------------------------------------------
 
 fn run_peers(a: &PeersArgs) -> Result<(), String> {
-    let mut peer = Peer::spawn(&a.python, &a.script)?;
-    peer.jit = a.jit;
-    peer.time_limit = a.ipopt_time_limit;
     let mut records = vec![];
     let mut loops = vec![];
     let mut scale = vec![];
+    if a.ecam_only {
+        eprintln!("scaling (ecam only):");
+        scaling(a, None, &mut scale)?;
+        scaling_table(&scale);
+        scaling_plot(&a.plot, &scale)?;
+        println!("wrote {}", a.plot.display());
+        return write_json(a, &records, &[], &loops, &scale);
+    }
+    let mut peer = Peer::spawn(&a.python, &a.script)?;
+    peer.jit = a.jit;
+    peer.time_limit = a.ipopt_time_limit;
     for model in [ModelKind::Unicycle, ModelKind::Bicycle] {
         if a.cases > 0 {
             eprintln!("per-state comparison, {model}:");
@@ -867,28 +963,21 @@ fn run_peers(a: &PeersArgs) -> Result<(), String> {
     if a.scaling {
         eprintln!("scaling:");
         peer.time_limit = a.scaling_time_limit;
-        scaling(a, &mut peer, &mut scale)?;
-        println!();
-        println!("| model | N | obstacles | ecam [ms] (SQP it.) | IPOPT [ms] (it.) | IPOPT/ecam | ecam cost | IPOPT cost (ecam's merit) |");
-        println!("|---|---|---|---|---|---|---|---|");
-        for p in &scale {
-            println!(
-                "| {} | {} | {} | {:.2} ({}) | {:.1} ({}) | {:.0}× | {:.6e} | {:.6e} |",
-                p.model,
-                p.horizon,
-                p.obstacles,
-                p.ecam_ms,
-                p.ecam_iterations,
-                p.ipopt_ms,
-                p.ipopt_iterations,
-                p.ipopt_ms / p.ecam_ms,
-                p.ecam_cost,
-                p.ipopt_cost
-            );
-        }
+        scaling(a, Some(&mut peer), &mut scale)?;
+        scaling_table(&scale);
         scaling_plot(&a.plot, &scale)?;
         println!("wrote {}", a.plot.display());
     }
+    write_json(a, &records, &summaries, &loops, &scale)
+}
+
+fn write_json(
+    a: &PeersArgs,
+    records: &[StateRecord],
+    summaries: &[ModelSummary],
+    loops: &[LoopRecord],
+    scale: &[ScalePoint],
+) -> Result<(), String> {
     if let Some(j) = &a.json {
         let v = json!({"states": records, "summaries": summaries, "closed_loop": loops, "scaling": scale});
         std::fs::write(j, serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?)
@@ -896,6 +985,62 @@ fn run_peers(a: &PeersArgs) -> Result<(), String> {
         println!("wrote {}", j.display());
     }
     Ok(())
+}
+
+fn scaling_table(scale: &[ScalePoint]) {
+    println!();
+    println!("| model | N | obstacles | ecam (Riccati QP) [ms] (SQP it. / QP it.) | per SQP it. [ms] | ecam (dense QP) [ms] (SQP it. / QP it.) | per SQP it. [ms] | IPOPT [ms] (it.) | IPOPT/ecam | ecam cost | dense-QP cost | IPOPT cost (ecam's merit) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map(f).unwrap_or_else(|| "–".into());
+    let per = |ms: f64, it: usize| ms / it.max(1) as f64;
+    for p in scale {
+        println!(
+            "| {} | {} | {} | {:.2} ({} / {}) | {:.3} | {:.2} ({} / {}) | {:.3} | {} | {} | {:.6e} | {:.6e} | {} |",
+            p.model,
+            p.horizon,
+            p.obstacles,
+            p.ecam_ms,
+            p.ecam_iterations,
+            p.ecam_qp_iterations,
+            per(p.ecam_ms, p.ecam_iterations),
+            p.dense_ms,
+            p.dense_iterations,
+            p.dense_qp_iterations,
+            per(p.dense_ms, p.dense_iterations),
+            match (p.ipopt_ms, p.ipopt_iterations) {
+                (Some(t), Some(i)) => format!("{t:.1} ({i})"),
+                _ => "–".into(),
+            },
+            opt(p.ipopt_ms, &|t| format!("{:.0}×", t / p.ecam_ms)),
+            p.ecam_cost,
+            p.dense_cost,
+            opt(p.ipopt_cost, &|c| format!("{c:.6e}")),
+        );
+    }
+    // growth factors (the target: at most linear, i.e. ≤ 8× over 8× the size)
+    for model in ["unicycle", "bicycle"] {
+        let at = |axis: &str, n: usize, k: usize| {
+            scale
+                .iter()
+                .find(|p| p.model == model && p.axis == axis && p.horizon == n && p.obstacles == k)
+        };
+        for (what, lo, hi) in [
+            ("N 10 → 80", at("horizon", 10, 2), at("horizon", 80, 2)),
+            ("N 20 → 160", at("horizon", 20, 2), at("horizon", 160, 2)),
+            ("obstacles 1 → 8", at("obstacles", 20, 1), at("obstacles", 20, 8)),
+        ] {
+            if let (Some(a), Some(b)) = (lo, hi) {
+                println!(
+                    "{model}: {what} (8×): ecam {:.1}× in all, {:.1}× per SQP iteration, {:.1}× per QP iteration; dense QP {:.1}× in all, {:.1}× per SQP iteration",
+                    b.ecam_ms / a.ecam_ms,
+                    per(b.ecam_ms, b.ecam_iterations) / per(a.ecam_ms, a.ecam_iterations),
+                    per(b.ecam_ms, b.ecam_qp_iterations) / per(a.ecam_ms, a.ecam_qp_iterations),
+                    b.dense_ms / a.dense_ms,
+                    per(b.dense_ms, b.dense_iterations) / per(a.dense_ms, a.dense_iterations),
+                );
+            }
+        }
+    }
 }
 
 #[cfg(test)]

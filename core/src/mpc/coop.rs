@@ -24,6 +24,7 @@
 //! `docs/cooperative.md` for the formulation, timings and the Case IV outcome.
 
 use super::boxqp::{BoxQp, BoxQpStatus};
+use super::riccati::{BoxLq, BoxLqStatus, MAX_NU, MAX_NX};
 use super::{bfgs_update, psd_clip, MpcError, MpcSettings, QpBackend, SolveStatus, REL_TOL};
 use crate::ad::{Dual3, Real};
 use crate::charge;
@@ -133,6 +134,9 @@ struct Workspace {
     first_hit: Vec<usize>,
     pred: Prediction,
     qp: BoxQp,
+    /// the stacked stage-wise QP (Riccati backend) and its step, stage-major
+    lq: BoxLq,
+    d_stage: Vec<f64>,
     mu: f64,
 }
 
@@ -186,6 +190,16 @@ impl CoopController {
             road: road.clone(),
         };
         let ns = n_egos * (n + 1);
+        let dense = settings.qp != QpBackend::Riccati;
+        if !dense && (n_egos * nx > MAX_NX || n_egos * NU > MAX_NU) {
+            return Err(MpcError::Memory {
+                why: format!(
+                    "{n_egos} egos stack {} states and {} inputs per stage, more than the Riccati QP's {MAX_NX} and {MAX_NU}: use qp = \"boxqp\"",
+                    n_egos * nx,
+                    n_egos * NU
+                ),
+            });
+        }
         let ws = Workspace {
             x0: vec![0.0; n_egos * nx],
             z: vec![0.0; ns * nx],
@@ -202,9 +216,9 @@ impl CoopController {
             pp_prev: vec![[0.0; 6]; np * (n + 1)],
             gp_prev: vec![[0.0; 6]; np * (n + 1)],
             grad: vec![0.0; nv],
-            h: vec![0.0; nv * nv],
-            sens: vec![0.0; n_egos * nx * nvk],
-            sens_next: vec![0.0; n_egos * nx * nvk],
+            h: vec![0.0; if dense { nv * nv } else { 0 }],
+            sens: vec![0.0; if dense { n_egos * nx * nvk } else { 0 }],
+            sens_next: vec![0.0; if dense { n_egos * nx * nvk } else { 0 }],
             lo: vec![0.0; nv],
             hi: vec![0.0; nv],
             d: vec![0.0; nv],
@@ -212,7 +226,13 @@ impl CoopController {
             u_best: vec![[0.0; NU]; n_egos * n],
             first_hit: vec![n + 1; n_egos],
             pred: Prediction::default(),
-            qp: BoxQp::new(nv),
+            qp: BoxQp::new(if dense { nv } else { 0 }),
+            lq: if dense {
+                BoxLq::default()
+            } else {
+                BoxLq::new(n, n_egos * nx, n_egos * NU)
+            },
+            d_stage: vec![0.0; if dense { 0 } else { nv }],
             mu: 1e-6,
         };
         Ok(CoopController {
@@ -700,7 +720,6 @@ impl CoopController {
         let n = self.settings.horizon;
         let ne = self.n_egos;
         let nvk = n * NU;
-        let nv = ne * nvk;
         let dt = self.settings.dt;
         let rho_road = self.settings.penalty_weight;
         let ws = &mut self.ws;
@@ -828,7 +847,131 @@ impl CoopController {
             let uu = (self.plan[i / NU][j] - self.center[j]) / s;
             *g = *g * s + 2.0 * w * uu;
         }
-        // condensed Hessian: block (e, f) = Σ_k P_ekᵀ H_k[e, f] P_fk (scaled columns)
+        if self.settings.qp == QpBackend::Riccati {
+            self.stage_lq();
+        } else {
+            self.condensed_hessian();
+        }
+        self.step_bounds()
+    }
+
+    /// The 3×3 block of stage `stage`'s Hessian coupling ego e's pose with ego f's (e ≤ f): the
+    /// egos' own and their pairs' curvature on the diagonal, the pair's cross block off it
+    /// (None when e and f are not a pair).
+    fn pose_block(&self, e: usize, f: usize, stage: usize) -> Option<[f64; 9]> {
+        let n = self.settings.horizon;
+        let ws = &self.ws;
+        if e == f {
+            let mut hb = ws.hk[e * (n + 1) + stage];
+            for (pi, &(i, j)) in self.pairs.iter().enumerate() {
+                let off = if i == e {
+                    0
+                } else if j == e {
+                    3
+                } else {
+                    continue;
+                };
+                let hp = &ws.hp[pi * (n + 1) + stage];
+                for r in 0..3 {
+                    for c in 0..3 {
+                        hb[r * 3 + c] += hp[(off + r) * 6 + off + c];
+                    }
+                }
+            }
+            Some(hb)
+        } else {
+            let pi = self.pairs.iter().position(|&p| p == (e, f))?;
+            let hp = &ws.hp[pi * (n + 1) + stage];
+            let mut hb = [0.0; 9];
+            for r in 0..3 {
+                for c in 0..3 {
+                    hb[r * 3 + c] = hp[r * 6 + 3 + c];
+                }
+            }
+            Some(hb)
+        }
+    }
+
+    /// The QP before condensing, for the Riccati backend: the egos' states stacked
+    /// (K·nx per stage), their inputs too (K·2, stage-major), block-diagonal dynamics and the
+    /// stage Hessians with the pairs' cross blocks.
+    fn stage_lq(&mut self) {
+        let nx = self.model.nx();
+        let n = self.settings.horizon;
+        let ne = self.n_egos;
+        let (nxs, nus) = (ne * nx, ne * NU);
+        let w = self.settings.input_weight;
+        self.ws.lq.resize(n, nxs, nus);
+        for k in 1..=n {
+            let qo = k * nxs * nxs;
+            self.ws.lq.q_mat[qo..qo + nxs * nxs].fill(0.0);
+            for e in 0..ne {
+                for f in e..ne {
+                    let Some(hb) = self.pose_block(e, f, k) else {
+                        continue;
+                    };
+                    let q = &mut self.ws.lq.q_mat[qo..qo + nxs * nxs];
+                    for r in 0..3 {
+                        for c in 0..3 {
+                            q[(e * nx + r) * nxs + f * nx + c] = hb[r * 3 + c];
+                            q[(f * nx + c) * nxs + e * nx + r] = hb[r * 3 + c];
+                        }
+                    }
+                }
+            }
+        }
+        let ws = &mut self.ws;
+        let lq = &mut ws.lq;
+        lq.a[..n * nxs * nxs].fill(0.0);
+        lq.b[..n * nxs * nus].fill(0.0);
+        for k in 0..n {
+            for e in 0..ne {
+                let ab = e * n + k;
+                let a = &ws.a[ab * nx * nx..(ab + 1) * nx * nx];
+                let b = &ws.b[ab * nx * NU..(ab + 1) * nx * NU];
+                for r in 0..nx {
+                    for c in 0..nx {
+                        lq.a[k * nxs * nxs + (e * nx + r) * nxs + e * nx + c] = a[r * nx + c];
+                    }
+                    for j in 0..NU {
+                        lq.b[k * nxs * nus + (e * nx + r) * nus + e * NU + j] = b[r * NU + j] * self.scale[j];
+                    }
+                }
+            }
+        }
+        for k in 1..=n {
+            let qv = &mut lq.q_vec[k * nxs..(k + 1) * nxs];
+            qv.fill(0.0);
+            for e in 0..ne {
+                qv[e * nx..e * nx + 3].copy_from_slice(&ws.gz[e * (n + 1) + k]);
+            }
+        }
+        let maxdiag = lq.condensed_max_diag();
+        let mu = ws.mu * (1.0 + maxdiag);
+        for k in 0..n {
+            for e in 0..ne {
+                for j in 0..NU {
+                    let uu = (self.plan[e * n + k][j] - self.center[j]) / self.scale[j];
+                    lq.r_diag[k * nus + e * NU + j] = 2.0 * w + mu;
+                    lq.r_vec[k * nus + e * NU + j] = 2.0 * w * uu;
+                }
+            }
+        }
+    }
+
+    /// The condensed Hessian: block (e, f) = Σ_k P_ekᵀ H_k[e, f] P_fk (scaled columns).
+    fn condensed_hessian(&mut self) {
+        let nx = self.model.nx();
+        let n = self.settings.horizon;
+        let ne = self.n_egos;
+        let nvk = n * NU;
+        let nv = ne * nvk;
+        let w = self.settings.input_weight;
+        let blocks: Vec<Option<[f64; 9]>> = (0..n)
+            .flat_map(|k| (0..ne).flat_map(move |e| (0..ne).map(move |f| (k, e, f))))
+            .map(|(k, e, f)| if f < e { None } else { self.pose_block(e, f, k + 1) })
+            .collect();
+        let ws = &mut self.ws;
         ws.h[..nv * nv].fill(0.0);
         ws.sens.fill(0.0);
         for k in 0..n {
@@ -855,35 +998,9 @@ impl CoopController {
             for e in 0..ne {
                 for f in e..ne {
                     // the 3×3 block of the stage Hessian coupling ego e's pose with ego f's
-                    let mut hb = [0.0; 9];
-                    if e == f {
-                        hb = ws.hk[e * (n + 1) + k + 1];
-                        for (pi, &(i, j)) in self.pairs.iter().enumerate() {
-                            let off = if i == e {
-                                0
-                            } else if j == e {
-                                3
-                            } else {
-                                continue;
-                            };
-                            let hp = &ws.hp[pi * (n + 1) + k + 1];
-                            for r in 0..3 {
-                                for c in 0..3 {
-                                    hb[r * 3 + c] += hp[(off + r) * 6 + off + c];
-                                }
-                            }
-                        }
-                    } else {
-                        let Some(pi) = self.pairs.iter().position(|&p| p == (e, f)) else {
-                            continue;
-                        };
-                        let hp = &ws.hp[pi * (n + 1) + k + 1];
-                        for r in 0..3 {
-                            for c in 0..3 {
-                                hb[r * 3 + c] = hp[r * 6 + 3 + c];
-                            }
-                        }
-                    }
+                    let Some(hb) = blocks[(k * ne + e) * ne + f] else {
+                        continue;
+                    };
                     let (se, sf) = (e * nx * nvk, f * nx * nvk);
                     for c1 in 0..cols {
                         let s1 = self.scale[c1 % NU];
@@ -924,6 +1041,12 @@ impl CoopController {
             }
             ws.h[i * nv + i] += 2.0 * w + mu;
         }
+    }
+
+    /// Bounds of the scaled step and the projected-gradient norm (None if not finite).
+    fn step_bounds(&mut self) -> Option<f64> {
+        let nv = self.n_egos * self.settings.horizon * NU;
+        let ws = &mut self.ws;
         let (lo, hi) = self.model.input_bounds();
         let mut pg: f64 = 0.0;
         for i in 0..nv {
@@ -945,6 +1068,33 @@ impl CoopController {
         let ws = &mut self.ws;
         ws.d.fill(0.0);
         match self.settings.qp {
+            QpBackend::Riccati => {
+                // ego-major (the plan's order) ↔ stage-major (the stacked LQ's)
+                let (n, ne) = (self.settings.horizon, self.n_egos);
+                let nvk = n * NU;
+                let lq = &mut ws.lq;
+                for e in 0..ne {
+                    for k in 0..n {
+                        for j in 0..NU {
+                            let (i, t) = (e * nvk + k * NU + j, k * ne * NU + e * NU + j);
+                            lq.lo[t] = ws.lo[i];
+                            lq.hi[t] = ws.hi[i];
+                        }
+                    }
+                }
+                ws.d_stage.fill(0.0);
+                let (st, _) = lq.solve(&mut ws.d_stage);
+                if st == BoxLqStatus::NotPositiveDefinite {
+                    return None;
+                }
+                for e in 0..ne {
+                    for k in 0..n {
+                        for j in 0..NU {
+                            ws.d[e * nvk + k * NU + j] = ws.d_stage[k * ne * NU + e * NU + j];
+                        }
+                    }
+                }
+            }
             QpBackend::Boxqp => {
                 let (st, _) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
                 if st == BoxQpStatus::NotPositiveDefinite {
@@ -1582,6 +1732,65 @@ mod tests {
                     "K = {k} {:?} var {i}: adjoint {} vs fd {fd}",
                     model.kind(),
                     grad[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn riccati_and_boxqp_give_the_same_stacked_qp_step() {
+        // 2 and 3 egos: the stacked stage-wise QP is the condensed one, permuted
+        for (k, model) in [
+            (2, AnyModel::Unicycle(Unicycle::default())),
+            (3, AnyModel::Unicycle(Unicycle::default())),
+            (2, AnyModel::Bicycle(Bicycle::default())),
+        ] {
+            let (egos, obs) = problem(k);
+            let mut cs = vec![];
+            for qp in [QpBackend::Boxqp, QpBackend::Riccati] {
+                let mut st = settings(10);
+                st.qp = qp;
+                let mut c = CoopController::new(model.clone(), st, EgoBody::default(), road("networks/highway-2lane/road.toml"), k)
+                    .expect("controller");
+                let (n, nx) = (c.settings.horizon, model.nx());
+                for (e, s) in egos.iter().enumerate() {
+                    c.ws.x0[e * nx..(e + 1) * nx].copy_from_slice(&model.state_from_unicycle(*s));
+                }
+                c.ws.pred.fill(&obs, n, c.settings.dt);
+                for (i, u) in c.plan.iter_mut().enumerate() {
+                    let s = (i as f64 * 0.7).sin();
+                    *u = [c.center[0] + 0.3 * s * c.scale[0], c.center[1] - 0.2 * s * c.scale[1]];
+                }
+                c.linearise().expect("finite derivatives");
+                c.qp_step().expect("qp");
+                cs.push(c);
+            }
+            let (a, b) = (&cs[0], &cs[1]);
+            let nv = a.ws.grad.len();
+            assert_eq!(a.ws.grad, b.ws.grad);
+            let value = |d: &[f64]| {
+                let mut v = 0.0;
+                for i in 0..nv {
+                    let hd: f64 = (0..nv).map(|j| a.ws.h[i * nv + j] * d[j]).sum();
+                    v += d[i] * (0.5 * hd + a.ws.grad[i]);
+                }
+                v
+            };
+            // the reference minimum: Clarabel on the condensed QP (the dense active-set solver
+            // stops at its iteration limit for 3 egos, −3955 against −3992)
+            let mut x = vec![0.0; nv];
+            super::super::clarabel_qp::solve(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &mut x).expect("clarabel");
+            let (vx, va, vb) = (value(&x), value(&a.ws.d), value(&b.ws.d));
+            assert!(vx < 0.0 && va <= 0.0, "{k} egos: the step must descend ({vx}, {va})");
+            assert!(
+                (vx - vb).abs() <= 1e-6 * vx.abs(),
+                "{k} egos {model:?}: QP minimum {vx}, Riccati {vb}"
+            );
+            assert!(vb <= va + 1e-9 * va.abs(), "{k} egos: Riccati {vb} worse than the box-QP {va}");
+            for i in 0..nv {
+                assert!(
+                    b.ws.d[i] >= b.ws.lo[i] && b.ws.d[i] <= b.ws.hi[i],
+                    "{k} egos: Riccati step infeasible at {i}"
                 );
             }
         }

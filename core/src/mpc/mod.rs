@@ -15,6 +15,7 @@
 pub mod boxqp;
 mod clarabel_qp;
 pub mod coop;
+pub mod riccati;
 pub mod settings;
 
 pub use settings::{MpcSettings, MpcSettingsBuilder, QpBackend, SettingsError};
@@ -24,6 +25,7 @@ use crate::geometry::Pose;
 use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
 use crate::scene::{EgoBody, Obstacle, Prediction, Road, Scene};
 use boxqp::{BoxQp, BoxQpStatus};
+use riccati::{BoxLq, BoxLqStatus};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -95,7 +97,12 @@ pub struct StepOutput {
     /// First input of the plan, to apply now.
     pub u: [f64; NU],
     pub status: SolveStatus,
+    /// SQP iterations.
     pub iterations: usize,
+    /// QP-solver iterations summed over the SQP iterations (active-set iterations of the
+    /// dense box-QP, interior-point iterations of the Riccati backend; 0 for Clarabel).
+    #[serde(default)]
+    pub qp_iterations: usize,
     /// Merit of the plan: Σ_k E(z_k) + ρ·penalty + regularisation.
     pub cost: f64,
     /// Σ_k E(z_k) of the plan (the paper's cost).
@@ -160,6 +167,9 @@ struct Workspace {
     u_best: Vec<[f64; NU]>,
     pred: Prediction,
     qp: BoxQp,
+    lq: BoxLq,
+    /// QP iterations of the current step
+    qp_iters: usize,
     mu: f64,
 }
 
@@ -217,6 +227,8 @@ impl Controller {
         let scale = [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])];
         let rho0 = settings.penalty_weight;
         let center = [0.5 * (hi[0] + lo[0]), 0.5 * (hi[1] + lo[1])];
+        // the dense backends need the condensed Hessian's buffers, the Riccati one its stages
+        let dense = settings.qp != QpBackend::Riccati;
         let scene = Scene {
             body,
             charges: settings.charges.clone(),
@@ -234,9 +246,9 @@ impl Controller {
             pose_prev: vec![[0.0; 3]; n + 1],
             g_prev: vec![[0.0; 3]; n + 1],
             grad: vec![0.0; nv],
-            h: vec![0.0; nv * nv],
-            sens: vec![0.0; nx * nv],
-            sens_next: vec![0.0; nx * nv],
+            h: vec![0.0; if dense { nv * nv } else { 0 }],
+            sens: vec![0.0; if dense { nx * nv } else { 0 }],
+            sens_next: vec![0.0; if dense { nx * nv } else { 0 }],
             lo: vec![0.0; nv],
             hi: vec![0.0; nv],
             d: vec![0.0; nv],
@@ -244,7 +256,9 @@ impl Controller {
             z_try: vec![0.0; (n + 1) * nx],
             u_best: vec![[0.0; NU]; n],
             pred: Prediction::default(),
-            qp: BoxQp::new(nv),
+            qp: BoxQp::new(if dense { nv } else { 0 }),
+            lq: if !dense { BoxLq::new(n, nx, NU) } else { BoxLq::default() },
+            qp_iters: 0,
             mu: 1e-6,
         };
         Ok(Controller {
@@ -389,6 +403,7 @@ impl Controller {
     /// Scene of this step: obstacle prediction and road window.
     fn load_scene(&mut self, x0: &[f64], obstacles: &[Obstacle]) {
         self.ws.grad_cached = false;
+        self.ws.qp_iters = 0;
         let n = self.settings.horizon;
         self.ws.pred.fill(obstacles, n, self.settings.dt);
         if self.road_full.polyline_segments() > 0 {
@@ -547,6 +562,7 @@ impl Controller {
             predicted_collision: cur.max_pen > 0.0,
             next_state: next[..nx].to_vec(),
             solve_time: t0.elapsed().as_secs_f64(),
+            qp_iterations: self.ws.qp_iters,
         }
     }
 
@@ -732,13 +748,13 @@ impl Controller {
         self.value_of(x0, Which::Plan)
     }
 
-    /// Rollout, Jacobians, stage gradients and Hessians, adjoint gradient and condensed
-    /// Hessian (in scaled inputs). Returns the scaled projected-gradient norm, or None when
-    /// the derivatives are not finite.
+    /// Rollout, Jacobians, stage gradients and Hessians, adjoint gradient, and the QP's
+    /// Hessian (in scaled inputs): condensed for the dense backends, per stage for the Riccati
+    /// one. Returns the scaled projected-gradient norm, or None when the derivatives are not
+    /// finite.
     fn linearise(&mut self, x0: &[f64]) -> Option<f64> {
         let nx = self.model.nx();
         let n = self.settings.horizon;
-        let nv = n * NU;
         let dt = self.settings.dt;
         let rho = self.rho;
         let rho_road = self.settings.penalty_weight;
@@ -825,7 +841,51 @@ impl Controller {
                 ws.grad[k * NU + j] = ws.grad[k * NU + j] * s + 2.0 * w * uu;
             }
         }
-        // condensed Hessian H̃ = D (Σ S_kᵀ H_k S_k) D + 2w I + μ I
+        if self.settings.qp == QpBackend::Riccati {
+            // the same QP, not condensed: stage data for the Riccati solver
+            let lq = &mut ws.lq;
+            for k in 0..n {
+                lq.a[k * nx * nx..(k + 1) * nx * nx].copy_from_slice(&ws.a[k * nx * nx..(k + 1) * nx * nx]);
+                for i in 0..nx {
+                    for j in 0..NU {
+                        lq.b[k * nx * NU + i * NU + j] = ws.b[k * nx * NU + i * NU + j] * self.scale[j];
+                    }
+                }
+            }
+            for k in 1..=n {
+                let q = &mut lq.q_mat[k * nx * nx..(k + 1) * nx * nx];
+                q.fill(0.0);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        q[i * nx + j] = ws.hk[k][i * 3 + j];
+                    }
+                }
+                let qv = &mut lq.q_vec[k * nx..(k + 1) * nx];
+                qv.fill(0.0);
+                qv[..3].copy_from_slice(&ws.gz[k]);
+            }
+            let maxdiag = lq.condensed_max_diag();
+            let mu = ws.mu * (1.0 + maxdiag);
+            for k in 0..n {
+                for j in 0..NU {
+                    let uu = (self.plan[k][j] - self.center[j]) / self.scale[j];
+                    lq.r_diag[k * NU + j] = 2.0 * w + mu;
+                    lq.r_vec[k * NU + j] = 2.0 * w * uu;
+                }
+            }
+        } else {
+            self.condensed_hessian();
+        }
+        self.step_bounds()
+    }
+
+    /// The condensed Hessian H̃ = D (Σ S_kᵀ H_k S_k) D + 2w I + μ I of the linearisation.
+    fn condensed_hessian(&mut self) {
+        let nx = self.model.nx();
+        let n = self.settings.horizon;
+        let nv = n * NU;
+        let w = self.settings.input_weight;
+        let ws = &mut self.ws;
         ws.h[..nv * nv].fill(0.0);
         ws.sens[..nx * nv].fill(0.0);
         for k in 0..n {
@@ -874,7 +934,12 @@ impl Controller {
             }
             ws.h[i * nv + i] += 2.0 * w + mu;
         }
-        // bounds of the step (scaled) and projected gradient
+    }
+
+    /// Bounds of the scaled step and the projected-gradient norm (None if not finite).
+    fn step_bounds(&mut self) -> Option<f64> {
+        let n = self.settings.horizon;
+        let ws = &mut self.ws;
         let (lo, hi) = self.model.input_bounds();
         let mut pg: f64 = 0.0;
         for k in 0..n {
@@ -901,13 +966,23 @@ impl Controller {
         ws.d[..nv].fill(0.0);
         match self.settings.qp {
             QpBackend::Boxqp => {
-                let (st, _) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
+                let (st, it) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
+                ws.qp_iters += it;
                 if st == BoxQpStatus::NotPositiveDefinite {
                     return None;
                 }
             }
             QpBackend::Clarabel => {
                 clarabel_qp::solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d)?;
+            }
+            QpBackend::Riccati => {
+                ws.lq.lo[..nv].copy_from_slice(&ws.lo[..nv]);
+                ws.lq.hi[..nv].copy_from_slice(&ws.hi[..nv]);
+                let (st, it) = ws.lq.solve(&mut ws.d);
+                ws.qp_iters += it;
+                if st == BoxLqStatus::NotPositiveDefinite {
+                    return None;
+                }
             }
         }
         ws.d.iter().all(|v| v.is_finite()).then_some(())

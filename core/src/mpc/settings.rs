@@ -7,11 +7,15 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum QpBackend {
-    /// Dense projected-Newton box-QP on the condensed problem (allocation-free; default).
-    #[default]
+    /// Dense active-set box-QP on the condensed problem (allocation-free).
     Boxqp,
     /// Clarabel interior point on the same condensed QP (for comparison and as a reference).
     Clarabel,
+    /// The QP before condensing (states kept, dynamics as stage equations): a primal–dual
+    /// active-set method with a projected-Newton fallback, each Newton step a Riccati
+    /// recursion, O(N) per iteration instead of the dense backends' O(N³) (default).
+    #[default]
+    Riccati,
 }
 
 impl std::str::FromStr for QpBackend {
@@ -20,7 +24,8 @@ impl std::str::FromStr for QpBackend {
         match s {
             "boxqp" => Ok(QpBackend::Boxqp),
             "clarabel" => Ok(QpBackend::Clarabel),
-            o => Err(format!("unknown QP backend {o:?} (expected boxqp or clarabel)")),
+            "riccati" => Ok(QpBackend::Riccati),
+            o => Err(format!("unknown QP backend {o:?} (expected boxqp, clarabel or riccati)")),
         }
     }
 }
@@ -76,7 +81,7 @@ impl Default for MpcSettings {
             mitigation_horizon: 0.5,
             input_weight: 1e-4,
             multi_start: true,
-            qp: QpBackend::Boxqp,
+            qp: QpBackend::Riccati,
             charges: ChargeParams::default(),
         }
     }

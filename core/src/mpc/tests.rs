@@ -121,6 +121,40 @@ fn clarabel_and_boxqp_agree_on_the_qp_step() {
 }
 
 #[test]
+fn riccati_and_boxqp_give_the_same_qp_step() {
+    // the unicycle and the bicycle, plans inside and on the bounds, near two obstacles
+    for model in [AnyModel::Unicycle(Unicycle::default()), AnyModel::Bicycle(Bicycle::default())] {
+        let x0 = model.state_from_unicycle([4.0, 5.4, 0.02, 30.0]);
+        let obs = case_ii_obstacles();
+        let (lo, hi) = model.input_bounds();
+        for plan in [[0.0, 0.0], [0.1, -1.0], [lo[0], lo[1]], [hi[0], 0.5 * hi[1]]] {
+            let mut a = controller(model.clone(), QpBackend::Boxqp);
+            let mut b = controller(model.clone(), QpBackend::Riccati);
+            for c in [&mut a, &mut b] {
+                c.ws.pred.fill(&obs, c.settings.horizon, c.settings.dt);
+                c.plan.fill(plan);
+                c.linearise(&x0).expect("linearise");
+                c.qp_step().expect("qp");
+            }
+            // the Riccati step solves the dense solver's condensed QP
+            assert_eq!(a.ws.grad, b.ws.grad);
+            let ka = kkt_residual(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &a.ws.d);
+            let kb = kkt_residual(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &b.ws.d);
+            // (the interior point stops at a dual residual of 1e-10 and a complementarity of
+            // 1e-12 of the largest gradient entry; a variable 1e-6 from its bound may keep a
+            // multiplier ~1e-6 of it, so the projected-gradient residual is larger than that)
+            let gmax = a.ws.grad.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            assert!(
+                ka < 1e-9 && kb < 1e-7 * gmax,
+                "{model:?} plan {plan:?}: KKT residuals box-QP {ka}, Riccati {kb} (gradient up to {gmax})"
+            );
+            let (va, vb) = (qp_value(&a.ws.h, &a.ws.grad, &a.ws.d), qp_value(&a.ws.h, &a.ws.grad, &b.ws.d));
+            assert!((va - vb).abs() <= 1e-9 * (1.0 + va.abs()), "QP values {va} vs {vb}");
+        }
+    }
+}
+
+#[test]
 fn bad_inputs_are_errors_not_panics() {
     let mut c = controller(AnyModel::Unicycle(Unicycle::default()), QpBackend::Boxqp);
     assert!(matches!(
