@@ -1,6 +1,6 @@
 //! One warm-started MPC step on the paper's Case II (two obstacles, two road edges), N = 20,
-//! T = 0.05 s, for the unicycle and the bicycle, with the three QP backends (Riccati, the
-//! default; the dense condensed box-QP; Clarabel on the condensed QP).
+//! T = 0.05 s, for the unicycle and the bicycle, with the three QP backends (Riccati; the dense
+//! condensed box-QP, which the default `auto` picks at N = 20; Clarabel on the condensed QP).
 //!
 //! Besides criterion's estimate of a single warm-started step, this prints the distribution of
 //! the per-step solve time along whole closed-loop runs (every step warm started from the
@@ -43,7 +43,7 @@ fn closed_loop_distribution() {
             }
             times.sort_by(|a, b| a.total_cmp(b));
             let (med, p99, max) = (pct(&times, 0.5), pct(&times, 0.99), times[times.len() - 1]);
-            let target = if model == ModelKind::Unicycle && qp == QpBackend::default() {
+            let target = if model == ModelKind::Unicycle && qp == QpBackend::default().resolve(2 * c.file.mpc.horizon) {
                 format!(
                     "  [target median <= 1 ms: {}; max <= 5 ms: {}]",
                     if med <= 1e-3 { "met" } else { "NOT met" },

@@ -45,8 +45,9 @@ enum Cmd {
         /// Which case of a grid file (0-based).
         #[arg(long, default_value_t = 0)]
         case: usize,
-        /// QP backend of the SQP: riccati (default: interior point on the stage-wise QP, O(N)),
-        /// boxqp (dense active set on the condensed QP, O(N³)) or clarabel (condensed).
+        /// QP backend of the SQP: auto (default: boxqp up to 64 condensed variables, i.e. N ≤ 32,
+        /// riccati above), riccati (interior point on the stage-wise QP, O(N)), boxqp (dense
+        /// active set on the condensed QP, O(N³)) or clarabel (condensed).
         #[arg(long)]
         qp: Option<QpBackend>,
         /// Driver's point charge Q (C) when protection is on (default: the file's, 3 C).
@@ -90,8 +91,8 @@ enum Cmd {
         /// (repeatable; dotted paths as in scenario grids).
         #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
         set: Vec<(String, f64)>,
-        /// QP backend of the SQP in every case, overriding the files' (riccati, the default;
-        /// boxqp; clarabel).
+        /// QP backend of the SQP in every case, overriding the files' (auto, the default; riccati;
+        /// boxqp; clarabel: see `ecam run --help`).
         #[arg(long)]
         qp: Option<QpBackend>,
         /// Skip the offline upper bound (how many cases are avoidable at all).

@@ -175,7 +175,8 @@ fn cholesky(h: &[f64], n: usize, idx: &[usize], l: &mut [f64]) -> bool {
     true
 }
 
-fn chol_solve(l: &[f64], m: usize, b: &mut [f64]) {
+/// Solve L Lᵀ x = b in place (L lower, row-major m × m).
+pub(super) fn chol_solve(l: &[f64], m: usize, b: &mut [f64]) {
     for i in 0..m {
         let mut s = b[i];
         for k in 0..i {

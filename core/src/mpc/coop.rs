@@ -162,6 +162,8 @@ pub struct CoopController {
     /// the collision-penalty weight in force for each ego's obstacle and road terms
     rho_ego: Vec<f64>,
     scale: [f64; NU],
+    /// the QP backend that runs (`settings.qp` resolved)
+    qp: QpBackend,
     center: [f64; NU],
 }
 
@@ -190,7 +192,8 @@ impl CoopController {
             road: road.clone(),
         };
         let ns = n_egos * (n + 1);
-        let dense = settings.qp != QpBackend::Riccati;
+        let qp = settings.qp.resolve(nv);
+        let dense = qp != QpBackend::Riccati;
         if !dense && (n_egos * nx > MAX_NX || n_egos * NU > MAX_NU) {
             return Err(MpcError::Memory {
                 why: format!(
@@ -250,6 +253,7 @@ impl CoopController {
             mitigating: vec![false; n_egos],
             rho_ego: vec![rho0; n_egos],
             scale,
+            qp,
             center,
         })
     }
@@ -847,7 +851,7 @@ impl CoopController {
             let uu = (self.plan[i / NU][j] - self.center[j]) / s;
             *g = *g * s + 2.0 * w * uu;
         }
-        if self.settings.qp == QpBackend::Riccati {
+        if self.qp == QpBackend::Riccati {
             self.stage_lq();
         } else {
             self.condensed_hessian();
@@ -1067,7 +1071,7 @@ impl CoopController {
     fn qp_step(&mut self) -> Option<()> {
         let ws = &mut self.ws;
         ws.d.fill(0.0);
-        match self.settings.qp {
+        match self.qp {
             QpBackend::Riccati => {
                 // ego-major (the plan's order) ↔ stage-major (the stacked LQ's)
                 let (n, ne) = (self.settings.horizon, self.n_egos);
@@ -1095,7 +1099,8 @@ impl CoopController {
                     }
                 }
             }
-            QpBackend::Boxqp => {
+            // resolved in `new`: never Auto here
+            QpBackend::Boxqp | QpBackend::Auto => {
                 let (st, _) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
                 if st == BoxQpStatus::NotPositiveDefinite {
                     return None;
@@ -1688,6 +1693,26 @@ mod tests {
         }
     }
 
+    /// A K-ego controller (N = 10) linearised at a wavy plan of the test problem.
+    fn linearised(k: usize, model: &AnyModel, qp: QpBackend) -> CoopController {
+        let (egos, obs) = problem(k);
+        let mut st = settings(10);
+        st.qp = qp;
+        let mut c =
+            CoopController::new(model.clone(), st, EgoBody::default(), road("networks/highway-2lane/road.toml"), k).expect("controller");
+        let (n, nx) = (c.settings.horizon, model.nx());
+        for (e, s) in egos.iter().enumerate() {
+            c.ws.x0[e * nx..(e + 1) * nx].copy_from_slice(&model.state_from_unicycle(*s));
+        }
+        c.ws.pred.fill(&obs, n, c.settings.dt);
+        for (i, u) in c.plan.iter_mut().enumerate() {
+            let s = (i as f64 * 0.7).sin();
+            *u = [c.center[0] + 0.3 * s * c.scale[0], c.center[1] - 0.2 * s * c.scale[1]];
+        }
+        c.linearise().expect("finite derivatives");
+        c
+    }
+
     #[test]
     fn stacked_gradient_matches_finite_differences_of_the_merit() {
         for (k, model) in [
@@ -1695,26 +1720,8 @@ mod tests {
             (3, AnyModel::Unicycle(Unicycle::default())),
             (2, AnyModel::Bicycle(Bicycle::default())),
         ] {
-            let (egos, obs) = problem(k);
-            let mut c = CoopController::new(
-                model.clone(),
-                settings(10),
-                EgoBody::default(),
-                road("networks/highway-2lane/road.toml"),
-                k,
-            )
-            .expect("controller");
+            let mut c = linearised(k, &model, QpBackend::default());
             let n = c.settings.horizon;
-            let nx = model.nx();
-            for (e, s) in egos.iter().enumerate() {
-                c.ws.x0[e * nx..(e + 1) * nx].copy_from_slice(&model.state_from_unicycle(*s));
-            }
-            c.ws.pred.fill(&obs, n, c.settings.dt);
-            for (i, u) in c.plan.iter_mut().enumerate() {
-                let s = (i as f64 * 0.7).sin();
-                *u = [c.center[0] + 0.3 * s * c.scale[0], c.center[1] - 0.2 * s * c.scale[1]];
-            }
-            c.linearise().expect("finite derivatives");
             let grad = c.ws.grad.clone();
             let base = c.plan.clone();
             let nv = k * n * NU;
@@ -1745,23 +1752,9 @@ mod tests {
             (3, AnyModel::Unicycle(Unicycle::default())),
             (2, AnyModel::Bicycle(Bicycle::default())),
         ] {
-            let (egos, obs) = problem(k);
             let mut cs = vec![];
             for qp in [QpBackend::Boxqp, QpBackend::Riccati] {
-                let mut st = settings(10);
-                st.qp = qp;
-                let mut c = CoopController::new(model.clone(), st, EgoBody::default(), road("networks/highway-2lane/road.toml"), k)
-                    .expect("controller");
-                let (n, nx) = (c.settings.horizon, model.nx());
-                for (e, s) in egos.iter().enumerate() {
-                    c.ws.x0[e * nx..(e + 1) * nx].copy_from_slice(&model.state_from_unicycle(*s));
-                }
-                c.ws.pred.fill(&obs, n, c.settings.dt);
-                for (i, u) in c.plan.iter_mut().enumerate() {
-                    let s = (i as f64 * 0.7).sin();
-                    *u = [c.center[0] + 0.3 * s * c.scale[0], c.center[1] - 0.2 * s * c.scale[1]];
-                }
-                c.linearise().expect("finite derivatives");
+                let mut c = linearised(k, &model, qp);
                 c.qp_step().expect("qp");
                 cs.push(c);
             }

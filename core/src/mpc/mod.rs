@@ -213,6 +213,8 @@ pub struct Controller {
     /// the collision-penalty weight in force
     rho: f64,
     scale: [f64; NU],
+    /// the QP backend that runs (`settings.qp` resolved)
+    qp: QpBackend,
     center: [f64; NU],
 }
 
@@ -228,7 +230,8 @@ impl Controller {
         let rho0 = settings.penalty_weight;
         let center = [0.5 * (hi[0] + lo[0]), 0.5 * (hi[1] + lo[1])];
         // the dense backends need the condensed Hessian's buffers, the Riccati one its stages
-        let dense = settings.qp != QpBackend::Riccati;
+        let qp = settings.qp.resolve(nv);
+        let dense = qp != QpBackend::Riccati;
         let scene = Scene {
             body,
             charges: settings.charges.clone(),
@@ -273,6 +276,7 @@ impl Controller {
             mitigating: false,
             rho: rho0,
             scale,
+            qp,
             center,
         })
     }
@@ -841,7 +845,7 @@ impl Controller {
                 ws.grad[k * NU + j] = ws.grad[k * NU + j] * s + 2.0 * w * uu;
             }
         }
-        if self.settings.qp == QpBackend::Riccati {
+        if self.qp == QpBackend::Riccati {
             // the same QP, not condensed: stage data for the Riccati solver
             let lq = &mut ws.lq;
             for k in 0..n {
@@ -964,8 +968,9 @@ impl Controller {
         let nv = self.settings.horizon * NU;
         let ws = &mut self.ws;
         ws.d[..nv].fill(0.0);
-        match self.settings.qp {
-            QpBackend::Boxqp => {
+        match self.qp {
+            // resolved in `new`: never Auto here
+            QpBackend::Boxqp | QpBackend::Auto => {
                 let (st, it) = ws.qp.solve(&ws.h, &ws.grad, &ws.lo, &ws.hi, &mut ws.d);
                 ws.qp_iters += it;
                 if st == BoxQpStatus::NotPositiveDefinite {

@@ -18,6 +18,8 @@
 //! iterations, O(N²) in all. All buffers are sized by [`BoxLq::resize`]; a solve allocates
 //! nothing.
 
+use super::boxqp::chol_solve;
+
 /// Result of a solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BoxLqStatus {
@@ -350,7 +352,7 @@ impl BoxLq {
                 for i in 0..nu {
                     col[i] = -qux[i * nx + c];
                 }
-                chol_solve_in_place(quu, nu, &mut col[..nu]);
+                chol_solve(quu, nu, &mut col[..nu]);
                 for i in 0..nu {
                     km[i * nx + c] = col[i];
                 }
@@ -418,7 +420,7 @@ impl BoxLq {
                 }
                 *kvi = -s;
             }
-            chol_solve_in_place(&self.lquu[k * nu * nu..(k + 1) * nu * nu], nu, kv);
+            chol_solve(&self.lquu[k * nu * nu..(k + 1) * nu * nu], nu, kv);
             if k == 0 {
                 break;
             }
@@ -679,23 +681,6 @@ fn chol_in_place(m: &mut [f64], n: usize) -> bool {
         }
     }
     true
-}
-
-fn chol_solve_in_place(l: &[f64], n: usize, x: &mut [f64]) {
-    for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[i * n + k] * x[k];
-        }
-        x[i] = s / l[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * x[k];
-        }
-        x[i] = s / l[i * n + i];
-    }
 }
 
 #[cfg(test)]

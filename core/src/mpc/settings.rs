@@ -7,15 +7,35 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum QpBackend {
+    /// The dense box-QP while the condensed QP is small (at most [`QpBackend::AUTO_DENSE_MAX`]
+    /// variables: N ≤ 32 for one ego), the Riccati backend above (default). Measured: at N = 20
+    /// the dense solver makes Case II's warm step 20 % faster (0.99 against 1.24 ms), at N = 40
+    /// the Riccati one makes the step 2.5× faster, at N = 80 18× (docs/performance.md).
+    #[default]
+    Auto,
     /// Dense active-set box-QP on the condensed problem (allocation-free).
     Boxqp,
     /// Clarabel interior point on the same condensed QP (for comparison and as a reference).
     Clarabel,
-    /// The QP before condensing (states kept, dynamics as stage equations): a primal–dual
-    /// active-set method with a projected-Newton fallback, each Newton step a Riccati
-    /// recursion, O(N) per iteration instead of the dense backends' O(N³) (default).
-    #[default]
+    /// The QP before condensing (states kept, dynamics as stage equations), solved by a
+    /// primal–dual interior point whose Newton systems are Riccati recursions: O(N) per
+    /// iteration instead of the dense backends' O(N³).
     Riccati,
+}
+
+impl QpBackend {
+    /// The largest condensed QP (inputs × horizon × egos) that `Auto` gives the dense solver.
+    pub const AUTO_DENSE_MAX: usize = 64;
+
+    /// The backend that runs for a QP of `n_vars` condensed variables: `Auto` resolved, the
+    /// others as they are.
+    pub fn resolve(self, n_vars: usize) -> QpBackend {
+        match self {
+            QpBackend::Auto if n_vars <= Self::AUTO_DENSE_MAX => QpBackend::Boxqp,
+            QpBackend::Auto => QpBackend::Riccati,
+            other => other,
+        }
+    }
 }
 
 impl std::str::FromStr for QpBackend {
@@ -25,7 +45,8 @@ impl std::str::FromStr for QpBackend {
             "boxqp" => Ok(QpBackend::Boxqp),
             "clarabel" => Ok(QpBackend::Clarabel),
             "riccati" => Ok(QpBackend::Riccati),
-            o => Err(format!("unknown QP backend {o:?} (expected boxqp, clarabel or riccati)")),
+            "auto" => Ok(QpBackend::Auto),
+            o => Err(format!("unknown QP backend {o:?} (expected auto, boxqp, clarabel or riccati)")),
         }
     }
 }
@@ -81,7 +102,7 @@ impl Default for MpcSettings {
             mitigation_horizon: 0.5,
             input_weight: 1e-4,
             multi_start: true,
-            qp: QpBackend::Riccati,
+            qp: QpBackend::Auto,
             charges: ChargeParams::default(),
         }
     }
@@ -200,6 +221,22 @@ impl MpcSettingsBuilder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_qp_is_dense_for_small_condensed_qps_and_riccati_above() {
+        assert_eq!(QpBackend::default(), QpBackend::Auto);
+        assert_eq!(QpBackend::Auto.resolve(2 * 20), QpBackend::Boxqp);
+        assert_eq!(QpBackend::Auto.resolve(2 * 32), QpBackend::Boxqp);
+        assert_eq!(QpBackend::Auto.resolve(2 * 33), QpBackend::Riccati);
+        // the cooperative controller at N = 20 with two egos
+        assert_eq!(QpBackend::Auto.resolve(2 * 2 * 20), QpBackend::Riccati);
+        for q in [QpBackend::Boxqp, QpBackend::Clarabel, QpBackend::Riccati] {
+            assert_eq!(q.resolve(1000), q);
+            assert_eq!(q.resolve(1), q);
+        }
+        assert_eq!("auto".parse::<QpBackend>(), Ok(QpBackend::Auto));
+        assert!("dense".parse::<QpBackend>().unwrap_err().contains("riccati"));
+    }
 
     #[test]
     fn builder_validates_and_names_the_field() {
