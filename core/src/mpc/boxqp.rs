@@ -154,7 +154,7 @@ impl BoxQp {
 }
 
 /// Cholesky factor (lower, row-major `m × m`) of the submatrix of `h` on `idx`.
-fn cholesky(h: &[f64], n: usize, idx: &[usize], l: &mut [f64]) -> bool {
+pub(super) fn cholesky(h: &[f64], n: usize, idx: &[usize], l: &mut [f64]) -> bool {
     let m = idx.len();
     for a in 0..m {
         for b in 0..=a {

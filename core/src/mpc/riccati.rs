@@ -18,7 +18,7 @@
 //! iterations, O(N²) in all. All buffers are sized by [`BoxLq::resize`]; a solve allocates
 //! nothing.
 
-use super::boxqp::chol_solve;
+use super::boxqp::{chol_solve, cholesky};
 
 /// Result of a solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -321,7 +321,7 @@ impl BoxLq {
                 }
             }
             // Quu = R + Σ + Bᵀ V B, Qux = Bᵀ V A
-            let quu = &mut self.lquu[k * nu * nu..(k + 1) * nu * nu];
+            let mut quu = [0.0; MAX_NU * MAX_NU];
             for i in 0..nu {
                 for j in 0..nu {
                     let mut s = if i == j {
@@ -342,7 +342,9 @@ impl BoxLq {
                     qux[i * nx + c] = s;
                 }
             }
-            if !chol_in_place(quu, nu) {
+            // its Cholesky factor, kept for the solves
+            let lq = &mut self.lquu[k * nu * nu..(k + 1) * nu * nu];
+            if !cholesky(&quu[..nu * nu], nu, &ALL_INPUTS[..nu], lq) {
                 return false;
             }
             // K = −Quu⁻¹ Qux
@@ -352,7 +354,7 @@ impl BoxLq {
                 for i in 0..nu {
                     col[i] = -qux[i * nx + c];
                 }
-                chol_solve(quu, nu, &mut col[..nu]);
+                chol_solve(lq, nu, &mut col[..nu]);
                 for i in 0..nu {
                     km[i * nx + c] = col[i];
                 }
@@ -662,26 +664,8 @@ pub const MAX_NX: usize = 24;
 /// Largest input dimension of a stage (the cooperative controller stacks its egos' inputs).
 pub const MAX_NU: usize = 8;
 
-/// In-place lower Cholesky of a row-major m×m SPD matrix; false if not positive definite.
-fn chol_in_place(m: &mut [f64], n: usize) -> bool {
-    for a in 0..n {
-        for b in 0..=a {
-            let mut s = m[a * n + b];
-            for k in 0..b {
-                s -= m[a * n + k] * m[b * n + k];
-            }
-            if a == b {
-                if s <= 0.0 || !s.is_finite() {
-                    return false;
-                }
-                m[a * n + a] = s.sqrt();
-            } else {
-                m[a * n + b] = s / m[b * n + b];
-            }
-        }
-    }
-    true
-}
+/// Every input of a stage, for the dense Cholesky's index list.
+const ALL_INPUTS: [usize; MAX_NU] = [0, 1, 2, 3, 4, 5, 6, 7];
 
 #[cfg(test)]
 mod tests {
