@@ -7,6 +7,9 @@
 //! at a collision, or at `t_max`.
 
 pub mod bound;
+mod config;
+
+pub use config::SimConfig;
 
 use crate::geometry::obb::{area, clip_convex, overlaps};
 use crate::geometry::{Pose, V2};
@@ -14,32 +17,6 @@ use crate::model::{AnyModel, VehicleModel};
 use crate::mpc::{Controller, MpcError, StepOutput};
 use crate::scene::{EgoBody, Obstacle, Road};
 use serde::{Deserialize, Serialize};
-
-/// Simulation settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimConfig {
-    /// RK4 sub-steps of the plant per control period (collision checks at each).
-    pub substeps: usize,
-    /// Time limit (s).
-    pub t_max: f64,
-    /// The run ends once no obstacle distance decreased for this long (s).
-    pub hold: f64,
-    /// A distance counts as decreasing when it shrank by more than this over one control
-    /// period (m): it absorbs rounding in parallel driving.
-    pub eps: f64,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        SimConfig {
-            substeps: 10,
-            t_max: 6.0,
-            hold: 0.25,
-            eps: 1e-6,
-        }
-    }
-}
 
 /// What the ego hit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
