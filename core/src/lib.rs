@@ -14,6 +14,7 @@ pub mod charge;
 pub mod geometry;
 pub mod model;
 pub mod mpc;
+pub mod output;
 pub mod scenario;
 pub mod scene;
 pub mod sim;
