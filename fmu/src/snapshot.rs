@@ -227,6 +227,8 @@ impl Snapshot {
                 pose_prev: r.arrays()?,
                 g_prev: r.arrays()?,
                 mitigating: r.b()?,
+                // one-ego controller: no per-ego modes, no pair blocks
+                ..Default::default()
             })
         } else {
             None
@@ -288,6 +290,7 @@ mod tests {
                 pose_prev: vec![[1.0, 2.0, 3.0]; 4],
                 g_prev: vec![[4.0, 5.0, 6.0]; 4],
                 mitigating: true,
+                ..Default::default()
             }),
             z: vec![],
         };

@@ -38,9 +38,9 @@
 
 use crate::nsga2::{self, Budget, Config, ConfigError, Evaluation, Problem, RunOutcome, StopReason};
 use ecam_core::geometry::{v2, Pose, V2};
-use ecam_core::mpc::MpcError;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::scene::{Obstacle, Scene};
+use ecam_core::sim::SimError;
 use ecam_core::sim::{Outcome, RunResult};
 use serde::Serialize;
 use std::time::Instant;
@@ -208,6 +208,8 @@ pub fn violation(o: &Outcome) -> f64 {
         Outcome::Success { .. } => 0.0,
         Outcome::Collision { driver_zone: false, .. } => 1.0,
         Outcome::Collision { driver_zone: true, .. } => 2.0,
+        // one ego: never stopped by another ego's collision
+        Outcome::Stopped { .. } => 1.0,
     }
 }
 
@@ -224,7 +226,7 @@ struct CaseProblem<'a> {
     view: Case,
     reference: &'a Case,
     cfg: &'a GaApfConfig,
-    error: Option<MpcError>,
+    error: Option<SimError>,
 }
 
 impl Problem for CaseProblem<'_> {

@@ -28,7 +28,7 @@ fn main() -> Result<(), String> {
     let cases = scenario::load(std::path::Path::new(&a[2])).map_err(|e| e.to_string())?;
     let k: usize = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(0);
     let case = cases.get(k).ok_or("no such case")?;
-    let mut ctrl = HjController::new(case.model(), case.body(), case.road.clone(), case.mpc_settings().dt, set)?;
+    let mut ctrl = HjController::new(&case.model(), case.road.clone(), set)?;
     let run = case.run_policy(&mut ctrl).map_err(|e| e.to_string())?;
     for s in &run.samples {
         let mut obs = case.obstacles();

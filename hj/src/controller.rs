@@ -10,10 +10,9 @@ use crate::interp::ValueFn;
 use crate::sdf::{frames_at, wrap, RoadKind};
 use crate::systems::InputBox;
 use ecam_core::geometry::v2;
-use ecam_core::model::{AnyModel, VehicleModel};
-use ecam_core::mpc::{MpcError, SolveStatus, StepOutput};
-use ecam_core::scene::{EgoBody, Obstacle, Road};
-use ecam_core::sim::Policy;
+use ecam_core::model::AnyModel;
+use ecam_core::scene::{Obstacle, Road};
+use ecam_core::sim::{Decision, Policy, PolicyError};
 use std::sync::Arc;
 
 /// The value functions the controller composes.
@@ -38,10 +37,7 @@ pub enum Active {
 
 #[derive(Debug)]
 pub struct HjController {
-    model: AnyModel,
-    body: EgoBody,
     road: Road,
-    dt: f64,
     set: Arc<ValueSet>,
     /// The subsystem and value of the last step.
     pub last: Option<(Active, f64)>,
@@ -50,19 +46,12 @@ pub struct HjController {
 impl HjController {
     /// A controller for a unicycle ego; errors when the model is not the unicycle or the road has
     /// unsupported boundaries.
-    pub fn new(model: AnyModel, body: EgoBody, road: Road, dt: f64, set: Arc<ValueSet>) -> Result<Self, String> {
+    pub fn new(model: &AnyModel, road: Road, set: Arc<ValueSet>) -> Result<Self, String> {
         if !matches!(model, AnyModel::Unicycle(_)) {
             return Err("the HJ controller supports the unicycle model only (the paper's comparison)".into());
         }
         frames_at(&road, v2(0.0, 0.0))?;
-        Ok(HjController {
-            model,
-            body,
-            road,
-            dt,
-            set,
-            last: None,
-        })
+        Ok(HjController { road, set, last: None })
     }
 
     /// V and its minimising subsystem with the gradient, at ego state z.
@@ -98,37 +87,19 @@ impl HjController {
 }
 
 impl Policy for HjController {
-    fn model(&self) -> &AnyModel {
-        &self.model
-    }
-    fn body(&self) -> &EgoBody {
-        &self.body
-    }
-    fn road(&self) -> &Road {
-        &self.road
-    }
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
+        let [z] = egos else {
+            return Err(format!("the HJ controller drives one ego, got {}", egos.len()).into());
+        };
         let t0 = std::time::Instant::now();
         let (v, active, p) = self.evaluate(z, obstacles);
         // pᵀ∂f/∂r = ∂V/∂ψ_ego, pᵀ∂f/∂a = ∂V/∂u_ego: maximise
         let u = self.set.ego_inputs.bang_bang(p[0], p[1]);
         self.last = Some((active, v));
-        let mut next = z.to_vec();
-        self.model.rk4(&mut next, &u, self.dt, 1);
-        Ok(StepOutput {
-            u,
-            status: SolveStatus::Converged,
-            iterations: 0,
-            qp_iterations: 0,
-            cost: v,
-            energy: 0.0,
-            energy_next: 0.0,
-            predicted_collision: v < 0.0,
-            next_state: next,
+        Ok(Decision {
+            u: vec![u],
             solve_time: t0.elapsed().as_secs_f64(),
+            solver: None,
         })
     }
 }
@@ -176,16 +147,16 @@ mod tests {
             "/../networks/highway-3lane/road.toml"
         )))
         .expect("road");
-        let mut c = HjController::new(AnyModel::Unicycle(Unicycle::default()), EgoBody::default(), road, 0.05, set).expect("ctrl");
+        let mut c = HjController::new(&AnyModel::Unicycle(Unicycle::default()), road, set).expect("ctrl");
         // 2 m from the right edge (y = 0), heading into it: the road subsystem is the minimum,
         // the input turns left (r = +r_max)
         let z = [20.0, 2.0, -0.4, 20.0];
-        let out = c.step(&z, &[]).expect("step");
+        let out = c.decide(&[z.to_vec()], &[]).expect("step");
         assert!(matches!(c.last, Some((Active::Road(0), _))), "{:?}", c.last);
-        assert!(out.u[0] > 0.0, "{:?}", out.u);
+        assert!(out.u[0][0] > 0.0, "{:?}", out.u);
         // mirrored at the left edge (y = 10.8): turns right
         let z = [20.0, 8.8, 0.4, 20.0];
-        let out = c.step(&z, &[]).expect("step");
-        assert!(out.u[0] < 0.0, "{:?}", out.u);
+        let out = c.decide(&[z.to_vec()], &[]).expect("step");
+        assert!(out.u[0][0] < 0.0, "{:?}", out.u);
     }
 }

@@ -11,10 +11,9 @@
 //!   {x ≤ 0, y ≤ 0}; the window [−5,25]² covers the road around the corner.
 
 use ecam_core::geometry::obb::penetration;
-use ecam_core::geometry::{v2, Obb, Pose, V2};
+use ecam_core::geometry::{polygon_distance, v2, Obb, Pose, V2};
 use ecam_core::scene::Road;
 use ecam_core::scene::{Boundary, Side};
-use ecam_core::sim::polygon_distance;
 use serde::{Deserialize, Serialize};
 
 /// Signed distance between two rectangles: the gap when apart, minus the SAT penetration

@@ -9,7 +9,7 @@ use crate::ttc::time_to_collision;
 use ecam_core::geometry::obb::overlaps;
 use ecam_core::geometry::Pose;
 use ecam_core::model::{AnyModel, VehicleModel};
-use ecam_core::mpc::coop::CoopController;
+use ecam_core::mpc::CoopController;
 use ecam_core::mpc::{Controller, MpcError};
 use ecam_core::scene::Obstacle;
 use ecam_core::sim::{check_collision, Hit, Outcome};
@@ -25,6 +25,8 @@ pub enum RunError {
     Sumo(#[from] SumoError),
     #[error("MPC: {0}")]
     Mpc(#[from] MpcError),
+    #[error("standalone simulator: {0}")]
+    Sim(#[from] ecam_core::sim::SimError),
     #[error("{0}")]
     Options(String),
 }
@@ -667,6 +669,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                     with: match hit {
                         Hit::Obstacle { index } => obs_of[i][index].0.clone(),
                         Hit::Road { index } => format!("road boundary {index}"),
+                        Hit::Ego { index } => format!("ego {index}"),
                     },
                     driver_zone: dz,
                     ego_speed: e.z[3],
@@ -873,6 +876,7 @@ pub fn run(loaded: &Loaded, opt: &RunOptions) -> Result<Report, RunError> {
                             with: match hit {
                                 Hit::Obstacle { index } => ids[index].clone(),
                                 Hit::Road { index } => format!("road boundary {index}"),
+                                Hit::Ego { index } => format!("ego {index}"),
                             },
                             driver_zone: dz,
                             ego_speed: egos[i].z[3],
@@ -1004,10 +1008,10 @@ fn traj(samples: impl Iterator<Item = (f64, Vec<f64>)>) -> Vec<[f64; 5]> {
 }
 
 /// The standalone simulator on the experiment's case file (single ego, or cooperative).
-pub fn run_standalone(loaded: &Loaded, cooperative: bool) -> Result<Standalone, MpcError> {
+pub fn run_standalone(loaded: &Loaded, cooperative: bool) -> Result<Standalone, ecam_core::sim::SimError> {
     let case = &loaded.case;
     if cooperative && !case.file.cooperative.is_empty() {
-        let r = ecam_core::mpc::coop::run_cooperative(case)?;
+        let r = case.run_cooperative()?;
         let n = r.outcomes.len();
         Ok(Standalone {
             outcomes: r.outcomes.iter().map(|o| o.summary()).collect(),
@@ -1025,7 +1029,7 @@ pub fn run_standalone(loaded: &Loaded, cooperative: bool) -> Result<Standalone, 
         let r = case.run()?;
         let mut v = traj(r.samples.iter().map(|s| (s.t, s.ego.clone())));
         let t_last = match &r.outcome {
-            Outcome::Collision { t, .. } => *t,
+            Outcome::Collision { t, .. } | Outcome::Stopped { t } => *t,
             Outcome::Success { t_end, .. } => *t_end,
         };
         let z = &r.final_ego;

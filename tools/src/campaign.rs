@@ -222,6 +222,7 @@ fn hit_name(h: &Hit) -> String {
     match h {
         Hit::Obstacle { index } => format!("obstacle {index}"),
         Hit::Road { index } => format!("road boundary {index}"),
+        Hit::Ego { index } => format!("ego {index}"),
     }
 }
 
@@ -252,6 +253,7 @@ pub fn case_result(id: u32, case: &Case, run: RunResult, keep_run: bool) -> Case
     let (success, driver, with, t_end) = match &run.outcome {
         Outcome::Success { t_end, .. } => (true, false, None, *t_end),
         Outcome::Collision { t, with, driver_zone, .. } => (false, *driver_zone, Some(hit_name(with)), *t),
+        Outcome::Stopped { t } => (false, false, None, *t),
     };
     CaseResult {
         scenario: id,

@@ -113,7 +113,7 @@ pub fn run(networks: &Path, dir: &Path, hj_cache: &Path) -> Result<String, Strin
     let single = load(networks, "highway-2lane/case-ii.toml")?;
     let r_single = single.run().map_err(|e| format!("Case IV: {e}"))?;
     let coop = load(networks, "highway-2lane/case-iv.toml")?;
-    let r_coop = ecam_core::mpc::coop::run_cooperative(&coop).map_err(|e| format!("Case IV: {e}"))?;
+    let r_coop = coop.run_cooperative().map_err(|e| format!("Case IV: {e}"))?;
     md += "## Case IV (cooperative control)\n\nThe paper: controlling obstacle vehicle two too, the collision that is inevitable with one controlled ego is avoided. `networks/highway-2lane/case-iv.toml` (docs/cooperative.md).\n\n| run | outcome |\n|---|---|\n";
     md += &format!("| one controlled ego (`case-ii.toml`) | {} |\n", outcome(&r_single));
     for (i, o) in r_coop.outcomes.iter().enumerate() {
@@ -124,7 +124,7 @@ pub fn run(networks: &Path, dir: &Path, hj_cache: &Path) -> Result<String, Strin
     // the same with |r| <= 1 rad/s, where the manoeuvre has room
     let r1 = load(networks, "highway-2lane/case-iv-r1.toml")?;
     let r_single1 = r1.run().map_err(|e| format!("Case IV (r1): {e}"))?;
-    let r_coop1 = ecam_core::mpc::coop::run_cooperative(&r1).map_err(|e| format!("Case IV (r1): {e}"))?;
+    let r_coop1 = r1.run_cooperative().map_err(|e| format!("Case IV (r1): {e}"))?;
     md += "\nWith our default yaw-rate limit |r| ≤ π/4 rad/s the paper's manoeuvre has millimetres of room (docs/cooperative.md). With |r| ≤ 1 rad/s (`case-iv-r1.toml`; the paper states no limits):\n\n| run | outcome |\n|---|---|\n";
     md += &format!("| one controlled ego | {} |\n", outcome(&r_single1));
     for (i, o) in r_coop1.outcomes.iter().enumerate() {

@@ -137,6 +137,7 @@ fn hit_name(h: &Hit) -> String {
     match h {
         Hit::Obstacle { index } => format!("obstacle {index}"),
         Hit::Road { index } => format!("road boundary {index}"),
+        Hit::Ego { index } => format!("ego {index}"),
     }
 }
 
@@ -148,6 +149,7 @@ fn one(id: u32, c: &Case, cfg: &GaApfConfig, seed: u64) -> Result<GaCase, String
     let (success, driver, with, t_end) = match r.outcome() {
         Outcome::Success { t_end, .. } => (true, false, None, *t_end),
         Outcome::Collision { t, with, driver_zone, .. } => (false, *driver_zone, Some(hit_name(with)), *t),
+        Outcome::Stopped { t } => (false, false, None, *t),
     };
     Ok(GaCase {
         scenario: id,

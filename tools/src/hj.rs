@@ -410,9 +410,7 @@ fn check_case(case: &Case) -> Result<(), String> {
 /// Run one case with the HJ controller.
 pub fn run_case(id: u32, case: &Case, keep_run: bool, set: &Arc<ValueSet>) -> Result<CaseResult, String> {
     check_case(case)?;
-    let dt = case.mpc_settings().dt;
-    let mut ctrl =
-        HjController::new(case.model(), case.body(), case.road.clone(), dt, set.clone()).map_err(|e| format!("{}: {e}", case.name))?;
+    let mut ctrl = HjController::new(&case.model(), case.road.clone(), set.clone()).map_err(|e| format!("{}: {e}", case.name))?;
     let run = case.run_policy(&mut ctrl).map_err(|e| format!("{}: {e}", case.name))?;
     let mut r = crate::campaign::case_result(id, case, run, keep_run);
     r.replay = format!("ecam campaign --controller hj --model unicycle --protection on --scenarios {id}");

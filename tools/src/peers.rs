@@ -20,7 +20,7 @@ use ecam_core::model::{AnyModel, ModelKind, VehicleModel, NU};
 use ecam_core::mpc::{Controller, MpcError, QpBackend, SolveStatus, StepOutput};
 use ecam_core::scenario::{self, Case};
 use ecam_core::scene::{Boundary, EgoBody, Obstacle, Prediction, Road, Side};
-use ecam_core::sim::{Outcome, Policy};
+use ecam_core::sim::{Decision, Outcome, Policy, PolicyError, SolverReport};
 use plotters::prelude::*;
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -306,25 +306,13 @@ struct Recorder {
 }
 
 impl Policy for Recorder {
-    fn model(&self) -> &AnyModel {
-        self.ctrl.model()
-    }
-    fn body(&self) -> &EgoBody {
-        &self.ctrl.scene().body
-    }
-    fn road(&self) -> &Road {
-        self.ctrl.road()
-    }
-    fn dt(&self) -> f64 {
-        self.ctrl.settings().dt
-    }
-    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
         if self.step % self.every == 0 {
             let t = self.step as f64 * self.ctrl.settings().dt;
-            self.snaps.push((t, self.ctrl.clone(), z.to_vec(), obstacles.to_vec()));
+            self.snaps.push((t, self.ctrl.clone(), egos[0].clone(), obstacles.to_vec()));
         }
         self.step += 1;
-        self.ctrl.step(z, obstacles)
+        self.ctrl.decide(egos, obstacles)
     }
 }
 
@@ -527,19 +515,8 @@ struct IpoptPolicy<'a> {
 }
 
 impl Policy for IpoptPolicy<'_> {
-    fn model(&self) -> &AnyModel {
-        self.ctrl.model()
-    }
-    fn body(&self) -> &EgoBody {
-        &self.ctrl.scene().body
-    }
-    fn road(&self) -> &Road {
-        self.ctrl.road()
-    }
-    fn dt(&self) -> f64 {
-        self.ctrl.settings().dt
-    }
-    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
+        let z: &[f64] = &egos[0];
         let mut m = self.ctrl.memory();
         m.plan.clone_from(&self.plan);
         m.has_plan = self.has_plan;
@@ -555,23 +532,19 @@ impl Policy for IpoptPolicy<'_> {
         self.has_plan = true;
         let v = self.ctrl.evaluate_plan(z, obstacles, &self.plan)?;
         self.collision_predicted = v.max_penetration > 0.0;
-        let mut next = vec![0.0; self.ctrl.model().nx()];
-        self.ctrl.model().euler_step(z, &self.plan[0], self.ctrl.settings().dt, &mut next);
-        Ok(StepOutput {
-            u: self.plan[0],
-            status: if sol.success {
-                SolveStatus::Converged
-            } else {
-                SolveStatus::IterationLimit
-            },
-            iterations: sol.iterations.max(0) as usize,
-            qp_iterations: 0,
-            cost: v.merit,
-            energy: v.energy,
-            energy_next: 0.0,
-            predicted_collision: self.collision_predicted,
-            next_state: next,
+        Ok(Decision {
+            u: vec![self.plan[0]],
             solve_time: sol.solve_time,
+            solver: Some(SolverReport {
+                energy_next: 0.0,
+                status: if sol.success {
+                    SolveStatus::Converged
+                } else {
+                    SolveStatus::IterationLimit
+                },
+                iterations: sol.iterations.max(0) as usize,
+                predicted_collision: self.collision_predicted,
+            }),
         })
     }
 }
@@ -601,6 +574,7 @@ fn outcome_str(o: &Outcome) -> String {
                 if *driver_zone { " (driver zone)" } else { "" }
             )
         }
+        Outcome::Stopped { t } => format!("stopped at {t:.2} s"),
     }
 }
 

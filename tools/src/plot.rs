@@ -282,6 +282,7 @@ where
 fn short_outcome(o: &Outcome) -> String {
     match o {
         Outcome::Success { .. } => "success".into(),
+        Outcome::Stopped { t } => format!("stopped at {t:.2} s"),
         Outcome::Collision { t, driver_zone, .. } => {
             format!("collision at {t:.2} s{}", if *driver_zone { ", driver zone hit" } else { "" })
         }
@@ -564,7 +565,7 @@ where
 
 /// A cooperative run (paper Figs. MVCC and CONINPUT4): the footprints of every ego (one colour
 /// each) and of the uncontrolled obstacles over time, and every ego's inputs over time.
-pub fn plot_coop(path: &Path, case: &Case, run: &ecam_core::mpc::coop::CoopRunResult) -> PlotResult {
+pub fn plot_coop(path: &Path, case: &Case, run: &ecam_core::sim::CoopRunResult) -> PlotResult {
     let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_coop(root, case, run);
     let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_coop(root, case, run);
     with_backend(path, (1200, 900), &draw_svg, &draw_png)
@@ -575,7 +576,7 @@ type Frame = (Vec<Vec<f64>>, Vec<[f64; 4]>);
 
 const EGO_COLOURS: [RGBColor; 4] = [BLUE, GREEN, RGBColor(230, 140, 0), CYAN];
 
-fn draw_coop<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, case: &Case, run: &ecam_core::mpc::coop::CoopRunResult) -> PlotResult
+fn draw_coop<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, case: &Case, run: &ecam_core::sim::CoopRunResult) -> PlotResult
 where
     DB::ErrorType: 'static,
 {
@@ -651,7 +652,7 @@ where
             .label(format!(
                 "ego {} centre path and footprints: {}",
                 e + 1,
-                short_coop(&run.outcomes[e])
+                short_outcome(&run.outcomes[e])
             ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
     }
@@ -660,7 +661,7 @@ where
         .label("uncontrolled obstacles (red); darker = later")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
     for o in &run.outcomes {
-        if let ecam_core::mpc::coop::EgoOutcome::Collision { contact, .. } = o {
+        if let Outcome::Collision { contact, .. } = o {
             chart.draw_series(std::iter::once(Cross::new(
                 (contact[0], contact[1]),
                 8,
@@ -707,15 +708,4 @@ where
             .draw()?;
     }
     Ok(())
-}
-
-fn short_coop(o: &ecam_core::mpc::coop::EgoOutcome) -> String {
-    use ecam_core::mpc::coop::EgoOutcome;
-    match o {
-        EgoOutcome::Success { .. } => "success".into(),
-        EgoOutcome::Stopped { t } => format!("stopped at {t:.2} s"),
-        EgoOutcome::Collision { t, driver_zone, .. } => {
-            format!("collision at {t:.2} s{}", if *driver_zone { ", driver zone hit" } else { "" })
-        }
-    }
 }

@@ -1,8 +1,13 @@
-//! Plane geometry: vectors, segments, lines and rays, oriented boxes, separating-axis tests.
+//! Plane geometry: vectors, segments, lines and rays, oriented boxes, separating-axis tests,
+//! and the queries of the closed loop (one per file): polygon distance, contact region.
 
+pub mod contact;
+pub mod distance;
 pub mod obb;
 pub mod vec2;
 
+pub use contact::Contact;
+pub use distance::polygon_distance;
 pub use obb::{Obb, Pose};
 pub use vec2::{v2, V2};
 

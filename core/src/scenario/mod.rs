@@ -283,9 +283,18 @@ impl Case {
     pub fn controller(&self) -> Result<Controller, MpcError> {
         Controller::new(self.model(), self.mpc_settings(), self.body(), self.road.clone())
     }
+    /// The plant of this case's closed loop.
+    pub fn plant(&self) -> sim::Plant {
+        sim::Plant {
+            model: self.model(),
+            body: self.body(),
+            road: self.road.clone(),
+            dt: self.file.mpc.dt,
+        }
+    }
     /// Run the closed loop with the MPC.
-    pub fn run(&self) -> Result<RunResult, MpcError> {
-        let mut ctrl = self.controller()?;
+    pub fn run(&self) -> Result<RunResult, sim::SimError> {
+        let mut ctrl = self.controller().map_err(|e| sim::SimError::Policy(e.into()))?;
         self.run_policy(&mut ctrl)
     }
     /// Obstacle `i`'s inputs at time t (the scenario's `inputs`, then its `schedule`).
@@ -304,9 +313,16 @@ impl Case {
     }
     /// Run the closed loop with any [`sim::Policy`] (the baselines), on this case's plant,
     /// obstacles, schedule and termination rule.
-    pub fn run_policy(&self, policy: &mut dyn sim::Policy) -> Result<RunResult, MpcError> {
+    pub fn run_policy(&self, policy: &mut dyn sim::Policy) -> Result<RunResult, sim::SimError> {
         let schedule = self.schedule();
-        sim::run_policy(policy, &self.ego_state(), self.obstacles(), &schedule, &self.file.sim)
+        sim::run(
+            policy,
+            &self.plant(),
+            &self.ego_state(),
+            &self.obstacles(),
+            &schedule,
+            &self.file.sim,
+        )
     }
 }
 
@@ -661,5 +677,6 @@ fn validate(f: &ScenarioFile, ps: &str) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+mod cooperative;
 #[cfg(test)]
 mod tests;

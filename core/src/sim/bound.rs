@@ -5,7 +5,8 @@
 //! A found sequence proves the case avoidable; not finding one is evidence (not proof) that it
 //! is not.
 
-use super::{check_collision, polygon_distance, SimConfig};
+use super::{check_collision, SimConfig};
+use crate::geometry::polygon_distance;
 use crate::geometry::Pose;
 use crate::model::{AnyModel, VehicleModel, NU};
 use crate::scene::{EgoBody, Obstacle, Road};

@@ -1,6 +1,10 @@
+use super::engine::{Engine, Which};
 use super::*;
 use crate::model::{Bicycle, Unicycle};
 use crate::scene::tests::highway_2lane;
+use crate::scene::{EgoBody, Road};
+
+mod coop;
 
 fn case_ii_obstacles() -> Vec<Obstacle> {
     vec![
@@ -26,13 +30,21 @@ fn controller(model: AnyModel, qp: QpBackend) -> Controller {
     Controller::new(model, s, EgoBody::default(), highway_2lane()).expect("controller")
 }
 
+/// The one-ego engine of [`controller`], with its initial state and obstacles loaded.
+fn engine(model: AnyModel, qp: QpBackend, x0: &[f64], obs: &[Obstacle]) -> Engine {
+    let s = MpcSettings::builder().horizon(12).dt(0.05).qp(qp).build().expect("valid settings");
+    let mut c = Engine::new(model, s, EgoBody::default(), highway_2lane(), 1).expect("engine");
+    c.load_states(&[x0], obs).expect("valid inputs");
+    c.load_scene(obs);
+    c
+}
+
 #[test]
 fn adjoint_gradient_matches_finite_differences_of_the_merit() {
     for model in [AnyModel::Unicycle(Unicycle::default()), AnyModel::Bicycle(Bicycle::default())] {
-        let mut c = controller(model.clone(), QpBackend::Boxqp);
         let x0 = model.state_from_unicycle([4.0, 5.4, 0.05, 30.0]);
         let obs = case_ii_obstacles();
-        c.ws.pred.fill(&obs, c.settings.horizon, c.settings.dt);
+        let mut c = engine(model.clone(), QpBackend::Boxqp, &x0, &obs);
         let (lo, hi) = model.input_bounds();
         let n = c.settings.horizon;
         for k in 0..n {
@@ -42,16 +54,16 @@ fn adjoint_gradient_matches_finite_differences_of_the_merit() {
                 assert!(c.plan[k][j] > lo[j] && c.plan[k][j] < hi[j]);
             }
         }
-        c.linearise(&x0).expect("finite derivatives");
+        c.linearise().expect("finite derivatives");
         let grad = c.ws.grad.clone();
         let base = c.plan.clone();
         for i in [0, 1, 5, 2 * n - 3] {
             let (k, j) = (i / NU, i % NU);
             let h = 1e-6 * c.scale[j];
             c.plan[k][j] = base[k][j] + h;
-            let fp = c.value_of(&x0, Which::Plan).merit;
+            let fp = c.value_of(Which::Plan).merit;
             c.plan[k][j] = base[k][j] - h;
-            let fm = c.value_of(&x0, Which::Plan).merit;
+            let fm = c.value_of(Which::Plan).merit;
             c.plan[k][j] = base[k][j];
             let fd = (fp - fm) / (2.0 * h) * c.scale[j];
             assert!(
@@ -77,11 +89,10 @@ fn steps_are_finite_bounded_and_descend() {
             assert!(out.u[j].is_finite() && out.u[j] >= lo[j] && out.u[j] <= hi[j]);
         }
         // the optimised plan is no worse than holding the inputs
-        let mut hold = controller(model.clone(), QpBackend::Boxqp);
-        hold.ws.pred.fill(&obs, hold.settings.horizon, hold.settings.dt);
+        let mut hold = engine(model.clone(), QpBackend::Boxqp, &x0, &obs);
         let neutral = model.neutral_input(&x0);
         hold.plan.fill(neutral);
-        let v0 = hold.value_of(&x0, Which::Plan);
+        let v0 = hold.value_of(Which::Plan);
         assert!(out.cost <= v0.merit + 1e-9, "{} > {}", out.cost, v0.merit);
         // warm-started second step
         let out2 = c.step(&out.next_state, &obs).expect("step 2");
@@ -94,23 +105,25 @@ fn clarabel_and_boxqp_agree_on_the_qp_step() {
     let model = AnyModel::Unicycle(Unicycle::default());
     let x0 = model.state_from_unicycle([4.0, 5.4, 0.02, 30.0]);
     let obs = case_ii_obstacles();
-    let mut a = controller(model.clone(), QpBackend::Boxqp);
-    let mut b = controller(model.clone(), QpBackend::Clarabel);
+    let mut a = engine(model.clone(), QpBackend::Boxqp, &x0, &obs);
+    let mut b = engine(model.clone(), QpBackend::Clarabel, &x0, &obs);
     for c in [&mut a, &mut b] {
-        c.ws.pred.fill(&obs, c.settings.horizon, c.settings.dt);
         c.plan.fill([0.1, -1.0]);
-        c.linearise(&x0).expect("linearise");
+        c.linearise().expect("linearise");
         c.qp_step().expect("qp");
     }
     // both must satisfy the QP's KKT conditions; then they are the same minimiser
     // (measured: box-QP KKT residual ~3e-13, Clarabel ~2e-6 at its default 1e-8 tolerances;
     // the condensed Hessian is ill-conditioned along inputs that barely move the horizon's
     // poses, so Clarabel's step differs by ~2e-4 in those directions at equal QP value)
-    let ka = kkt_residual(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &a.ws.d);
-    let kb = kkt_residual(&b.ws.h, &b.ws.grad, &b.ws.lo, &b.ws.hi, &b.ws.d);
+    let ka = kkt_residual(a.ws.qp.dense_h(), &a.ws.grad, &a.ws.lo, &a.ws.hi, &a.ws.d);
+    let kb = kkt_residual(b.ws.qp.dense_h(), &b.ws.grad, &b.ws.lo, &b.ws.hi, &b.ws.d);
     assert!(ka < 1e-9, "box-QP KKT residual {ka}");
     assert!(kb < 1e-4, "Clarabel KKT residual {kb}");
-    let (va, vb) = (qp_value(&a.ws.h, &a.ws.grad, &a.ws.d), qp_value(&b.ws.h, &b.ws.grad, &b.ws.d));
+    let (va, vb) = (
+        qp_value(a.ws.qp.dense_h(), &a.ws.grad, &a.ws.d),
+        qp_value(b.ws.qp.dense_h(), &b.ws.grad, &b.ws.d),
+    );
     assert!((va - vb).abs() <= 1e-7 * (1.0 + va.abs()), "QP values {va} vs {vb}");
     assert!(
         va <= vb + 1e-9 * (1.0 + va.abs()),
@@ -128,18 +141,17 @@ fn riccati_and_boxqp_give_the_same_qp_step() {
         let obs = case_ii_obstacles();
         let (lo, hi) = model.input_bounds();
         for plan in [[0.0, 0.0], [0.1, -1.0], [lo[0], lo[1]], [hi[0], 0.5 * hi[1]]] {
-            let mut a = controller(model.clone(), QpBackend::Boxqp);
-            let mut b = controller(model.clone(), QpBackend::Riccati);
+            let mut a = engine(model.clone(), QpBackend::Boxqp, &x0, &obs);
+            let mut b = engine(model.clone(), QpBackend::Riccati, &x0, &obs);
             for c in [&mut a, &mut b] {
-                c.ws.pred.fill(&obs, c.settings.horizon, c.settings.dt);
                 c.plan.fill(plan);
-                c.linearise(&x0).expect("linearise");
+                c.linearise().expect("linearise");
                 c.qp_step().expect("qp");
             }
             // the Riccati step solves the dense solver's condensed QP
             assert_eq!(a.ws.grad, b.ws.grad);
-            let ka = kkt_residual(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &a.ws.d);
-            let kb = kkt_residual(&a.ws.h, &a.ws.grad, &a.ws.lo, &a.ws.hi, &b.ws.d);
+            let ka = kkt_residual(a.ws.qp.dense_h(), &a.ws.grad, &a.ws.lo, &a.ws.hi, &a.ws.d);
+            let kb = kkt_residual(a.ws.qp.dense_h(), &a.ws.grad, &a.ws.lo, &a.ws.hi, &b.ws.d);
             // (the interior point stops at a dual residual of 1e-10 and a complementarity of
             // 1e-12 of the largest gradient entry; a variable 1e-6 from its bound may keep a
             // multiplier ~1e-6 of it, so the projected-gradient residual is larger than that)
@@ -148,7 +160,10 @@ fn riccati_and_boxqp_give_the_same_qp_step() {
                 ka < 1e-9 && kb < 1e-7 * gmax,
                 "{model:?} plan {plan:?}: KKT residuals box-QP {ka}, Riccati {kb} (gradient up to {gmax})"
             );
-            let (va, vb) = (qp_value(&a.ws.h, &a.ws.grad, &a.ws.d), qp_value(&a.ws.h, &a.ws.grad, &b.ws.d));
+            let (va, vb) = (
+                qp_value(a.ws.qp.dense_h(), &a.ws.grad, &a.ws.d),
+                qp_value(a.ws.qp.dense_h(), &a.ws.grad, &b.ws.d),
+            );
             assert!((va - vb).abs() <= 1e-9 * (1.0 + va.abs()), "QP values {va} vs {vb}");
         }
     }

@@ -1,0 +1,74 @@
+//! What the closed loop drives: a [`Policy`] decides the inputs of the egos for one control
+//! period; the [`Plant`] says what the loop integrates and checks. The MPC (one ego or K
+//! cooperating egos) and the baselines (HJ reachability, GA+APF) are policies.
+
+use crate::model::{AnyModel, NU};
+use crate::mpc::{Controller, CoopController, SolveStatus};
+use crate::scene::{EgoBody, Obstacle, Road};
+use serde::{Deserialize, Serialize};
+
+/// What the closed loop integrates and checks: every ego's vehicle model and body, the road
+/// (road departures), and the control period (s).
+#[derive(Clone, Debug)]
+pub struct Plant {
+    pub model: AnyModel,
+    pub body: EgoBody,
+    pub road: Road,
+    pub dt: f64,
+}
+
+/// The report of a policy that solves an optimisation (the MPC).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverReport {
+    /// Energy at the first predicted state of the plan.
+    pub energy_next: f64,
+    pub status: SolveStatus,
+    pub iterations: usize,
+    /// Whether the plan still predicts a collision on the horizon.
+    pub predicted_collision: bool,
+}
+
+/// A policy's decision for one control period.
+#[derive(Clone, Debug)]
+pub struct Decision {
+    /// The input of each ego, held over the period.
+    pub u: Vec<[f64; NU]>,
+    /// Wall-clock time the decision took (s).
+    pub solve_time: f64,
+    /// The solver's report, for policies that solve an optimisation.
+    pub solver: Option<SolverReport>,
+}
+
+/// The error a policy may return (bad input it was given, a missing resource).
+pub type PolicyError = Box<dyn std::error::Error + Send + Sync>;
+
+/// A closed-loop controller the simulator can drive: all policies run on the same plant, the
+/// same collision checks and the same termination rule.
+pub trait Policy {
+    /// Decide the inputs to hold over the next period from the egos' states (one per ego) and
+    /// the obstacles (current states and inputs).
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError>;
+}
+
+impl Policy for Controller {
+    /// The one-ego view decides as the cooperative controller it is (K = 1).
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
+        CoopController::decide(self, egos, obstacles)
+    }
+}
+
+impl Policy for CoopController {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
+        let o = self.step(egos, obstacles)?;
+        Ok(Decision {
+            u: o.u,
+            solve_time: o.solve_time,
+            solver: Some(SolverReport {
+                energy_next: o.energy_next,
+                status: o.status,
+                iterations: o.iterations,
+                predicted_collision: o.predicted_collision,
+            }),
+        })
+    }
+}
