@@ -11,8 +11,10 @@
 //!
 //! with the Coulomb constant k folded into the densities (k = 1).
 
+mod contact;
 mod road;
 
+pub use contact::{ego_contact, EgoContact, Touched};
 pub use road::{Boundary, Road, RoadError, Side};
 
 use crate::ad::Real;

@@ -4,6 +4,11 @@
 //! at every sub-step and stop the run. A collision-free run ends when no ego–obstacle or
 //! ego–ego distance decreased for `hold` seconds (the paper's rule), or at `t_max`.
 //! [`run`] is the one-ego case with one-ego records.
+//!
+//! Swept checks: a period has at least `substeps` sub-steps, and more when the vehicles are
+//! fast, so that between two checks no vehicle moves by more than [`SWEEP_STEP`] relative to
+//! an ego (translation plus rotation of its corners). An overlap can then only fall between two
+//! checks if it is shallower than half of that along the motion: no collision is stepped over.
 
 use super::collision::collisions;
 use super::outcome::{EndReason, Outcome};
@@ -13,6 +18,39 @@ use crate::geometry::{polygon_distance, Pose, V2};
 use crate::model::{VehicleModel, NU};
 use crate::scene::{EgoBody, Obstacle};
 use serde::{Deserialize, Serialize};
+
+/// The largest relative displacement (m) of any vehicle with respect to an ego between two
+/// collision checks. At the study's speeds (≤ 65 m/s relative, T = 0.05 s) the default 10
+/// sub-steps already keep below it; faster vehicles get more sub-steps.
+pub const SWEEP_STEP: f64 = 0.5;
+
+/// Sub-steps of the coming period: at least `min`, and enough that no vehicle moves by more
+/// than [`SWEEP_STEP`] relative to an ego between two checks (speed bounds of the period: the
+/// egos' velocity and yaw rate at the start, the obstacles' speed after a period of their
+/// acceleration, rotation of the corners about the centre).
+fn swept_substeps(plant: &Plant, z: &[Vec<f64>], u: &[[f64; NU]], obstacles: &[Obstacle], dt: f64, min: usize) -> usize {
+    let radius = |l: f64, w: f64| 0.5 * l.hypot(w);
+    let mut ego_v: f64 = 0.0;
+    for (ze, ue) in z.iter().zip(u) {
+        let mut dz = vec![0.0; ze.len()];
+        plant.model.f(ze, ue, &mut dz);
+        let v = dz[0].hypot(dz[1]) + dz[2].abs() * radius(plant.body.length, plant.body.width);
+        ego_v = ego_v.max(v);
+    }
+    let mut obs_v: f64 = 0.0;
+    for o in obstacles {
+        let v = o.state[3].abs() + o.inputs[1].abs() * dt + o.inputs[0].abs() * radius(o.length, o.width);
+        obs_v = obs_v.max(v);
+    }
+    // relative to an ego: the other egos move like it, obstacles and the road as they do
+    let v_rel = if z.len() > 1 { 2.0 * ego_v } else { ego_v } + obs_v;
+    let need = (v_rel * dt / SWEEP_STEP).ceil();
+    if need.is_finite() && need > min as f64 {
+        need.min(1e6) as usize
+    } else {
+        min
+    }
+}
 
 /// Errors of a run (never a collision or a failed solve: those are outcomes and statuses).
 #[derive(Debug, thiserror::Error)]
@@ -169,8 +207,6 @@ pub fn run_egos(policy: &mut dyn Policy, plant: &Plant, start: Start, cfg: &SimC
     }
     let (mut prev_d, mut prev_de) = distances(body, &z, &obstacles);
     let mut last_decrease = 0.0;
-    let substeps = cfg.substeps.max(1);
-    let h = dt / substeps as f64;
     loop {
         for (o, &id) in obstacles.iter_mut().zip(ids) {
             if let Some(u) = (start.schedule)(t, id) {
@@ -192,6 +228,8 @@ pub fn run_egos(policy: &mut dyn Policy, plant: &Plant, start: Start, cfg: &SimC
             solver: d.solver,
         });
         // plant and obstacles over one control period, checked at every sub-step
+        let substeps = swept_substeps(plant, &z, &d.u, &obstacles, dt, cfg.substeps.max(1));
+        let h = dt / substeps as f64;
         for s in 0..substeps {
             for (ze, u) in z.iter_mut().zip(&d.u) {
                 plant.model.rk4(ze, u, h, 1);
@@ -282,4 +320,68 @@ pub fn run(
         final_obstacles: r.final_obstacles,
         dt: r.dt,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{AnyModel, Unicycle};
+    use crate::scene::tests::highway_2lane;
+    use crate::sim::{Decision, Hit};
+
+    /// Holds the inputs at zero.
+    struct Coast;
+    impl Policy for Coast {
+        fn decide(&mut self, egos: &[Vec<f64>], _: &[Obstacle]) -> Result<Decision, PolicyError> {
+            Ok(Decision {
+                u: vec![[0.0; NU]; egos.len()],
+                solve_time: 0.0,
+                solver: None,
+            })
+        }
+    }
+
+    #[test]
+    fn a_1000_m_per_s_obstacle_cannot_pass_through_the_ego_between_checks() {
+        // A 1 m × 1 m object crossing the ego's lane at 1000 m/s: with 10 sub-steps of 5 ms it
+        // would jump 5 m per check, over the 2.8 m in which it overlaps the ego (at y = −3, 2,
+        // 7, … against the ego's 4.0 … 6.8).
+        let plant = Plant {
+            model: AnyModel::Unicycle(Unicycle::default()),
+            body: EgoBody::default(),
+            road: highway_2lane(),
+            dt: 0.05,
+        };
+        let debris = Obstacle {
+            state: [0.5, -18.0, std::f64::consts::FRAC_PI_2, 1000.0],
+            inputs: [0.0, 0.0],
+            length: 1.0,
+            width: 1.0,
+            weight: 1.0,
+        };
+        let keep = |_: f64, _: usize| None;
+        let r = run(
+            &mut Coast,
+            &plant,
+            &[0.0, 5.4, 0.0, 20.0],
+            &[debris.clone()],
+            &keep,
+            &SimConfig::default(),
+        )
+        .expect("runs");
+        match r.outcome {
+            Outcome::Collision { t, with, .. } => {
+                assert_eq!(with, Hit::Obstacle { index: 0 });
+                assert!((0.02..0.03).contains(&t), "crossing at t = {t}");
+            }
+            other => panic!("the crossing must be a collision, got {}", other.summary()),
+        }
+        // at the study's speeds the period keeps its 10 sub-steps
+        let z = vec![vec![0.0, 5.4, 0.0, 30.0]];
+        let o = Obstacle {
+            state: [40.0, 5.4, std::f64::consts::PI, 30.0],
+            ..debris
+        };
+        assert_eq!(swept_substeps(&plant, &z, &[[0.5, 4.0]], &[o], 0.05, 10), 10);
+    }
 }

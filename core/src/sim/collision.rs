@@ -3,38 +3,17 @@
 
 use super::outcome::{Hit, Outcome};
 use crate::geometry::{Contact, Pose};
-use crate::scene::{EgoBody, Obstacle, Road};
+use crate::scene::{ego_contact, EgoBody, Obstacle, Road, Touched};
 
 /// Collision check of the ego at `z` against obstacles and road. Returns the hit, the
 /// contact region's centroid and whether the region touches the driver zone.
 pub fn check_collision(z: &[f64], obstacles: &[Obstacle], body: &EgoBody, road: &Road) -> Option<(Hit, [f64; 2], bool)> {
-    let pose = Pose::new(z[0], z[1], z[2]);
-    let ego = body.obb(pose).corners();
-    let dz = body.driver_zone(pose);
-    for (i, o) in obstacles.iter().enumerate() {
-        if let Some(c) = Contact::between(&ego, &o.corners()) {
-            return Some((Hit::Obstacle { index: i }, c.centroid, c.touches(&dz)));
-        }
-    }
-    let mut regions = road.offroad_regions(&ego);
-    if !regions.is_empty() {
-        let index = road_index_of(road, &ego).unwrap_or(0);
-        let c = Contact::of_region(regions.swap_remove(0));
-        return Some((Hit::Road { index }, c.centroid, c.touches(&dz)));
-    }
-    None
-}
-
-/// The first boundary whose single-boundary road sees the ego off-road.
-fn road_index_of(road: &Road, ego: &[crate::geometry::V2; 4]) -> Option<usize> {
-    for (i, b) in road.boundaries.iter().enumerate() {
-        if let Ok(r) = Road::new("probe", vec![b.clone()]) {
-            if !r.offroad_regions(ego).is_empty() {
-                return Some(i);
-            }
-        }
-    }
-    None
+    let c = ego_contact(body, Pose::new(z[0], z[1], z[2]), obstacles.iter().map(|o| o.corners()), road)?;
+    let hit = match c.with {
+        Touched::Obstacle(index) => Hit::Obstacle { index },
+        Touched::Road(index) => Hit::Road { index },
+    };
+    Some((hit, c.contact.centroid, c.driver_zone))
 }
 
 /// Collisions of all egos at time `t`: (ego, outcome) for every ego in a collision. Obstacle

@@ -1,0 +1,101 @@
+//! Property test: `Controller::step` over random valid settings (horizon 1–400, both models,
+//! every QP backend) and random states and obstacles never panics and never hands out a
+//! non-finite output.
+
+use super::super::*;
+use crate::model::{Bicycle, Unicycle, NU};
+use crate::scene::tests::highway_2lane;
+use crate::scene::{EgoBody, Obstacle};
+
+/// splitmix64, fixed seed: the same cases on every run.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e3779b97f4a7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+#[test]
+fn random_settings_states_and_obstacles_never_panic_nor_give_non_finite_outputs() {
+    let mut rng = Rng(0x1234_5678);
+    let backends = [QpBackend::Auto, QpBackend::Boxqp, QpBackend::Riccati, QpBackend::Clarabel];
+    let mut horizons = vec![1, 2, 3, 400];
+    // log-uniform in 1..=400 for the rest
+    horizons.extend((0..28).map(|_| (400f64.powf(rng.next())).round().clamp(1.0, 400.0) as usize));
+    let mut checked = 0;
+    for (i, &n) in horizons.iter().enumerate() {
+        let qp = backends[i % backends.len()];
+        // the dense backends form an N³ condensed QP: keep their long horizons few (debug build)
+        let qp = if n > 120 && qp != QpBackend::Riccati {
+            QpBackend::Riccati
+        } else {
+            qp
+        };
+        let model = if i % 2 == 0 {
+            AnyModel::Unicycle(Unicycle::default())
+        } else {
+            AnyModel::Bicycle(Bicycle::default())
+        };
+        let settings = MpcSettings::builder()
+            .horizon(n)
+            .dt(rng.range(0.01, 0.2))
+            .max_iter(1 + (rng.next() * 4.0) as usize)
+            .penalty_weight(10f64.powf(rng.range(0.0, 4.0)))
+            .multi_start(rng.next() < 0.7)
+            .q_driver(rng.range(0.0, 10.0))
+            .qp(qp)
+            .build()
+            .expect("valid settings");
+        let mut c = Controller::new(model.clone(), settings, EgoBody::default(), highway_2lane()).expect("controller");
+        let obstacles: Vec<Obstacle> = (0..(rng.next() * 4.0) as usize)
+            .map(|_| Obstacle {
+                state: [
+                    rng.range(-10.0, 60.0),
+                    rng.range(-2.0, 9.0),
+                    rng.range(-3.2, 3.2),
+                    rng.range(0.0, 40.0),
+                ],
+                inputs: [rng.range(-0.8, 0.8), rng.range(-8.0, 4.0)],
+                length: rng.range(3.0, 12.0),
+                width: rng.range(1.5, 2.6),
+                weight: rng.range(0.0, 3.0),
+            })
+            .collect();
+        let mut x = model.state_from_unicycle([
+            rng.range(0.0, 20.0),
+            rng.range(0.5, 6.7),
+            rng.range(-0.6, 0.6),
+            rng.range(0.0, 40.0),
+        ]);
+        let (lo, hi) = model.input_bounds();
+        for step in 0..3 {
+            let out = c
+                .step(&x, &obstacles)
+                .unwrap_or_else(|e| panic!("case {i} (N = {n}, {qp:?}) step {step}: {e}"));
+            let finite = out.u.iter().all(|v| v.is_finite())
+                && out.next_state.iter().all(|v| v.is_finite())
+                && out.cost.is_finite()
+                && out.energy.is_finite()
+                && out.energy_next.is_finite()
+                && out.solve_time.is_finite();
+            assert!(finite, "case {i} (N = {n}, {qp:?}) step {step}: non-finite output {out:?}");
+            for j in 0..NU {
+                assert!(
+                    out.u[j] >= lo[j] && out.u[j] <= hi[j],
+                    "case {i}: input {j} = {} out of bounds",
+                    out.u[j]
+                );
+            }
+            x = out.next_state;
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 3 * horizons.len());
+}

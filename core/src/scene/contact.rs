@@ -1,0 +1,63 @@
+//! Where the ego's footprint touches something: the first obstacle it overlaps, else the road
+//! it leaves, with the contact region and whether it touches the driver zone. The closed
+//! loop's collision check and the controller's predicted first contact are this one query.
+
+use super::{EgoBody, Road};
+use crate::geometry::{Contact, Pose, V2};
+
+/// What the footprint touches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Touched {
+    /// The obstacle with this index in the list given.
+    Obstacle(usize),
+    /// A road boundary, by its index in the road file.
+    Road(usize),
+}
+
+/// A contact of the ego's footprint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EgoContact {
+    pub with: Touched,
+    pub contact: Contact,
+    /// Whether the contact region touches the driver zone.
+    pub driver_zone: bool,
+}
+
+/// The ego at `pose` against the obstacles' footprints (first overlapping one) and then the
+/// road; None when it touches nothing.
+pub fn ego_contact(body: &EgoBody, pose: Pose, obstacles: impl IntoIterator<Item = [V2; 4]>, road: &Road) -> Option<EgoContact> {
+    let ego = body.obb(pose).corners();
+    let zone = body.driver_zone(pose);
+    for (i, oc) in obstacles.into_iter().enumerate() {
+        if let Some(c) = Contact::between(&ego, &oc) {
+            let driver_zone = c.touches(&zone);
+            return Some(EgoContact {
+                with: Touched::Obstacle(i),
+                contact: c,
+                driver_zone,
+            });
+        }
+    }
+    let mut regions = road.offroad_regions(&ego);
+    if regions.is_empty() {
+        return None;
+    }
+    let c = Contact::of_region(regions.swap_remove(0));
+    Some(EgoContact {
+        with: Touched::Road(road_index_of(road, &ego).unwrap_or(0)),
+        driver_zone: c.touches(&zone),
+        contact: c,
+    })
+}
+
+/// The first boundary whose single-boundary road sees the ego off-road.
+fn road_index_of(road: &Road, ego: &[V2; 4]) -> Option<usize> {
+    for (i, b) in road.boundaries.iter().enumerate() {
+        if let Ok(r) = Road::new("probe", vec![b.clone()]) {
+            if !r.offroad_regions(ego).is_empty() {
+                return Some(i);
+            }
+        }
+    }
+    None
+}
