@@ -9,7 +9,7 @@
 use ecam_core::model::VehicleModel;
 use ecam_core::scenario::{self, Case};
 use ecam_fmu::ffi::*;
-use ecam_fmu::variables::FmuKind;
+use ecam_fmu::FmuKind;
 use std::ffi::CString;
 use std::path::Path;
 use std::time::Instant;

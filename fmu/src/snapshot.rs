@@ -1,14 +1,17 @@
-//! The FMU state of `fmi2GetFMUstate`/`fmi2SetFMUstate` and its serialised form: every
-//! variable value, the time, the state-machine state and the controller's memory
-//! (warm-start plan, curvature memory, damping) or the vehicle's state. The byte format is
-//! little-endian with exact f64 bits, so a round trip reproduces a run bit for bit.
+//! The FMU state of `fmi2GetFMUstate`/`fmi2SetFMUstate` and its serialised form: the
+//! state-machine state, the times, every variable value and the model's memory (its own
+//! bytes, [`crate::model::Model::save`]). A round trip reproduces a run bit for bit. Reading
+//! checks the format only; the instance validates the values like a setter's before it
+//! applies them.
 
-use crate::instance::LifeState;
-use crate::variables::FmuKind;
-use ecam_core::mpc::ControllerMemory;
+use crate::codec::{FormatError, Reader, Writer};
+use crate::kind::FmuKind;
+use crate::machine::LifeState;
+use crate::model::Values;
+use std::ffi::CString;
 
-/// Tag at the start of a serialised state (format version 1).
-const TAG: &[u8; 8] = b"ECAMFMU1";
+/// Tag at the start of a serialised state (format version 2).
+const TAG: &[u8; 8] = b"ECAMFMU2";
 
 /// A saved FMU state.
 #[derive(Clone, Debug, PartialEq)]
@@ -19,225 +22,68 @@ pub struct Snapshot {
     pub start_time: f64,
     pub stop_time: Option<f64>,
     pub last_h: f64,
-    pub init_dirty: bool,
-    pub warned_dt: bool,
-    pub reals: Vec<f64>,
-    pub ints: Vec<i32>,
-    pub bools: Vec<bool>,
-    pub strings: Vec<Vec<u8>>,
-    /// Whether the model was built (after initialisation).
-    pub built: bool,
-    pub memory: Option<ControllerMemory>,
-    pub z: Vec<f64>,
-}
-
-/// A serialised state that could not be read or applied.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SnapshotError(pub String);
-
-impl std::fmt::Display for SnapshotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-#[derive(Default)]
-struct W(Vec<u8>);
-
-impl W {
-    fn u64(&mut self, x: u64) {
-        self.0.extend_from_slice(&x.to_le_bytes());
-    }
-    fn f64(&mut self, x: f64) {
-        self.u64(x.to_bits());
-    }
-    fn b(&mut self, x: bool) {
-        self.0.push(x as u8);
-    }
-    fn len(&mut self, n: usize) {
-        self.u64(n as u64);
-    }
-    fn f64s(&mut self, v: &[f64]) {
-        self.len(v.len());
-        for &x in v {
-            self.f64(x);
-        }
-    }
-    fn bools(&mut self, v: &[bool]) {
-        self.len(v.len());
-        for &x in v {
-            self.b(x);
-        }
-    }
-    fn arrays<const N: usize>(&mut self, v: &[[f64; N]]) {
-        self.len(v.len());
-        for a in v {
-            for &x in a {
-                self.f64(x);
-            }
-        }
-    }
-}
-
-struct R<'a> {
-    b: &'a [u8],
-    at: usize,
-}
-
-impl R<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], SnapshotError> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.b.len());
-        match end {
-            Some(e) => {
-                let s = &self.b[self.at..e];
-                self.at = e;
-                Ok(s)
-            }
-            None => Err(SnapshotError(format!("serialised state truncated at byte {}", self.at))),
-        }
-    }
-    fn u64(&mut self) -> Result<u64, SnapshotError> {
-        let s = self.take(8)?;
-        let mut a = [0u8; 8];
-        a.copy_from_slice(s);
-        Ok(u64::from_le_bytes(a))
-    }
-    fn f64(&mut self) -> Result<f64, SnapshotError> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-    fn b(&mut self) -> Result<bool, SnapshotError> {
-        match self.take(1)?[0] {
-            0 => Ok(false),
-            1 => Ok(true),
-            o => Err(SnapshotError(format!("bad boolean {o} at byte {}", self.at - 1))),
-        }
-    }
-    fn len(&mut self) -> Result<usize, SnapshotError> {
-        let n = self.u64()?;
-        // every element takes at least one byte
-        if n as usize > self.b.len() {
-            return Err(SnapshotError(format!("bad length {n} at byte {}", self.at - 8)));
-        }
-        Ok(n as usize)
-    }
-    fn f64s(&mut self) -> Result<Vec<f64>, SnapshotError> {
-        let n = self.len()?;
-        (0..n).map(|_| self.f64()).collect()
-    }
-    fn bools(&mut self) -> Result<Vec<bool>, SnapshotError> {
-        let n = self.len()?;
-        (0..n).map(|_| self.b()).collect()
-    }
-    fn arrays<const N: usize>(&mut self) -> Result<Vec<[f64; N]>, SnapshotError> {
-        let n = self.len()?;
-        let mut v = Vec::with_capacity(n);
-        for _ in 0..n {
-            let mut a = [0.0; N];
-            for x in a.iter_mut() {
-                *x = self.f64()?;
-            }
-            v.push(a);
-        }
-        Ok(v)
-    }
+    pub values: Values,
+    /// The model's memory, in the model's own format.
+    pub model: Vec<u8>,
 }
 
 impl Snapshot {
     pub fn serialize(&self) -> Vec<u8> {
-        let mut w = W::default();
-        w.0.extend_from_slice(TAG);
-        w.0.push(match self.kind {
-            FmuKind::Controller => 0,
-            FmuKind::Vehicle => 1,
-        });
-        w.0.push(self.state as u8);
+        let mut w = Writer::default();
+        w.bytes(TAG);
+        w.u8(self.kind.code());
+        w.u8(self.state as u8);
         w.f64(self.time);
         w.f64(self.start_time);
-        w.b(self.stop_time.is_some());
+        w.bool(self.stop_time.is_some());
         w.f64(self.stop_time.unwrap_or(0.0));
         w.f64(self.last_h);
-        w.b(self.init_dirty);
-        w.b(self.warned_dt);
-        w.f64s(&self.reals);
-        w.len(self.ints.len());
-        for &i in &self.ints {
+        let v = &self.values;
+        w.f64s(&v.reals);
+        w.len(v.ints.len());
+        for &i in &v.ints {
             w.u64(i as i64 as u64);
         }
-        w.bools(&self.bools);
-        w.len(self.strings.len());
-        for s in &self.strings {
-            w.len(s.len());
-            w.0.extend_from_slice(s);
+        w.bools(&v.bools);
+        w.len(v.strings.len());
+        for s in &v.strings {
+            w.blob(s.to_bytes());
         }
-        w.b(self.built);
-        w.b(self.memory.is_some());
-        if let Some(m) = &self.memory {
-            w.arrays(&m.plan);
-            w.b(m.has_plan);
-            w.b(m.collision_predicted);
-            w.f64(m.mu);
-            w.arrays(&m.hk);
-            w.bools(&m.hk_valid);
-            w.arrays(&m.pose_prev);
-            w.arrays(&m.g_prev);
-            w.b(m.mitigating);
-        }
-        w.f64s(&self.z);
+        w.blob(&self.model);
         w.0
     }
 
-    pub fn deserialize(b: &[u8]) -> Result<Snapshot, SnapshotError> {
-        let mut r = R { b, at: 0 };
+    pub fn deserialize(b: &[u8]) -> Result<Snapshot, FormatError> {
+        let mut r = Reader::new(b);
         if r.take(8)? != TAG {
-            return Err(SnapshotError("not a serialised ecam FMU state (bad tag)".into()));
+            return Err(FormatError("not a serialised ecam FMU state (bad tag)".into()));
         }
-        let kind = match r.take(1)?[0] {
-            0 => FmuKind::Controller,
-            1 => FmuKind::Vehicle,
-            o => return Err(SnapshotError(format!("bad FMU kind {o}"))),
-        };
-        let sc = r.take(1)?[0];
-        let state = LifeState::from_code(sc).ok_or_else(|| SnapshotError(format!("bad state {sc}")))?;
-        let time = r.f64()?;
-        let start_time = r.f64()?;
-        let has_stop = r.b()?;
-        let stop = r.f64()?;
-        let last_h = r.f64()?;
-        let init_dirty = r.b()?;
-        let warned_dt = r.b()?;
+        let k = r.u8()?;
+        let kind = FmuKind::from_code(k).ok_or_else(|| FormatError(format!("bad FMU kind {k}")))?;
+        let sc = r.u8()?;
+        let state = LifeState::from_code(sc).ok_or_else(|| FormatError(format!("bad state {sc}")))?;
+        let time = r.finite("time")?;
+        let start_time = r.finite("start time")?;
+        let has_stop = r.bool()?;
+        let stop = r.finite("stop time")?;
+        let last_h = r.finite("last step size")?;
         let reals = r.f64s()?;
-        let n = r.len()?;
-        let ints = (0..n).map(|_| r.u64().map(|x| x as i64 as i32)).collect::<Result<Vec<_>, _>>()?;
+        let n = r.len(8)?;
+        let ints = (0..n)
+            .map(|_| {
+                let x = r.u64()? as i64;
+                i32::try_from(x).map_err(|_| FormatError(format!("integer value {x} out of range")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let bools = r.bools()?;
-        let n = r.len()?;
+        let n = r.len(8)?;
         let mut strings = Vec::with_capacity(n);
         for _ in 0..n {
-            let l = r.len()?;
-            strings.push(r.take(l)?.to_vec());
+            let s = CString::new(r.blob()?).map_err(|_| FormatError("a string value contains NUL".into()))?;
+            strings.push(s);
         }
-        let built = r.b()?;
-        let memory = if r.b()? {
-            Some(ControllerMemory {
-                plan: r.arrays()?,
-                has_plan: r.b()?,
-                collision_predicted: r.b()?,
-                mu: r.f64()?,
-                hk: r.arrays()?,
-                hk_valid: r.bools()?,
-                pose_prev: r.arrays()?,
-                g_prev: r.arrays()?,
-                mitigating: r.b()?,
-            })
-        } else {
-            None
-        };
-        let z = r.f64s()?;
-        if r.at != b.len() {
-            return Err(SnapshotError(format!(
-                "{} trailing bytes after the serialised state",
-                b.len() - r.at
-            )));
-        }
+        let model = r.blob()?.to_vec();
+        r.end()?;
         Ok(Snapshot {
             kind,
             state,
@@ -245,15 +91,13 @@ impl Snapshot {
             start_time,
             stop_time: has_stop.then_some(stop),
             last_h,
-            init_dirty,
-            warned_dt,
-            reals,
-            ints,
-            bools,
-            strings,
-            built,
-            memory,
-            z,
+            values: Values {
+                reals,
+                ints,
+                bools,
+                strings,
+            },
+            model,
         })
     }
 }
@@ -271,25 +115,13 @@ mod tests {
             start_time: 0.0,
             stop_time: Some(5.0),
             last_h: 0.05,
-            init_dirty: false,
-            warned_dt: true,
-            reals: vec![1.0 / 3.0, -0.0, 1e-300],
-            ints: vec![-1, 7, i32::MAX],
-            bools: vec![true, false, true],
-            strings: vec![b"a".to_vec(), vec![], b"road.toml".to_vec()],
-            built: true,
-            memory: Some(ControllerMemory {
-                plan: vec![[0.1, 0.2]; 3],
-                has_plan: true,
-                collision_predicted: false,
-                mu: 1e-6,
-                hk: vec![[0.5; 9]; 4],
-                hk_valid: vec![true, false, true, true],
-                pose_prev: vec![[1.0, 2.0, 3.0]; 4],
-                g_prev: vec![[4.0, 5.0, 6.0]; 4],
-                mitigating: true,
-            }),
-            z: vec![],
+            values: Values {
+                reals: vec![1.0 / 3.0, -0.0, 1e-300],
+                ints: vec![-1, 7, i32::MAX],
+                bools: vec![true, false, true],
+                strings: vec![c"a".into(), CString::default(), c"road.toml".into()],
+            },
+            model: vec![1, 2, 3],
         };
         let b = s.serialize();
         assert_eq!(Snapshot::deserialize(&b), Ok(s));
@@ -298,5 +130,9 @@ mod tests {
         let mut long = b.clone();
         long.push(0);
         assert!(Snapshot::deserialize(&long).is_err());
+        // a non-finite time is refused by the format
+        let mut bad = b.clone();
+        bad[10..18].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
+        assert!(Snapshot::deserialize(&bad).is_err());
     }
 }

@@ -2,11 +2,21 @@
 //! types of the FMI 2.0 headers (`fmi2TypesPlatform.h`, `fmi2FunctionTypes.h`; a copy for the
 //! C harness is in `tests/c/`). This layer only converts pointers and statuses; every body
 //! runs inside `catch_unwind` (a panic is logged and returns fmi2Fatal), and the instance
-//! ([`crate::instance::Instance`]) owns the state machine.
+//! ([`crate::instance::Instance`]) owns the state machine. The FMU-state functions are in
+//! [`state`], the Co-Simulation and status functions in [`cosim`], the compile-time check of
+//! every signature against the FMI 2.0 function types in [`signatures`].
 #![allow(non_camel_case_types, non_snake_case, non_upper_case_globals, clippy::missing_safety_doc)]
 
-use crate::instance::{Instance, LogFn, Status, StatusKind, StatusValue, MAGIC};
-use crate::snapshot::Snapshot;
+pub mod cosim;
+pub mod signatures;
+pub mod state;
+
+pub use cosim::*;
+pub use signatures::ALL_34;
+pub use state::*;
+
+use crate::instance::{Instance, LogFn, MAGIC};
+use crate::machine::{Status, LOG_ERROR};
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -217,7 +227,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             name: CString::new(name.clone().unwrap_or_default()).unwrap_or_default(),
         };
         let fail = |msg: &str| {
-            logger.call(Status::Error, "logStatusError", msg);
+            logger.call(Status::Error, LOG_ERROR, msg);
             std::ptr::null_mut()
         };
         let Some(name) = name else {
@@ -248,7 +258,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
                     env: cb.componentEnvironment as usize,
                     name: CString::new(name).unwrap_or_default(),
                 };
-                l.call(Status::Error, "logStatusError", &e.0);
+                l.call(Status::Error, LOG_ERROR, &e.to_string());
                 std::ptr::null_mut()
             }
         }
@@ -467,409 +477,6 @@ pub unsafe extern "C" fn fmi2SetString(
     }
 }
 
-// -------------------------------------------------------------------------------------------
-// FMU state
-
-/// What an fmi2FMUstate points to.
-struct StateBox {
-    magic: u64,
-    snap: Snapshot,
-}
-
-const STATE_MAGIC: u64 = 0xecac_0f00_57a7_e001;
-
-unsafe fn state_ref<'a>(p: fmi2FMUstate) -> Option<&'a mut StateBox> {
-    if p.is_null() {
-        return None;
-    }
-    // SAFETY: created by fmi2GetFMUstate / fmi2DeSerializeFMUstate (magic-checked).
-    let s = unsafe { &mut *(p as *mut StateBox) };
-    (s.magic == STATE_MAGIC).then_some(s)
-}
-
-fn new_state(snap: Snapshot) -> fmi2FMUstate {
-    Box::into_raw(Box::new(StateBox { magic: STATE_MAGIC, snap })) as fmi2FMUstate
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    let f = "fmi2GetFMUstate";
-    // SAFETY: pointers as documented by FMI 2.0.
-    unsafe {
-        with(c, f, |i| {
-            if FMUstate.is_null() {
-                return null_arg(i, f, "FMUstate");
-            }
-            let Some(snap) = i.get_fmu_state() else {
-                return Status::Error;
-            };
-            // reuse a state the importer passes back in, as the standard allows
-            if let Some(s) = state_ref(*FMUstate) {
-                s.snap = snap;
-            } else {
-                *FMUstate = new_state(snap);
-            }
-            Status::Ok
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
-    let f = "fmi2SetFMUstate";
-    // SAFETY: pointers as documented by FMI 2.0.
-    unsafe {
-        with(c, f, |i| match state_ref(FMUstate) {
-            Some(s) => i.set_fmu_state(&s.snap),
-            None => i.error(&format!("{f}: FMUstate is NULL or not a state of this FMU")),
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    let f = "fmi2FreeFMUstate";
-    // SAFETY: pointers as documented by FMI 2.0.
-    unsafe {
-        with(c, f, |i| {
-            if !i.check_state_call(f) {
-                return Status::Error;
-            }
-            if FMUstate.is_null() {
-                return null_arg(i, f, "FMUstate");
-            }
-            if (*FMUstate).is_null() {
-                return Status::Ok;
-            }
-            match state_ref(*FMUstate) {
-                Some(s) => {
-                    s.magic = 0;
-                    drop(Box::from_raw(*FMUstate as *mut StateBox));
-                    *FMUstate = std::ptr::null_mut();
-                    Status::Ok
-                }
-                None => i.error(&format!("{f}: not a state of this FMU")),
-            }
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
-    let f = "fmi2SerializedFMUstateSize";
-    // SAFETY: pointers as documented by FMI 2.0.
-    unsafe {
-        with(c, f, |i| {
-            if !i.check_state_call(f) {
-                return Status::Error;
-            }
-            if size.is_null() {
-                return null_arg(i, f, "size");
-            }
-            match state_ref(FMUstate) {
-                Some(s) => {
-                    *size = s.snap.serialize().len();
-                    Status::Ok
-                }
-                None => i.error(&format!("{f}: FMUstate is NULL or not a state of this FMU")),
-            }
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(
-    c: fmi2Component,
-    FMUstate: fmi2FMUstate,
-    serializedState: *mut fmi2Byte,
-    size: usize,
-) -> fmi2Status {
-    let f = "fmi2SerializeFMUstate";
-    // SAFETY: pointers as documented by FMI 2.0.
-    unsafe {
-        with(c, f, |i| {
-            if !i.check_state_call(f) {
-                return Status::Error;
-            }
-            let Some(s) = state_ref(FMUstate) else {
-                return i.error(&format!("{f}: FMUstate is NULL or not a state of this FMU"));
-            };
-            let bytes = s.snap.serialize();
-            if bytes.len() > size {
-                return i.error(&format!("{f}: buffer of {size} bytes, the state needs {}", bytes.len()));
-            }
-            let Some(out) = slice_mut(serializedState as *mut u8, bytes.len()) else {
-                return null_arg(i, f, "serializedState");
-            };
-            out.copy_from_slice(&bytes);
-            Status::Ok
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-    c: fmi2Component,
-    serializedState: *const fmi2Byte,
-    size: usize,
-    FMUstate: *mut fmi2FMUstate,
-) -> fmi2Status {
-    let f = "fmi2DeSerializeFMUstate";
-    // SAFETY: pointers as documented by FMI 2.0.
-    unsafe {
-        with(c, f, |i| {
-            if !i.check_state_call(f) {
-                return Status::Error;
-            }
-            if FMUstate.is_null() {
-                return null_arg(i, f, "FMUstate");
-            }
-            let Some(b) = slice(serializedState as *const u8, size) else {
-                return null_arg(i, f, "serializedState");
-            };
-            match Snapshot::deserialize(b) {
-                Ok(snap) if snap.kind == i.kind => {
-                    if let Some(s) = state_ref(*FMUstate) {
-                        s.snap = snap;
-                    } else {
-                        *FMUstate = new_state(snap);
-                    }
-                    Status::Ok
-                }
-                Ok(snap) => i.error(&format!("{f}: the state belongs to a {:?} FMU, this is a {:?}", snap.kind, i.kind)),
-                Err(e) => i.error(&format!("{f}: {e}")),
-            }
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-    c: fmi2Component,
-    _vUnknown_ref: *const fmi2ValueReference,
-    _nUnknown: usize,
-    _vKnown_ref: *const fmi2ValueReference,
-    _nKnown: usize,
-    _dvKnown: *const fmi2Real,
-    _dvUnknown: *mut fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see `with`.
-    unsafe { with(c, "fmi2GetDirectionalDerivative", |i| i.directional_derivative()) }
-}
-
-// -------------------------------------------------------------------------------------------
-// Co-Simulation functions
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *const fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see `with`.
-    unsafe {
-        with(c, "fmi2SetRealInputDerivatives", |i| {
-            i.error("fmi2SetRealInputDerivatives: not supported (canInterpolateInputs=\"false\")")
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *mut fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see `with`.
-    unsafe {
-        with(c, "fmi2GetRealOutputDerivatives", |i| {
-            i.error("fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder=\"0\")")
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2DoStep(
-    c: fmi2Component,
-    currentCommunicationPoint: fmi2Real,
-    communicationStepSize: fmi2Real,
-    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
-) -> fmi2Status {
-    // SAFETY: see `with`.
-    unsafe {
-        with(c, "fmi2DoStep", |i| {
-            i.do_step(
-                currentCommunicationPoint,
-                communicationStepSize,
-                noSetFMUStatePriorToCurrentPoint != fmi2False,
-            )
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    // SAFETY: see `with`.
-    unsafe { with(c, "fmi2CancelStep", |i| i.cancel_step()) }
-}
-
-unsafe fn status_fn(c: fmi2Component, fname: &str, s: fmi2StatusKind, write: impl FnOnce(StatusValue) -> bool) -> fmi2Status {
-    // SAFETY: see `with`.
-    unsafe {
-        with(c, fname, |i| {
-            let (status, v) = i.get_status(fname, StatusKind::from_c(s));
-            if status == Status::Ok && !write(v) {
-                return null_arg(i, fname, "value");
-            }
-            status
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    // SAFETY: see `with`; `value` is checked for NULL.
-    unsafe { status_fn(c, "fmi2GetStatus", s, |_| !value.is_null()) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
-    // SAFETY: see `with`; `value` is checked for NULL.
-    unsafe {
-        status_fn(c, "fmi2GetRealStatus", s, |v| {
-            if value.is_null() {
-                return false;
-            }
-            if let StatusValue::Real(x) = v {
-                *value = x;
-            }
-            true
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
-    // SAFETY: see `with`; `value` is checked for NULL.
-    unsafe { status_fn(c, "fmi2GetIntegerStatus", s, |_| !value.is_null()) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
-    // SAFETY: see `with`; `value` is checked for NULL.
-    unsafe {
-        status_fn(c, "fmi2GetBooleanStatus", s, |v| {
-            if value.is_null() {
-                return false;
-            }
-            if let StatusValue::Boolean(b) = v {
-                *value = if b { fmi2True } else { fmi2False };
-            }
-            true
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
-    // SAFETY: see `with`; `value` is checked for NULL.
-    unsafe { status_fn(c, "fmi2GetStringStatus", s, |_| !value.is_null()) }
-}
-
-// -------------------------------------------------------------------------------------------
-// compile-time check of every signature against the FMI 2.0 function types (fmi2FunctionTypes.h)
-
-pub type fmi2GetTypesPlatformTYPE = extern "C" fn() -> *const c_char;
-pub type fmi2GetVersionTYPE = extern "C" fn() -> *const c_char;
-pub type fmi2SetDebugLoggingTYPE = unsafe extern "C" fn(fmi2Component, fmi2Boolean, usize, *const fmi2String) -> fmi2Status;
-pub type fmi2InstantiateTYPE = unsafe extern "C" fn(
-    fmi2String,
-    fmi2Type,
-    fmi2String,
-    fmi2String,
-    *const fmi2CallbackFunctions,
-    fmi2Boolean,
-    fmi2Boolean,
-) -> fmi2Component;
-pub type fmi2FreeInstanceTYPE = unsafe extern "C" fn(fmi2Component);
-pub type fmi2SetupExperimentTYPE =
-    unsafe extern "C" fn(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real) -> fmi2Status;
-pub type fmi2ComponentFnTYPE = unsafe extern "C" fn(fmi2Component) -> fmi2Status;
-pub type fmi2GetRealTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut fmi2Real) -> fmi2Status;
-pub type fmi2GetIntegerTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut fmi2Integer) -> fmi2Status;
-pub type fmi2GetStringTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut fmi2String) -> fmi2Status;
-pub type fmi2SetRealTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Real) -> fmi2Status;
-pub type fmi2SetIntegerTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Integer) -> fmi2Status;
-pub type fmi2SetStringTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2String) -> fmi2Status;
-pub type fmi2GetFMUstateTYPE = unsafe extern "C" fn(fmi2Component, *mut fmi2FMUstate) -> fmi2Status;
-pub type fmi2SetFMUstateTYPE = unsafe extern "C" fn(fmi2Component, fmi2FMUstate) -> fmi2Status;
-pub type fmi2SerializedFMUstateSizeTYPE = unsafe extern "C" fn(fmi2Component, fmi2FMUstate, *mut usize) -> fmi2Status;
-pub type fmi2SerializeFMUstateTYPE = unsafe extern "C" fn(fmi2Component, fmi2FMUstate, *mut fmi2Byte, usize) -> fmi2Status;
-pub type fmi2DeSerializeFMUstateTYPE = unsafe extern "C" fn(fmi2Component, *const fmi2Byte, usize, *mut fmi2FMUstate) -> fmi2Status;
-pub type fmi2GetDirectionalDerivativeTYPE = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2Real,
-    *mut fmi2Real,
-) -> fmi2Status;
-pub type fmi2SetRealInputDerivativesTYPE =
-    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Integer, *const fmi2Real) -> fmi2Status;
-pub type fmi2GetRealOutputDerivativesTYPE =
-    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Integer, *mut fmi2Real) -> fmi2Status;
-pub type fmi2DoStepTYPE = unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> fmi2Status;
-pub type fmi2GetStatusTYPE = unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Status) -> fmi2Status;
-pub type fmi2GetRealStatusTYPE = unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Real) -> fmi2Status;
-pub type fmi2GetIntegerStatusTYPE = unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Integer) -> fmi2Status;
-pub type fmi2GetBooleanStatusTYPE = unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Boolean) -> fmi2Status;
-pub type fmi2GetStringStatusTYPE = unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2String) -> fmi2Status;
-
-/// All 34 functions, each coerced to its FMI 2.0 type: a signature that drifts from the
-/// standard does not compile.
-pub const ALL_34: usize = {
-    let _: fmi2GetTypesPlatformTYPE = fmi2GetTypesPlatform;
-    let _: fmi2GetVersionTYPE = fmi2GetVersion;
-    let _: fmi2SetDebugLoggingTYPE = fmi2SetDebugLogging;
-    let _: fmi2InstantiateTYPE = fmi2Instantiate;
-    let _: fmi2FreeInstanceTYPE = fmi2FreeInstance;
-    let _: fmi2SetupExperimentTYPE = fmi2SetupExperiment;
-    let _: fmi2ComponentFnTYPE = fmi2EnterInitializationMode;
-    let _: fmi2ComponentFnTYPE = fmi2ExitInitializationMode;
-    let _: fmi2ComponentFnTYPE = fmi2Terminate;
-    let _: fmi2ComponentFnTYPE = fmi2Reset;
-    let _: fmi2GetRealTYPE = fmi2GetReal;
-    let _: fmi2GetIntegerTYPE = fmi2GetInteger;
-    let _: fmi2GetIntegerTYPE = fmi2GetBoolean;
-    let _: fmi2GetStringTYPE = fmi2GetString;
-    let _: fmi2SetRealTYPE = fmi2SetReal;
-    let _: fmi2SetIntegerTYPE = fmi2SetInteger;
-    let _: fmi2SetIntegerTYPE = fmi2SetBoolean;
-    let _: fmi2SetStringTYPE = fmi2SetString;
-    let _: fmi2GetFMUstateTYPE = fmi2GetFMUstate;
-    let _: fmi2SetFMUstateTYPE = fmi2SetFMUstate;
-    let _: fmi2GetFMUstateTYPE = fmi2FreeFMUstate;
-    let _: fmi2SerializedFMUstateSizeTYPE = fmi2SerializedFMUstateSize;
-    let _: fmi2SerializeFMUstateTYPE = fmi2SerializeFMUstate;
-    let _: fmi2DeSerializeFMUstateTYPE = fmi2DeSerializeFMUstate;
-    let _: fmi2GetDirectionalDerivativeTYPE = fmi2GetDirectionalDerivative;
-    let _: fmi2SetRealInputDerivativesTYPE = fmi2SetRealInputDerivatives;
-    let _: fmi2GetRealOutputDerivativesTYPE = fmi2GetRealOutputDerivatives;
-    let _: fmi2DoStepTYPE = fmi2DoStep;
-    let _: fmi2ComponentFnTYPE = fmi2CancelStep;
-    let _: fmi2GetStatusTYPE = fmi2GetStatus;
-    let _: fmi2GetRealStatusTYPE = fmi2GetRealStatus;
-    let _: fmi2GetIntegerStatusTYPE = fmi2GetIntegerStatus;
-    let _: fmi2GetBooleanStatusTYPE = fmi2GetBooleanStatus;
-    let _: fmi2GetStringStatusTYPE = fmi2GetStringStatus;
-    34
-};
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -884,7 +491,7 @@ mod tests {
         }
     }
 
-    fn new(kind: crate::variables::FmuKind) -> fmi2Component {
+    fn new(kind: crate::FmuKind) -> fmi2Component {
         let cb = callbacks();
         let guid = CString::new(kind.guid()).unwrap_or_default();
         // SAFETY: valid strings and callbacks.
@@ -893,7 +500,7 @@ mod tests {
 
     #[test]
     fn a_panic_becomes_fatal_and_only_free_remains() {
-        let c = new(crate::variables::FmuKind::Vehicle);
+        let c = new(crate::FmuKind::Vehicle);
         assert!(!c.is_null());
         // SAFETY: `c` is a live instance.
         unsafe {
@@ -909,7 +516,7 @@ mod tests {
         let cb = callbacks();
         // SAFETY: NULLs where the functions must check for them.
         unsafe {
-            let g = CString::new(crate::variables::FmuKind::Vehicle.guid()).unwrap_or_default();
+            let g = CString::new(crate::FmuKind::Vehicle.guid()).unwrap_or_default();
             assert!(fmi2Instantiate(
                 c"t".as_ptr(),
                 fmi2CoSimulation,
@@ -923,13 +530,51 @@ mod tests {
             assert!(fmi2Instantiate(std::ptr::null(), fmi2CoSimulation, g.as_ptr(), std::ptr::null(), &cb, 0, 0).is_null());
             assert!(fmi2Instantiate(c"t".as_ptr(), fmi2CoSimulation, std::ptr::null(), std::ptr::null(), &cb, 0, 0).is_null());
             assert_eq!(fmi2DoStep(std::ptr::null_mut(), 0.0, 1.0, 0), Status::Error as fmi2Status);
-            let c = new(crate::variables::FmuKind::Vehicle);
+            let c = new(crate::FmuKind::Vehicle);
             assert_eq!(fmi2SetReal(c, std::ptr::null(), 1, std::ptr::null()), Status::Error as fmi2Status);
             fmi2FreeInstance(c);
-            let c = new(crate::variables::FmuKind::Vehicle);
+            let c = new(crate::FmuKind::Vehicle);
             assert_eq!(fmi2GetFMUstate(c, std::ptr::null_mut()), Status::Error as fmi2Status);
             fmi2FreeInstance(c);
         }
         assert_eq!(ALL_34, 34);
+    }
+
+    /// Issue 15: states not freed before fmi2FreeInstance leaked (7.5 KB per controller
+    /// state). They belong to the instance now; a pointer that is not one of its states is an
+    /// error and is never dereferenced.
+    #[test]
+    fn fmu_states_belong_to_their_instance() {
+        let c = new(crate::FmuKind::Controller);
+        let other = new(crate::FmuKind::Controller);
+        // SAFETY: live instances; states are only passed back to the functions.
+        unsafe {
+            let live = |c: fmi2Component| instance(c).map(|i| i.live_fmu_states());
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
+            let mut s = [std::ptr::null_mut(); 3];
+            for p in s.iter_mut() {
+                assert_eq!(fmi2GetFMUstate(c, p), 0);
+            }
+            assert_eq!(live(c), Some(3));
+            let mut again = s[0];
+            assert_eq!(fmi2GetFMUstate(c, &mut again), 0, "a state passed back in is reused");
+            assert_eq!((again, live(c)), (s[0], Some(3)));
+            assert_eq!(
+                fmi2SetFMUstate(other, s[1]),
+                Status::Error as fmi2Status,
+                "another instance's state"
+            );
+            let mut x = 0u64;
+            let foreign = &mut x as *mut u64 as fmi2FMUstate;
+            assert_eq!(fmi2SetFMUstate(c, foreign), Status::Error as fmi2Status, "a foreign pointer");
+            assert_eq!(fmi2Reset(c), 0);
+            assert_eq!(fmi2FreeFMUstate(c, &mut s[2]), 0);
+            assert!(s[2].is_null());
+            assert_eq!(live(c), Some(2));
+            assert_eq!(fmi2SetFMUstate(c, s[0]), 0);
+            // the two states left are dropped with the instance (valgrind confirms: test_fmu.py)
+            fmi2FreeInstance(c);
+            fmi2FreeInstance(other);
+        }
     }
 }
