@@ -4,7 +4,9 @@
 
 use crate::model::Model;
 use crate::models::{controller, vehicle};
+use crate::variables::describe::markdown_table;
 use crate::variables::Table;
+use std::fmt::Write as _;
 
 /// Which FMU.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,9 +52,96 @@ impl FmuKind {
     }
 }
 
+/// The variable tables of every FMU, as in docs/fmu.md (between its GENERATED markers).
+pub fn markdown_tables() -> String {
+    let mut s = String::new();
+    for k in FmuKind::ALL {
+        let t = k.table();
+        let _ = writeln!(s, "### Variables of `{}`\n\n{}", t.model_identifier, markdown_table(t));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::variables::describe::{known_unit, model_description, xml_escape};
+    use crate::variables::{Causality, InitialDependencies, Start, Type};
+
+    #[test]
+    fn tables_are_consistent() {
+        for k in FmuKind::ALL {
+            let t = k.table();
+            let mut names: Vec<&str> = t.vars.iter().map(|v| v.name.as_str()).collect();
+            names.sort();
+            let n = names.len();
+            names.dedup();
+            assert_eq!(names.len(), n, "{k:?}: duplicate names");
+            for (i, v) in t.vars.iter().enumerate() {
+                assert_eq!(v.vr as usize, i);
+                assert!(!v.description.is_empty(), "{} has no description", v.name);
+                if v.ty == Type::Real {
+                    let u = v.unit.unwrap_or_else(|| panic!("{} has no unit", v.name));
+                    assert!(known_unit(u), "{}: unit {u} is not defined", v.name);
+                }
+                // start values exactly where FMI 2.0 requires them
+                assert_eq!(v.causality != Causality::Output, v.start != Start::None, "{}", v.name);
+                assert_eq!(
+                    v.causality == Causality::Output,
+                    v.initial_dependencies != InitialDependencies::NotAnOutput,
+                    "{}",
+                    v.name
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn xml_lists_every_variable_and_declares_the_dependencies() {
+        for k in FmuKind::ALL {
+            let t = k.table();
+            let x = model_description(t);
+            assert!(x.contains(&format!("guid=\"{}\"", t.guid)));
+            assert!(x.contains(&format!("modelIdentifier=\"{}\"", t.model_identifier)));
+            assert_eq!(x.matches("<ScalarVariable ").count(), t.vars.len());
+            let outs = t.vars.iter().filter(|v| v.causality == Causality::Output).count();
+            assert_eq!(x.matches("<Unknown ").count(), 2 * outs);
+            // issue 15: without `dependencies` an output depends on every input (a false
+            // algebraic loop between plant and controller); within a step none does
+            let (o0, o1) = (x.find("<Outputs>").unwrap_or(0), x.find("</Outputs>").unwrap_or(0));
+            assert_eq!(x[o0..o1].matches("dependencies=\"\"").count(), outs, "{k:?}");
+            assert!(!x.contains("<Unknown index=\"1\"/>"), "an Unknown without dependencies");
+            for v in &t.vars {
+                if let Some(u) = v.unit {
+                    assert!(x.contains(&format!("<Unit name=\"{}\">", xml_escape(u))), "{u}");
+                }
+            }
+            assert_eq!(x.matches("<ScalarVariable ").count(), x.matches("</ScalarVariable>").count());
+            assert!(!x
+                .replace("&amp;", "")
+                .replace("&lt;", "")
+                .replace("&gt;", "")
+                .replace("&quot;", "")
+                .replace("&apos;", "")
+                .contains('&'));
+        }
+        // the vehicle's state in initialization mode is its initial state x0
+        let t = FmuKind::Vehicle.table();
+        let x = model_description(t);
+        let (xx, x0) = (t.vr("x.X").unwrap_or(0) + 1, t.vr("x0.X").unwrap_or(0) + 1);
+        assert!(x.contains(&format!("<Unknown index=\"{xx}\" dependencies=\"{x0}\"/>")), "{x}");
+    }
+
+    #[test]
+    fn docs_list_every_variable() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/fmu.md");
+        let doc = std::fs::read_to_string(&p).unwrap_or_default();
+        assert!(
+            doc.contains(&markdown_tables()),
+            "{}: the generated variable tables are out of date; regenerate them with `ecam-fmu-pack --markdown` (between the GENERATED markers)",
+            p.display()
+        );
+    }
 
     #[test]
     fn guids_are_distinct_and_identify_the_kind() {

@@ -14,7 +14,8 @@
 //! `binaries/linux64/<id>.so` (the same cdylib for both ids), `resources/<network>/road.toml`
 //! for every network, and `documentation/index.html`.
 
-use ecam_fmu::variables::describe::{documentation_html, markdown_tables, model_description};
+use ecam_fmu::kind::markdown_tables;
+use ecam_fmu::variables::describe::{documentation_html, model_description};
 use ecam_fmu::FmuKind;
 use std::io::Write;
 use std::path::{Path, PathBuf};
