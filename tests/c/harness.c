@@ -4,6 +4,7 @@
  *
  *   harness robust <controller GUID> <vehicle GUID> <resources URI>
  *   harness bench  <controller GUID> <vehicle GUID> <resources URI> <repetitions>
+ *   harness states <controller GUID> <vehicle GUID> <resources URI>
  *
  * Built by tests/python/test_fmu.py with `cc -Wall -Wextra -Werror`, linked against the FMU's
  * shared library, with vr.h (value references by name, generated from modelDescription.xml).
@@ -12,6 +13,8 @@
  * vr.h names the value references VC_<name> (controller) and VV_<name> (vehicle), dots as _.
  * bench: Case I closed loop (controller + ego vehicle + obstacle vehicle); prints the time of
  * one controller step through the FMU (set inputs, doStep, get outputs).
+ * states: FMU states taken from a stepped controller and vehicle and never freed by
+ * fmi2FreeFMUstate: fmi2FreeInstance must free them (run under valgrind by test_fmu.py).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
@@ -450,9 +453,34 @@ static void bench(int reps) {
     free(t);
 }
 
+/* FMU states left to fmi2FreeInstance (issue 15: they leaked, 7.5 KB per controller state) */
+static void states(void) {
+    int k;
+    for (k = 0; k < 2; k++) {
+        fmi2Component c = k == 0 ? new_controller() : new_vehicle();
+        fmi2FMUstate s[3] = {NULL, NULL, NULL};
+        char buf[65536];
+        size_t n = 0;
+        int i;
+        CHECK_TRUE("instantiate", c != NULL);
+        if (c == NULL) return;
+        if (k == 0) setup_case_i(c);
+        CHECK("init", init(c), fmi2OK);
+        CHECK("step", F.doStep(c, 0.0, 0.05, fmi2True), fmi2OK);
+        for (i = 0; i < 2; i++) CHECK("get state", F.getFMUstate(c, &s[i]), fmi2OK);
+        CHECK("size", F.serializedFMUstateSize(c, s[0], &n), fmi2OK);
+        CHECK_TRUE("fits", n <= sizeof buf);
+        if (n > sizeof buf) return;
+        CHECK("serialize", F.serializeFMUstate(c, s[0], buf, n), fmi2OK);
+        CHECK("deserialize", F.deSerializeFMUstate(c, buf, n, &s[2]), fmi2OK);
+        CHECK("set", F.setFMUstate(c, s[2]), fmi2OK);
+        F.freeInstance(c); /* the three states go with it */
+    }
+}
+
 int main(int argc, char** argv) {
     if (argc < 5) {
-        fprintf(stderr, "usage: harness robust|bench <controller GUID> <vehicle GUID> <resources URI> [reps]\n");
+        fprintf(stderr, "usage: harness robust|bench|states <controller GUID> <vehicle GUID> <resources URI> [reps]\n");
         return 2;
     }
     CG = argv[2];
@@ -462,6 +490,9 @@ int main(int argc, char** argv) {
     if (strcmp(argv[1], "robust") == 0) {
         robust();
         printf("%s %d checks, %d failed, %d messages logged\n", n_fail ? "FAILED" : "ok", n_checks, n_fail, n_log);
+    } else if (strcmp(argv[1], "states") == 0) {
+        states();
+        printf("%s %d checks, %d failed\n", n_fail ? "FAILED" : "ok", n_checks, n_fail);
     } else {
         bench(argc > 5 ? atoi(argv[5]) : 20);
     }

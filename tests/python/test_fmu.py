@@ -1,12 +1,15 @@
 """ecam's FMI 2.0 Co-Simulation FMUs (dist/ecam_controller.fmu, dist/ecam_vehicle.fmu):
-validation by fmpy, the controller alone with recorded inputs, closed loops of controller +
-vehicle FMUs in fmpy (step by step) and in libcosim (from an OSP system structure file), all
-against the native run of Case I; a C harness through the FMI 2.0 function types; robustness,
-memory, independence of instances and FMU-state round trips.
+validation by fmpy, the declared dependencies, the portable binary (glibc 2.17, stripped, no
+build paths), the controller alone with recorded inputs, closed loops of controller + vehicle
+FMUs in fmpy (step by step) and in libcosim (from an OSP system structure file), all against
+the native run of Case I; the cooperative controller (n_egos = 2) against the native run of
+Case IV; a C harness through the FMI 2.0 function types; robustness, memory (FMU states freed
+with their instance, under valgrind), independence of instances and FMU-state round trips.
 
 The FMUs are (re)built by ``cargo xtask fmu`` once per session (a no-op when up to date); the
 native reference is ``Case::run()`` of networks/highway-3lane/case-i.toml, written as JSON by
-``ecam-fmu-pack --native-run`` (built by the same cargo invocation as the FMUs)."""
+``ecam-fmu-pack --native-run`` (built by the same cargo invocation as the FMUs), and of Case IV
+``run_cooperative`` by ``ecam-fmu-pack --native-coop-run``."""
 
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import json
 import math
 import os
 import shutil
+import struct
 import subprocess
 import tomllib
 import zipfile
@@ -33,7 +37,11 @@ DIST = REPO_ROOT / "dist"
 CTRL_FMU = DIST / "ecam_controller.fmu"
 VEH_FMU = DIST / "ecam_vehicle.fmu"
 CASE_I = NETWORKS_DIR / "highway-3lane" / "case-i.toml"
-PACK = Path(os.environ.get("CARGO_TARGET_DIR", REPO_ROOT / "target")) / "release" / "ecam-fmu-pack"
+CASE_IV = NETWORKS_DIR / "highway-2lane" / "case-iv.toml"
+# cargo xtask fmu builds for x86_64 Linux with glibc 2.17 (cargo zigbuild)
+BUILD = Path(os.environ.get("CARGO_TARGET_DIR", REPO_ROOT / "target")) / "x86_64-unknown-linux-gnu" / "release"
+PACK = BUILD / "ecam-fmu-pack"
+LIB = BUILD / "libecam_fmu.so"
 TOL = 1e-6  # m (and rad, m/s): trajectories of the FMUs vs the native run
 
 
@@ -161,6 +169,90 @@ def test_model_descriptions(fmus):
             assert f"obs{o}.{f}" in names
     for n in ["u.r", "u.a", "u.F_xT", "u.delta", "pred.X", "energy", "status", "solve_time", "predicted_collision"]:
         assert n in names
+
+
+def test_dependencies_are_declared(fmus):
+    """Issue 15: without a `dependencies` attribute every output depends on every input (FMI
+    2.0), and an importer with an algebraic-loop check finds a loop between the vehicle and
+    the controller. Within a step no output depends on an input; in initialization mode the
+    vehicle's state is its x0 parameters."""
+    for f in fmus:
+        d = md(f)
+        assert len(d.outputs) > 0
+        for u in d.outputs:
+            assert u.dependencies == [], f"{f.stem}: {u.variable.name} depends on {u.dependencies}"
+    v = md(VEH_FMU)
+    init = {u.variable.name: [x.name for x in u.dependencies] for u in v.initialUnknowns}
+    assert init["x.X"] == ["x0.X"] and init["x.r"] == ["x0.r"]
+    c = md(CTRL_FMU)
+    inputs = {x.name for x in c.modelVariables if x.causality == "input"}
+    for u in c.initialUnknowns:  # with compensate_lag the first control comes from the inputs
+        assert inputs <= {x.name for x in u.dependencies}, u.variable.name
+
+
+def elf_sections(data):
+    """(name, type, offset, size, link) of every section of a 64-bit little-endian ELF."""
+    assert data[:4] == b"\x7fELF" and data[4] == 2 and data[5] == 1, "a 64-bit little-endian ELF"
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum, shstrndx = struct.unpack_from("<HHH", data, 0x3A)
+    raw = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
+    names = raw[shstrndx]
+
+    def name(off):
+        start = names[4] + off
+        return data[start:data.index(b"\0", start)].decode()
+
+    return [(name(r[0]), r[1], r[4], r[5], r[6]) for r in raw]
+
+
+def glibc_versions(path):
+    """The GLIBC_x.y versions the binary needs, from its .gnu.version_r section (SHT_GNU_verneed)."""
+    data = path.read_bytes()
+    secs = elf_sections(data)
+    need = [s for s in secs if s[1] == 0x6FFFFFFE]
+    assert need, "no version-needs section"
+    _, _, off, _, link = need[0]
+    strtab = secs[link][2]
+
+    def string(o):
+        return data[strtab + o:data.index(b"\0", strtab + o)].decode()
+
+    out, vn = set(), off
+    while True:
+        _, cnt, _, aux, nxt = struct.unpack_from("<HHIII", data, vn)
+        a = vn + aux
+        for _ in range(cnt):
+            _, _, _, name, anext = struct.unpack_from("<IHHII", data, a)
+            if string(name).startswith("GLIBC_"):
+                out.add(tuple(int(x) for x in string(name)[6:].split(".")))
+            a += anext
+        if nxt == 0:
+            return out
+        vn += nxt
+
+
+def test_binary_needs_no_glibc_newer_than_2_17(fmus):
+    """Issue 15: the binaries needed GLIBC 2.35 and would not load on Ubuntu 20.04, Debian 11
+    or RHEL 8/9."""
+    for f in fmus:
+        with zipfile.ZipFile(f) as z:
+            so = z.read(f"binaries/linux64/{f.stem}.so")
+        assert so == LIB.read_bytes(), "the FMUs ship the portable build"
+    versions = glibc_versions(LIB)
+    assert versions, "links against glibc"
+    newest = max(versions)
+    print(f"{LIB.name}: {LIB.stat().st_size} bytes, newest symbol version GLIBC_{'.'.join(map(str, newest))}")
+    assert newest <= (2, 17), f"needs GLIBC_{'.'.join(map(str, newest))}"
+
+
+def test_binary_is_stripped_without_build_paths(fmus):
+    """Issue 15: the .so was 13 MB, unstripped, with build paths embedded."""
+    data = LIB.read_bytes()
+    names = {s[0] for s in elf_sections(data)}
+    assert ".symtab" not in names and not any(n.startswith(".debug") for n in names), sorted(names)
+    for p in {str(REPO_ROOT), str(Path.home() / ".cargo"), os.environ.get("CARGO_HOME", "/nonexistent-cargo-home")}:
+        assert p.encode() not in data, f"the binary embeds {p}"
+    assert LIB.stat().st_size < 4_000_000, LIB.stat().st_size
 
 
 # ---------------------------------------------------------------------------------------
@@ -415,6 +507,25 @@ def test_c_harness_benchmark(harness):
     assert "fmu_step_mean_us=" in r.stdout
 
 
+def test_fmu_states_are_freed_with_the_instance(harness):
+    """Issue 15: FMU states not freed before fmi2FreeInstance leaked (7.5 KB per controller
+    state). valgrind reports no definitely lost block when the harness leaves its states to
+    fmi2FreeInstance."""
+    exe, cg, vg, res = harness
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("no valgrind on PATH")
+    r = subprocess.run(
+        [valgrind, "--leak-check=full", "--errors-for-leak-kinds=definite", "--error-exitcode=3",
+         str(exe), "states", cg, vg, res],
+        capture_output=True, text=True, timeout=300,
+    )
+    print(r.stdout, r.stderr[-3000:])
+    assert r.stdout.startswith("ok "), r.stdout
+    assert "definitely lost: 0 bytes" in r.stderr or "no leaks are possible" in r.stderr, r.stderr[-3000:]
+    assert r.returncode == 0, r.stderr[-3000:]
+
+
 # ---------------------------------------------------------------------------------------
 # robustness through fmpy, memory, instances, FMU state
 
@@ -562,3 +673,50 @@ def test_bad_calls_through_fmpy_raise_not_crash(unzipped, fmus):
                       modelIdentifier="ecam_vehicle", instanceName="wrong")
     with pytest.raises(Exception):
         wrong.instantiate()
+
+
+# ---------------------------------------------------------------------------------------
+# the cooperative controller (n_egos = 2) against the native run of Case IV
+
+
+@pytest.fixture(scope="session")
+def native_coop(fmus, tmp_path_factory):
+    """run_cooperative() of Case IV (CoopRunResult as JSON)."""
+    out = tmp_path_factory.mktemp("native") / "case-iv.json"
+    subprocess.run([str(PACK), "--native-coop-run", str(CASE_IV), str(out)], check=True)
+    r = json.loads(out.read_text())
+    assert len(r["samples"]) >= 5 and len(r["samples"][0]["egos"]) == 2
+    return r
+
+
+def test_cooperative_controller_matches_native_case_iv(unzipped, fmus, native_coop):
+    """One controller FMU with n_egos = 2 plans both egos of Case IV jointly: given the
+    native run's states of the two egos and the obstacle at every step, its controls u.* and
+    u1.* are the native cooperative controller's (to 1e-9)."""
+    with open(CASE_IV, "rb") as f:
+        case = tomllib.load(f)
+    c, cv = slave(unzipped, fmus, "ecam_controller", "coop")
+    c.setupExperiment(startTime=0.0)
+    c.setString([cv["road_file"]], ["highway-2lane/road.toml"])
+    c.setInteger([cv["n_egos"], cv["N"]], [2, case["mpc"]["horizon"]])
+    c.setReal([cv["T"], cv["Q"]], [case["mpc"]["dt"], case["protection_q"]])
+    c.setBoolean([cv["protection"], cv["obs0.active"]], [case["protection"] == "on", True])
+    ob = case["obstacle"][0]  # the obstacle that stays one; obstacle 1 is ego 1
+    c.setReal([cv["obs0.r_in"], cv["obs0.a_in"]], list(ob["inputs"]))
+    c.enterInitializationMode()
+    c.exitInitializationMode()
+    dt = native_coop["dt"]
+    worst = 0.0
+    for k, s in enumerate(native_coop["samples"]):
+        for e, prefix in enumerate(["ego", "ego1"]):
+            c.setReal([cv[f"{prefix}.{n}"] for n in EGO[:4]], s["egos"][e][:4])
+        c.setReal([cv[f"obs0.{n}"] for n in EGO[:4]], s["obstacles"][0])
+        c.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
+        got = c.getReal([cv["u.r"], cv["u.a"], cv["u1.r"], cv["u1.a"]])
+        want = s["u"][0] + s["u"][1]
+        d = max(abs(a - b) for a, b in zip(got, want))
+        worst = max(worst, d)
+        assert d <= 1e-9, f"step {k} (t = {s['t']}): FMU {got} vs native {want}"
+    c.terminate()
+    c.freeInstance()
+    print(f"cooperative FMU vs native Case IV: {len(native_coop['samples'])} steps, max control difference {worst:.3e}")
