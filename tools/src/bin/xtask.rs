@@ -44,10 +44,14 @@ fn fmu() -> bool {
     let (lib, networks, dist) = (out.join("libecam_fmu.so"), root.join("networks"), root.join("dist"));
     let venv_bin = root.join(".venv").join("bin");
     if !venv_bin.join("cargo-zigbuild").is_file() {
-        eprintln!("error: {} is missing: run `bash tools/setup-python.sh` (it installs cargo-zigbuild and zig from tools/requirements.txt)", venv_bin.join("cargo-zigbuild").display());
+        eprintln!(
+            "error: {} is missing: run `bash tools/setup-python.sh` (it installs cargo-zigbuild and zig from tools/requirements.txt)",
+            venv_bin.join("cargo-zigbuild").display()
+        );
         return false;
     }
-    let path = std::env::join_paths(std::iter::once(venv_bin.clone()).chain(std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default())));
+    let path =
+        std::env::join_paths(std::iter::once(venv_bin.clone()).chain(std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default())));
     let cargo_home = std::env::var_os("CARGO_HOME")
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))
@@ -61,7 +65,17 @@ fn fmu() -> bool {
         format!("--remap-path-prefix={}=/cargo", cargo_home.display()),
     ];
     let zig_target = format!("{FMU_TRIPLE}.{FMU_GLIBC}");
-    let args = ["zigbuild", "--release", "--target", &zig_target, "-p", "ecam-fmu", "--lib", "--bin", "ecam-fmu-pack"];
+    let args = [
+        "zigbuild",
+        "--release",
+        "--target",
+        &zig_target,
+        "-p",
+        "ecam-fmu",
+        "--lib",
+        "--bin",
+        "ecam-fmu-pack",
+    ];
     eprintln!("$ cargo {}", args.join(" "));
     let built = Command::new("cargo")
         .args(args)
@@ -74,7 +88,11 @@ fn fmu() -> bool {
             false
         });
     let s = |p: &Path| p.display().to_string();
-    built && run(&s(&out.join("ecam-fmu-pack")), &["--lib", &s(&lib), "--networks", &s(&networks), "--out", &s(&dist)])
+    built
+        && run(
+            &s(&out.join("ecam-fmu-pack")),
+            &["--lib", &s(&lib), "--networks", &s(&networks), "--out", &s(&dist)],
+        )
 }
 
 fn main() -> ExitCode {
