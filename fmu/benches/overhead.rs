@@ -49,13 +49,7 @@ fn vr(name: &str) -> u32 {
 
 /// Through the FMU: total time of set inputs + doStep + get outputs.
 fn fmu(c: &Case, steps: usize, resources: &str) -> (f64, usize) {
-    let cb = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let cb = fmi2CallbackFunctions::default();
     let name = CString::new("bench").expect("name");
     let guid = CString::new(FmuKind::Controller.guid()).expect("guid");
     let res = CString::new(resources).expect("uri");

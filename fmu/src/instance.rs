@@ -100,11 +100,14 @@ impl std::fmt::Debug for Instance {
     }
 }
 
-/// Send a message to the logger: errors and warnings always, information only with debug
-/// logging on for `logAll`.
+/// Whether information messages are sent: debug logging on for all categories or `logAll`.
+fn verbose(debug: &Option<Vec<String>>) -> bool {
+    debug.as_ref().is_some_and(|c| c.is_empty() || c.iter().any(|c| c == LOG_ALL))
+}
+
+/// Send a message to the logger: errors and warnings always, information only when verbose.
 fn emit(log: &LogFn, debug: &Option<Vec<String>>, status: Status, msg: &str) {
-    let info_on = debug.as_ref().is_some_and(|c| c.is_empty() || c.iter().any(|c| c == LOG_ALL));
-    if status >= Status::Warning && status != Status::Pending || info_on {
+    if status >= Status::Warning && status != Status::Pending || verbose(debug) {
         log(status, status.category(), msg);
     }
 }
@@ -255,6 +258,7 @@ impl Instance {
         let env = Env {
             resources: self.resources.as_deref(),
             log: &emit,
+            verbose: verbose(debug),
         };
         f(self.model.as_mut(), &mut self.values, &env)
     }
@@ -367,7 +371,9 @@ impl Instance {
             Ok(summary) => {
                 self.time = t + h;
                 self.last_h = h;
-                self.log(Status::Ok, &format!("{f}(t = {t}, h = {h}): {summary}"));
+                if let Some(summary) = summary {
+                    self.log(Status::Ok, &format!("{f}(t = {t}, h = {h}): {summary}"));
+                }
                 Status::Ok
             }
             Err(e) => {

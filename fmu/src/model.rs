@@ -41,6 +41,9 @@ pub struct Env<'a> {
     /// The importer's logger (a warning is always delivered, information only with debug
     /// logging on).
     pub log: &'a dyn Fn(Status, &str),
+    /// Whether information messages reach the logger (a model builds its step summary only
+    /// then).
+    pub verbose: bool,
 }
 
 impl std::fmt::Debug for Env<'_> {
@@ -98,8 +101,8 @@ pub trait Model: Send + std::fmt::Debug {
     /// In initialization mode: make the outputs consistent with the parameters and inputs.
     fn initialize(&mut self, v: &mut Values, env: &Env) -> Result<(), ModelError>;
     /// One communication step of length `h` from the inputs in `v`; writes the outputs.
-    /// Returns a one-line summary for the `logAll` category.
-    fn do_step(&mut self, v: &mut Values, h: f64, env: &Env) -> Result<String, ModelError>;
+    /// Returns a one-line summary for the `logAll` category when `env.verbose`.
+    fn do_step(&mut self, v: &mut Values, h: f64, env: &Env) -> Result<Option<String>, ModelError>;
     /// The model's memory between steps (what `fmi2GetFMUstate` must keep besides the values).
     fn save(&self) -> Result<Vec<u8>, ModelError>;
     /// Restore a memory saved by [`Model::save`] of a model built from the parameters `v`

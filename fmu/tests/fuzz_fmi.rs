@@ -247,13 +247,7 @@ fn random_fmi_call_sequences_and_corrupted_states_run_clean() {
     let budget = std::env::var("ECAM_FUZZ_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(3.0);
     let networks = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks");
     let res = CString::new(format!("file://{}", networks.display())).unwrap_or_default();
-    let cb = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let cb = fmi2CallbackFunctions::default();
     let mut f = Fuzz {
         rng: Rng::new(20261217),
         calls: 0,

@@ -56,6 +56,19 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
+impl Default for fmi2CallbackFunctions {
+    /// No callbacks (no logger): what a test or a benchmark passes.
+    fn default() -> Self {
+        fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        }
+    }
+}
+
 const TYPES_PLATFORM: &CStr = c"default";
 const VERSION: &CStr = c"2.0";
 
@@ -482,13 +495,7 @@ mod tests {
     use super::*;
 
     fn callbacks() -> fmi2CallbackFunctions {
-        fmi2CallbackFunctions {
-            logger: None,
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: std::ptr::null_mut(),
-        }
+        fmi2CallbackFunctions::default()
     }
 
     fn new(kind: crate::FmuKind) -> fmi2Component {

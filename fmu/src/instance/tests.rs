@@ -423,6 +423,7 @@ fn bicycle_loop_matches_native() {
     let env = Env {
         resources: None,
         log: &|_, _| {},
+        verbose: false,
     };
     let (config, road) = crate::models::controller::config_from(&c.values, &env).expect("config");
     let model = config.plant.model();

@@ -169,7 +169,7 @@ impl Model for VehicleFmu {
         Ok(())
     }
 
-    fn do_step(&mut self, v: &mut Values, h: f64, _env: &Env) -> Result<String, ModelError> {
+    fn do_step(&mut self, v: &mut Values, h: f64, env: &Env) -> Result<Option<String>, ModelError> {
         let l = layout();
         let Some((m, n, z)) = self.built.as_mut() else {
             return Err(ModelError::Unsupported("the vehicle is not built".into()));
@@ -189,7 +189,7 @@ impl Model for VehicleFmu {
         }
         *z = next;
         Self::write_outputs(z, v);
-        Ok(format!("RK4 over {h} s in {n} sub-steps: state {z:?}"))
+        Ok(env.verbose.then(|| format!("RK4 over {h} s in {n} sub-steps: state {z:?}")))
     }
 
     fn save(&self) -> Result<Vec<u8>, ModelError> {

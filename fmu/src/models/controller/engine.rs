@@ -52,34 +52,30 @@ impl Engine {
         }
     }
     pub fn step(&mut self, x0: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Plan, MpcError> {
+        // the fields both controllers' outputs share
+        macro_rules! plan {
+            ($o:ident, $u:expr, $next:expr) => {
+                Plan {
+                    u: $u,
+                    next: $next,
+                    energy: $o.energy,
+                    energy_next: $o.energy_next,
+                    cost: $o.cost,
+                    status: $o.status,
+                    iterations: $o.iterations,
+                    solve_time: $o.solve_time,
+                    predicted_collision: $o.predicted_collision,
+                }
+            };
+        }
         Ok(match self {
             Engine::Single(c) => {
                 let o = c.step(&x0[0], obstacles)?;
-                Plan {
-                    u: vec![o.u],
-                    next: vec![o.next_state],
-                    energy: o.energy,
-                    energy_next: o.energy_next,
-                    cost: o.cost,
-                    status: o.status,
-                    iterations: o.iterations,
-                    solve_time: o.solve_time,
-                    predicted_collision: o.predicted_collision,
-                }
+                plan!(o, vec![o.u], vec![o.next_state])
             }
             Engine::Coop(c) => {
                 let o = c.step(x0, obstacles)?;
-                Plan {
-                    u: o.u,
-                    next: o.next_states,
-                    energy: o.energy,
-                    energy_next: o.energy_next,
-                    cost: o.cost,
-                    status: o.status,
-                    iterations: o.iterations,
-                    solve_time: o.solve_time,
-                    predicted_collision: o.predicted_collision,
-                }
+                plan!(o, o.u, o.next_states)
             }
         })
     }

@@ -96,8 +96,8 @@ impl ControllerModel {
             .collect()
     }
 
-    /// One MPC step from `x0`; writes the outputs and returns a summary.
-    fn solve(b: &mut Built, v: &mut Values, x0: &[Vec<f64>], obs: &[Obstacle]) -> Result<String, ModelError> {
+    /// One MPC step from `x0`; writes the outputs and returns a summary when `verbose`.
+    fn solve(b: &mut Built, v: &mut Values, x0: &[Vec<f64>], obs: &[Obstacle], verbose: bool) -> Result<Option<String>, ModelError> {
         let l = layout();
         let p = b.engine.step(x0, obs)?;
         let off = if b.engine.model().kind() == ModelKind::Bicycle { 2 } else { 0 };
@@ -123,14 +123,16 @@ impl ControllerModel {
         v.ints[l.iterations] = p.iterations as i32;
         v.reals[l.solve_time] = p.solve_time;
         v.bools[l.predicted_collision] = p.predicted_collision;
-        Ok(format!(
-            "MPC step: status {:?}, {} iterations, energy {:.6e}, u = {:?}, {:.3} ms",
-            p.status,
-            p.iterations,
-            p.energy,
-            p.u,
-            1e3 * p.solve_time
-        ))
+        Ok(verbose.then(|| {
+            format!(
+                "MPC step: status {:?}, {} iterations, energy {:.6e}, u = {:?}, {:.3} ms",
+                p.status,
+                p.iterations,
+                p.energy,
+                p.u,
+                1e3 * p.solve_time
+            )
+        }))
     }
 }
 
@@ -189,12 +191,12 @@ impl Model for ControllerModel {
             None => b.engine = Engine::new(&b.config, b.road.clone())?,
         }
         let (x0, obs) = Self::inputs(b, v);
-        Self::solve(b, v, &x0, &obs)?;
+        Self::solve(b, v, &x0, &obs, false)?;
         self.init_current = true;
         Ok(())
     }
 
-    fn do_step(&mut self, v: &mut Values, h: f64, env: &Env) -> Result<String, ModelError> {
+    fn do_step(&mut self, v: &mut Values, h: f64, env: &Env) -> Result<Option<String>, ModelError> {
         let warned = self.warned_dt;
         let b = self.built()?;
         let dt = b.config.settings.dt;
@@ -217,7 +219,7 @@ impl Model for ControllerModel {
                 o.advance(h, n);
             }
         }
-        let summary = Self::solve(b, v, &x0, &obs)?;
+        let summary = Self::solve(b, v, &x0, &obs, env.verbose)?;
         self.warned_dt |= warn;
         Ok(summary)
     }
