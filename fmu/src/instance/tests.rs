@@ -487,3 +487,21 @@ fn two_egos_plan_jointly() {
     assert!(i.get_fmu_state(None).is_err());
     assert!(messages(&log).iter().any(|(_, m)| m.contains("n_egos > 1")), "{:?}", messages(&log));
 }
+
+/// Issue 15: `road_file` had no size cap (`/dev/zero` was read until out of memory).
+#[test]
+fn road_file_is_capped() {
+    let k = FmuKind::Controller;
+    for file in ["/dev/zero", "/"] {
+        let (mut i, log) = inst(k);
+        assert_eq!(i.set_string(&[vr(k, "road_file")], &[Some(file.into())]), Status::Ok);
+        assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+        assert_eq!(i.enter_initialization_mode(), Status::Ok);
+        assert_eq!(i.exit_initialization_mode(), Status::Error, "{file}");
+        assert!(
+            messages(&log).iter().any(|(_, m)| m.contains("not a regular file")),
+            "{:?}",
+            messages(&log)
+        );
+    }
+}
