@@ -706,17 +706,28 @@ def test_cooperative_controller_matches_native_case_iv(unzipped, fmus, native_co
     c.enterInitializationMode()
     c.exitInitializationMode()
     dt = native_coop["dt"]
-    worst = 0.0
-    for k, s in enumerate(native_coop["samples"]):
+    samples = native_coop["samples"]
+    outs = [cv["u.r"], cv["u.a"], cv["u1.r"], cv["u1.a"]]
+
+    def step(inst, k):
+        s = samples[k]
         for e, prefix in enumerate(["ego", "ego1"]):
-            c.setReal([cv[f"{prefix}.{n}"] for n in EGO[:4]], s["egos"][e][:4])
-        c.setReal([cv[f"obs0.{n}"] for n in EGO[:4]], s["obstacles"][0])
-        c.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
-        got = c.getReal([cv["u.r"], cv["u.a"], cv["u1.r"], cv["u1.a"]])
+            inst.setReal([cv[f"{prefix}.{n}"] for n in EGO[:4]], s["egos"][e][:4])
+        inst.setReal([cv[f"obs0.{n}"] for n in EGO[:4]], s["obstacles"][0])
+        inst.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
+        return inst.getReal(outs)
+
+    worst, got, half = 0.0, [], len(samples) // 2
+    for k, s in enumerate(samples):
+        if k == half:  # the cooperative controller's memory is part of the FMU state
+            blob = c.serializeFMUstate(c.getFMUstate())
+        got.append(step(c, k))
         want = s["u"][0] + s["u"][1]
-        d = max(abs(a - b) for a, b in zip(got, want))
+        d = max(abs(a - b) for a, b in zip(got[-1], want))
         worst = max(worst, d)
-        assert d <= 1e-9, f"step {k} (t = {s['t']}): FMU {got} vs native {want}"
+        assert d <= 1e-9, f"step {k} (t = {s['t']}): FMU {got[-1]} vs native {want}"
+    c.setFMUstate(c.deSerializeFMUstate(blob))
+    assert [step(c, k) for k in range(half, len(samples))] == got[half:], "the restored state replays the run"
     c.terminate()
     c.freeInstance()
-    print(f"cooperative FMU vs native Case IV: {len(native_coop['samples'])} steps, max control difference {worst:.3e}")
+    print(f"cooperative FMU vs native Case IV: {len(samples)} steps, max control difference {worst:.3e}")

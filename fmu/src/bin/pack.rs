@@ -90,7 +90,7 @@ fn native_run(case: &str, out: &str, cooperative: bool) -> Result<(), PackError>
     let cases = ecam_core::scenario::load(Path::new(case)).map_err(|e| bad(&e))?;
     let c = cases.first().ok_or_else(|| bad(&"no case in the file"))?;
     let text = if cooperative {
-        serde_json::to_string(&ecam_core::mpc::coop::run_cooperative(c).map_err(|e| bad(&e))?)
+        serde_json::to_string(&c.run_cooperative().map_err(|e| bad(&e))?)
     } else {
         serde_json::to_string(&c.run().map_err(|e| bad(&e))?)
     }

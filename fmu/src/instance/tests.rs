@@ -454,12 +454,12 @@ fn bicycle_loop_matches_native() {
     }
 }
 
-/// n_egos = 2 plans both egos jointly (u1.* is ego 1's control); its FMU state is refused
-/// with a clear message until ecam-core's cooperative controller can save its memory.
+/// n_egos = 2 plans both egos jointly (u1.* is ego 1's control), and its FMU state (the
+/// cooperative controller's memory) reproduces the steps after it.
 #[test]
-fn two_egos_plan_jointly() {
+fn two_egos_plan_jointly_and_restore() {
     let k = FmuKind::Controller;
-    let (mut i, log) = inst(k);
+    let (mut i, _) = inst(k);
     assert_eq!(i.set_integer(&[vr(k, "n_egos")], &[2]), Status::Ok);
     for (n, x) in [
         ("ego.X", 4.0),
@@ -477,15 +477,30 @@ fn two_egos_plan_jointly() {
     assert_eq!(i.set_boolean(&[vr(k, "obs0.active")], &[true]), Status::Ok);
     init(&mut i);
     assert_eq!(i.do_step(0.0, 0.05, true), Status::Ok);
-    let mut u = [0.0; 4];
-    assert_eq!(
-        i.get_real(&[vr(k, "u.r"), vr(k, "u.a"), vr(k, "u1.r"), vr(k, "u2.r")], &mut u),
-        Status::Ok
-    );
+    let outs: Vec<u32> = ["u.r", "u.a", "u1.r", "u1.a", "u2.r", "energy"].iter().map(|n| vr(k, n)).collect();
+    let mut u = [0.0; 6];
+    assert_eq!(i.get_real(&outs, &mut u), Status::Ok);
     assert!(u[0] != 0.0 || u[1] != 0.0, "ego 0 is controlled: {u:?}");
-    assert_eq!(u[3], 0.0, "ego 2 is not there");
-    assert!(i.get_fmu_state(None).is_err());
-    assert!(messages(&log).iter().any(|(_, m)| m.contains("n_egos > 1")), "{:?}", messages(&log));
+    assert!(u[2] != 0.0 || u[3] != 0.0, "ego 1 is controlled: {u:?}");
+    assert_eq!(u[4], 0.0, "ego 2 is not there");
+    let state = i.get_fmu_state(None).expect("the cooperative controller's state");
+    let bytes = i.serialize_fmu_state("test", state).expect("bytes");
+    let run = |i: &mut Instance| -> Vec<[f64; 6]> {
+        (1..4)
+            .map(|s| {
+                assert_eq!(i.do_step(0.05 * s as f64, 0.05, true), Status::Ok);
+                let mut u = [0.0; 6];
+                assert_eq!(i.get_real(&outs, &mut u), Status::Ok);
+                u
+            })
+            .collect()
+    };
+    let first = run(&mut i);
+    assert_eq!(i.set_fmu_state(state), Status::Ok);
+    assert_eq!(run(&mut i), first, "set");
+    let restored = i.deserialize_fmu_state(&bytes, None).expect("deserialize");
+    assert_eq!(i.set_fmu_state(restored), Status::Ok);
+    assert_eq!(run(&mut i), first, "deserialised");
 }
 
 /// Issue 15: `road_file` had no size cap (`/dev/zero` was read until out of memory).

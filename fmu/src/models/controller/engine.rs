@@ -1,103 +1,26 @@
-//! What the controller FMU runs: ecam-core's single-ego `Controller` (n_egos = 1) or its
-//! cooperative `CoopController` (n_egos > 1), the road from the parameters, and the byte
+//! What the controller FMU runs: ecam-core's one engine for K egos (`CoopController`; with
+//! n_egos = 1 it is the single-ego `Controller`), the road from the parameters, and the byte
 //! format of the controller's memory.
 
 use super::layout::{ControllerConfig, Layout};
 use crate::codec::{FormatError, Reader, Writer};
 use crate::model::{resource_path, Env, ModelError, Values};
-use ecam_core::model::{AnyModel, NU};
-use ecam_core::mpc::coop::CoopController;
-use ecam_core::mpc::{Controller, ControllerMemory, MpcError, SolveStatus};
-use ecam_core::scene::{Boundary, Obstacle, Road, Side};
+use ecam_core::mpc::{ControllerMemory, CoopController, MpcError};
+use ecam_core::scene::{Boundary, Road, Side};
 use std::io::Read;
 
 /// Largest road file the FMU reads (bytes): a device that never ends, or a huge file, is an
 /// error and not an allocation.
 pub const ROAD_FILE_MAX_BYTES: u64 = 4 << 20;
 
-/// The engine behind the controller FMU.
-#[derive(Debug, Clone)]
-pub enum Engine {
-    Single(Controller),
-    Coop(CoopController),
-}
-
-/// One control step's result, for any number of egos.
-#[derive(Debug, Clone)]
-pub struct Plan {
-    pub u: Vec<[f64; NU]>,
-    pub next: Vec<Vec<f64>>,
-    pub energy: f64,
-    pub energy_next: f64,
-    pub cost: f64,
-    pub status: SolveStatus,
-    pub iterations: usize,
-    pub solve_time: f64,
-    pub predicted_collision: bool,
-}
-
-impl Engine {
-    pub fn new(config: &ControllerConfig, road: Road) -> Result<Engine, MpcError> {
-        let (model, settings, body) = (config.plant.model(), config.mpc_settings(), config.body.clone());
-        Ok(if config.n_egos == 1 {
-            Engine::Single(Controller::new(model, settings, body, road)?)
-        } else {
-            Engine::Coop(CoopController::new(model, settings, body, road, config.n_egos)?)
-        })
-    }
-    pub fn model(&self) -> &AnyModel {
-        match self {
-            Engine::Single(c) => c.model(),
-            Engine::Coop(c) => c.model(),
-        }
-    }
-    pub fn step(&mut self, x0: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Plan, MpcError> {
-        // the fields both controllers' outputs share
-        macro_rules! plan {
-            ($o:ident, $u:expr, $next:expr) => {
-                Plan {
-                    u: $u,
-                    next: $next,
-                    energy: $o.energy,
-                    energy_next: $o.energy_next,
-                    cost: $o.cost,
-                    status: $o.status,
-                    iterations: $o.iterations,
-                    solve_time: $o.solve_time,
-                    predicted_collision: $o.predicted_collision,
-                }
-            };
-        }
-        Ok(match self {
-            Engine::Single(c) => {
-                let o = c.step(&x0[0], obstacles)?;
-                plan!(o, vec![o.u], vec![o.next_state])
-            }
-            Engine::Coop(c) => {
-                let o = c.step(x0, obstacles)?;
-                plan!(o, o.u, o.next_states)
-            }
-        })
-    }
-    /// The controller's memory between steps.
-    pub fn memory(&self) -> Result<ControllerMemory, ModelError> {
-        match self {
-            Engine::Single(c) => Ok(c.memory()),
-            Engine::Coop(_) => Err(no_coop_memory()),
-        }
-    }
-    pub fn restore_memory(&mut self, m: &ControllerMemory) -> Result<(), ModelError> {
-        match self {
-            Engine::Single(c) => Ok(c.restore_memory(m)?),
-            Engine::Coop(_) => Err(no_coop_memory()),
-        }
-    }
-}
-
-/// ecam-core's cooperative controller has no memory()/restore_memory() yet.
-fn no_coop_memory() -> ModelError {
-    ModelError::Unsupported(
-        "the FMU state of the cooperative controller (n_egos > 1) is not available: ecam-core's CoopController cannot save and restore its memory yet (use n_egos = 1, or run without fmi2GetFMUstate/fmi2SetFMUstate)".into(),
+/// The controller for the configuration (n_egos egos, one engine).
+pub fn controller(config: &ControllerConfig, road: Road) -> Result<CoopController, MpcError> {
+    CoopController::new(
+        config.plant.model(),
+        config.mpc_settings(),
+        config.body.clone(),
+        road,
+        config.n_egos,
     )
 }
 
@@ -112,10 +35,16 @@ pub fn write_memory(w: &mut Writer, m: &ControllerMemory) {
     w.arrays(&m.pose_prev);
     w.arrays(&m.g_prev);
     w.bool(m.mitigating);
+    w.bools(&m.mitigating_egos);
+    let hp: Vec<[f64; 36]> = m.hp.iter().map(|h| std::array::from_fn(|i| h[i / 6][i % 6])).collect();
+    w.arrays(&hp);
+    w.bools(&m.hp_valid);
+    w.arrays(&m.pp_prev);
+    w.arrays(&m.gp_prev);
 }
 
 /// Read a controller memory; every real must be finite (the lengths and the damping are
-/// checked by `Controller::restore_memory`).
+/// checked by `CoopController::restore_memory`).
 pub fn read_memory(r: &mut Reader) -> Result<ControllerMemory, FormatError> {
     Ok(ControllerMemory {
         plan: r.finite_arrays("memory: plan")?,
@@ -127,6 +56,15 @@ pub fn read_memory(r: &mut Reader) -> Result<ControllerMemory, FormatError> {
         pose_prev: r.finite_arrays("memory: previous pose")?,
         g_prev: r.finite_arrays("memory: previous gradient")?,
         mitigating: r.bool()?,
+        mitigating_egos: r.bools()?,
+        hp: r
+            .finite_arrays::<36>("memory: pair Hessian")?
+            .iter()
+            .map(|h| std::array::from_fn(|i| std::array::from_fn(|j| h[6 * i + j])))
+            .collect(),
+        hp_valid: r.bools()?,
+        pp_prev: r.finite_arrays("memory: previous pair poses")?,
+        gp_prev: r.finite_arrays("memory: previous pair gradient")?,
     })
 }
 
@@ -191,6 +129,11 @@ mod tests {
             pose_prev: vec![[1.0, 2.0, 3.0]; 4],
             g_prev: vec![[4.0, 5.0, 6.0]; 4],
             mitigating: true,
+            mitigating_egos: vec![true, false],
+            hp: vec![[[0.25; 6]; 6]; 2],
+            hp_valid: vec![true, false],
+            pp_prev: vec![[7.0; 6]; 2],
+            gp_prev: vec![[8.0; 6]; 2],
         };
         let mut w = Writer::default();
         write_memory(&mut w, &m);

@@ -1,6 +1,6 @@
 //! The controller FMU: ecam-core's APF+MPC controller behind the [`Model`] trait. One MPC
 //! step per communication step; with `compensate_lag` the egos and obstacles are first
-//! predicted to the end of the step; with `n_egos` > 1 one cooperative MPC plans jointly.
+//! predicted to the end of the step; with `n_egos` > 1 one MPC plans the egos jointly.
 
 mod engine;
 pub mod layout;
@@ -10,9 +10,9 @@ use crate::machine::Status;
 use crate::model::{Env, Model, ModelError, ParamError, Values};
 use crate::variables::Table;
 use ecam_core::model::{ModelKind, VehicleModel};
-use ecam_core::mpc::ControllerMemory;
+use ecam_core::mpc::{ControllerMemory, CoopController};
 use ecam_core::scene::{Obstacle, Road};
-pub use engine::{Engine, ROAD_FILE_MAX_BYTES};
+pub use engine::ROAD_FILE_MAX_BYTES;
 pub use layout::{layout, ControllerConfig, Layout, MAX_EGOS, N_LINES, N_OBS, N_OTHER_EGOS};
 
 /// The controller's variable table.
@@ -23,11 +23,10 @@ pub fn table() -> &'static Table {
 #[derive(Debug)]
 struct Built {
     config: ControllerConfig,
-    road: Road,
-    engine: Engine,
+    engine: CoopController,
     /// A fresh controller's memory (restored before each tentative solve in initialization
-    /// mode; None for the cooperative controller, which is rebuilt instead).
-    fresh: Option<ControllerMemory>,
+    /// mode).
+    fresh: ControllerMemory,
 }
 
 /// The controller FMU's model.
@@ -108,7 +107,7 @@ impl ControllerModel {
             for i in 0..6 {
                 v.reals[l.pred[k][i]] = 0.0;
             }
-            if let (Some(u), Some(z)) = (p.u.get(k), p.next.get(k)) {
+            if let (Some(u), Some(z)) = (p.u.get(k), p.next_states.get(k)) {
                 v.reals[l.u[k][off]] = u[0];
                 v.reals[l.u[k][off + 1]] = u[1];
                 for (i, x) in z.iter().enumerate().take(6) {
@@ -157,14 +156,9 @@ impl Model for ControllerModel {
     fn build(&mut self, v: &Values, env: &Env) -> Result<(), ModelError> {
         if self.built.is_none() {
             let (config, road) = config_from(v, env)?;
-            let engine = Engine::new(&config, road.clone())?;
-            let fresh = engine.memory().ok();
-            self.built = Some(Built {
-                config,
-                road,
-                engine,
-                fresh,
-            });
+            let engine = engine::controller(&config, road)?;
+            let fresh = engine.memory();
+            self.built = Some(Built { config, engine, fresh });
         }
         Ok(())
     }
@@ -186,10 +180,7 @@ impl Model for ControllerModel {
         self.build(v, env)?;
         let b = self.built()?;
         // the first control comes from a fresh controller, whatever was tried before
-        match &b.fresh {
-            Some(m) => b.engine.restore_memory(&m.clone())?,
-            None => b.engine = Engine::new(&b.config, b.road.clone())?,
-        }
+        b.engine.restore_memory(&b.fresh)?;
         let (x0, obs) = Self::inputs(b, v);
         Self::solve(b, v, &x0, &obs, false)?;
         self.init_current = true;
@@ -231,7 +222,7 @@ impl Model for ControllerModel {
         match &self.built {
             Some(b) => {
                 w.bool(true);
-                engine::write_memory(&mut w, &b.engine.memory()?);
+                engine::write_memory(&mut w, &b.engine.memory());
             }
             None => w.bool(false),
         }
