@@ -100,6 +100,8 @@ impl Policy for HjController {
             u: vec![u],
             solve_time: t0.elapsed().as_secs_f64(),
             solver: None,
+            modes: vec![],
+            contacts: vec![],
         })
     }
 }

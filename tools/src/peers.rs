@@ -157,7 +157,7 @@ impl Drop for Peer {
 /// The problem description the peer builds its NLP from (see casadi_mpc.py).
 pub fn problem_json(ctrl: &Controller, n_obs: usize, jit: bool, time_limit: f64) -> Result<Value, String> {
     let s = ctrl.settings();
-    let rho = if ctrl.mitigating() { s.mitigation_weight } else { s.penalty_weight };
+    let rho = s.penalty_weight;
     Ok(json!({
         "model": ctrl.model(),
         "horizon": s.horizon,
@@ -545,6 +545,8 @@ impl Policy for IpoptPolicy<'_> {
                 iterations: sol.iterations.max(0) as usize,
                 predicted_collision: self.collision_predicted,
             }),
+            modes: vec![],
+            contacts: vec![],
         })
     }
 }

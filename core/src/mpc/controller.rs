@@ -3,7 +3,9 @@
 //! SQP engine serves both: with K = 1 they are the same controller, step for step.
 
 use super::engine::{Engine, StepSummary, Which};
-use super::{ControllerMemory, CoopStepOutput, MpcError, MpcSettings, PairHessian, PlanMerit, QpBackend, StepOutput};
+use super::{
+    ControllerMemory, CoopStepOutput, Mode, MpcError, MpcSettings, PairHessian, PlanMerit, PredictedContact, QpBackend, StepOutput,
+};
 use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
 use crate::scene::{EgoBody, Obstacle, Road, Scene};
 use std::time::Instant;
@@ -136,6 +138,8 @@ impl Controller {
             predicted_collision: s.value.max_pen > 0.0,
             next_state,
             solve_time: s.solve_time,
+            mode: self.inner.engine.mode[0],
+            contact: self.inner.engine.contact[0],
         }
     }
 
@@ -174,9 +178,9 @@ impl Controller {
     pub fn plan(&self) -> &[[f64; NU]] {
         self.inner.plan(0)
     }
-    /// Whether the controller is in mitigation mode (no collision-free plan found).
-    pub fn mitigating(&self) -> bool {
-        self.inner.mitigating()[0]
+    /// The mode of the last step (mitigation: the collision was unavoidable).
+    pub fn mode(&self) -> Mode {
+        self.inner.engine.mode[0]
     }
     /// Predicted states z_0 … z_N of the current plan from `x0` (row-major, `nx` each).
     pub fn predicted_states(&self, x0: &[f64]) -> Vec<Vec<f64>> {
@@ -212,6 +216,8 @@ impl CoopController {
             predicted_collision: s.value.max_pen > 0.0,
             next_states,
             solve_time: s.solve_time,
+            modes: self.engine.mode.clone(),
+            contacts: self.engine.contact.clone(),
         }
     }
 
@@ -307,9 +313,13 @@ impl CoopController {
     pub fn reset(&mut self) {
         self.engine.reset();
     }
-    /// Whether each ego is in mitigation mode (no plan without its imminent collision found).
-    pub fn mitigating(&self) -> &[bool] {
-        &self.engine.mitigating
+    /// Each ego's mode in the last step (mitigation: its collision was unavoidable).
+    pub fn modes(&self) -> &[Mode] {
+        &self.engine.mode
+    }
+    /// Each ego's predicted first contact in the last step (when its plan predicted one).
+    pub fn contacts(&self) -> &[Option<PredictedContact>] {
+        &self.engine.contact
     }
     /// Predicted states z_0 … z_N of ego `e`'s plan from `x0`.
     pub fn predicted_states(&self, e: usize, x0: &[f64]) -> Vec<Vec<f64>> {

@@ -23,7 +23,7 @@
 //! full weight). With K = 1 the controller is the single-ego one, step for step. See
 //! `docs/cooperative.md` for the formulation, timings and the Case IV outcome.
 
-use super::SolveStatus;
+use super::{Mode, PredictedContact, SolveStatus};
 use crate::ad::{Dual3, Real};
 use crate::charge;
 use crate::geometry::obb::penetration;
@@ -68,6 +68,12 @@ pub struct CoopStepOutput {
     pub next_states: Vec<Vec<f64>>,
     /// Wall-clock solve time (s).
     pub solve_time: f64,
+    /// Avoidance or mitigation, per ego.
+    #[serde(default)]
+    pub modes: Vec<Mode>,
+    /// Each ego's predicted first contact (sub-stepped), when its plan predicts a collision.
+    #[serde(default)]
+    pub contacts: Vec<Option<PredictedContact>>,
 }
 
 /// Mutual energy, squared-overlap penalty and overlap depth (SAT, ≤ 0 when apart) of two egos

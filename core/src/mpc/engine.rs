@@ -8,7 +8,9 @@
 
 use super::qp::QpSeam;
 use super::workspace::Workspace;
-use super::{check_obstacles, check_state, ControllerMemory, MpcError, MpcSettings, PairHessian, QpBackend, SolveStatus};
+use super::{
+    check_obstacles, check_state, ControllerMemory, Mode, MpcError, MpcSettings, PairHessian, PredictedContact, QpBackend, SolveStatus,
+};
 use crate::geometry::v2;
 use crate::model::{AnyModel, VehicleModel, NU};
 use crate::scene::{EgoBody, Obstacle, Road, Scene};
@@ -78,11 +80,9 @@ pub(crate) struct Engine {
     pub has_plan: bool,
     /// whether the last step's plan predicted a collision
     pub collision_predicted: bool,
-    /// mitigation mode per ego: an imminent collision of this ego is predicted, its obstacle
-    /// penalties weigh `mitigation_weight`
-    pub mitigating: Vec<bool>,
-    /// the obstacle-penalty weight in force for each ego
-    pub rho_ego: Vec<f64>,
+    /// each ego's mode and predicted first contact in the last step
+    pub mode: Vec<Mode>,
+    pub contact: Vec<Option<PredictedContact>>,
     pub scale: [f64; NU],
     pub center: [f64; NU],
 }
@@ -103,7 +103,6 @@ impl Engine {
         let center = [0.5 * (hi[0] + lo[0]), 0.5 * (hi[1] + lo[1])];
         let qp = QpSeam::new(settings.qp, n_egos, n, nx)?;
         let ws = Workspace::new(n_egos, n, nx, pairs.len(), qp);
-        let rho0 = settings.penalty_weight;
         Ok(Engine {
             scene: Scene {
                 body,
@@ -118,8 +117,8 @@ impl Engine {
             plan: vec![[0.0; NU]; n_egos * n],
             has_plan: false,
             collision_predicted: false,
-            mitigating: vec![false; n_egos],
-            rho_ego: vec![rho0; n_egos],
+            mode: vec![Mode::Avoid; n_egos],
+            contact: vec![None; n_egos],
             scale,
             center,
             n_egos,
@@ -151,8 +150,8 @@ impl Engine {
             hk_valid: self.ws.hk_valid.clone(),
             pose_prev: self.ws.pose_prev.clone(),
             g_prev: self.ws.g_prev.clone(),
-            mitigating: self.mitigating.iter().any(|&m| m),
-            mitigating_egos: self.mitigating.clone(),
+            mitigating: self.mode.contains(&Mode::Mitigate),
+            mitigating_egos: self.mode.iter().map(|&m| m == Mode::Mitigate).collect(),
             hp: self
                 .ws
                 .hp
@@ -214,8 +213,7 @@ impl Engine {
             } else {
                 m.mitigating_egos[e]
             };
-            self.mitigating[e] = on;
-            self.rho_ego[e] = self.rho_for(on);
+            self.mode[e] = if on { Mode::Mitigate } else { Mode::Avoid };
         }
         self.ws.grad_cached = false;
         Ok(())
@@ -236,8 +234,8 @@ impl Engine {
     pub fn reset(&mut self) {
         self.has_plan = false;
         self.collision_predicted = false;
-        self.mitigating.fill(false);
-        self.rho_ego.fill(self.settings.penalty_weight);
+        self.mode.fill(Mode::Avoid);
+        self.contact.fill(None);
         self.ws.mu = 1e-6;
         self.ws.hk_valid.fill(false);
         self.ws.hp_valid.fill(false);
@@ -259,6 +257,8 @@ impl Engine {
             check_state(&self.model, x.as_ref())?;
         }
         check_obstacles(obstacles)?;
+        self.ws.obstacles.clear();
+        self.ws.obstacles.extend_from_slice(obstacles);
         let nx = self.model.nx();
         for (e, x) in x0.iter().enumerate() {
             self.ws.x0[e * nx..(e + 1) * nx].copy_from_slice(x.as_ref());
@@ -313,7 +313,7 @@ impl Engine {
         let mut best = self.value_of(Which::Plan);
         // multi-start on a cold start and when a collision is newly predicted (once the
         // extremes did not help, repeating them every step would only cost time)
-        let any_mitigating = self.mitigating.iter().any(|&m| m);
+        let any_mitigating = self.mode.contains(&Mode::Mitigate);
         if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && (!self.collision_predicted || any_mitigating))) {
             best = self.multi_start(best);
         }
@@ -344,44 +344,8 @@ impl Engine {
     }
 
     /// Mitigation switch, SQP and safety net of a step from the start plan `best`.
-    pub fn solve(&mut self, t0: Instant, prev_plan_valid: bool, mut best: PlanValue) -> StepSummary {
-        // Mitigation (our addition, see MpcSettings::mitigation_weight), ego by ego: while no
-        // plan without an imminent collision (within `mitigation_horizon`) of an ego is found,
-        // that ego's obstacle penalties weigh `mitigation_weight`; road and ego–ego penalties
-        // always keep the full weight (leaving the road, or hitting the other controlled car,
-        // is never a mitigation). A plan without an imminent collision of the ego ends its mode.
-        if self.mitigating.iter().any(|&m| m) {
-            self.first_hits();
-            let mut changed = false;
-            for e in 0..self.n_egos {
-                if self.mitigating[e] && !self.imminent(self.ws.first_hit[e]) {
-                    self.set_mitigating(e, false);
-                    changed = true;
-                }
-            }
-            if changed {
-                best = self.value_of(Which::Plan);
-            }
-        }
-        let (mut status, mut iters, mut cur) = self.sqp(best, t0);
-        let mitigation_lower = self.settings.mitigation_weight < self.settings.penalty_weight;
-        if mitigation_lower && cur.max_pen > 0.0 && status != SolveStatus::TimeLimit {
-            self.first_hits();
-            let mut changed = false;
-            for e in 0..self.n_egos {
-                if !self.mitigating[e] && self.imminent(self.ws.first_hit[e]) {
-                    self.set_mitigating(e, true);
-                    changed = true;
-                }
-            }
-            if changed {
-                let start = self.value_of(Which::Plan);
-                let (s2, i2, c2) = self.sqp(start, t0);
-                status = s2;
-                iters += i2;
-                cur = c2;
-            }
-        }
+    pub fn solve(&mut self, t0: Instant, prev_plan_valid: bool, best: PlanValue) -> StepSummary {
+        let (mut status, iters, mut cur) = self.sqp(best, t0);
 
         // safety net: never hand out NaN
         let finite = self.plan.iter().all(|u| u[0].is_finite() && u[1].is_finite()) && cur.merit.is_finite();
@@ -397,6 +361,13 @@ impl Engine {
             cur = self.value_of(Which::Plan);
         }
         self.has_plan = true;
+        // where the collision happens when it is unavoidable (mitigation.rs)
+        if cur.max_pen > 0.0 {
+            cur = self.mitigate().unwrap_or(cur);
+        } else {
+            self.mode.fill(Mode::Avoid);
+            self.contact.fill(None);
+        }
         self.collision_predicted = cur.max_pen > 0.0;
         StepSummary {
             status,
@@ -548,39 +519,6 @@ impl Engine {
         }
         // restore the plan's rollout buffer
         self.value_of(Which::Plan)
-    }
-
-    // -----------------------------------------------------------------------------------
-    // mitigation mode
-
-    fn rho_for(&self, mitigating: bool) -> f64 {
-        if mitigating {
-            self.settings.mitigation_weight
-        } else {
-            self.settings.penalty_weight
-        }
-    }
-
-    /// Ego `e` enters or leaves mitigation: its penalty weight changes, so the curvature
-    /// memory of its terms (which includes the penalty's) is reseeded.
-    fn set_mitigating(&mut self, e: usize, on: bool) {
-        if self.mitigating[e] != on {
-            self.mitigating[e] = on;
-            self.rho_ego[e] = self.rho_for(on);
-            let n1 = self.settings.horizon + 1;
-            self.ws.hk_valid[e * n1..(e + 1) * n1].fill(false);
-            for (p, &(i, j)) in self.pairs.iter().enumerate() {
-                if i == e || j == e {
-                    self.ws.hp_valid[p * n1..(p + 1) * n1].fill(false);
-                }
-            }
-            self.ws.grad_cached = false;
-        }
-    }
-
-    /// Whether a first predicted overlap at stage `k` is imminent (within `mitigation_horizon`).
-    fn imminent(&self, k: usize) -> bool {
-        k <= self.settings.horizon && (k as f64) * self.settings.dt <= self.settings.mitigation_horizon + 1e-9
     }
 }
 

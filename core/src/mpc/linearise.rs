@@ -74,7 +74,7 @@ impl Engine {
             for e in 0..ne {
                 let idx = e * (n + 1) + k;
                 let p = self.pose_in(&self.ws.z, e, k);
-                let rho = (self.rho_ego[e], rho_road);
+                let rho = (rho_road, rho_road);
                 let ws = &mut self.ws;
                 let g0 = if cached {
                     ws.g_own[idx]

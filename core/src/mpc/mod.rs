@@ -19,20 +19,24 @@
 
 pub mod boxqp;
 mod clarabel_qp;
+mod contact;
 mod controller;
 pub mod coop;
 mod engine;
 mod hessian;
 mod linearise;
+mod mitigation;
 mod problem;
 mod qp;
 pub mod riccati;
 pub mod settings;
 mod workspace;
 
+pub use contact::{ContactWith, PredictedContact};
 pub use controller::{Controller, CoopController};
 pub use coop::{CoopStepOutput, PairHessian};
-pub use settings::{MpcSettings, MpcSettingsBuilder, QpBackend, SettingsError};
+pub use mitigation::Mode;
+pub use settings::{MitigationSettings, MpcSettings, MpcSettingsBuilder, QpBackend, SettingsError};
 
 use crate::model::{AnyModel, VehicleModel, NU};
 use crate::scene::Obstacle;
@@ -122,6 +126,12 @@ pub struct StepOutput {
     pub next_state: Vec<f64>,
     /// Wall-clock solve time (s).
     pub solve_time: f64,
+    /// Avoidance, or mitigation (the collision is unavoidable; see `mitigation`).
+    #[serde(default)]
+    pub mode: Mode,
+    /// The plan's first contact located by sub-stepping, when the plan predicts a collision.
+    #[serde(default)]
+    pub contact: Option<PredictedContact>,
 }
 
 /// Everything a controller remembers between steps (warm start, curvature memory, damping):
@@ -138,11 +148,11 @@ pub struct ControllerMemory {
     pub hk_valid: Vec<bool>,
     pub pose_prev: Vec<[f64; 3]>,
     pub g_prev: Vec<[f64; 3]>,
-    /// Mitigation mode (no collision-free plan found; the mitigation penalty weight in force)
-    /// of any ego.
+    /// Whether the last step was in mitigation mode, for any ego (the mode is decided afresh
+    /// every step; it only decides whether the multi-start runs).
     #[serde(default)]
     pub mitigating: bool,
-    /// Mitigation mode of each ego (empty in memories of older versions: `mitigating` holds).
+    /// The same per ego (empty in memories of older versions: `mitigating` holds).
     #[serde(default)]
     pub mitigating_egos: Vec<bool>,
     /// The ego pairs' 6×6 Hessian blocks and their BFGS memory (empty for one ego).

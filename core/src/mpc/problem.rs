@@ -62,7 +62,7 @@ impl Engine {
             for e in 0..self.n_egos {
                 let z = if which == Which::Plan { &self.ws.z } else { &self.ws.z_try };
                 let p = self.pose_in(z, e, k);
-                let rho = self.rho_ego[e];
+                let rho = rho_road;
                 let (en, pen, mp, pen_road) = if grad {
                     let dp = Pose::new(Dual3::var(p[0], 0), Dual3::var(p[1], 1), Dual3::var(p[2], 2));
                     let ev = self.scene.eval(dp, self.ws.pred.stage(k), &self.ws.pred.weights);

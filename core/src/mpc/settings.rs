@@ -69,14 +69,6 @@ pub struct MpcSettings {
     /// Weight ρ of the collision penalty ρ·Σ depth² (m⁻²) added to the energy: the paper's
     /// energy is finite when charges cross, so collision is penalised explicitly.
     pub penalty_weight: f64,
-    /// The obstacle-collision penalty weight once no collision-free plan is found and the
-    /// collision is imminent (mitigation mode, our addition; leaving the road stays penalised
-    /// by `penalty_weight`). 0 leaves the paper's energy alone to decide where the predicted
-    /// collision happens, instead of minimising the overlap's depth. The default equals
-    /// `penalty_weight`: the mode is off (see docs/performance.md for what it measured).
-    pub mitigation_weight: f64,
-    /// Mitigation starts only when the first predicted collision is at most this far ahead (s).
-    pub mitigation_horizon: f64,
     /// Regularisation weight on the inputs, scaled by their ranges: Σ w·(u/u_range)².
     /// Small: it only makes inputs without effect on the horizon's energy well defined.
     pub input_weight: f64,
@@ -87,6 +79,36 @@ pub struct MpcSettings {
     pub qp: QpBackend,
     /// Line densities, point charge and weights (eq. PEEQ).
     pub charges: ChargeParams,
+    /// Mitigation mode: where the collision happens when it is unavoidable.
+    pub mitigation: MitigationSettings,
+}
+
+/// Settings of mitigation mode (see [`crate::mpc`]'s `mitigation` module docs: when a
+/// collision is unavoidable, the plan is chosen by its predicted first contact).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MitigationSettings {
+    /// Mitigation mode on (our addition to the paper); off: the MPC's plan always.
+    pub enabled: bool,
+    /// Sub-step of the rollout that locates the first contact (s); the plant's (T / 10) by
+    /// default, so that predicted and simulated contacts agree.
+    pub contact_step: f64,
+    /// Mitigation starts only when even the latest first contact of the escape set is at most
+    /// this far ahead (s).
+    pub trigger: f64,
+    /// A contact closer than this to the driver zone falls short of protecting the driver (m).
+    pub zone_margin: f64,
+}
+
+impl Default for MitigationSettings {
+    fn default() -> Self {
+        MitigationSettings {
+            enabled: true,
+            contact_step: 0.005,
+            trigger: 0.4,
+            zone_margin: 0.3,
+        }
+    }
 }
 
 impl Default for MpcSettings {
@@ -98,12 +120,11 @@ impl Default for MpcSettings {
             time_limit: 0.0,
             tol: 1e-4,
             penalty_weight: 1e3,
-            mitigation_weight: 1e3,
-            mitigation_horizon: 0.5,
             input_weight: 1e-4,
             multi_start: true,
             qp: QpBackend::Auto,
             charges: ChargeParams::default(),
+            mitigation: MitigationSettings::default(),
         }
     }
 }
@@ -143,11 +164,15 @@ impl MpcSettings {
         if !(self.penalty_weight >= 0.0 && self.penalty_weight.is_finite()) {
             return err("penalty_weight", self.penalty_weight.to_string(), "must be >= 0");
         }
-        if !(self.mitigation_weight >= 0.0 && self.mitigation_weight.is_finite()) {
-            return err("mitigation_weight", self.mitigation_weight.to_string(), "must be >= 0");
+        let m = &self.mitigation;
+        if !(m.contact_step > 0.0 && m.contact_step <= self.dt) {
+            return err("mitigation.contact_step", m.contact_step.to_string(), "must be in (0, dt] s");
         }
-        if !(self.mitigation_horizon >= 0.0 && self.mitigation_horizon.is_finite()) {
-            return err("mitigation_horizon", self.mitigation_horizon.to_string(), "must be >= 0 s");
+        if !(m.trigger >= 0.0 && m.trigger <= 10.0) {
+            return err("mitigation.trigger", m.trigger.to_string(), "must be in [0, 10] s");
+        }
+        if !(m.zone_margin >= 0.0 && m.zone_margin <= 5.0) {
+            return err("mitigation.zone_margin", m.zone_margin.to_string(), "must be in [0, 5] m");
         }
         if !(self.input_weight >= 0.0 && self.input_weight.is_finite()) {
             return err("input_weight", self.input_weight.to_string(), "must be >= 0");
@@ -195,8 +220,7 @@ impl MpcSettingsBuilder {
     setter!(tol, f64);
     setter!(penalty_weight, f64);
     setter!(input_weight, f64);
-    setter!(mitigation_weight, f64);
-    setter!(mitigation_horizon, f64);
+    setter!(mitigation, MitigationSettings);
     setter!(multi_start, bool);
     setter!(qp, QpBackend);
     setter!(charges, ChargeParams);

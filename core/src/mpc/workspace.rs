@@ -4,9 +4,10 @@
 //! Layout: ego e's stage k lives at `e·(N+1) + k` (states, pose gradients, Hessian blocks),
 //! its input k and its Jacobians (A_k, B_k) at `e·N + k`, pair p's stage k at `p·(N+1) + k`.
 
+use super::contact::Locator;
 use super::qp::QpSeam;
 use crate::model::NU;
-use crate::scene::Prediction;
+use crate::scene::{Obstacle, Prediction};
 
 /// Preallocated buffers of one engine.
 #[derive(Clone, Debug)]
@@ -46,8 +47,12 @@ pub(crate) struct Workspace {
     pub u_best: Vec<[f64; NU]>,
     /// first stage with an overlap of each ego in the plan's rollout (N + 1 when none)
     pub first_hit: Vec<usize>,
-    /// the obstacles' predicted footprints over the horizon
+    /// the obstacles of the step, and their predicted footprints over the horizon
+    pub obstacles: Vec<Obstacle>,
     pub pred: Prediction,
+    /// mitigation mode: the first-contact locator and the escape plans
+    pub locator: Locator,
+    pub candidates: Vec<[f64; NU]>,
     /// the QP subproblem: its data and its solver
     pub qp: QpSeam,
     /// QP iterations of the current step
@@ -86,7 +91,10 @@ impl Workspace {
             u_try: vec![[0.0; NU]; n_egos * n],
             u_best: vec![[0.0; NU]; n_egos * n],
             first_hit: vec![n + 1; n_egos],
+            obstacles: Vec::new(),
             pred: Prediction::default(),
+            locator: Locator::default(),
+            candidates: Vec::new(),
             qp,
             qp_iters: 0,
             mu: 1e-6,

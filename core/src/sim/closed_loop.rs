@@ -16,6 +16,7 @@ use super::policy::{Plant, Policy, PolicyError, SolverReport};
 use super::SimConfig;
 use crate::geometry::{polygon_distance, Pose, V2};
 use crate::model::{VehicleModel, NU};
+use crate::mpc::{Mode, PredictedContact};
 use crate::scene::{EgoBody, Obstacle};
 use serde::{Deserialize, Serialize};
 
@@ -80,6 +81,11 @@ pub struct CoopSample {
     /// policies that solve an optimisation.
     #[serde(flatten)]
     pub solver: Option<SolverReport>,
+    /// Each ego's mode and predicted first contact (empty for policies without them).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub modes: Vec<Mode>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contacts: Vec<Option<PredictedContact>>,
 }
 
 /// A finished run of K egos.
@@ -132,6 +138,12 @@ pub struct Sample {
     /// The solver's report, for policies that solve an optimisation.
     #[serde(flatten)]
     pub solver: Option<SolverReport>,
+    /// The mode of the step (avoidance or mitigation), for the MPC.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<Mode>,
+    /// The plan's predicted first contact, when it predicted a collision.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<PredictedContact>,
 }
 
 /// A finished one-ego run.
@@ -226,6 +238,8 @@ pub fn run_egos(policy: &mut dyn Policy, plant: &Plant, start: Start, cfg: &SimC
             ego_distances: prev_de.clone(),
             solve_time: d.solve_time,
             solver: d.solver,
+            modes: d.modes,
+            contacts: d.contacts,
         });
         // plant and obstacles over one control period, checked at every sub-step
         let substeps = swept_substeps(plant, &z, &d.u, &obstacles, dt, cfg.substeps.max(1));
@@ -314,6 +328,8 @@ pub fn run(
                 distances: s.distances.into_iter().next().unwrap_or_default(),
                 solve_time: s.solve_time,
                 solver: s.solver,
+                mode: s.modes.first().copied(),
+                contact: s.contacts.into_iter().next().flatten(),
             })
             .collect(),
         final_ego: final_egos.pop().unwrap_or_default(),
@@ -337,6 +353,8 @@ mod tests {
                 u: vec![[0.0; NU]; egos.len()],
                 solve_time: 0.0,
                 solver: None,
+                modes: vec![],
+                contacts: vec![],
             })
         }
     }

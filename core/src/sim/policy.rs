@@ -3,7 +3,7 @@
 //! cooperating egos) and the baselines (HJ reachability, GA+APF) are policies.
 
 use crate::model::{AnyModel, NU};
-use crate::mpc::{Controller, CoopController, SolveStatus};
+use crate::mpc::{Controller, CoopController, Mode, PredictedContact, SolveStatus};
 use crate::scene::{EgoBody, Obstacle, Road};
 use serde::{Deserialize, Serialize};
 
@@ -37,6 +37,9 @@ pub struct Decision {
     pub solve_time: f64,
     /// The solver's report, for policies that solve an optimisation.
     pub solver: Option<SolverReport>,
+    /// Each ego's mode and predicted first contact (empty for policies without them).
+    pub modes: Vec<Mode>,
+    pub contacts: Vec<Option<PredictedContact>>,
 }
 
 /// The error a policy may return (bad input it was given, a missing resource).
@@ -69,6 +72,8 @@ impl Policy for CoopController {
                 iterations: o.iterations,
                 predicted_collision: o.predicted_collision,
             }),
+            modes: o.modes,
+            contacts: o.contacts,
         })
     }
 }

@@ -264,7 +264,7 @@ fn setters_are_checked_by_core() {
     assert_eq!(i.set_string(&[vr(k, "qp")], &[Some("riccati".into())]), Status::Ok);
     assert_eq!(i.set_integer(&[vr(k, "N")], &[12]), Status::Ok);
     for (n, x) in [
-        ("mitigation_weight", 10.0),
+        ("mitigation.zone_margin", 0.5),
         ("lambda_road", 2.0),
         ("driver_seat.x", 0.3),
         ("unicycle.a_max", 3.0),

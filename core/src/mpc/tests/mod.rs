@@ -5,6 +5,7 @@ use crate::scene::tests::highway_2lane;
 use crate::scene::{EgoBody, Road};
 
 mod coop;
+mod mitigation;
 mod properties;
 
 fn case_ii_obstacles() -> Vec<Obstacle> {

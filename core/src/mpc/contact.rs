@@ -1,0 +1,175 @@
+//! The predicted first contact of a plan, located by sub-stepping: the egos follow the plant
+//! model (RK4) at `contact_step` under the plan's held inputs, the obstacles their current
+//! inputs, and every sub-step is checked with the closed loop's own contact query
+//! ([`crate::scene::ego_contact`]). The coarse stages of the MPC (one per control period, 0.6–1.5
+//! m of travel) cannot say where a contact happens; this can.
+
+use crate::geometry::{polygon_distance, Contact, Pose, V2};
+use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
+use crate::scene::{ego_contact, EgoBody, Obstacle, Road, Touched};
+use serde::{Deserialize, Serialize};
+
+/// What a predicted contact is with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ContactWith {
+    /// An obstacle, by its index in the obstacles given to the controller.
+    Obstacle { index: usize },
+    /// A road boundary, by index in the road file.
+    Road { index: usize },
+    /// Another ego of the same controller.
+    Ego { index: usize },
+}
+
+/// The first contact of one ego's predicted motion.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PredictedContact {
+    /// Time from now (s).
+    pub t: f64,
+    pub with: ContactWith,
+    /// Centroid of the contact region in the ego's body frame (x forward, y left; m).
+    pub point: [f64; 2],
+    /// Speed of the ego relative to what it hits (m/s; the ego's own speed for the road).
+    pub relative_speed: f64,
+    /// Whether the contact region touches the driver zone.
+    pub driver_zone: bool,
+    /// Distance from the contact region to the driver zone (m; 0 when it touches).
+    pub zone_distance: f64,
+}
+
+/// What the locator needs to know of the scene.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Scenery<'a> {
+    pub model: &'a AnyModel,
+    pub body: &'a EgoBody,
+    pub road: &'a Road,
+    pub obstacles: &'a [Obstacle],
+    /// control period of the plan (s)
+    pub dt: f64,
+    /// sub-step of the rollout (s)
+    pub step: f64,
+}
+
+/// Buffers of the locator (reused between calls).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Locator {
+    z: Vec<f64>,
+    obs: Vec<Obstacle>,
+    corners: Vec<[V2; 4]>,
+}
+
+impl Locator {
+    /// The first contact of each of the K egos (initial states `x0`, `nx` each) under the
+    /// stacked plan `plan` (ego e's input k at `e·N + k`) over its N periods; None for an ego
+    /// without contact on the horizon. The rollout stops once every ego has its contact.
+    pub fn first_contacts(&mut self, s: &Scenery, x0: &[f64], plan: &[[f64; NU]], out: &mut [Option<PredictedContact>]) {
+        let nx = s.model.nx();
+        let ne = x0.len() / nx;
+        let n = plan.len() / ne;
+        let sub = ((s.dt / s.step).round() as usize).max(1);
+        let h = s.dt / sub as f64;
+        self.z.clear();
+        self.z.extend_from_slice(x0);
+        self.obs.clear();
+        self.obs.extend_from_slice(s.obstacles);
+        out.fill(None);
+        if self.check(s, 0.0, plan, n, out) {
+            return;
+        }
+        for k in 0..n {
+            for i in 0..sub {
+                for e in 0..ne {
+                    if out[e].is_none() {
+                        s.model.rk4(&mut self.z[e * nx..(e + 1) * nx], &plan[e * n + k], h, 1);
+                    }
+                }
+                for o in self.obs.iter_mut() {
+                    o.advance(h, 1);
+                }
+                let t = (k * sub + i + 1) as f64 * h;
+                if self.check(s, t, &plan[k..], n, out) {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Record the contacts at time t of the egos without one yet; true when all have one.
+    /// `u` holds the inputs in force (ego e's at `e·N`), for the relative speed.
+    fn check(&mut self, s: &Scenery, t: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
+        let nx = s.model.nx();
+        let ne = out.len();
+        self.corners.clear();
+        self.corners.extend(self.obs.iter().map(|o| o.corners()));
+        for e in 0..ne {
+            if out[e].is_some() {
+                continue;
+            }
+            let ze = &self.z[e * nx..(e + 1) * nx];
+            let pose = Pose::new(ze[0], ze[1], ze[2]);
+            let ego_v = velocity(s.model, ze, &u[e * n]);
+            if let Some(c) = ego_contact(s.body, pose, self.corners.iter().copied(), s.road) {
+                let (with, other_v) = match c.with {
+                    Touched::Obstacle(i) => {
+                        let o = &self.obs[i];
+                        (
+                            ContactWith::Obstacle { index: i },
+                            [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()],
+                        )
+                    }
+                    Touched::Road(i) => (ContactWith::Road { index: i }, [0.0, 0.0]),
+                };
+                out[e] = Some(predicted(s.body, pose, t, with, &c.contact, c.driver_zone, ego_v, other_v));
+                continue;
+            }
+            // the other egos
+            let ego = s.body.obb(pose).corners();
+            for f in (0..ne).filter(|&f| f != e) {
+                let zf = &self.z[f * nx..(f + 1) * nx];
+                let other = s.body.obb(Pose::new(zf[0], zf[1], zf[2])).corners();
+                if let Some(c) = Contact::between(&ego, &other) {
+                    let dz = c.touches(&s.body.driver_zone(pose));
+                    let other_v = velocity(s.model, zf, &u[f * n]);
+                    out[e] = Some(predicted(s.body, pose, t, ContactWith::Ego { index: f }, &c, dz, ego_v, other_v));
+                    break;
+                }
+            }
+        }
+        out.iter().all(|c| c.is_some())
+    }
+}
+
+/// World velocity (Ẋ, Ẏ) of a vehicle of `model` in state `z` under `u`.
+fn velocity(model: &AnyModel, z: &[f64], u: &[f64; NU]) -> [f64; 2] {
+    let mut dz = [0.0; NX_MAX];
+    model.f(z, u, &mut dz[..z.len()]);
+    [dz[0], dz[1]]
+}
+
+#[allow(clippy::too_many_arguments)]
+fn predicted(
+    body: &EgoBody,
+    pose: Pose,
+    t: f64,
+    with: ContactWith,
+    c: &Contact,
+    driver_zone: bool,
+    v: [f64; 2],
+    other_v: [f64; 2],
+) -> PredictedContact {
+    let (s, co) = (pose.psi.sin(), pose.psi.cos());
+    let (dx, dy) = (c.centroid[0] - pose.x, c.centroid[1] - pose.y);
+    let zone_distance = if driver_zone {
+        0.0
+    } else {
+        polygon_distance(&c.region, &body.driver_zone(pose))
+    };
+    PredictedContact {
+        t,
+        with,
+        point: [co * dx + s * dy, -s * dx + co * dy],
+        relative_speed: (v[0] - other_v[0]).hypot(v[1] - other_v[1]),
+        driver_zone,
+        zone_distance,
+    }
+}

@@ -1,0 +1,176 @@
+//! Mitigation mode: when a collision is unavoidable, choose where it happens.
+//!
+//! **When.** After the SQP (and its multi-start), an ego is in mitigation mode when all of
+//! these hold (the explicit test for "collision unavoidable"):
+//! 1. the plan predicts a collision of the ego on the horizon (its coarse stages overlap);
+//! 2. the plan's sub-stepped rollout ([`super::contact`]) has a first contact of the ego;
+//! 3. no plan of the escape set (full and zero steering × full braking, hold and full
+//!    acceleration, held or reversed or straightened after 0.15–0.5 s; the other egos keep
+//!    their plans) has a contact-free sub-stepped rollout for the ego over the horizon;
+//! 4. even the latest of those first contacts is at most `mitigation.trigger` ahead (a
+//!    collision predicted later may still vanish as the obstacles' inputs change).
+//!
+//! **What.** The ego's plan is then chosen among the SQP's plan and the escape set by its
+//! predicted first contact alone (the stages after it describe a motion through the obstacle
+//! that cannot happen): lexicographically, (1) the driver zone is not touched, (2) the contact
+//! is at least `mitigation.zone_margin` from the zone (the shortfall below it is minimised),
+//! (3) the lowest speed relative to what is hit. The SQP's plan is kept when its contact
+//! already keeps the margin. With the driver unprotected (`q_driver = 0`) only (3) counts: the
+//! same controller without the driver terms.
+
+use super::contact::{PredictedContact, Scenery};
+use super::engine::{Engine, PlanValue, Which};
+use crate::model::{AnyModel, VehicleModel, NU};
+use serde::{Deserialize, Serialize};
+
+/// The mode of a control step, per ego.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The MPC's plan (collision-free, or a collision that is not unavoidable yet).
+    #[default]
+    Avoid,
+    /// The collision is unavoidable: the plan was chosen by its first contact.
+    Mitigate,
+}
+
+/// The mitigation cost of a first contact, compared lexicographically (smaller is better).
+fn cost(c: &PredictedContact, protect: bool, margin: f64) -> (bool, f64, f64) {
+    if protect {
+        (c.driver_zone, (margin - c.zone_distance).max(0.0), c.relative_speed)
+    } else {
+        (false, 0.0, c.relative_speed)
+    }
+}
+
+fn less(a: (bool, f64, f64), b: (bool, f64, f64)) -> bool {
+    a.partial_cmp(&b) == Some(std::cmp::Ordering::Less)
+}
+
+/// The escape set of one ego: plans of `n` periods of `dt` from its state `x0`.
+pub(crate) fn escape_plans(model: &AnyModel, x0: &[f64], n: usize, dt: f64, out: &mut Vec<[f64; NU]>) {
+    out.clear();
+    let (lo, hi) = model.input_bounds();
+    let neutral = model.neutral_input(x0);
+    let brake = model.braking_input();
+    // steering index: 0 for the unicycle (r), 1 for the bicycle (δ); braking on the other
+    let (steer, lon) = match model {
+        AnyModel::Unicycle(_) => (0, 1),
+        AnyModel::Bicycle(_) => (1, 0),
+    };
+    let input = |s: f64, l: f64| {
+        let mut u = neutral;
+        u[steer] = s;
+        u[lon] = l;
+        u
+    };
+    let mut push = |first: [f64; NU], second: [f64; NU], switch: f64| {
+        let ks = (switch / dt).round() as usize;
+        out.extend((0..n).map(|k| if k < ks { first } else { second }));
+    };
+    let steers = [hi[steer], neutral[steer], lo[steer]];
+    for s in steers {
+        for l in [brake[lon], neutral[lon], hi[lon]] {
+            push(input(s, l), input(s, l), 0.0);
+        }
+    }
+    for switch in [0.15, 0.3, 0.5] {
+        for l in [brake[lon], hi[lon]] {
+            push(input(hi[steer], l), input(lo[steer], l), switch);
+            push(input(lo[steer], l), input(hi[steer], l), switch);
+        }
+    }
+    for switch in [0.15, 0.3] {
+        for l in [brake[lon], neutral[lon]] {
+            push(input(hi[steer], l), input(neutral[steer], l), switch);
+            push(input(lo[steer], l), input(neutral[steer], l), switch);
+        }
+    }
+}
+
+impl Engine {
+    /// The mitigation decision of a step (module docs), after the SQP: sets each ego's mode and
+    /// predicted contact, and replaces the plan of an ego in mitigation mode by its choice;
+    /// returns the new plan's value when a plan was replaced.
+    pub(crate) fn mitigate(&mut self) -> Option<PlanValue> {
+        let (n, nx, ne) = (self.settings.horizon, self.model.nx(), self.n_egos);
+        let m = self.settings.mitigation.clone();
+        self.mode.fill(Mode::Avoid);
+        self.contact.fill(None);
+        if !m.enabled {
+            return None;
+        }
+        self.first_hits();
+        if self.ws.first_hit.iter().all(|&k| k > n) {
+            return None;
+        }
+        let protect = self.settings.charges.q_driver > 0.0;
+        let mut loc = std::mem::take(&mut self.ws.locator);
+        let mut cands = std::mem::take(&mut self.ws.candidates);
+        let mut contacts = vec![None; ne];
+        let scenery = Scenery {
+            model: &self.model,
+            body: &self.scene.body,
+            road: &self.road_full,
+            obstacles: &self.ws.obstacles,
+            dt: self.settings.dt,
+            step: m.contact_step,
+        };
+        loc.first_contacts(&scenery, &self.ws.x0, &self.plan, &mut self.contact);
+        let mut replaced = vec![false; ne];
+        for e in 0..ne {
+            let Some(own) = self.contact[e] else {
+                continue;
+            };
+            if self.ws.first_hit[e] > n {
+                continue;
+            }
+            escape_plans(&self.model, &self.ws.x0[e * nx..(e + 1) * nx], n, self.settings.dt, &mut cands);
+            let mut best: Option<(usize, PredictedContact)> = None;
+            let mut latest = own.t;
+            let mut avoidable = false;
+            for (ci, cand) in cands.chunks(n).enumerate() {
+                self.ws.u_try.copy_from_slice(&self.plan);
+                self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(cand);
+                loc.first_contacts(&scenery, &self.ws.x0, &self.ws.u_try, &mut contacts);
+                let Some(c) = contacts[e] else {
+                    avoidable = true;
+                    break;
+                };
+                latest = latest.max(c.t);
+                if best.is_none_or(|(_, b)| less(cost(&c, protect, m.zone_margin), cost(&b, protect, m.zone_margin))) {
+                    best = Some((ci, c));
+                }
+            }
+            if avoidable || latest > m.trigger + 1e-9 {
+                continue;
+            }
+            self.mode[e] = Mode::Mitigate;
+            let keeps_margin = protect && !own.driver_zone && own.zone_distance >= m.zone_margin;
+            if let Some((ci, c)) = best {
+                if !keeps_margin && less(cost(&c, protect, m.zone_margin), cost(&own, protect, m.zone_margin)) {
+                    self.plan[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
+                    self.contact[e] = Some(c);
+                    replaced[e] = true;
+                }
+            }
+        }
+        self.ws.locator = loc;
+        self.ws.candidates = cands;
+        if replaced.iter().any(|&r| r) {
+            // the curvature memory belongs to the poses of the replaced plans
+            for (e, _) in replaced.iter().enumerate().filter(|(_, &r)| r) {
+                let r = e * (n + 1)..(e + 1) * (n + 1);
+                self.ws.hk_valid[r].fill(false);
+            }
+            for (p, &(i, j)) in self.pairs.iter().enumerate() {
+                if replaced[i] || replaced[j] {
+                    self.ws.hp_valid[p * (n + 1)..(p + 1) * (n + 1)].fill(false);
+                }
+            }
+            self.ws.grad_cached = false;
+            return Some(self.value_of(Which::Plan));
+        }
+        None
+    }
+}

@@ -1,0 +1,97 @@
+//! Mitigation mode: an unavoidable collision moved off the driver zone, and the predicted
+//! first contact against the closed loop's.
+
+use super::super::contact::{Locator, Scenery};
+use super::super::*;
+use crate::scenario::{self, Case, Protection};
+use crate::sim::Outcome;
+use std::path::PathBuf;
+
+fn case(rel: &str, index: usize) -> Case {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(rel);
+    scenario::load(&p).expect("scenario loads").remove(index)
+}
+
+fn driver_hit(c: &Case) -> (bool, f64) {
+    match c.run().expect("runs").outcome {
+        Outcome::Collision { driver_zone, t, .. } => (driver_zone, t),
+        other => panic!("{} should be unavoidable: {}", c.name, other.summary()),
+    }
+}
+
+/// Scenario 5 case 10 (intersection, unicycle): the MPC's own plan (right and accelerate) is
+/// hit at the driver's door; mitigation keeps the contact off the driver zone.
+#[test]
+fn mitigation_moves_an_unavoidable_contact_off_the_driver_zone() {
+    let on = case("networks/intersection/scenario-5.toml", 10).with_protection(Protection::On);
+    let (hit, t) = driver_hit(&on);
+    assert!(!hit, "with mitigation the driver zone must stay clear (contact at {t} s)");
+    let mut plain = on.clone();
+    plain.file.mpc.mitigation.enabled = false;
+    let (hit_plain, _) = driver_hit(&plain);
+    assert!(hit_plain, "without mitigation the MPC's plan hits the driver zone (the defect)");
+    // the steps of the run say when the mode was on and what contact they expected
+    let run = on.run().expect("runs");
+    let mitigated: Vec<_> = run.samples.iter().filter(|s| s.mode == Some(Mode::Mitigate)).collect();
+    assert!(!mitigated.is_empty(), "the collision is unavoidable: mitigation mode must engage");
+    for s in &mitigated {
+        let c = s.contact.expect("a mitigation step predicts its contact");
+        assert!(
+            !c.driver_zone && c.zone_distance >= on.file.mpc.mitigation.zone_margin - 1e-12,
+            "{c:?}"
+        );
+    }
+}
+
+/// With the obstacles keeping their inputs, the contact the locator predicts for a plan is the
+/// one the closed loop then meets: same time, same driver-zone verdict, same place.
+#[test]
+fn predicted_first_contact_is_the_closed_loops() {
+    let c = case("networks/intersection/scenario-5.toml", 10);
+    let (model, body) = (c.model(), c.body());
+    let x0 = c.ego_state();
+    let obstacles = c.obstacles();
+    let s = c.mpc_settings();
+    let plan = vec![model.braking_input(); s.horizon];
+    let scenery = Scenery {
+        model: &model,
+        body: &body,
+        road: &c.road,
+        obstacles: &obstacles,
+        dt: s.dt,
+        step: s.mitigation.contact_step,
+    };
+    let mut out = [None];
+    Locator::default().first_contacts(&scenery, &x0, &plan, &mut out);
+    let p = out[0].expect("braking straight on is hit");
+
+    struct Brake([f64; 2]);
+    impl crate::sim::Policy for Brake {
+        fn decide(&mut self, egos: &[Vec<f64>], _: &[crate::scene::Obstacle]) -> Result<crate::sim::Decision, crate::sim::PolicyError> {
+            Ok(crate::sim::Decision {
+                u: vec![self.0; egos.len()],
+                solve_time: 0.0,
+                solver: None,
+                modes: vec![],
+                contacts: vec![],
+            })
+        }
+    }
+    let keep = |_: f64, _: usize| None;
+    let run = crate::sim::run(&mut Brake(model.braking_input()), &c.plant(), &x0, &obstacles, &keep, &c.file.sim).expect("runs");
+    let Outcome::Collision {
+        t, driver_zone, contact, ..
+    } = run.outcome
+    else {
+        panic!("braking straight on must collide: {}", run.outcome.summary());
+    };
+    assert!((p.t - t).abs() < 1e-9, "predicted {} s, simulated {t} s", p.t);
+    assert_eq!(p.driver_zone, driver_zone);
+    let z = &run.final_ego;
+    let (sn, cs) = z[2].sin_cos();
+    let world = [z[0] + cs * p.point[0] - sn * p.point[1], z[1] + sn * p.point[0] + cs * p.point[1]];
+    assert!(
+        (world[0] - contact[0]).hypot(world[1] - contact[1]) < 1e-9,
+        "{world:?} vs {contact:?}"
+    );
+}
