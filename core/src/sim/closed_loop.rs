@@ -382,7 +382,7 @@ mod tests {
             &mut Coast,
             &plant,
             &[0.0, 5.4, 0.0, 20.0],
-            &[debris.clone()],
+            std::slice::from_ref(&debris),
             &keep,
             &SimConfig::default(),
         )
