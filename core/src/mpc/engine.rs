@@ -361,13 +361,9 @@ impl Engine {
             cur = self.value_of(Which::Plan);
         }
         self.has_plan = true;
-        // where the collision happens when it is unavoidable (mitigation.rs)
-        if cur.max_pen > 0.0 {
-            cur = self.mitigate().unwrap_or(cur);
-        } else {
-            self.mode.fill(Mode::Avoid);
-            self.contact.fill(None);
-        }
+        // the sub-stepped check of the plan: escape, or where the collision happens when it
+        // is unavoidable (mitigation.rs)
+        cur = self.mitigate(cur.max_pen > 0.0).unwrap_or(cur);
         self.collision_predicted = cur.max_pen > 0.0;
         StepSummary {
             status,

@@ -92,49 +92,63 @@ impl Engine {
     /// The mitigation decision of a step (module docs), after the SQP: sets each ego's mode and
     /// predicted contact, and replaces the plan of an ego in mitigation mode by its choice;
     /// returns the new plan's value when a plan was replaced.
-    pub(crate) fn mitigate(&mut self) -> Option<PlanValue> {
+    pub(crate) fn mitigate(&mut self, predicted: bool) -> Option<PlanValue> {
         let (n, nx, ne) = (self.settings.horizon, self.model.nx(), self.n_egos);
         let m = self.settings.mitigation.clone();
         self.mode.fill(Mode::Avoid);
         self.contact.fill(None);
-        if !m.enabled {
-            return None;
-        }
-        self.first_hits();
-        if self.ws.first_hit.iter().all(|&k| k > n) {
+        if !m.enabled || !(predicted || m.escape) {
             return None;
         }
         let protect = self.settings.charges.q_driver > 0.0;
         let mut loc = std::mem::take(&mut self.ws.locator);
         let mut cands = std::mem::take(&mut self.ws.candidates);
         let mut contacts = vec![None; ne];
-        let scenery = Scenery {
-            model: &self.model,
-            body: &self.scene.body,
-            road: &self.road_full,
-            obstacles: &self.ws.obstacles,
-            dt: self.settings.dt,
-            step: m.contact_step,
-        };
-        loc.first_contacts(&scenery, &self.ws.x0, &self.plan, &mut self.contact);
+        let mut order: Vec<(bool, f64, usize)> = vec![];
         let mut replaced = vec![false; ne];
+        {
+            let scenery = Scenery {
+                model: &self.model,
+                body: &self.scene.body,
+                road: &self.road_full,
+                obstacles: &self.ws.obstacles,
+                dt: self.settings.dt,
+                step: m.contact_step,
+            };
+            loc.first_contacts(&scenery, &self.ws.x0, &self.plan, &mut self.contact);
+        }
         for e in 0..ne {
             let Some(own) = self.contact[e] else {
                 continue;
             };
-            if self.ws.first_hit[e] > n {
-                continue;
-            }
             escape_plans(&self.model, &self.ws.x0[e * nx..(e + 1) * nx], n, self.settings.dt, &mut cands);
-            let mut best: Option<(usize, PredictedContact)> = None;
-            let mut latest = own.t;
-            let mut avoidable = false;
+            // the escape plans in the order of the MPC's own preference: collision-free on the
+            // coarse stages first, then by merit
+            order.clear();
             for (ci, cand) in cands.chunks(n).enumerate() {
                 self.ws.u_try.copy_from_slice(&self.plan);
                 self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(cand);
+                let v = self.value_of(Which::Try);
+                order.push((v.max_pen > 0.0, v.merit, ci));
+            }
+            order.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+            let scenery = Scenery {
+                model: &self.model,
+                body: &self.scene.body,
+                road: &self.road_full,
+                obstacles: &self.ws.obstacles,
+                dt: self.settings.dt,
+                step: m.contact_step,
+            };
+            let mut best: Option<(usize, PredictedContact)> = None;
+            let mut latest = own.t;
+            let mut escape = None;
+            for &(_, _, ci) in &order {
+                self.ws.u_try.copy_from_slice(&self.plan);
+                self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
                 loc.first_contacts(&scenery, &self.ws.x0, &self.ws.u_try, &mut contacts);
                 let Some(c) = contacts[e] else {
-                    avoidable = true;
+                    escape = Some(ci);
                     break;
                 };
                 latest = latest.max(c.t);
@@ -142,7 +156,16 @@ impl Engine {
                     best = Some((ci, c));
                 }
             }
-            if avoidable || latest > m.trigger + 1e-9 {
+            if let Some(ci) = escape {
+                // the collision is avoidable: take the escape when the MPC's plan does not
+                if m.escape {
+                    self.plan[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
+                    self.contact[e] = None;
+                    replaced[e] = true;
+                }
+                continue;
+            }
+            if !predicted || latest > m.trigger + 1e-9 {
                 continue;
             }
             self.mode[e] = Mode::Mitigate;

@@ -111,35 +111,6 @@ impl Engine {
             max_pen,
         }
     }
-
-    /// First stage with an overlap of each ego in the plan's rollout (`ws.z`) into
-    /// `ws.first_hit` (N + 1 when none).
-    pub(crate) fn first_hits(&mut self) {
-        let n = self.settings.horizon;
-        self.ws.first_hit.fill(n + 1);
-        for k in 1..=n {
-            for e in 0..self.n_egos {
-                let p = self.pose_in(&self.ws.z, e, k);
-                let ev = self
-                    .scene
-                    .eval(Pose::new(p[0], p[1], p[2]), self.ws.pred.stage(k), &self.ws.pred.weights);
-                if ev.max_penetration > 0.0 && self.ws.first_hit[e] > n {
-                    self.ws.first_hit[e] = k;
-                }
-            }
-            for &(i, j) in &self.pairs {
-                let (a, b) = (self.pose_in(&self.ws.z, i, k), self.pose_in(&self.ws.z, j, k));
-                let (_, _, depth) = pair_energy(&self.scene, Pose::new(a[0], a[1], a[2]), Pose::new(b[0], b[1], b[2]));
-                if depth > 0.0 {
-                    for e in [i, j] {
-                        if self.ws.first_hit[e] > n {
-                            self.ws.first_hit[e] = k;
-                        }
-                    }
-                }
-            }
-        }
-    }
 }
 
 /// Gradient of an ego's stage merit among obstacles and road (energy + ρ·obstacle penalty +

@@ -98,6 +98,10 @@ pub struct MitigationSettings {
     pub trigger: f64,
     /// A contact closer than this to the driver zone falls short of protecting the driver (m).
     pub zone_margin: f64,
+    /// Check every plan by the sub-stepped rollout, and when it collides while a plan of the
+    /// escape set does not, apply that escape plan instead (the coarse stages of the MPC can
+    /// miss a contact between them).
+    pub escape: bool,
 }
 
 impl Default for MitigationSettings {
@@ -107,6 +111,7 @@ impl Default for MitigationSettings {
             contact_step: 0.005,
             trigger: 0.4,
             zone_margin: 0.3,
+            escape: true,
         }
     }
 }

@@ -45,8 +45,6 @@ pub(crate) struct Workspace {
     /// the trial plan and the start plan of the step (the fallback)
     pub u_try: Vec<[f64; NU]>,
     pub u_best: Vec<[f64; NU]>,
-    /// first stage with an overlap of each ego in the plan's rollout (N + 1 when none)
-    pub first_hit: Vec<usize>,
     /// the obstacles of the step, and their predicted footprints over the horizon
     pub obstacles: Vec<Obstacle>,
     pub pred: Prediction,
@@ -90,7 +88,6 @@ impl Workspace {
             d: vec![0.0; nv],
             u_try: vec![[0.0; NU]; n_egos * n],
             u_best: vec![[0.0; NU]; n_egos * n],
-            first_hit: vec![n + 1; n_egos],
             obstacles: Vec::new(),
             pred: Prediction::default(),
             locator: Locator::default(),

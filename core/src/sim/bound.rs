@@ -1,15 +1,22 @@
-//! Offline upper bound: is a case avoidable at all? A search, with no time limit, over
-//! open-loop piecewise-constant input sequences (every combination of extreme and middle
-//! inputs over a few phases, then fixed-seed random sequences), each simulated with the same
-//! plant, obstacle motion, collision checks and termination rule as the closed loop.
-//! A found sequence proves the case avoidable; not finding one is evidence (not proof) that it
-//! is not.
+//! Offline upper bounds: is a case avoidable at all, and if not, can the driver be protected?
+//! A search, with no time limit, over open-loop piecewise-constant input sequences, each
+//! simulated by the closed loop's own plant ([`super::motion`]: the same sub-steps, collision
+//! checks, obstacle schedules and termination rule):
+//! 1. every combination of `levels` levels per input over the phases between `switches`, as a
+//!    tree (a prefix that already collides prunes its subtree);
+//! 2. the `seeds` (e.g. the controller's own inputs of the closed loop), whole and with every
+//!    prefix continued by each constant input;
+//! 3. `random` fixed-seed random sequences switching every `random_phase`.
+//!
+//! A collision-free sequence proves the case avoidable; a first contact off the driver zone
+//! proves the driver protectable. Not finding one is evidence, not proof, of the opposite.
 
-use super::{check_collision, SimConfig};
-use crate::geometry::polygon_distance;
-use crate::geometry::Pose;
-use crate::model::{AnyModel, VehicleModel, NU};
-use crate::scene::{EgoBody, Obstacle, Road};
+use super::motion::{Event, Motion};
+use super::outcome::Outcome;
+use super::policy::Plant;
+use super::SimConfig;
+use crate::model::{VehicleModel, NU};
+use crate::scene::Obstacle;
 use serde::{Deserialize, Serialize};
 
 /// Search budget.
@@ -17,14 +24,12 @@ use serde::{Deserialize, Serialize};
 pub struct BoundConfig {
     /// Input levels per input in the exhaustive part (≥ 2: the bounds, plus interior levels).
     pub levels: usize,
-    /// Phase switch times (s) of the exhaustive part: inputs change at these times.
+    /// Phase switch times (s) of the exhaustive part (rounded to control periods).
     pub switches: Vec<f64>,
     /// Random sequences after the exhaustive part.
     pub random: usize,
-    /// Random sequences switch every this many seconds.
+    /// Random sequences switch every this many seconds (rounded to control periods).
     pub random_phase: f64,
-    /// Integration step (s).
-    pub dt: f64,
     pub seed: u64,
 }
 
@@ -32,145 +37,213 @@ impl Default for BoundConfig {
     fn default() -> Self {
         BoundConfig {
             levels: 3,
-            switches: vec![0.2, 0.5],
-            random: 2000,
-            random_phase: 0.15,
-            dt: 0.01,
+            switches: vec![0.05, 0.15, 0.3],
+            random: 4000,
+            random_phase: 0.05,
             seed: 0x5eed,
         }
     }
 }
 
-/// A collision-free open-loop plan: inputs held from each start time.
+/// An open-loop plan: inputs held from each start time.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FreePlan {
     pub phases: Vec<(f64, [f64; NU])>,
+    /// When the run ended (success) or the first contact happened (protecting plan).
     pub t_end: f64,
 }
 
 /// Result of the search.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoundResult {
+    /// A collision-free sequence exists (the paper's termination rule).
     pub avoidable: bool,
+    /// The collision-free sequence found.
     pub plan: Option<FreePlan>,
+    /// For a case not found avoidable: whether some sequence's first contact stays off the
+    /// driver zone (None for avoidable cases).
+    #[serde(default)]
+    pub protectable: Option<bool>,
+    /// The sequence whose first contact stays off the driver zone.
+    #[serde(default)]
+    pub protecting: Option<FreePlan>,
+    /// Sequences simulated (tree nodes count once per leaf reached).
     pub tried: usize,
 }
 
-struct Ctx<'a> {
-    model: &'a AnyModel,
-    body: &'a EgoBody,
-    road: &'a Road,
-    ego0: &'a [f64],
-    obstacles: &'a [Obstacle],
-    sim: &'a SimConfig,
-    dt: f64,
+/// The case to search: the plant, the ego's start and the obstacles with their schedule.
+#[derive(Clone, Copy)]
+pub struct BoundCase<'a> {
+    pub plant: &'a Plant,
+    pub sim: &'a SimConfig,
+    pub ego0: &'a [f64],
+    pub obstacles: &'a [Obstacle],
+    /// `schedule(t, i)`: obstacle i's inputs from time t on (None keeps them).
+    pub schedule: &'a dyn Fn(f64, usize) -> Option<[f64; 2]>,
 }
 
-impl Ctx<'_> {
-    /// Simulate open loop; true when the run ends without collision under the paper's
-    /// termination rule.
-    fn free(&self, phases: &[(f64, [f64; NU])]) -> Option<f64> {
-        let mut z = self.ego0.to_vec();
-        let mut obs = self.obstacles.to_vec();
-        let dist = |z: &[f64], obs: &[Obstacle]| -> Vec<f64> {
-            let ego = self.body.obb(Pose::new(z[0], z[1], z[2])).corners();
-            obs.iter().map(|o| polygon_distance(&ego, &o.corners())).collect()
-        };
-        if check_collision(&z, &obs, self.body, self.road).is_some() {
-            return None;
-        }
-        let mut prev = dist(&z, &obs);
-        let mut t = 0.0;
-        let mut last_decrease = 0.0;
-        let mut next_check = 0.05;
-        let steps = (self.sim.t_max / self.dt).ceil() as usize;
-        for _ in 0..steps {
-            let mut u = phases[0].1;
-            for (ts, uu) in phases {
-                if t + 1e-12 >= *ts {
-                    u = *uu;
-                }
-            }
-            self.model.rk4(&mut z, &u, self.dt, 1);
-            for o in obs.iter_mut() {
-                o.advance(self.dt, 1);
-            }
-            t += self.dt;
-            if check_collision(&z, &obs, self.body, self.road).is_some() {
-                return None;
-            }
-            if t + 1e-12 >= next_check {
-                next_check += 0.05;
-                let d = dist(&z, &obs);
-                if d.iter().zip(&prev).any(|(a, b)| *a < *b - self.sim.eps) {
-                    last_decrease = t;
-                }
-                prev = d;
-                if t - last_decrease >= self.sim.hold - 1e-9 {
-                    return Some(t);
-                }
-            }
-        }
-        Some(t)
+impl std::fmt::Debug for BoundCase<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BoundCase")
+            .field("ego0", &self.ego0)
+            .field("obstacles", &self.obstacles)
+            .finish_non_exhaustive()
     }
 }
 
-/// Search for a collision-free open-loop input sequence.
-pub fn search(
-    model: &AnyModel,
-    body: &EgoBody,
-    road: &Road,
-    ego0: &[f64],
-    obstacles: &[Obstacle],
-    sim: &SimConfig,
-    cfg: &BoundConfig,
-) -> BoundResult {
-    let ctx = Ctx {
-        model,
-        body,
-        road,
-        ego0,
-        obstacles,
-        sim,
-        dt: cfg.dt,
-    };
+/// What the search has found so far.
+#[derive(Debug, Default)]
+struct Found {
+    free: Option<FreePlan>,
+    protecting: Option<FreePlan>,
+    tried: usize,
+}
+
+struct Search<'a> {
+    case: BoundCase<'a>,
+    found: Found,
+}
+
+impl<'a> Search<'a> {
+    /// Continue `m` under `u` for `periods` periods (None: until the run ends). Returns the
+    /// motion when the run goes on, None when it ended (recorded in `found`).
+    fn hold(&mut self, mut m: Motion<'a>, u: [f64; NU], periods: Option<usize>, phases: &[(f64, [f64; NU])]) -> Option<Motion<'a>> {
+        let mut k = 0;
+        loop {
+            if periods.is_some_and(|p| k >= p) {
+                return Some(m);
+            }
+            m.schedule(self.case.schedule);
+            match m.period(&[u]) {
+                None => {}
+                Some(Event::Settled(_)) => {
+                    self.found.free = Some(FreePlan {
+                        phases: phases.to_vec(),
+                        t_end: m.t,
+                    });
+                    return None;
+                }
+                Some(Event::Collision(hits)) => {
+                    let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
+                    if off_zone && self.found.protecting.is_none() {
+                        self.found.protecting = Some(FreePlan {
+                            phases: phases.to_vec(),
+                            t_end: m.t,
+                        });
+                    }
+                    return None;
+                }
+            }
+            k += 1;
+        }
+    }
+
+    /// The tree of the exhaustive part from phase `p` on.
+    fn tree(&mut self, m: &Motion<'a>, p: usize, bounds: &[usize], inputs: &[[f64; NU]], phases: &mut Vec<(f64, [f64; NU])>) {
+        for &u in inputs {
+            if self.found.free.is_some() {
+                return;
+            }
+            phases.push((bounds[p] as f64 * self.case.plant.dt, u));
+            let last = p + 1 == bounds.len();
+            let len = if last { None } else { Some(bounds[p + 1] - bounds[p]) };
+            if last {
+                self.found.tried += 1;
+            }
+            if let Some(next) = self.hold(m.clone(), u, len, phases) {
+                self.tree(&next, p + 1, bounds, inputs, phases);
+            } else if !last {
+                // the prefix ended the run: every sequence below it ends alike
+                self.found.tried += inputs.len().pow((bounds.len() - p - 1) as u32);
+            }
+            phases.pop();
+        }
+    }
+
+    /// One sequence: one input per period from period 0, the last held until the run ends.
+    fn sequence(&mut self, start: &Motion<'a>, per_period: &[[f64; NU]]) {
+        if self.found.free.is_some() || per_period.is_empty() {
+            return;
+        }
+        self.found.tried += 1;
+        let dt = self.case.plant.dt;
+        let phases: Vec<(f64, [f64; NU])> = per_period.iter().enumerate().map(|(k, u)| (k as f64 * dt, *u)).collect();
+        let mut m = start.clone();
+        for (k, u) in per_period.iter().enumerate() {
+            let periods = if k + 1 == per_period.len() { None } else { Some(1) };
+            match self.hold(m, *u, periods, &phases[..=k]) {
+                Some(next) => m = next,
+                None => return,
+            }
+        }
+    }
+}
+
+/// Search for a collision-free open-loop input sequence, and for a protecting one when none
+/// is found (module docs). `seeds` are per-period input sequences to try besides.
+pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> BoundResult {
+    let ids: Vec<usize> = (0..case.obstacles.len()).collect();
+    let dt = case.plant.dt;
+    let model = &case.plant.model;
     let (lo, hi) = model.input_bounds();
     let lv = cfg.levels.max(2);
     let level = |j: usize, i: usize| lo[j] + (hi[j] - lo[j]) * i as f64 / (lv - 1) as f64;
-    let per_phase = lv * lv;
-    let phases_n = cfg.switches.len() + 1;
-    let total = per_phase.pow(phases_n as u32);
-    let mut tried = 0;
-    for code in 0..total {
-        let mut c = code;
-        let mut phases = Vec::with_capacity(phases_n);
-        for p in 0..phases_n {
-            let k = c % per_phase;
-            c /= per_phase;
-            let t = if p == 0 { 0.0 } else { cfg.switches[p - 1] };
-            phases.push((t, [level(0, k % lv), level(1, k / lv)]));
-        }
-        tried += 1;
-        if let Some(t_end) = ctx.free(&phases) {
+    let inputs: Vec<[f64; NU]> = (0..lv * lv).map(|k| [level(0, k % lv), level(1, k / lv)]).collect();
+    let mut s = Search {
+        case,
+        found: Found::default(),
+    };
+    let egos = [case.ego0.to_vec()];
+    let start = match Motion::start(case.plant, case.sim, &egos, case.obstacles, &ids) {
+        Ok(m) => m,
+        Err(_) => {
             return BoundResult {
-                avoidable: true,
-                plan: Some(FreePlan { phases, t_end }),
-                tried,
-            };
+                avoidable: false,
+                plan: None,
+                protectable: Some(false),
+                protecting: None,
+                tried: 0,
+            }
+        }
+    };
+    // 1. the exhaustive tree
+    let mut bounds: Vec<usize> = vec![0];
+    for &t in &cfg.switches {
+        let k = (t / dt).round() as usize;
+        if k > *bounds.last().unwrap_or(&0) {
+            bounds.push(k);
         }
     }
-    let mut s = cfg.seed;
+    s.tree(&start, 0, &bounds, &inputs, &mut vec![]);
+    // 2. the seeds, whole and as prefixes continued by each constant input
+    for seed in seeds {
+        s.sequence(&start, seed);
+        for j in 0..seed.len() {
+            for &u in &inputs {
+                let mut q = seed[..j].to_vec();
+                q.push(u);
+                s.sequence(&start, &q);
+            }
+        }
+    }
+    // 3. random sequences, bang-bang-biased (extremes are likelier in emergency manoeuvres)
+    let mut state = cfg.seed;
     let mut rnd = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((s >> 11) as f64) / ((1u64 << 53) as f64)
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((state >> 11) as f64) / ((1u64 << 53) as f64)
     };
-    let nph = (sim.t_max / cfg.random_phase).ceil() as usize;
+    let per_phase = ((cfg.random_phase / dt).round() as usize).max(1);
+    let periods = (case.sim.t_max / dt).ceil() as usize;
     for _ in 0..cfg.random {
-        let mut phases = Vec::with_capacity(nph);
-        for p in 0..nph {
-            // bang-bang-biased: extremes are likelier, as in emergency manoeuvres
-            let pick = |j: usize, r: f64, r2: f64| {
-                if r2 < 0.6 {
+        if s.found.free.is_some() {
+            break;
+        }
+        let mut seq = Vec::with_capacity(periods);
+        while seq.len() < periods {
+            let mut u = [0.0; NU];
+            for (j, uj) in u.iter_mut().enumerate() {
+                let (r, r2) = (rnd(), rnd());
+                *uj = if r2 < 0.6 {
                     if r < 0.5 {
                         lo[j]
                     } else {
@@ -178,35 +251,32 @@ pub fn search(
                     }
                 } else {
                     lo[j] + (hi[j] - lo[j]) * r
-                }
-            };
-            let (a, b, c, d) = (rnd(), rnd(), rnd(), rnd());
-            phases.push((p as f64 * cfg.random_phase, [pick(0, a, b), pick(1, c, d)]));
+                };
+            }
+            seq.extend(std::iter::repeat_n(u, per_phase));
         }
-        tried += 1;
-        if let Some(t_end) = ctx.free(&phases) {
-            return BoundResult {
-                avoidable: true,
-                plan: Some(FreePlan { phases, t_end }),
-                tried,
-            };
-        }
+        seq.truncate(periods);
+        s.sequence(&start, &seq);
     }
+    let f = s.found;
+    let avoidable = f.free.is_some();
     BoundResult {
-        avoidable: false,
-        plan: None,
-        tried,
+        avoidable,
+        plan: f.free,
+        protectable: (!avoidable).then_some(f.protecting.is_some()),
+        protecting: if avoidable { None } else { f.protecting },
+        tried: f.tried,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Unicycle;
-    use crate::scene::{Boundary, Side};
+    use crate::model::{AnyModel, Unicycle};
+    use crate::scene::{Boundary, EgoBody, Road, Side};
 
-    fn road() -> Road {
-        Road::new(
+    fn plant() -> Plant {
+        let road = Road::new(
             "2lane",
             vec![
                 Boundary::Line {
@@ -221,13 +291,18 @@ mod tests {
                 },
             ],
         )
-        .expect("road")
+        .expect("road");
+        Plant {
+            model: AnyModel::Unicycle(Unicycle::default()),
+            body: EgoBody::default(),
+            road,
+            dt: 0.05,
+        }
     }
 
     #[test]
     fn a_far_still_obstacle_is_avoidable_and_an_overlap_is_not() {
-        let m = AnyModel::Unicycle(Unicycle::default());
-        let body = EgoBody::default();
+        let plant = plant();
         let far = [Obstacle {
             state: [60.0, 5.4, 0.0, 0.0],
             inputs: [0.0, 0.0],
@@ -239,14 +314,60 @@ mod tests {
             random: 50,
             ..BoundConfig::default()
         };
-        let r = search(&m, &body, &road(), &[0.0, 5.4, 0.0, 20.0], &far, &SimConfig::default(), &cfg);
+        let keep = |_: f64, _: usize| None;
+        let sim = SimConfig::default();
+        let c = BoundCase {
+            plant: &plant,
+            sim: &sim,
+            ego0: &[0.0, 5.4, 0.0, 20.0],
+            obstacles: &far,
+            schedule: &keep,
+        };
+        let r = search(c, &[], &cfg);
         assert!(r.avoidable, "{r:?}");
+        assert_eq!(r.protectable, None);
         let on_top = [Obstacle {
             state: [2.0, 5.4, 0.0, 0.0],
             ..far[0].clone()
         }];
-        let r = search(&m, &body, &road(), &[0.0, 5.4, 0.0, 20.0], &on_top, &SimConfig::default(), &cfg);
+        let r = search(BoundCase { obstacles: &on_top, ..c }, &[], &cfg);
         assert!(!r.avoidable);
-        assert_eq!(r.tried, 9usize.pow(3) + 50);
+        assert_eq!(r.protectable, Some(false), "overlapping from the start");
+    }
+
+    /// A wall of a car just ahead, across the lane: the collision cannot be avoided, but turning
+    /// keeps the contact on the passenger's side (the driver sits front left).
+    #[test]
+    fn an_unavoidable_crash_can_be_protectable() {
+        let plant = plant();
+        let wall = [Obstacle {
+            state: [9.0, 3.6, std::f64::consts::FRAC_PI_2, 0.0],
+            inputs: [0.0, 0.0],
+            length: 12.0,
+            width: 1.0,
+            weight: 1.0,
+        }];
+        let keep = |_: f64, _: usize| None;
+        let sim = SimConfig::default();
+        let c = BoundCase {
+            plant: &plant,
+            sim: &sim,
+            ego0: &[0.0, 3.6, 0.0, 25.0],
+            obstacles: &wall,
+            schedule: &keep,
+        };
+        let r = search(
+            c,
+            &[],
+            &BoundConfig {
+                random: 200,
+                ..BoundConfig::default()
+            },
+        );
+        assert!(!r.avoidable, "{r:?}");
+        assert_eq!(r.protectable, Some(true), "{r:?}");
+        let p = r.protecting.expect("the protecting plan");
+        assert!(p.t_end > 0.0 && p.t_end < 1.0);
+        assert_eq!(r.tried, 9usize.pow(4) + 200);
     }
 }

@@ -6,52 +6,22 @@
 //! [`run`] is the one-ego case with one-ego records.
 //!
 //! Swept checks: a period has at least `substeps` sub-steps, and more when the vehicles are
-//! fast, so that between two checks no vehicle moves by more than [`SWEEP_STEP`] relative to
+//! fast, so that between two checks no vehicle moves by more than [`super::SWEEP_STEP`] relative to
 //! an ego (translation plus rotation of its corners). An overlap can then only fall between two
 //! checks if it is shallower than half of that along the motion: no collision is stepped over.
+//!
+//! Two rules decide a run: the paper's (above), and a strict one that runs to the fixed time
+//! `strict_until` (3 s) and counts every obstacle, road or ego contact before it. The run goes
+//! on until both have decided; the samples cover the whole of it.
 
-use super::collision::collisions;
+use super::motion::{Event, Motion};
 use super::outcome::{EndReason, Outcome};
 use super::policy::{Plant, Policy, PolicyError, SolverReport};
 use super::SimConfig;
-use crate::geometry::{polygon_distance, Pose, V2};
-use crate::model::{VehicleModel, NU};
+use crate::model::NU;
 use crate::mpc::{Mode, PredictedContact};
-use crate::scene::{EgoBody, Obstacle};
+use crate::scene::Obstacle;
 use serde::{Deserialize, Serialize};
-
-/// The largest relative displacement (m) of any vehicle with respect to an ego between two
-/// collision checks. At the study's speeds (≤ 65 m/s relative, T = 0.05 s) the default 10
-/// sub-steps already keep below it; faster vehicles get more sub-steps.
-pub const SWEEP_STEP: f64 = 0.5;
-
-/// Sub-steps of the coming period: at least `min`, and enough that no vehicle moves by more
-/// than [`SWEEP_STEP`] relative to an ego between two checks (speed bounds of the period: the
-/// egos' velocity and yaw rate at the start, the obstacles' speed after a period of their
-/// acceleration, rotation of the corners about the centre).
-fn swept_substeps(plant: &Plant, z: &[Vec<f64>], u: &[[f64; NU]], obstacles: &[Obstacle], dt: f64, min: usize) -> usize {
-    let radius = |l: f64, w: f64| 0.5 * l.hypot(w);
-    let mut ego_v: f64 = 0.0;
-    for (ze, ue) in z.iter().zip(u) {
-        let mut dz = vec![0.0; ze.len()];
-        plant.model.f(ze, ue, &mut dz);
-        let v = dz[0].hypot(dz[1]) + dz[2].abs() * radius(plant.body.length, plant.body.width);
-        ego_v = ego_v.max(v);
-    }
-    let mut obs_v: f64 = 0.0;
-    for o in obstacles {
-        let v = o.state[3].abs() + o.inputs[1].abs() * dt + o.inputs[0].abs() * radius(o.length, o.width);
-        obs_v = obs_v.max(v);
-    }
-    // relative to an ego: the other egos move like it, obstacles and the road as they do
-    let v_rel = if z.len() > 1 { 2.0 * ego_v } else { ego_v } + obs_v;
-    let need = (v_rel * dt / SWEEP_STEP).ceil();
-    if need.is_finite() && need > min as f64 {
-        need.min(1e6) as usize
-    } else {
-        min
-    }
-}
 
 /// Errors of a run (never a collision or a failed solve: those are outcomes and statuses).
 #[derive(Debug, thiserror::Error)]
@@ -95,8 +65,11 @@ pub struct CoopRunResult {
     pub ego_sources: Vec<Option<usize>>,
     /// Scenario indices of the uncontrolled obstacles (the order of `obstacles` in samples).
     pub obstacle_indices: Vec<usize>,
-    /// Outcome per ego.
+    /// Outcome per ego, by the paper's rule (the run ends once no distance decreased for
+    /// `hold`).
     pub outcomes: Vec<Outcome>,
+    /// Outcome per ego by the strict rule: every contact until `strict_until` counts.
+    pub strict: Vec<Outcome>,
     pub samples: Vec<CoopSample>,
     pub final_egos: Vec<Vec<f64>>,
     pub final_obstacles: Vec<[f64; 4]>,
@@ -149,7 +122,11 @@ pub struct Sample {
 /// A finished one-ego run.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunResult {
+    /// The outcome by the paper's rule (the run ends once no distance decreased for `hold`).
     pub outcome: Outcome,
+    /// The outcome by the strict rule: every contact until `strict_until` counts.
+    pub strict: Outcome,
+    /// Every control period of the run (it goes on until both rules have decided).
     pub samples: Vec<Sample>,
     /// Final ego state and obstacle states (at the end or at the collision).
     pub final_ego: Vec<f64>,
@@ -189,20 +166,19 @@ impl std::fmt::Debug for Start<'_> {
 
 /// Run the closed loop of K egos under `policy` (see the module docs).
 pub fn run_egos(policy: &mut dyn Policy, plant: &Plant, start: Start, cfg: &SimConfig) -> Result<CoopRunResult, SimError> {
-    let (body, dt) = (&plant.body, plant.dt);
-    let mut z: Vec<Vec<f64>> = start.egos.to_vec();
-    let mut obstacles: Vec<Obstacle> = start.obstacles.to_vec();
+    let ne = start.egos.len();
     let ids = start.obstacle_ids;
-    let ne = z.len();
-    let finish = |outcomes: Vec<Outcome>, samples: Vec<CoopSample>, z: Vec<Vec<f64>>, obs: &[Obstacle]| CoopRunResult {
-        ego_sources: vec![None; ne],
-        obstacle_indices: ids.to_vec(),
-        outcomes,
-        samples,
-        final_egos: z,
-        final_obstacles: obs.iter().map(|o| o.state).collect(),
-        dt,
-    };
+    let finish =
+        |outcomes: Vec<Outcome>, strict: Vec<Outcome>, samples: Vec<CoopSample>, z: Vec<Vec<f64>>, obs: &[Obstacle]| CoopRunResult {
+            ego_sources: vec![None; ne],
+            obstacle_indices: ids.to_vec(),
+            outcomes,
+            strict,
+            samples,
+            final_egos: z,
+            final_obstacles: obs.iter().map(|o| o.state).collect(),
+            dt: plant.dt,
+        };
     let stopped = |t: f64, hits: Vec<(usize, Outcome)>| -> Vec<Outcome> {
         let mut out = vec![Outcome::Stopped { t }; ne];
         for (e, o) in hits {
@@ -210,89 +186,69 @@ pub fn run_egos(policy: &mut dyn Policy, plant: &Plant, start: Start, cfg: &SimC
         }
         out
     };
-
-    let mut t = 0.0;
-    let mut samples = Vec::new();
-    let hits = collisions(t, &z, &obstacles, ids, body, &plant.road);
-    if !hits.is_empty() {
-        return Ok(finish(stopped(t, hits), samples, z, &obstacles));
-    }
-    let (mut prev_d, mut prev_de) = distances(body, &z, &obstacles);
-    let mut last_decrease = 0.0;
-    loop {
-        for (o, &id) in obstacles.iter_mut().zip(ids) {
-            if let Some(u) = (start.schedule)(t, id) {
-                o.inputs = u;
-            }
+    let mut m = match Motion::start(plant, cfg, start.egos, start.obstacles, ids) {
+        Ok(m) => m,
+        Err(hits) => {
+            let out = stopped(0.0, hits);
+            return Ok(finish(out.clone(), out, vec![], start.egos.to_vec(), start.obstacles));
         }
-        let d = policy.decide(&z, &obstacles).map_err(SimError::Policy)?;
+    };
+    let mut samples = Vec::new();
+    // the paper's rule and the strict rule each decide once; the run goes on until both have
+    let (mut paper, mut strict): (Option<Vec<Outcome>>, Option<Vec<Outcome>>) = (None, None);
+    loop {
+        m.schedule(start.schedule);
+        let d = policy.decide(&m.z, &m.obstacles).map_err(SimError::Policy)?;
         if d.u.len() != ne {
             return Err(SimError::InputCount { got: d.u.len(), want: ne });
         }
         samples.push(CoopSample {
-            t,
-            egos: z.clone(),
+            t: m.t,
+            egos: m.z.clone(),
             u: d.u.clone(),
-            obstacles: obstacles.iter().map(|o| o.state).collect(),
-            distances: prev_d.clone(),
-            ego_distances: prev_de.clone(),
+            obstacles: m.obstacles.iter().map(|o| o.state).collect(),
+            distances: m.d.clone(),
+            ego_distances: m.de.clone(),
             solve_time: d.solve_time,
             solver: d.solver,
             modes: d.modes,
             contacts: d.contacts,
         });
-        // plant and obstacles over one control period, checked at every sub-step
-        let substeps = swept_substeps(plant, &z, &d.u, &obstacles, dt, cfg.substeps.max(1));
-        let h = dt / substeps as f64;
-        for s in 0..substeps {
-            for (ze, u) in z.iter_mut().zip(&d.u) {
-                plant.model.rk4(ze, u, h, 1);
+        match m.period(&d.u) {
+            Some(Event::Collision(hits)) => {
+                let out = stopped(m.t, hits);
+                let p = paper.unwrap_or_else(|| out.clone());
+                let s = strict.unwrap_or(out);
+                return Ok(finish(p, s, samples, m.z, &m.obstacles));
             }
-            for o in obstacles.iter_mut() {
-                o.advance(h, 1);
+            Some(Event::Settled(reason)) => {
+                paper.get_or_insert_with(|| vec![Outcome::Success { t_end: m.t, reason }; ne]);
             }
-            let ts = t + (s + 1) as f64 * h;
-            let hits = collisions(ts, &z, &obstacles, ids, body, &plant.road);
-            if !hits.is_empty() {
-                return Ok(finish(stopped(ts, hits), samples, z, &obstacles));
-            }
+            None => {}
         }
-        t += dt;
-        let (d, de) = distances(body, &z, &obstacles);
-        let dec = d.iter().flatten().zip(prev_d.iter().flatten()).any(|(a, b)| *a < *b - cfg.eps)
-            || de.iter().zip(&prev_de).any(|(a, b)| *a < *b - cfg.eps);
-        if dec {
-            last_decrease = t;
+        if strict.is_none() && (m.t >= cfg.strict_until - 1e-9 || m.at_time_limit()) {
+            let reason = if m.at_time_limit() {
+                EndReason::TimeLimit
+            } else {
+                EndReason::FixedTime
+            };
+            strict = Some(vec![Outcome::Success { t_end: m.t, reason }; ne]);
         }
-        prev_d = d;
-        prev_de = de;
-        let reason = if t - last_decrease >= cfg.hold - 1e-9 {
-            Some(EndReason::DistancesNonDecreasing)
-        } else if t >= cfg.t_max - 1e-9 {
-            Some(EndReason::TimeLimit)
-        } else {
-            None
-        };
-        if let Some(reason) = reason {
-            return Ok(finish(vec![Outcome::Success { t_end: t, reason }; ne], samples, z, &obstacles));
+        if m.at_time_limit() {
+            paper.get_or_insert_with(|| {
+                vec![
+                    Outcome::Success {
+                        t_end: m.t,
+                        reason: EndReason::TimeLimit
+                    };
+                    ne
+                ]
+            });
+        }
+        if let (Some(p), Some(s)) = (&paper, &strict) {
+            return Ok(finish(p.clone(), s.clone(), samples, m.z, &m.obstacles));
         }
     }
-}
-
-/// Distances of every ego to every obstacle, and between the egos (pairs in order).
-fn distances(body: &EgoBody, z: &[Vec<f64>], obs: &[Obstacle]) -> (Vec<Vec<f64>>, Vec<f64>) {
-    let c: Vec<[V2; 4]> = z.iter().map(|s| body.obb(Pose::new(s[0], s[1], s[2])).corners()).collect();
-    let d = c
-        .iter()
-        .map(|ce| obs.iter().map(|o| polygon_distance(ce, &o.corners())).collect())
-        .collect();
-    let mut de = vec![];
-    for i in 0..c.len() {
-        for j in i + 1..c.len() {
-            de.push(polygon_distance(&c[i], &c[j]));
-        }
-    }
-    (d, de)
 }
 
 /// Run the closed loop of one ego from `ego0` with `obstacles` (their inputs follow
@@ -317,6 +273,7 @@ pub fn run(
     let mut final_egos = r.final_egos;
     Ok(RunResult {
         outcome: r.outcomes.into_iter().next().unwrap_or(Outcome::Stopped { t: 0.0 }),
+        strict: r.strict.into_iter().next().unwrap_or(Outcome::Stopped { t: 0.0 }),
         samples: r
             .samples
             .into_iter()
@@ -343,6 +300,8 @@ mod tests {
     use super::*;
     use crate::model::{AnyModel, Unicycle};
     use crate::scene::tests::highway_2lane;
+    use crate::scene::EgoBody;
+    use crate::sim::motion::swept_substeps;
     use crate::sim::{Decision, Hit};
 
     /// Holds the inputs at zero.

@@ -15,6 +15,9 @@ pub struct SimConfig {
     /// A distance counts as decreasing when it shrank by more than this over one control
     /// period (m): it absorbs rounding in parallel driving.
     pub eps: f64,
+    /// The strict rule runs to this time (s) and counts every contact before it (the paper's
+    /// rule ends a run once no distance decreased for `hold`).
+    pub strict_until: f64,
 }
 
 impl Default for SimConfig {
@@ -24,6 +27,7 @@ impl Default for SimConfig {
             t_max: 6.0,
             hold: 0.25,
             eps: 1e-6,
+            strict_until: 3.0,
         }
     }
 }

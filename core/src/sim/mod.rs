@@ -11,11 +11,13 @@ pub mod bound;
 mod closed_loop;
 mod collision;
 mod config;
+mod motion;
 mod outcome;
 mod policy;
 
 pub use closed_loop::{run, run_egos, CoopRunResult, CoopSample, RunResult, Sample, SimError, Start};
 pub use collision::check_collision;
 pub use config::SimConfig;
+pub use motion::SWEEP_STEP;
 pub use outcome::{EndReason, Hit, Outcome};
 pub use policy::{Decision, Plant, Policy, PolicyError, SolverReport};

@@ -83,6 +83,8 @@ pub enum EndReason {
     DistancesNonDecreasing,
     /// The time limit.
     TimeLimit,
+    /// The strict rule's fixed end (`strict_until`), without contact before it.
+    FixedTime,
 }
 
 impl std::fmt::Display for EndReason {
@@ -90,6 +92,7 @@ impl std::fmt::Display for EndReason {
         f.write_str(match self {
             EndReason::DistancesNonDecreasing => "distances to all obstacles non-decreasing",
             EndReason::TimeLimit => "time limit",
+            EndReason::FixedTime => "no contact until the strict rule's end",
         })
     }
 }
