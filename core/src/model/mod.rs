@@ -88,11 +88,23 @@ pub trait VehicleModel: std::fmt::Debug + Send + Sync {
     }
 
     /// Integrate the continuous dynamics over `t` with `substeps` classical Runge–Kutta steps,
-    /// the input held constant (zero-order hold). The plant of the closed loop.
+    /// the input held constant (zero-order hold). The plant of the closed loop. Braking stops
+    /// the car, it does not reverse it: the speed is kept ≥ 0 in every stage (a stage state
+    /// with a negative speed is the car at standstill), not only after the step, so a stopped
+    /// car that keeps braking stays where it is.
     fn rk4(&self, z: &mut [f64], u: &[f64; NU], t: f64, substeps: usize) {
         let n = self.nx();
         let h = t / substeps.max(1) as f64;
         let s = self.speed_index();
+        // standstill: speed and the states after it (lateral speed, yaw rate) are zero
+        let stop = |x: &mut [f64]| {
+            if x[s] < 0.0 {
+                x[s] = 0.0;
+                for v in x.iter_mut().take(n).skip(s + 1) {
+                    *v = 0.0;
+                }
+            }
+        };
         for _ in 0..substeps.max(1) {
             let mut k1 = [0.0; NX_MAX];
             let mut k2 = [0.0; NX_MAX];
@@ -103,25 +115,22 @@ pub trait VehicleModel: std::fmt::Debug + Send + Sync {
             for i in 0..n {
                 tmp[i] = z[i] + 0.5 * h * k1[i];
             }
+            stop(&mut tmp[..n]);
             self.f(&tmp[..n], u, &mut k2[..n]);
             for i in 0..n {
                 tmp[i] = z[i] + 0.5 * h * k2[i];
             }
+            stop(&mut tmp[..n]);
             self.f(&tmp[..n], u, &mut k3[..n]);
             for i in 0..n {
                 tmp[i] = z[i] + h * k3[i];
             }
+            stop(&mut tmp[..n]);
             self.f(&tmp[..n], u, &mut k4[..n]);
             for i in 0..n {
                 z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
             }
-            if z[s] < 0.0 {
-                // Standstill: braking does not reverse the car.
-                z[s] = 0.0;
-                for v in z.iter_mut().take(n).skip(s + 1) {
-                    *v = 0.0;
-                }
-            }
+            stop(z);
         }
     }
 }
@@ -285,6 +294,31 @@ pub(crate) mod tests {
         let mut b = [0.0; 8];
         m.euler_jacobians(&z, &[0.0, -8.0], 0.05, &mut a, &mut b);
         assert_eq!(b[3 * NU + 1], 0.0);
+    }
+
+    #[test]
+    fn a_braking_stopped_car_does_not_creep_backwards() {
+        // both models, stopped (and nearly stopped) with full braking held for 2 s: the
+        // position never moves against the heading and the speed stays 0
+        let models: [AnyModel; 2] = [AnyModel::Unicycle(Unicycle::default()), AnyModel::Bicycle(Bicycle::default())];
+        for m in models {
+            let brake = m.braking_input();
+            for u0 in [0.0, 0.01, 0.3] {
+                let mut z = m.state_from_unicycle([5.0, -2.0, 0.7, u0]);
+                let (x0, y0) = (z[0], z[1]);
+                for _ in 0..40 {
+                    m.rk4(&mut z, &brake, 0.05, 10);
+                    let along = (z[0] - x0) * 0.7f64.cos() + (z[1] - y0) * 0.7f64.sin();
+                    assert!(along >= -1e-15, "{m:?}, u0 = {u0}: moved {along} m backwards");
+                    assert!(z[3] >= 0.0);
+                }
+                assert_eq!(z[3], 0.0, "{m:?}: still moving");
+                // stopped: it stays exactly where it stopped
+                let before = z.clone();
+                m.rk4(&mut z, &brake, 0.05, 10);
+                assert_eq!(z[..2], before[..2], "{m:?}, u0 = {u0}: a stopped car moved");
+            }
+        }
     }
 
     #[test]

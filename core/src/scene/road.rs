@@ -238,80 +238,60 @@ impl Road {
         let mut e = T::zero();
         let mut pen = T::zero();
         let mut maxd = f64::NEG_INFINITY;
+        // the energy of each line charge added in turn (the order fixes the rounding)
+        let mut add = |es: T, ep: T| {
+            e += es * (le * lr);
+            if q != 0.0 {
+                e += ep * (q * lr);
+            }
+        };
         for p in &self.prepared {
             match p {
-                Prepared::Line { line, sign } => {
+                Prepared::Line { line, .. } => {
                     let mut es = T::zero();
                     for i in 0..4 {
                         es += charge::segment_line(ego[i], ego[(i + 1) % 4], line, d0);
                     }
-                    e += es * (le * lr);
-                    if q != 0.0 {
-                        e += charge::point_line(seat, line, d0) * (q * lr);
-                    }
-                    let mut depth = line.signed_distance(ego[0]) * *sign;
-                    for corner in &ego[1..] {
-                        depth = depth.max(line.signed_distance(*corner) * *sign);
-                    }
-                    maxd = maxd.max(depth.val());
-                    if depth.val() > 0.0 {
-                        pen += depth * depth;
-                    }
+                    add(es, if q != 0.0 { charge::point_line(seat, line, d0) } else { T::zero() });
                 }
-                Prepared::Corner { rays, block } => {
+                Prepared::Corner { rays, .. } => {
                     for ray in rays {
                         let mut es = T::zero();
                         for i in 0..4 {
                             es += charge::segment_ray(ego[i], ego[(i + 1) % 4], ray, d0);
                         }
-                        e += es * (le * lr);
-                        if q != 0.0 {
-                            e += charge::point_ray(seat, ray, d0) * (q * lr);
-                        }
-                    }
-                    let bl = block.map(V2::<T>::cst);
-                    let depth = penetration(ego, &bl);
-                    maxd = maxd.max(depth.val());
-                    if depth.val() > 0.0 {
-                        pen += depth * depth;
+                        add(es, if q != 0.0 { charge::point_ray(seat, ray, d0) } else { T::zero() });
                     }
                 }
-                Prepared::Polyline { segs, sign } => {
+                Prepared::Polyline { segs, .. } => {
                     for (a, b) in segs {
                         let mut es = T::zero();
                         for i in 0..4 {
                             es += charge::segment_segment(ego[i], ego[(i + 1) % 4], *a, *b);
                         }
-                        e += es * (le * lr);
-                        if q != 0.0 {
-                            e += charge::point_segment(seat, *a, *b) * (q * lr);
-                        }
-                    }
-                    let mut depth: Option<T> = None;
-                    for corner in ego {
-                        let d = polyline_side_depth(segs, *corner) * *sign;
-                        depth = Some(match depth {
-                            None => d,
-                            Some(x) => x.max(d),
-                        });
-                    }
-                    if let Some(depth) = depth {
-                        maxd = maxd.max(depth.val());
-                        if depth.val() > 0.0 {
-                            pen += depth * depth;
-                        }
+                        add(es, if q != 0.0 { charge::point_segment(seat, *a, *b) } else { T::zero() });
                     }
                 }
+            }
+            let depth = boundary_depth(p, ego);
+            maxd = maxd.max(depth.val());
+            if depth.val() > 0.0 {
+                pen += depth * depth;
             }
         }
         (e, pen, maxd)
     }
 
     /// The part of the ego polygon that is off the road, per boundary (empty when none):
-    /// the contact region of a road departure.
+    /// the contact region of a road departure. A boundary gives a region exactly when its
+    /// depth ([`Road::eval`]'s rule, [`boundary_depth`]) is positive: one rule for the MPC's
+    /// penalty and the closed loop's road-departure check.
     pub fn offroad_regions(&self, ego: &[V2; 4]) -> Vec<Vec<V2>> {
         let mut out = vec![];
         for p in &self.prepared {
+            if boundary_depth(p, ego) <= 0.0 {
+                continue;
+            }
             let poly: Option<Vec<V2>> = match p {
                 Prepared::Line { line, sign } => {
                     let n = line.dir.perp() * *sign; // points off-road
@@ -321,24 +301,21 @@ impl Road {
                     ccw_clip(ego, &half)
                 }
                 Prepared::Corner { block, .. } => ccw_clip(ego, block),
-                Prepared::Polyline { segs, sign } => {
-                    // local half-plane of the segment nearest to the ego's centre
-                    let c = (ego[0] + ego[2]) * 0.5;
-                    let (a, b) = nearest_segment(segs, c);
-                    let line = Line::through(a, b);
-                    let n = line.dir.perp() * *sign;
-                    let t = line.dir * FAR;
-                    let half = [a - t, a + t, a + t + n * FAR, a - t + n * FAR];
-                    ccw_clip(ego, &half)
-                }
+                Prepared::Polyline { segs, sign } => Some(polyline_contact(segs, *sign, ego)),
             };
-            if let Some(poly) = poly {
-                if crate::geometry::obb::area(&poly).abs() > 1e-12 {
-                    out.push(poly);
-                }
-            }
+            // a positive depth always has a contact; clipping round-off may leave a sliver
+            out.push(poly.filter(|c| !c.is_empty()).unwrap_or_else(|| ego.to_vec()));
         }
         out
+    }
+
+    /// The (simplified) points of boundary `i` when it is a polyline.
+    #[cfg(test)]
+    pub(crate) fn prepared_polyline_points(&self, i: usize) -> Vec<V2> {
+        match &self.prepared[i] {
+            Prepared::Polyline { segs, .. } => segs.iter().map(|s| s.0).chain(segs.last().map(|s| s.1)).collect(),
+            _ => vec![],
+        }
     }
 
     /// Number of finite line charges in polylines (the part of a road whose cost grows with
@@ -423,22 +400,30 @@ impl Road {
     }
 
     fn eval_geometry_only(&self, ego: &[V2; 4], _c: &ChargeParams) -> (f64, f64, f64) {
-        let mut maxd = f64::NEG_INFINITY;
-        for p in &self.prepared {
-            let d = match p {
-                Prepared::Line { line, sign } => ego
-                    .iter()
-                    .map(|q| line.signed_distance(*q) * *sign)
-                    .fold(f64::NEG_INFINITY, f64::max),
-                Prepared::Corner { block, .. } => penetration(ego, block),
-                Prepared::Polyline { segs, sign } => ego
-                    .iter()
-                    .map(|q| polyline_side_depth(segs, *q) * *sign)
-                    .fold(f64::NEG_INFINITY, f64::max),
-            };
-            maxd = maxd.max(d);
-        }
+        let maxd = self
+            .prepared
+            .iter()
+            .map(|p| boundary_depth(p, ego))
+            .fold(f64::NEG_INFINITY, f64::max);
         (0.0, 0.0, maxd)
+    }
+}
+
+/// Off-road depth of the ego polygon for one boundary (m; positive when part of the polygon is
+/// off the road): the rule of both [`Road::eval`] (the MPC's penalty) and
+/// [`Road::offroad_regions`] (the closed loop's check). A line: the deepest corner beyond it; a
+/// corner: the separating-axis penetration into its block; a polyline: [`polyline_depth`].
+fn boundary_depth<T: Real>(p: &Prepared, ego: &[V2<T>; 4]) -> T {
+    match p {
+        Prepared::Line { line, sign } => {
+            let mut depth = line.signed_distance(ego[0]) * *sign;
+            for corner in &ego[1..] {
+                depth = depth.max(line.signed_distance(*corner) * *sign);
+            }
+            depth
+        }
+        Prepared::Corner { block, .. } => penetration(ego, &block.map(V2::<T>::cst)),
+        Prepared::Polyline { segs, sign } => polyline_depth(segs, *sign, ego),
     }
 }
 
@@ -505,8 +490,159 @@ fn point_segment_distance(p: V2, a: V2, b: V2) -> f64 {
     (p - (a + ab * t)).norm()
 }
 
-/// Signed distance (positive on the left of the point order) to the nearest segment's line.
-fn polyline_side_depth<T: Real>(segs: &[(V2, V2)], p: V2<T>) -> T {
-    let (a, b) = nearest_segment(segs, p.val());
-    Line::through(a, b).signed_distance(p)
+/// The polyline's neighbour of segment `i` before it (`back`) or after it, when the two share
+/// the vertex (a closed polyline's last segment is followed by its first).
+fn neighbour(segs: &[(V2, V2)], i: usize, back: bool) -> Option<usize> {
+    let n = segs.len();
+    let j = if back { (i + n - 1) % n } else { (i + 1) % n };
+    let shared = if back { segs[j].1 == segs[i].0 } else { segs[i].1 == segs[j].0 };
+    (j != i && shared).then_some(j)
+}
+
+/// Signed off-road distance of a point to a polyline (m, positive off the road): the distance to
+/// the nearest point of the polyline, signed by the off-road side there (at a vertex between two
+/// segments: the side of the sum of their off-road normals). A point whose nearest point is one
+/// of the polyline's two ends is beyond the curb's end: the polyline says nothing there
+/// (negative distance). `sign` is +1 when the left of the point order is off the road.
+fn polyline_point_depth<T: Real>(segs: &[(V2, V2)], sign: f64, p: V2<T>) -> T {
+    let pv = p.val();
+    let (mut best, mut bd, mut bt) = (0, f64::INFINITY, 0.0);
+    for (i, &(a, b)) in segs.iter().enumerate() {
+        let ab = b - a;
+        let t = ((pv - a).dot(ab) / ab.norm2()).clamp(0.0, 1.0);
+        let d = (pv - (a + ab * t)).norm();
+        if d < bd {
+            (best, bd, bt) = (i, d, t);
+        }
+    }
+    let (a, b) = segs[best];
+    let normal = |(a, b): (V2, V2)| (b - a).perp() * (sign / (b - a).norm());
+    if bt > 0.0 && bt < 1.0 {
+        return Line::through(a, b).signed_distance(p) * sign;
+    }
+    let (v, other) = if bt == 0.0 {
+        (a, neighbour(segs, best, true))
+    } else {
+        (b, neighbour(segs, best, false))
+    };
+    let r = p - V2::cst(v);
+    if r.val().norm() < 1e-12 {
+        return T::zero();
+    }
+    match other {
+        None => -r.norm(),
+        Some(j) => {
+            let n = normal(segs[best]) + normal(segs[j]);
+            if r.val().dot(n) > 0.0 {
+                r.norm()
+            } else {
+                -r.norm()
+            }
+        }
+    }
+}
+
+/// How deep a point lies inside a convex counter-clockwise polygon (m, positive inside).
+fn inside_depth<T: Real>(poly: &[V2<T>; 4], p: V2) -> T {
+    let mut d: Option<T> = None;
+    for i in 0..4 {
+        let (a, b) = (poly[i], poly[(i + 1) % 4]);
+        let e = b - a;
+        let di = e.cross(V2::cst(p) - a) / e.norm();
+        d = Some(match d {
+            None => di,
+            Some(x) => x.min(di),
+        });
+    }
+    d.unwrap_or_else(T::zero)
+}
+
+/// The vertices where the off-road region of a polyline is convex (its curb corners pointing
+/// into the road, and the two ends): they can reach into the ego polygon between its corners.
+fn convex_vertices(segs: &[(V2, V2)], sign: f64) -> impl Iterator<Item = V2> + '_ {
+    segs.iter().enumerate().flat_map(move |(i, &(a, b))| {
+        let start = neighbour(segs, i, true).is_none().then_some(a);
+        let end = match neighbour(segs, i, false) {
+            None => Some(b),
+            Some(j) => ((b - a).cross(segs[j].1 - segs[j].0) * sign > 0.0).then_some(b),
+        };
+        start.into_iter().chain(end)
+    })
+}
+
+/// Off-road depth of the ego polygon for a polyline (m, positive when part of the polygon is off
+/// the road): the deepest corner ([`polyline_point_depth`]), or the deepest convex vertex of the
+/// off-road region inside the polygon (a rounded curb touching the ego's side between its corners).
+fn polyline_depth<T: Real>(segs: &[(V2, V2)], sign: f64, ego: &[V2<T>; 4]) -> T {
+    let mut depth = polyline_point_depth(segs, sign, ego[0]);
+    for c in &ego[1..] {
+        depth = depth.max(polyline_point_depth(segs, sign, *c));
+    }
+    let centre = (ego[0].val() + ego[2].val()) * 0.5;
+    let reach = 0.5 * (ego[2].val() - ego[0].val()).norm();
+    for v in convex_vertices(segs, sign) {
+        if (v - centre).norm() < reach {
+            depth = depth.max(inside_depth(ego, v));
+        }
+    }
+    depth
+}
+
+/// The contact region of an ego polygon with positive [`polyline_depth`]: the convex hull of its
+/// corners off the road, the polyline's vertices inside it and the polyline's crossings of its
+/// edges (the part of the polygon beyond the curb).
+fn polyline_contact(segs: &[(V2, V2)], sign: f64, ego: &[V2; 4]) -> Vec<V2> {
+    let mut pts: Vec<V2> = ego.iter().copied().filter(|c| polyline_point_depth(segs, sign, *c) > 0.0).collect();
+    for &(a, b) in segs {
+        for v in [a, b] {
+            if inside_depth(ego, v) > 0.0 {
+                pts.push(v);
+            }
+        }
+        for i in 0..4 {
+            let (c, d) = (ego[i], ego[(i + 1) % 4]);
+            if let Some(x) = segment_crossing(a, b, c, d) {
+                pts.push(x);
+            }
+        }
+    }
+    convex_hull(pts)
+}
+
+/// The crossing point of segments ab and cd, if they cross.
+fn segment_crossing(a: V2, b: V2, c: V2, d: V2) -> Option<V2> {
+    let (r, s) = (b - a, d - c);
+    let den = r.cross(s);
+    if den.abs() < 1e-15 {
+        return None;
+    }
+    let t = (c - a).cross(s) / den;
+    let u = (c - a).cross(r) / den;
+    ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then(|| a + r * t)
+}
+
+/// Convex hull, counter-clockwise (Andrew's monotone chain).
+fn convex_hull(mut pts: Vec<V2>) -> Vec<V2> {
+    pts.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let turn = |h: &[V2], p: V2| (h[h.len() - 1] - h[h.len() - 2]).cross(p - h[h.len() - 2]);
+    let mut hull: Vec<V2> = Vec::with_capacity(2 * pts.len());
+    for &p in &pts {
+        while hull.len() >= 2 && turn(&hull, p) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    let lower = hull.len() + 1;
+    for &p in pts.iter().rev().skip(1) {
+        while hull.len() >= lower && turn(&hull, p) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    hull.pop();
+    hull
 }

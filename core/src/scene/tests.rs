@@ -212,3 +212,100 @@ fn the_driver_zone_penalty_applies_only_to_overlaps_reaching_the_driver() {
         mk(0.0, 3.0).eval(at, &right, &[1.0]).penalty
     );
 }
+
+/// A rounded curb drawn as a polyline: the block x ≥ 10, y ≤ 0 with its corner (10, 0) rounded
+/// at radius 5 (a quarter circle about (15, −5), 48 chords), north along x = 10, then east along
+/// y = 0. `offroad` = right: the block is off the road; left: the block is the road.
+fn rounded_curb(offroad: Side) -> (Road, Vec<V2>) {
+    let mut pts = vec![[10.0, -100.0], [10.0, -5.0]];
+    for i in 1..48 {
+        let a = std::f64::consts::PI - std::f64::consts::FRAC_PI_2 * i as f64 / 48.0;
+        pts.push([15.0 + 5.0 * a.cos(), -5.0 + 5.0 * a.sin()]);
+    }
+    pts.extend([[15.0, 0.0], [100.0, 0.0]]);
+    let road = Road::new("rounded curb", vec![Boundary::Polyline { points: pts, offroad }]).expect("road");
+    // the block as the road sees it: the simplified polyline closed by the far corner
+    let mut block: Vec<V2> = road.prepared_polyline_points(0);
+    block.push(v2(100.0, -100.0));
+    block.reverse(); // counter-clockwise
+    (road, block)
+}
+
+#[test]
+fn polyline_curbs_off_road_and_depth_agree_with_the_exact_overlap() {
+    let body = EgoBody::default();
+    let c = ChargeParams::default();
+    for offroad in [Side::Right, Side::Left] {
+        let (road, block) = rounded_curb(offroad);
+        assert!(crate::geometry::obb::area(&block) > 0.0);
+        // the exact answer: the block is convex, so the ego overlaps it iff the clip is non-empty,
+        // and the ego lies inside it iff all corners do
+        let exact = |ego: &[V2; 4]| -> Option<bool> {
+            let inside = crate::geometry::obb::area(&crate::geometry::obb::clip_convex(ego, &block));
+            let off = match offroad {
+                Side::Right => inside,
+                Side::Left => body.length * body.width - inside,
+            };
+            // grazing contacts (below 1e-6 m²) are left out of the comparison
+            if off < 1e-12 {
+                Some(false)
+            } else if off > 1e-6 {
+                Some(true)
+            } else {
+                None
+            }
+        };
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut hits, mut clear) = (0, 0);
+        for _ in 0..20_000 {
+            let pose = Pose::new(3.0 + 17.0 * next(), -12.0 + 17.0 * next(), 2.0 * std::f64::consts::PI * next());
+            let ego = body.obb(pose).corners();
+            let seat = pose.to_world(v2(body.driver_seat[0], body.driver_seat[1]));
+            let (_, pen, depth) = road.eval(&ego, seat, &c);
+            let regions = road.offroad_regions(&ego);
+            // one rule: the MPC's depth and the closed loop's check agree on every pose
+            assert_eq!(depth > 0.0, !regions.is_empty(), "{pose:?}: depth {depth}");
+            assert_eq!(pen > 0.0, depth > 0.0);
+            if let Some(want) = exact(&ego) {
+                assert_eq!(!regions.is_empty(), want, "{offroad:?} {pose:?}: depth {depth}");
+                if want {
+                    hits += 1;
+                } else {
+                    clear += 1;
+                }
+            }
+        }
+        assert!(hits > 1000 && clear > 1000, "{hits} hits, {clear} clear");
+    }
+    // the reported case: an ego on the road, its side 0.76 m from the arc, is on the road
+    let (road, _) = rounded_curb(Side::Right);
+    let centre = v2(15.0, -5.0) + v2(-1.0, 1.0) * ((5.0 + 0.76 + 0.9) / 2f64.sqrt());
+    let ego = body.obb(Pose::new(centre.x, centre.y, std::f64::consts::FRAC_PI_4)).corners();
+    assert!(road.offroad_regions(&ego).is_empty());
+    // and an ego whose side touches the arc between its corners is off the road
+    let centre = v2(15.0, -5.0) + v2(-1.0, 1.0) * ((5.0 + 0.9 - 0.1) / 2f64.sqrt());
+    let ego = body.obb(Pose::new(centre.x, centre.y, std::f64::consts::FRAC_PI_4)).corners();
+    assert!(ego.iter().all(|p| road.on_road(*p)), "no corner is off the road");
+    assert!(!road.offroad_regions(&ego).is_empty());
+}
+
+#[test]
+fn a_polyline_says_nothing_beyond_its_ends() {
+    let road = Road::new(
+        "stub",
+        vec![Boundary::Polyline {
+            points: vec![[0.0, 0.0], [10.0, 0.0]],
+            offroad: Side::Right,
+        }],
+    )
+    .expect("road");
+    assert!(!road.on_road(v2(5.0, -0.5)));
+    assert!(road.on_road(v2(5.0, 0.5)));
+    assert!(road.on_road(v2(-1.0, -0.5)) && road.on_road(v2(11.0, -0.5)));
+}
