@@ -12,6 +12,7 @@
 //! with the Coulomb constant k folded into the densities (k = 1).
 
 mod road;
+pub mod sumo_net;
 
 pub use road::{Boundary, Road, RoadError, Side};
 

@@ -180,6 +180,9 @@ impl Road {
                     if let Some(p) = points.iter().find(|p| !finite(p)) {
                         return Err(bad(i, "points", format!("{p:?}"), "must be finite"));
                     }
+                    if points.windows(2).all(|w| w[0] == w[1]) {
+                        return Err(bad(i, "points", format!("{:?}", points[0]), "needs two distinct points"));
+                    }
                 }
             }
         }
@@ -220,7 +223,8 @@ impl Road {
                     Prepared::Corner { rays: [r1, r2], block }
                 }
                 Boundary::Polyline { points, offroad } => {
-                    let pts: Vec<V2> = points.iter().map(|p| p2(*p)).collect();
+                    let mut pts: Vec<V2> = points.iter().map(|p| p2(*p)).collect();
+                    pts.dedup();
                     let kept = simplify(&pts, POLYLINE_TOLERANCE);
                     Prepared::Polyline {
                         segs: kept.windows(2).map(|w| (w[0], w[1])).collect(),
@@ -431,10 +435,19 @@ fn boundary_depth<T: Real>(p: &Prepared, ego: &[V2<T>; 4]) -> T {
 /// line charges: finely sampled arcs and ramps otherwise multiply the cost per stage.
 pub const POLYLINE_TOLERANCE: f64 = 0.05;
 
-/// Douglas–Peucker simplification keeping the end points.
+/// Douglas–Peucker simplification keeping the end points (a closed polyline, whose last point
+/// is its first, keeps its point farthest from the start too).
 fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
     if pts.len() <= 2 {
         return pts.to_vec();
+    }
+    if pts[0] == pts[pts.len() - 1] {
+        let far = (1..pts.len() - 1)
+            .max_by(|&i, &j| (pts[i] - pts[0]).norm().total_cmp(&(pts[j] - pts[0]).norm()))
+            .unwrap_or(1);
+        let mut out = simplify(&pts[..=far], tol);
+        out.extend(simplify(&pts[far..], tol).into_iter().skip(1));
+        return out;
     }
     let mut keep = vec![false; pts.len()];
     keep[0] = true;
@@ -486,6 +499,9 @@ fn nearest_segment(segs: &[(V2, V2)], p: V2) -> (V2, V2) {
 
 fn point_segment_distance(p: V2, a: V2, b: V2) -> f64 {
     let ab = b - a;
+    if ab.norm2() == 0.0 {
+        return (p - a).norm();
+    }
     let t = ((p - a).dot(ab) / ab.norm2()).clamp(0.0, 1.0);
     (p - (a + ab * t)).norm()
 }
