@@ -7,6 +7,7 @@ mod ga;
 mod hj;
 mod peers;
 mod plot;
+mod road;
 mod sumo;
 
 use clap::{Parser, Subcommand};
@@ -215,6 +216,8 @@ enum Cmd {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// The road ecam derives from a SUMO network: `ecam road FILE.net.xml --plot road.png --toml road.toml`.
+    Road(road::RoadArgs),
     /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
     Field {
         /// Scenario file (TOML).
@@ -875,6 +878,7 @@ fn main() -> ExitCode {
             cells,
         } => cmd_field(&file, &plot, case, t, extent, cells),
         Cmd::Sumo { args } => sumo::exec(&args),
+        Cmd::Road(a) => road::run(&a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,6 +13,7 @@
 
 mod road;
 pub mod sumo_net;
+pub(crate) use road::simplify;
 
 pub use road::{Boundary, Road, RoadError, Side};
 

@@ -437,7 +437,7 @@ pub const POLYLINE_TOLERANCE: f64 = 0.05;
 
 /// Douglas–Peucker simplification keeping the end points (a closed polyline, whose last point
 /// is its first, keeps its point farthest from the start too).
-fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
+pub(crate) fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
     if pts.len() <= 2 {
         return pts.to_vec();
     }
@@ -515,10 +515,16 @@ fn neighbour(segs: &[(V2, V2)], i: usize, back: bool) -> Option<usize> {
     (j != i && shared).then_some(j)
 }
 
+/// How far from an open polyline its side still counts (m): farther, a curb says nothing (a
+/// short piece would otherwise claim a half-plane of the world). An ego's corner is never that
+/// deep off the road without its collision having been found on the way.
+pub const POLYLINE_REACH: f64 = 10.0;
+
 /// Signed off-road distance of a point to a polyline (m, positive off the road): the distance to
 /// the nearest point of the polyline, signed by the off-road side there (at a vertex between two
 /// segments: the side of the sum of their off-road normals). A point whose nearest point is one
-/// of the polyline's two ends is beyond the curb's end: the polyline says nothing there
+/// of the polyline's two ends is beyond the curb's end, and a point farther than
+/// [`POLYLINE_REACH`] from an open polyline is away from it: the polyline says nothing there
 /// (negative distance). `sign` is +1 when the left of the point order is off the road.
 fn polyline_point_depth<T: Real>(segs: &[(V2, V2)], sign: f64, p: V2<T>) -> T {
     let pv = p.val();
@@ -533,6 +539,10 @@ fn polyline_point_depth<T: Real>(segs: &[(V2, V2)], sign: f64, p: V2<T>) -> T {
     }
     let (a, b) = segs[best];
     let normal = |(a, b): (V2, V2)| (b - a).perp() * (sign / (b - a).norm());
+    let closed = neighbour(segs, 0, true).is_some();
+    if bd > POLYLINE_REACH && !closed {
+        return T::cst(-bd);
+    }
     if bt > 0.0 && bt < 1.0 {
         return Line::through(a, b).signed_distance(p) * sign;
     }

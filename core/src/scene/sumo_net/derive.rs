@@ -1,8 +1,9 @@
 //! The road of a SUMO network: the outline of its drivable area.
 //!
-//! The drivable area is the union of the lanes a vehicle class may drive on (normal and internal
-//! lanes, each the mitred offset of its centre line by ± half its width) and the junction shapes
-//! (less their walking areas). Candidate curves are the borders of those lanes and the outlines of
+//! The drivable area is the union of the lanes a vehicle class may drive on (each the mitred
+//! offset of its centre line by ± half its width) and the junction shapes, less their walking
+//! areas (inside a junction its shape is the authority: the internal lanes' coarse arcs would
+//! stick out of it). Candidate curves are the borders of those lanes and the outlines of
 //! the junctions and walking areas. Each candidate is sampled every [`STEP`] m; a sample is on the
 //! boundary when exactly one of the two points [`PROBE`] m to either side of it is drivable, the
 //! other side being off the road. Runs of boundary samples become polylines (refined at their
@@ -27,6 +28,9 @@ const COVER: f64 = 0.05;
 const JOIN: f64 = 0.08;
 /// Outline pieces shorter than this (m) are dropped (slivers between lanes).
 const MIN_LENGTH: f64 = 0.3;
+/// The derived polylines keep their points to within this (m; the line charges are simplified
+/// further when the road is prepared, `road::POLYLINE_TOLERANCE`).
+const SIMPLIFY: f64 = 0.005;
 /// Cell size of the spatial index (m).
 const CELL: f64 = 5.0;
 
@@ -447,6 +451,27 @@ fn length(p: &[V2]) -> f64 {
     p.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
 }
 
+/// Append `next` to `line` whose end it meets (within [`JOIN`]): at a corner both are cut back or
+/// run on to where their end segments' lines cross, else the gap is bridged.
+fn join(line: &mut Vec<V2>, next: Vec<V2>) {
+    let (n, m) = (line.len(), next.len());
+    if n >= 2 && m >= 2 {
+        let (a, b, c, d) = (line[n - 2], line[n - 1], next[0], next[1]);
+        let (r, s) = (b - a, d - c);
+        let den = r.cross(s);
+        if den.abs() > 1e-9 * r.norm() * s.norm() {
+            let x = a + r * ((c - a).cross(s) / den);
+            if (x - b).norm() <= 2.0 * JOIN && (x - c).norm() <= 2.0 * JOIN {
+                line[n - 1] = x;
+                line.extend(next.into_iter().skip(1));
+                return;
+            }
+        }
+    }
+    let skip = usize::from((line[n - 1] - next[0]).norm() < 1e-9);
+    line.extend(next.into_iter().skip(skip));
+}
+
 /// Join pieces end to start; a chain that comes back to its start is closed (last = first).
 fn chain(mut pieces: Vec<Vec<V2>>) -> Vec<Vec<V2>> {
     let mut out = vec![];
@@ -474,7 +499,7 @@ fn chain(mut pieces: Vec<Vec<V2>>) -> Vec<Vec<V2>> {
         while let Some(j) = find(line[line.len() - 1], &used, &pieces) {
             used[j] = true;
             let next = std::mem::take(&mut pieces[j]);
-            line.extend(next.into_iter().skip(1));
+            join(&mut line, next);
         }
         if line.len() > 2 && (line[line.len() - 1] - line[0]).norm() <= JOIN {
             let n = line.len();
@@ -491,7 +516,7 @@ fn chain(mut pieces: Vec<Vec<V2>>) -> Vec<Vec<V2>> {
                 if a != b && (out[a][out[a].len() - 1] - out[b][0]).norm() <= JOIN && out[a][0] != out[a][out[a].len() - 1] {
                     let tail = out.remove(b);
                     let a = if b < a { a - 1 } else { a };
-                    out[a].extend(tail.into_iter().skip(1));
+                    join(&mut out[a], tail);
                     merged = true;
                     break 'outer;
                 }
@@ -513,7 +538,7 @@ impl Net {
         let lanes: Vec<&NetLane> = self
             .lanes
             .iter()
-            .filter(|l| l.allows(vclass) && matches!(l.kind, LaneKind::Normal | LaneKind::Internal) && near(&l.shape))
+            .filter(|l| l.allows(vclass) && l.kind == LaneKind::Normal && near(&l.shape))
             .collect();
         let walking: Vec<&NetLane> = self
             .lanes
@@ -545,11 +570,10 @@ impl Net {
             emitted: Emitted::default(),
             pieces: vec![],
         };
-        // normal lanes first (the long edge borders), then junctions and walking areas, then
-        // internal lanes (where they stick out of their junction)
-        let order = [LaneKind::Normal, LaneKind::Internal];
-        for kind in order {
-            for l in lanes.iter().filter(|l| l.kind == kind) {
+        // lanes first (the long edge borders), then junctions and walking areas
+        {
+            let kind = LaneKind::Normal;
+            for l in &lanes {
                 let s = clean(&l.shape);
                 if s.len() < 2 {
                     continue;
@@ -566,13 +590,11 @@ impl Net {
                     d.candidate(&[left[left.len() - 1], right[right.len() - 1]], false);
                 }
             }
-            if kind == LaneKind::Normal {
-                for j in &junctions {
-                    d.candidate(j, true);
-                }
-                for w in &walking {
-                    d.candidate(&w.shape, true);
-                }
+            for j in &junctions {
+                d.candidate(j, true);
+            }
+            for w in &walking {
+                d.candidate(&w.shape, true);
             }
         }
         // slivers first (a short piece is a rounding artefact, e.g. the degenerate inner border
@@ -583,7 +605,10 @@ impl Net {
             .into_iter()
             .filter(|p| p.len() >= 2 && length(p) >= MIN_LENGTH)
             .map(|p| Boundary::Polyline {
-                points: p.iter().map(|q| [round(q.x), round(q.y)]).collect(),
+                points: crate::scene::simplify(&p, SIMPLIFY)
+                    .iter()
+                    .map(|q| [round(q.x), round(q.y)])
+                    .collect(),
                 offroad: Side::Right,
             })
             .collect();

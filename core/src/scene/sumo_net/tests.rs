@@ -203,3 +203,103 @@ fn the_derived_road_of_every_shipped_network_matches_its_road_toml() {
         );
     }
 }
+
+/// Whether `p` is on a lane the class may use (within its half width of the centre line,
+/// between its ends) or inside a junction shape and no walking area: the drivable area,
+/// computed independently of the derivation.
+fn drivable(net: &Net, p: V2, shrink: f64) -> bool {
+    let on_lane = net.lanes.iter().filter(|l| l.allows("passenger")).any(|l| {
+        l.shape.windows(2).any(|w| {
+            let ab = w[1] - w[0];
+            if ab.norm2() == 0.0 {
+                return false;
+            }
+            let t = (p - w[0]).dot(ab) / ab.norm2();
+            (0.0..=1.0).contains(&t) && (ab.cross(p - w[0]) / ab.norm()).abs() <= 0.5 * l.width - shrink
+        })
+    });
+    let inside = |poly: &[V2]| {
+        let mut c = false;
+        for i in 0..poly.len() {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x) {
+                c = !c;
+            }
+        }
+        c
+    };
+    let walking = net.lanes.iter().any(|l| l.kind == LaneKind::WalkingArea && inside(&l.shape));
+    on_lane
+        || (!walking
+            && net
+                .junctions
+                .iter()
+                .any(|j| j.kind != "dead_end" && j.shape.len() >= 3 && inside(&j.shape)))
+}
+
+/// On a generated network: no point of a drivable lane is off the road, and every point 0.2 m
+/// outside the outer edges of the drivable lanes is.
+fn check_generated(path: &Path) {
+    let n = Net::from_file(path).expect("network");
+    let road = n.road("passenger", None).expect("road");
+    let (mut on, mut off) = (0, 0);
+    let mut win = Road::default();
+    for l in n.lanes.iter().filter(|l| l.allows("passenger")) {
+        // the road near the lane (as the controller windows it), for speed
+        let (lo, hi) = (
+            l.shape.iter().fold(l.shape[0], |a, p| v2(a.x.min(p.x), a.y.min(p.y))),
+            l.shape.iter().fold(l.shape[0], |a, p| v2(a.x.max(p.x), a.y.max(p.y))),
+        );
+        road.window_into((lo + hi) * 0.5, 0.5 * (hi - lo).norm() + 15.0, &mut win);
+        let road = &win;
+        for w in l.shape.windows(2) {
+            let ab = w[1] - w[0];
+            let len = ab.norm();
+            if len < 1e-6 {
+                continue;
+            }
+            let (d, nl) = (ab * (1.0 / len), ab.perp() * (1.0 / len));
+            let k = (len / 2.0).ceil() as usize;
+            for i in 0..=k {
+                let c = w[0] + d * (len * i as f64 / k as f64);
+                // the lane: its centre line and 0.1 m inside its borders (the line charges follow the
+                // outline to 0.05 m, POLYLINE_TOLERANCE)
+                // (inside a junction its shape is the road: of an internal lane only the centre line)
+                let sides: &[f64] = if l.kind == LaneKind::Normal { &[-1.0, 0.0, 1.0] } else { &[0.0] };
+                for &s in sides {
+                    let p = c + nl * (s * (0.5 * l.width - 0.1));
+                    assert!(road.on_road(p), "{}: lane {} at {p:?} is off the road", path.display(), l.id);
+                    on += 1;
+                }
+                // 0.2 m outside its borders, where no other drivable lane or junction is
+                if l.kind == LaneKind::Normal && i > 0 && i < k {
+                    for s in [-1.0, 1.0] {
+                        let p = c + nl * (s * (0.5 * l.width + 0.2));
+                        if !drivable(&n, p, -0.05) {
+                            assert!(
+                                !road.on_road(p),
+                                "{}: {p:?}, 0.2 m outside lane {}, is on the road",
+                                path.display(),
+                                l.id
+                            );
+                            off += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(on > 1000 && off > 300, "{on} points on lanes, {off} outside");
+    eprintln!(
+        "{}: {} boundaries, {on} lane points on the road, {off} points outside off it",
+        path.display(),
+        road.boundaries.len()
+    );
+}
+
+#[test]
+fn generated_grid_and_spider_networks() {
+    for name in ["arterial-grid", "spider"] {
+        check_generated(&repo().join(format!("networks/{name}/{name}.net.xml")));
+    }
+}

@@ -1,0 +1,108 @@
+//! `ecam road FILE.net.xml [--plot road.png] [--toml road.toml]`: the road ecam derives from a
+//! SUMO network (`ecam_core::scene::sumo_net`), shown as its potential field with the boundaries
+//! and written as a `road.toml` (docs/sumo-own-network.md).
+
+use clap::Args;
+use ecam_core::geometry::v2;
+use ecam_core::scenario::{Case, ScenarioFile};
+use ecam_core::scene::sumo_net::{Net, RoadWindow};
+use ecam_core::scene::{Boundary, Road};
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct RoadArgs {
+    /// The SUMO network (.net.xml).
+    pub net: PathBuf,
+    /// Plot the road's potential field and boundaries here (.png or .svg).
+    #[arg(long, value_name = "OUT.png")]
+    pub plot: Option<PathBuf>,
+    /// Write the road as ecam's road.toml here (the format of networks/*/road.toml).
+    #[arg(long, value_name = "OUT.toml")]
+    pub toml: Option<PathBuf>,
+    /// SUMO vehicle class whose lanes are drivable.
+    #[arg(long, default_value = "passenger")]
+    pub vclass: String,
+    /// Only the part within R m of X,Y (as the SUMO bridge windows the road around the egos).
+    #[arg(long, value_delimiter = ',', num_args = 3, value_name = "X,Y,R")]
+    pub window: Option<Vec<f64>>,
+}
+
+pub fn run(a: &RoadArgs) -> Result<(), String> {
+    let net = Net::from_file(&a.net).map_err(|e| e.to_string())?;
+    let window = match &a.window {
+        None => None,
+        Some(w) if w.iter().all(|v| v.is_finite()) && w[2] > 0.0 => Some(RoadWindow {
+            points: vec![v2(w[0], w[1])],
+            radius: w[2],
+        }),
+        Some(w) => return Err(format!("--window {w:?}: must be X,Y,R with R > 0")),
+    };
+    let road = net.road(&a.vclass, window.as_ref()).map_err(|e| e.to_string())?;
+    let points: usize = road
+        .boundaries
+        .iter()
+        .map(|b| {
+            if let Boundary::Polyline { points, .. } = b {
+                points.len()
+            } else {
+                0
+            }
+        })
+        .sum();
+    println!(
+        "{}: {} boundaries ({} points, {} line charges after simplification) around the {} lanes",
+        a.net.display(),
+        road.boundaries.len(),
+        points,
+        road.polyline_segments(),
+        a.vclass
+    );
+    if let Some(t) = &a.toml {
+        let text = road_toml(&road, &a.net).map_err(|e| format!("{}: {e}", t.display()))?;
+        crate::write_parent(t)?;
+        ecam_core::output::write_atomic(t, text).map_err(|e| format!("{}: {e}", t.display()))?;
+        println!("wrote {}", t.display());
+    }
+    if let Some(p) = &a.plot {
+        crate::write_parent(p)?;
+        let (lo, hi) = match &window {
+            Some(w) => (w.points[0] - v2(w.radius, w.radius), w.points[0] + v2(w.radius, w.radius)),
+            None => net.bounds(),
+        };
+        let pad = 5.0;
+        let extent = [lo.x - pad, hi.x + pad, lo.y - pad, hi.y + pad];
+        let case = scene_case(road, &a.net, v2(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y)))?;
+        crate::plot::plot_field(p, &case, &[], Some(extent), 400).map_err(|e| format!("{}: {e}", p.display()))?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// The road as `road.toml` text, with a header naming its source.
+fn road_toml(road: &Road, net: &Path) -> Result<String, toml::ser::Error> {
+    let body = toml::to_string(road)?;
+    Ok(format!(
+        "# derived by `ecam road` from {}: the outline of the drivable area, off the road on the\n# right of each polyline (ecam coordinates = the network's)\n{body}",
+        net.display()
+    ))
+}
+
+/// A case holding only the road (the plot draws a case's scene).
+fn scene_case(road: Road, net: &Path, centre: ecam_core::geometry::V2) -> Result<Case, String> {
+    let text = format!(
+        "name = \"{}\"\nroad = \"{}\"\n[ego]\nstate = [{}, {}, 0.0, 0.0]\n",
+        road.name,
+        net.display(),
+        centre.x,
+        centre.y
+    );
+    let file: ScenarioFile = toml::from_str(&text).map_err(|e| e.to_string())?;
+    Ok(Case {
+        name: road.name.clone(),
+        source: net.to_path_buf(),
+        grid_index: None,
+        params: vec![],
+        file,
+        road,
+    })
+}
