@@ -14,6 +14,10 @@ TOOLS_DIR = REPO_ROOT / "tools"
 
 # every folder of networks/ with a road.toml is a network
 NETWORK_NAMES = sorted(p.parent.name for p in NETWORKS_DIR.glob("*/road.toml"))
+# networks made by netgenerate (no road.toml: ecam derives their road from the .net.xml)
+GENERATED_NAMES = sorted(
+    p.parent.name for p in NETWORKS_DIR.glob("*/*.net.xml") if not (p.parent / "road.toml").exists()
+)
 
 
 def network_dir(name: str) -> Path:

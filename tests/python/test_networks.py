@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import NETWORK_NAMES, NETWORKS_DIR, REPO_ROOT, TOOLS_DIR, network_dir
+from conftest import GENERATED_NAMES, NETWORK_NAMES, NETWORKS_DIR, REPO_ROOT, TOOLS_DIR, network_dir
 
 sumolib = pytest.importorskip("sumolib")
 
@@ -330,6 +330,7 @@ def test_regeneration_is_identical(tmp_path, sources):
         assert committed.exists(), f"{rel} is generated but not in networks/"
         assert (tmp_path / rel).read_bytes() == committed.read_bytes(), f"{rel} differs from networks/{rel}"
     names = {rel.parts[0] for rel in generated}
-    assert names == set(NETWORK_NAMES)
+    assert names == set(NETWORK_NAMES) | set(GENERATED_NAMES)
+    assert set(GENERATED_NAMES) == {"arterial-grid", "spider"}
     nets = {rel for rel in generated if rel.name.endswith(".net.xml")}
-    assert len(nets) == len(NETWORK_NAMES)
+    assert len(nets) == len(NETWORK_NAMES) + len(GENERATED_NAMES)
