@@ -1,8 +1,9 @@
 //! SUMO experiment files (`networks/<road>/sumo-*.toml`): which SUMO config, which ecam case
-//! (road, vehicle model, MPC settings, ego body), the egos and the rule breakers. The format is
-//! documented in docs/sumo.md.
+//! (road, vehicle model, MPC settings, ego body; optional), the egos and the rule breakers. The
+//! format is documented in docs/sumo.md. Every path is relative to the experiment file.
 
-use ecam_core::scenario::{self, Case};
+use ecam_core::scenario::{self, Case, ScenarioFile};
+use ecam_core::scene::Road;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -28,12 +29,6 @@ pub enum ScenarioError {
     },
 }
 
-fn d_background() -> f64 {
-    0.0
-}
-fn d_seed() -> u64 {
-    42
-}
 fn d_t_max() -> f64 {
     6.0
 }
@@ -69,17 +64,34 @@ pub struct SumoScenario {
     /// The .sumocfg, relative to this file.
     pub sumocfg: String,
     /// The ecam case file (road, model, MPC settings, ego body; its states are the standalone
-    /// reference run), relative to this file.
-    pub case: String,
-    /// Factor on the route files' background flows (SUMO `--scale`); 0 = none.
-    #[serde(default = "d_background")]
-    pub background: f64,
+    /// reference run), relative to this file. Without it: the unicycle, the default MPC
+    /// settings, the body of the egos' vType, and the road derived from the network.
+    #[serde(default)]
+    pub case: Option<String>,
+    /// ecam's road (a road.toml), relative to this file; default: the case's road, or without a
+    /// case the road derived from the network around the egos' routes.
+    #[serde(default)]
+    pub road: Option<String>,
+    /// Factor on the route files' demand (SUMO `--scale`); default: the sumocfg's (1).
+    #[serde(default)]
+    pub background: Option<f64>,
     /// Warm-up before the egos and breakers are inserted (s of SUMO time; lets background
     /// traffic fill the roads).
     #[serde(default)]
     pub warmup: f64,
-    #[serde(default = "d_seed")]
-    pub seed: u64,
+    /// SUMO's seed; default: the sumocfg's (SUMO's own default 23423).
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// vType of the egos and breakers (each may name its own); default SUMO's
+    /// `DEFAULT_VEHTYPE`. Without a case file ecam's body is the egos' vType; with one, a vType
+    /// that differs from the case's body by more than 0.1 m is reported.
+    #[serde(default)]
+    pub vtype: Option<String>,
+    /// Give the first ego green at the next traffic light on its route when it is inserted
+    /// (the signal is switched to the program's first phase that does, whatever the warm-up
+    /// left); default: on when a breaker is a `red_light` runner.
+    #[serde(default)]
+    pub ego_green: Option<bool>,
     /// Length of the experiment (s after the insertion of the egos).
     #[serde(default = "d_t_max")]
     pub t_max: f64,
@@ -89,11 +101,13 @@ pub struct SumoScenario {
     /// Context subscription radius around each ego (m).
     #[serde(default = "d_range")]
     pub context_range: f64,
-    /// An engaged ego goes back to SUMO's driving after no threat for this long (s).
+    /// An engaged ego is steered back to its lane (and then handed back to SUMO) after no
+    /// threat for this long (s).
     #[serde(default = "d_release")]
     pub release: f64,
     /// More SUMO command-line options, e.g. `["--lanechange.duration", "1"]` (gradual lane
-    /// changes instead of SUMO's default jump to the next lane in one step).
+    /// changes instead of SUMO's default jump to the next lane in one step); they win over the
+    /// bridge's and the sumocfg's; file names in them are relative to this file.
     #[serde(default)]
     pub sumo_options: Vec<String>,
     /// Which case of a grid case file (the paper's scenario files); `--case` overrides.
@@ -123,7 +137,15 @@ pub enum Control {
 #[serde(deny_unknown_fields)]
 pub struct EgoDecl {
     pub id: String,
-    pub route: String,
+    /// A route id of the route files, or (with `edges`) none.
+    #[serde(default)]
+    pub route: Option<String>,
+    /// The route as a list of edges (instead of a named route).
+    #[serde(default)]
+    pub edges: Vec<String>,
+    /// vType (default: the file's `vtype`).
+    #[serde(default)]
+    pub vtype: Option<String>,
     /// ecam state [X, Y, ψ, u] (centre, rad CCW from east): placed with moveToXY at insertion.
     #[serde(default)]
     pub state: Option<[f64; 4]>,
@@ -184,7 +206,15 @@ pub struct ScheduleStep {
 pub struct BreakerDecl {
     pub id: String,
     pub kind: BreakerKind,
-    pub route: String,
+    /// A route id of the route files, or (with `edges`) none.
+    #[serde(default)]
+    pub route: Option<String>,
+    /// The route as a list of edges (instead of a named route).
+    #[serde(default)]
+    pub edges: Vec<String>,
+    /// vType (default: the file's `vtype`).
+    #[serde(default)]
+    pub vtype: Option<String>,
     #[serde(default)]
     pub state: Option<[f64; 4]>,
     #[serde(default = "d_lane")]
@@ -238,10 +268,65 @@ pub struct Loaded {
     pub case_index: usize,
     pub file: SumoScenario,
     pub sumocfg: PathBuf,
+    /// the case (without a case file: the defaults; see [`Loaded::has_case`])
     pub case: Case,
+    /// whether a case file gave the case
+    pub has_case: bool,
+    /// whether the road comes from a file (the experiment's `road` or the case's); else it is
+    /// derived from the network when SUMO has started
+    pub road_given: bool,
+    /// `sumo_options` with file names made relative to the experiment file
+    pub sumo_options: Vec<String>,
+}
+
+/// A route: a named one of the route files, or edges.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RouteSpec {
+    Named(String),
+    Edges(Vec<String>),
+}
+
+impl std::fmt::Display for RouteSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RouteSpec::Named(r) => write!(f, "route {r:?}"),
+            RouteSpec::Edges(e) => write!(f, "edges {e:?}"),
+        }
+    }
+}
+
+fn route_spec(route: &Option<String>, edges: &[String]) -> Option<RouteSpec> {
+    match (route, edges.is_empty()) {
+        (Some(r), true) => Some(RouteSpec::Named(r.clone())),
+        (None, false) => Some(RouteSpec::Edges(edges.to_vec())),
+        _ => None,
+    }
+}
+
+impl EgoDecl {
+    pub fn route_spec(&self) -> RouteSpec {
+        route_spec(&self.route, &self.edges).unwrap_or(RouteSpec::Edges(vec![]))
+    }
+}
+
+impl SumoScenario {
+    /// The vType of a vehicle that names `own` (or none).
+    pub fn vtype_of(&self, own: &Option<String>) -> String {
+        own.clone()
+            .or_else(|| self.vtype.clone())
+            .unwrap_or_else(|| "DEFAULT_VEHTYPE".to_string())
+    }
+    /// Whether the first ego gets green at its next signal on insertion.
+    pub fn ego_green(&self) -> bool {
+        self.ego_green
+            .unwrap_or_else(|| self.breakers.iter().any(|b| b.kind == BreakerKind::RedLight))
+    }
 }
 
 impl BreakerDecl {
+    pub fn route_spec(&self) -> RouteSpec {
+        route_spec(&self.route, &self.edges).unwrap_or(RouteSpec::Edges(vec![]))
+    }
     /// The unicycle inputs of a breaker that left SUMO's control, `t` s after its trigger.
     pub fn inputs_at(&self, t: f64) -> [f64; 2] {
         match self.kind {
@@ -298,17 +383,22 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
             &format!("no such file {}", sumocfg.display()),
         ));
     }
-    let case_path = dir.join(&file.case);
-    let mut cases = scenario::load(&case_path).map_err(|source| ScenarioError::Case {
-        path: path.to_path_buf(),
-        source: Box::new(source),
-    })?;
+    let (mut cases, has_case) = match &file.case {
+        Some(c) => {
+            let cases = scenario::load(&dir.join(c)).map_err(|source| ScenarioError::Case {
+                path: path.to_path_buf(),
+                source: Box::new(source),
+            })?;
+            (cases, true)
+        }
+        None => (vec![default_case(path)?], false),
+    };
     let n_cases = cases.len();
     let index = case.or(file.case_index).unwrap_or(0);
     if n_cases > 1 && case.or(file.case_index).is_none() {
         return Err(field(
             "case",
-            format!("{:?}", file.case),
+            format!("{:?}", file.case.clone().unwrap_or_default()),
             &format!("is a grid of {n_cases} cases: set case_index or pass --case"),
         ));
     }
@@ -319,7 +409,18 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
             &format!("the case file has {n_cases} cases"),
         ));
     }
-    let case = cases.swap_remove(index);
+    let mut case = cases.swap_remove(index);
+    if let Some(r) = &file.road {
+        case.road = Road::from_file(&dir.join(r)).map_err(|e| field("road", format!("{r:?}"), &e.to_string()))?;
+    }
+    let road_given = has_case || file.road.is_some();
+    if !has_case {
+        for (i, e) in file.egos.iter().enumerate() {
+            if e.from_case {
+                return Err(field(&format!("ego[{i}].from_case"), "true".into(), "needs a `case` file"));
+            }
+        }
+    }
     for (i, e) in file.egos.iter_mut().enumerate() {
         if e.from_case {
             if e.state.is_some() {
@@ -358,14 +459,36 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
     pos("ttc", file.ttc)?;
     pos("context_range", file.context_range)?;
     pos("release", file.release)?;
-    if !(file.background >= 0.0 && file.background.is_finite()) {
-        return Err(field("background", file.background.to_string(), "must be ≥ 0"));
+    if let Some(b) = file.background {
+        if !(b >= 0.0 && b.is_finite()) {
+            return Err(field("background", b.to_string(), "must be ≥ 0"));
+        }
     }
     if !(file.warmup >= 0.0 && file.warmup.is_finite()) {
         return Err(field("warmup", file.warmup.to_string(), "must be ≥ 0"));
     }
     if file.egos.is_empty() {
         return Err(field("ego", "[]".into(), "at least one [[ego]] is needed"));
+    }
+    for (i, (r, e)) in file
+        .egos
+        .iter()
+        .map(|e| (&e.route, &e.edges))
+        .chain(file.breakers.iter().map(|b| (&b.route, &b.edges)))
+        .enumerate()
+    {
+        let name = if i < file.egos.len() {
+            format!("ego[{i}]")
+        } else {
+            format!("breaker[{}]", i - file.egos.len())
+        };
+        if route_spec(r, e).is_none() {
+            return Err(field(
+                &format!("{name}.route"),
+                format!("{r:?} / edges {e:?}"),
+                "give either `route` (a route id) or `edges`",
+            ));
+        }
     }
     let mut ids: Vec<&str> = vec![];
     for (i, e) in file.egos.iter().enumerate() {
@@ -416,6 +539,7 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
             pos(&format!("breaker[{i}].duration"), d)?;
         }
     }
+    let sumo_options = crate::options::relative_to(&file.sumo_options, dir);
     Ok(Loaded {
         path: path.to_path_buf(),
         n_cases,
@@ -423,5 +547,26 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
         file,
         sumocfg,
         case,
+        has_case,
+        road_given,
+        sumo_options,
+    })
+}
+
+/// The case of an experiment without a case file: the unicycle with protection, the default MPC
+/// settings, sub-steps and body; the road is derived from the network later.
+fn default_case(path: &Path) -> Result<Case, ScenarioError> {
+    let text = "name = \"SUMO experiment\"\nroad = \"(derived from the network)\"\n[ego]\nstate = [0.0, 0.0, 0.0, 0.0]\n";
+    let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(Case {
+        name: file.name.clone(),
+        source: path.to_path_buf(),
+        grid_index: None,
+        params: vec![],
+        file,
+        road: Road::default(),
     })
 }

@@ -48,33 +48,22 @@ impl SumoError {
 pub struct SessionConfig {
     /// The .sumocfg (net + routes).
     pub sumocfg: PathBuf,
-    /// Simulation step (s).
+    /// Simulation step (s); the caller passes it in `args` too when it differs from the sumocfg's.
     pub step_length: f64,
-    /// SUMO's random seed.
-    pub seed: u64,
-    /// Factor on the background demand of the route files (`--scale`; 0 = no background traffic).
-    pub scale: f64,
     /// Run `sumo-gui` through TraCI instead of libsumo (needs a display).
     pub gui: bool,
-    /// `--fcd-output` file.
-    pub fcd: Option<PathBuf>,
-    /// `--collision-output` file.
-    pub collision_output: Option<PathBuf>,
-    /// More SUMO options, appended as given.
-    pub extra: Vec<String>,
+    /// SUMO options after `-c FILE` (see [`crate::options::CommandLine`]).
+    pub args: Vec<String>,
 }
 
 impl SessionConfig {
+    /// SUMO on `sumocfg` with `--step-length` and no other option.
     pub fn new(sumocfg: impl Into<PathBuf>, step_length: f64) -> Self {
         SessionConfig {
             sumocfg: sumocfg.into(),
             step_length,
-            seed: 42,
-            scale: 1.0,
             gui: false,
-            fcd: None,
-            collision_output: None,
-            extra: Vec::new(),
+            args: vec!["--step-length".into(), format!("{step_length}")],
         }
     }
 
@@ -85,42 +74,11 @@ impl SessionConfig {
         } else {
             "sumo".to_string()
         };
-        let mut a = vec![
-            prog,
-            "-c".into(),
-            self.sumocfg.display().to_string(),
-            "--step-length".into(),
-            format!("{}", self.step_length),
-            "--seed".into(),
-            self.seed.to_string(),
-            "--scale".into(),
-            format!("{}", self.scale),
-            "--collision.action".into(),
-            "warn".into(),
-            "--collision.check-junctions".into(),
-            "true".into(),
-            "--collision.mingap-factor".into(),
-            "0".into(),
-            "--no-step-log".into(),
-            "true".into(),
-            "--no-warnings".into(),
-            "true".into(),
-        ];
-        if let Some(f) = &self.fcd {
-            a.push("--fcd-output".into());
-            a.push(f.display().to_string());
-        }
-        if let Some(f) = &self.collision_output {
-            a.push("--collision-output".into());
-            a.push(f.display().to_string());
-        }
+        let mut a = vec![prog, "-c".into(), self.sumocfg.display().to_string()];
+        a.extend(self.args.iter().cloned());
         if self.gui {
-            a.push("--start".into());
-            a.push("true".into());
-            a.push("--quit-on-end".into());
-            a.push("true".into());
+            a.extend(["--start", "true", "--quit-on-end", "true"].map(String::from));
         }
-        a.extend(self.extra.iter().cloned());
         a
     }
 }
@@ -389,9 +347,82 @@ impl Session {
         Ok(self.vehicle_ids()?.iter().any(|v| v == id))
     }
 
-    /// Add a vehicle on `route` (SUMO's depart attributes as strings, e.g. "now", "max", "100").
-    pub fn add_vehicle(&self, id: &str, route: &str, depart_pos: &str, depart_speed: &str, depart_lane: &str) -> Result<(), SumoError> {
-        self.call("vehicle.add", (id, route, "car", "now", depart_lane, depart_pos, depart_speed))
+    /// Add a vehicle of type `vtype` on `route` (SUMO's depart attributes as strings, e.g.
+    /// "now", "max", "100").
+    pub fn add_vehicle(
+        &self,
+        id: &str,
+        route: &str,
+        vtype: &str,
+        depart_pos: &str,
+        depart_speed: &str,
+        depart_lane: &str,
+    ) -> Result<(), SumoError> {
+        self.call("vehicle.add", (id, route, vtype, "now", depart_lane, depart_pos, depart_speed))
+    }
+
+    /// Length and width of a vehicle (m).
+    pub fn vehicle_dims(&self, id: &str) -> Result<(f64, f64), SumoError> {
+        let l = self.call_with("vehicle.getLength", (id,), |r| r.extract())?;
+        let w = self.call_with("vehicle.getWidth", (id,), |r| r.extract())?;
+        Ok((l, w))
+    }
+
+    /// The edges of a vehicle's route.
+    pub fn route_of(&self, id: &str) -> Result<Vec<String>, SumoError> {
+        self.call_with("vehicle.getRoute", (id,), |r| r.extract())
+    }
+
+    /// The edge (or junction-internal lane) a vehicle is on.
+    pub fn road_of(&self, id: &str) -> Result<String, SumoError> {
+        self.call_with("vehicle.getRoadID", (id,), |r| r.extract())
+    }
+
+    /// The lane a vehicle is on.
+    pub fn lane_of(&self, id: &str) -> Result<String, SumoError> {
+        self.call_with("vehicle.getLaneID", (id,), |r| r.extract())
+    }
+
+    /// The edges of a route of the route files.
+    pub fn route_edges(&self, route: &str) -> Result<Vec<String>, SumoError> {
+        self.call_with("route.getEdges", (route,), |r| r.extract())
+    }
+
+    /// Length and width of a vType (m).
+    pub fn vtype_dims(&self, vtype: &str) -> Result<(f64, f64), SumoError> {
+        let l = self.call_with("vehicletype.getLength", (vtype,), |r| r.extract())?;
+        let w = self.call_with("vehicletype.getWidth", (vtype,), |r| r.extract())?;
+        Ok((l, w))
+    }
+
+    /// Vehicles that started a teleport in the last step.
+    pub fn teleports(&self) -> Result<Vec<String>, SumoError> {
+        self.call_with("simulation.getStartingTeleportIDList", (), |r| r.extract())
+    }
+
+    /// The next traffic light on a vehicle's route: (signal id, link index, distance, state).
+    pub fn next_signal(&self, id: &str) -> Result<Option<(String, i32, f64, String)>, SumoError> {
+        let v: Vec<(String, i32, f64, String)> = self.call_with("vehicle.getNextTLS", (id,), |r| r.extract())?;
+        Ok(v.into_iter().next())
+    }
+
+    /// The phases of a signal's current program (their states, e.g. "GGgrrr").
+    pub fn signal_phases(&self, tls: &str) -> Result<Vec<String>, SumoError> {
+        let program: String = self.call_with("trafficlight.getProgram", (tls,), |r| r.extract())?;
+        self.call_with("trafficlight.getAllProgramLogics", (tls,), |logics| {
+            for l in logics.try_iter()? {
+                let l = l?;
+                let id: String = l.getattr("programID")?.extract()?;
+                if id == program {
+                    let mut out = vec![];
+                    for ph in l.getattr("phases")?.try_iter()? {
+                        out.push(ph?.getattr("state")?.extract()?);
+                    }
+                    return Ok(out);
+                }
+            }
+            Ok(vec![])
+        })
     }
 
     /// `vehicle.moveToXY(id, "", -1, x, y, angle, keepRoute)` with SUMO's front-bumper pose.

@@ -1,23 +1,26 @@
 //! The bridge's own cost per simulation step, against the same loop written in Python on
-//! libsumo, measured in one run on one simulation (docs/sumo.md, "Speed").
+//! libsumo, measured in one run on one simulation (docs/sumo.md, "Speed"), at 200, 500 and 1000
+//! vehicles around the ego.
 //!
-//! Setup: the intersection with ~200 background vehicles (27 per arm, all eight edges), an ego
-//! driving north, a context subscription around the ego that covers the whole network. Per step,
-//! alternately on the same SUMO state:
+//! Setup: `networks/arterial-grid` (5 × 5 signalised grid of two-lane arterials) with its own
+//! demand scaled ×1.7, warmed up until about 1100 vehicles drive in it; three egos at the grid's
+//! centre, each with a context subscription whose radius holds 200, 500 and 1000 vehicles at the
+//! start. Per step and per ego, alternately on the same SUMO state:
 //! - Rust: read the context (pyo3 → libsumo; position, angle, speed; length and width once per
 //!   vehicle by getters, cached), convert every vehicle to an ecam `Obstacle`
 //!   (front bumper → centre, degrees → radians, yaw rate and acceleration from the previous
 //!   step), write the ego (`moveToXY`);
-//! - Python: the same (with the same length/width cache), in a Python function on libsumo (timed inside Python with
-//!   `time.perf_counter`, so the call from Rust into it is not counted against Python).
+//! - Python: the same (with the same length/width cache), in a Python function on libsumo (timed
+//!   inside Python with `time.perf_counter`, so the call from Rust into it is not counted against
+//!   Python).
 //!
 //! SUMO's step and the MPC are excluded from both.
 //!
-//! Run: `cargo run --release -p ecam-sumo --bin ecam-sumo-bench [-- --steps 400]`.
+//! Run: `cargo run --release -p ecam-sumo --bin ecam-sumo-bench [-- --steps 300]`.
 
 use ecam_core::scene::Obstacle;
 use ecam_sumo::coords::{to_ecam, to_sumo, unwrap_near, EcamPose};
-use ecam_sumo::session::{RawVehicle, Session, SessionConfig};
+use ecam_sumo::session::{RawVehicle, Session, SessionConfig, SumoError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::collections::HashMap;
@@ -81,153 +84,216 @@ fn stats(v: &mut [f64]) -> (f64, f64, f64) {
     (mean, med, p99)
 }
 
-fn main() -> Result<(), String> {
+#[derive(Debug, thiserror::Error)]
+enum BenchError {
+    #[error(transparent)]
+    Sumo(#[from] SumoError),
+    #[error("Python loop: {0}")]
+    Python(#[from] PyErr),
+    #[error("{0}")]
+    Usage(String),
+    #[error("step {step}, {size} vehicles: Python saw {python} vehicles, Rust {rust}")]
+    Mismatch {
+        step: usize,
+        size: usize,
+        python: usize,
+        rust: usize,
+    },
+}
+
+/// The Rust side of one step for one ego: context → obstacles, then the ego's write.
+struct RustLoop {
+    prev: HashMap<String, (f64, f64)>,
+    raw: Vec<RawVehicle>,
+    obstacles: Vec<Obstacle>,
+}
+
+impl RustLoop {
+    fn step(&mut self, s: &Session, ego: &str, pose: &EcamPose, length: f64, dt: f64) -> Result<f64, SumoError> {
+        let tic = Instant::now();
+        s.context_into(ego, &mut self.raw)?;
+        self.obstacles.clear();
+        let mut seen = HashMap::with_capacity(self.raw.len());
+        for v in self.raw.iter() {
+            let p = to_ecam(&v.pose, v.length);
+            let (psi, inputs) = match self.prev.get(&v.id) {
+                Some(&(p0, u0)) => {
+                    let psi = unwrap_near(p.psi, p0);
+                    (psi, [(psi - p0) / dt, (v.speed - u0) / dt])
+                }
+                None => (p.psi, [0.0, 0.0]),
+            };
+            seen.insert(v.id.clone(), (psi, v.speed));
+            self.obstacles.push(Obstacle {
+                state: [p.x, p.y, psi, v.speed],
+                inputs,
+                length: v.length,
+                width: v.width,
+                weight: 1.0,
+            });
+        }
+        self.prev = seen;
+        s.move_to_xy(ego, &to_sumo(pose, length), 2)?;
+        Ok(tic.elapsed().as_secs_f64())
+    }
+}
+
+fn main() -> Result<(), BenchError> {
     let mut steps = 300usize;
+    let mut scale = 1.7;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--steps" => steps = args.next().and_then(|s| s.parse().ok()).ok_or("--steps N")?,
+            "--steps" => {
+                steps = args
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or(BenchError::Usage("--steps N".into()))?
+            }
+            "--scale" => {
+                scale = args
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or(BenchError::Usage("--scale F".into()))?
+            }
             "-h" | "--help" => {
-                println!("ecam-sumo-bench [--steps N]: the bridge's cost per step vs the same loop in Python (docs/sumo.md)");
+                println!("ecam-sumo-bench [--steps N] [--scale F]: the bridge's cost per step vs the same loop in Python at 200, 500 and 1000 vehicles (docs/sumo.md)");
                 return Ok(());
             }
-            other => return Err(format!("unknown argument {other:?} (try --help)")),
+            other => return Err(BenchError::Usage(format!("unknown argument {other:?} (try --help)"))),
         }
     }
-    let dt = 0.05;
-    let cfg_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/intersection/intersection.sumocfg");
+    let dt = 0.1;
+    let cfg_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/arterial-grid/arterial-grid.sumocfg");
     let mut cfg = SessionConfig::new(&cfg_path, dt);
-    cfg.scale = 0.0;
-    let mut s = Session::start(&cfg).map_err(|e| e.to_string())?;
-    let e = |e: ecam_sumo::session::SumoError| e.to_string();
-    // background: 28 cars on each of the 8 edges (minGap 0.5 m so that they fit), creeping at
-    // ≤ 1 m/s so that (almost) all stay in the network during the run
-    s.call("vehicletype.copy", ("car", "bench")).map_err(e)?;
-    s.call("vehicletype.setMinGap", ("bench", 0.5)).map_err(e)?;
-    s.call("vehicletype.setMaxSpeed", ("bench", 1.0)).map_err(e)?;
-    let mut n_bg = 0;
-    for edge in ["S2C", "N2C", "W2C", "E2C", "C2N", "C2S", "C2E", "C2W"] {
-        let rid = format!("bench_{edge}");
-        s.call("route.add", (rid.as_str(), vec![edge])).map_err(e)?;
-        for k in 0..28 {
-            let id = format!("bg_{edge}_{k}");
-            let pos = format!("{}", 5.0 + 5.0 * k as f64);
-            s.call("vehicle.add", (id.as_str(), rid.as_str(), "bench", "now", "0", pos.as_str(), "0"))
-                .map_err(e)?;
-            n_bg += 1;
+    cfg.args.extend([
+        "--scale".to_string(),
+        format!("{scale}"),
+        "--no-step-log".into(),
+        "true".into(),
+        "--no-warnings".into(),
+        "true".into(),
+    ]);
+    let mut s = Session::start(&cfg)?;
+    // warm up until the network is full (or 400 s)
+    let sizes = [200usize, 500, 1000];
+    let mut warm = 0;
+    while s.vehicle_ids()?.len() < 1100 && warm < 4000 {
+        s.step()?;
+        warm += 1;
+    }
+    let centre = (550.0, 550.0);
+    // the radius that holds N vehicles around the centre now
+    let mut d: Vec<f64> = vec![];
+    for id in s.vehicle_ids()? {
+        if let Some((p, _, _)) = s.vehicle_state(&id)? {
+            d.push((p.x - centre.0).hypot(p.y - centre.1));
         }
     }
-    s.add_vehicle("ego", "r_south_straight", "base", "10", "0").map_err(e)?;
-    s.step().map_err(e)?;
-    s.subscribe_context("ego", 400.0).map_err(e)?;
-    s.step().map_err(e)?;
+    d.sort_by(f64::total_cmp);
+    let n_net = d.len();
+    let mut egos = vec![];
+    for &n in &sizes {
+        let id = format!("ego{n}");
+        s.add_vehicle(&id, "r_north2", "car", "base", "0", "0")?;
+        egos.push((id, d.get(n).copied().unwrap_or(2000.0)));
+    }
+    s.step()?;
+    for (id, r) in &egos {
+        s.subscribe_context(id, *r)?;
+    }
+    s.step()?;
     let length = 4.5;
-    let py_step = Python::attach(|py| -> PyResult<Py<PyAny>> {
+    let py_step = Python::attach(|py| -> PyResult<Vec<Py<PyAny>>> {
         let code = CString::new(PY_LOOP).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
         let m = PyModule::from_code(py, &code, c"ecam_bench_loop.py", c"ecam_bench_loop")?;
-        Ok(m.getattr("make_loop")?.call1((dt, length))?.unbind())
-    })
-    .map_err(|e| format!("Python loop: {e}"))?;
-
-    let mut ego = EcamPose {
-        x: 12.6,
-        y: -100.0,
+        (0..sizes.len())
+            .map(|_| Ok(m.getattr("make_loop")?.call1((dt, length))?.unbind()))
+            .collect()
+    })?;
+    let mut rust: Vec<RustLoop> = (0..sizes.len())
+        .map(|_| RustLoop {
+            prev: HashMap::new(),
+            raw: vec![],
+            obstacles: vec![],
+        })
+        .collect();
+    let mut pose = EcamPose {
+        x: centre.0 + 1.6,
+        y: centre.1 - 30.0,
         psi: std::f64::consts::FRAC_PI_2,
     };
-    let mut prev: HashMap<String, (f64, f64)> = HashMap::new();
-    let mut raw: Vec<RawVehicle> = Vec::new();
-    let mut obstacles: Vec<Obstacle> = Vec::new();
-    let (mut t_rust, mut t_py, mut t_call, mut n_ctx) = (vec![], vec![], vec![], vec![]);
+    let mut t = vec![(vec![], vec![], vec![], vec![]); sizes.len()];
     for k in 0..steps {
-        ego.y += 10.0 * dt;
-        // Rust and Python on the same SUMO state, in alternating order
-        let rust =
-            |raw: &mut Vec<RawVehicle>, obstacles: &mut Vec<Obstacle>, prev: &mut HashMap<String, (f64, f64)>| -> Result<f64, String> {
-                let tic = Instant::now();
-                s.context_into("ego", raw).map_err(e)?;
-                obstacles.clear();
-                let mut seen = HashMap::with_capacity(raw.len());
-                for v in raw.iter() {
-                    let p = to_ecam(&v.pose, v.length);
-                    let (psi, inputs) = match prev.get(&v.id) {
-                        Some(&(p0, u0)) => {
-                            let psi = unwrap_near(p.psi, p0);
-                            (psi, [(psi - p0) / dt, (v.speed - u0) / dt])
-                        }
-                        None => (p.psi, [0.0, 0.0]),
-                    };
-                    seen.insert(v.id.clone(), (psi, v.speed));
-                    obstacles.push(Obstacle {
-                        state: [p.x, p.y, psi, v.speed],
-                        inputs,
-                        length: v.length,
-                        width: v.width,
-                        weight: 1.0,
-                    });
-                }
-                *prev = seen;
-                s.move_to_xy("ego", &to_sumo(&ego, length), 2).map_err(e)?;
-                Ok(tic.elapsed().as_secs_f64())
+        pose.y = centre.1 - 30.0 + (k % 200) as f64 * 0.3;
+        for (j, (id, _)) in egos.iter().enumerate() {
+            let python = || -> Result<(f64, f64, usize), BenchError> {
+                Ok(Python::attach(|py| -> PyResult<(f64, f64, usize)> {
+                    let kw = PyDict::new(py);
+                    py_step[j]
+                        .bind(py)
+                        .call((id.as_str(), pose.x, pose.y, pose.psi), Some(&kw))?
+                        .extract()
+                })?)
             };
-        let python = || -> Result<(f64, f64, usize), String> {
-            Python::attach(|py| -> PyResult<(f64, f64, usize)> {
-                let kw = PyDict::new(py);
-                py_step.bind(py).call(("ego", ego.x, ego.y, ego.psi), Some(&kw))?.extract()
-            })
-            .map_err(|e| format!("Python loop: {e}"))
-        };
-        let (dt_rust, (dt_py, dt_call, n_py)) = if k % 2 == 0 {
-            let r = rust(&mut raw, &mut obstacles, &mut prev)?;
-            (r, python()?)
-        } else {
-            let p = python()?;
-            (rust(&mut raw, &mut obstacles, &mut prev)?, p)
-        };
-        if n_py != obstacles.len() {
-            return Err(format!("step {k}: Python saw {n_py} vehicles, Rust {}", obstacles.len()));
+            // Rust and Python on the same SUMO state, in alternating order
+            let (dr, (dp, dc, np)) = if k % 2 == 0 {
+                let r = rust[j].step(&s, id, &pose, length, dt)?;
+                (r, python()?)
+            } else {
+                let p = python()?;
+                (rust[j].step(&s, id, &pose, length, dt)?, p)
+            };
+            if np != rust[j].obstacles.len() {
+                return Err(BenchError::Mismatch {
+                    step: k,
+                    size: sizes[j],
+                    python: np,
+                    rust: rust[j].obstacles.len(),
+                });
+            }
+            if k >= 5 {
+                // the first steps warm up caches and the Python loop's dictionaries
+                t[j].0.push(dr);
+                t[j].1.push(dp);
+                t[j].2.push(dc);
+                t[j].3.push(np as f64);
+            }
         }
-        if k >= 5 {
-            // the first steps warm up caches and the Python loop's dictionaries
-            t_rust.push(dt_rust);
-            t_py.push(dt_py);
-            t_call.push(dt_call);
-            n_ctx.push(obstacles.len() as f64);
-        }
-        s.step().map_err(e)?;
+        s.step()?;
     }
-    s.close().map_err(e)?;
-    let (rm, rmed, rp99) = stats(&mut t_rust);
-    let (pm, pmed, pp99) = stats(&mut t_py);
-    let (cm, cmed, _) = stats(&mut t_call);
-    let nc = n_ctx.iter().sum::<f64>() / n_ctx.len().max(1) as f64;
-    let nmin = n_ctx.iter().copied().fold(f64::INFINITY, f64::min);
+    s.close()?;
     println!("SUMO bridge cost per step (context read + conversion to ecam obstacles + ego write; SUMO's step and the MPC excluded)");
     println!(
-        "intersection, {n_bg} background vehicles inserted, {nc:.1} in the ego's context on average (min {nmin}), {} steps of {dt} s",
-        t_rust.len()
+        "arterial-grid, demand ×{scale}, {n_net} vehicles in the network after {:.0} s of warm-up, {} steps of {dt} s",
+        warm as f64 * dt,
+        steps.saturating_sub(5)
     );
+    println!("| vehicles in context | Rust mean / median / p99 (µs) | Python mean / median / p99 (µs) | of which getContextSubscriptionResults (µs, mean) | Rust / Python (mean) |");
+    println!("| --- | --- | --- | --- | --- |");
+    let mut all_ok = true;
+    for (j, &n) in sizes.iter().enumerate() {
+        let (r, p, c, ctx) = &mut t[j];
+        let nc = ctx.iter().sum::<f64>() / ctx.len().max(1) as f64;
+        let (rm, rmed, rp99) = stats(r);
+        let (pm, pmed, pp99) = stats(p);
+        let (cm, _, _) = stats(c);
+        println!(
+            "| {nc:.0} (target {n}) | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.0} | {:.2} |",
+            rm * 1e6,
+            rmed * 1e6,
+            rp99 * 1e6,
+            pm * 1e6,
+            pmed * 1e6,
+            pp99 * 1e6,
+            cm * 1e6,
+            rm / pm
+        );
+        all_ok &= rm <= pm && (n != 500 || rm <= 1e-3);
+    }
     println!(
-        "  Rust (pyo3 -> libsumo):   mean {:.1} µs, median {:.1} µs, p99 {:.1} µs",
-        rm * 1e6,
-        rmed * 1e6,
-        rp99 * 1e6
-    );
-    println!(
-        "  Python (libsumo):         mean {:.1} µs, median {:.1} µs, p99 {:.1} µs",
-        pm * 1e6,
-        pmed * 1e6,
-        pp99 * 1e6
-    );
-    println!(
-        "  of which libsumo's getContextSubscriptionResults builds the Python dict: mean {:.1} µs, median {:.1} µs (the same call in both loops)",
-        cm * 1e6,
-        cmed * 1e6
-    );
-    println!(
-        "  Rust / Python (mean): {:.2}; target: Rust ≤ 1000 µs ({}) and ≤ Python ({})",
-        rm / pm,
-        if rm <= 1e-3 { "met" } else { "NOT met" },
-        if rm <= pm { "met" } else { "NOT met" }
+        "targets (Rust ≤ Python at every size, Rust ≤ 1000 µs at 500 vehicles): {}",
+        if all_ok { "met" } else { "NOT met" }
     );
     Ok(())
 }

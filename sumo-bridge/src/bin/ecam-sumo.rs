@@ -4,9 +4,54 @@
 use clap::{Args, Parser, Subcommand};
 use ecam_sumo::experiment::{self, Report, RunOptions};
 use ecam_sumo::scenario;
-use pyo3::types::PyAnyMethods;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
+use std::sync::atomic::AtomicUsize;
+use std::sync::Arc;
+
+/// What can go wrong in the binary.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error(transparent)]
+    Scenario(#[from] scenario::ScenarioError),
+    #[error(transparent)]
+    Run(#[from] experiment::RunError),
+    #[error(transparent)]
+    Sumo(#[from] ecam_sumo::session::SumoError),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Json(#[from] serde_json::Error),
+    #[error("the run ended early: {0}")]
+    Ended(String),
+    #[error("{0}")]
+    Campaign(String),
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CliError + '_ {
+    move |source| CliError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// SIGINT and SIGTERM end the run at the next step (SUMO closed, outputs written): the signal
+/// number lands here.
+fn interrupt_flag() -> Arc<AtomicUsize> {
+    let flag = Arc::new(AtomicUsize::new(0));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // registration fails only for forbidden signals; these two are allowed
+        let _ = signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize);
+    }
+    flag
+}
+
+/// Write JSON through the workspace's atomic writer (a temporary file renamed over the target).
+fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<(), CliError> {
+    let text = serde_json::to_string_pretty(v)?;
+    ecam_core::output::write_atomic(path, text).map_err(io_err(path))
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -110,42 +155,52 @@ enum Cmd {
     },
 }
 
-fn print_report(r: &Report) {
-    println!(
-        "{} [{}]: {} steps of {} s{}",
+/// The report for humans (a closed stdout is not an error: the JSON is written before).
+fn print_report(r: &Report) -> std::io::Result<()> {
+    let mut o = std::io::stdout().lock();
+    writeln!(
+        o,
+        "{} [{}]: {} steps of {} s (ended: {}; SUMO time at t = 0: {:.2} s){}",
         r.name,
         r.scenario,
         r.steps,
         r.dt,
+        r.ended,
+        r.sumo_time_offset,
         if r.cooperative { ", cooperative" } else { "" }
-    );
+    )?;
+    for n in &r.notes {
+        writeln!(o, "  note: {n}")?;
+    }
     for e in &r.egos {
         let eng = e.engaged_at.map(|t| format!(", ecam engaged at t = {t:.2} s")).unwrap_or_default();
-        println!("  ego {} ({:?}{eng}): {}", e.id, e.control, e.outcome.summary());
+        writeln!(o, "  ego {} ({:?}{eng}): {}", e.id, e.control, e.outcome.summary())?;
         if let Some(s) = &e.sumo_reported {
-            println!(
+            writeln!(
+                o,
                 "    SUMO reported a {} collision with {} at t = {:.2} s (footprints overlap: {})",
                 s.kind, s.with, s.t, s.footprints_overlap
-            );
+            )?;
         }
     }
     for ev in &r.events {
-        println!("  event t = {:.2} s {}: {}", ev.t, ev.vehicle, ev.what);
+        writeln!(o, "  event t = {:.2} s {}: {}", ev.t, ev.vehicle, ev.what)?;
     }
     if let Some(s) = &r.standalone {
-        for (i, o) in s.outcomes.iter().enumerate() {
-            println!("  standalone ego {i}: {o}");
+        for (i, x) in s.outcomes.iter().enumerate() {
+            writeln!(o, "  standalone ego {i}: {x}")?;
         }
     }
-    println!(
+    writeln!(
+        o,
         "  bridge cost per step: mean {:.1} µs, max {:.1} µs ({:.1} vehicles in context on average)",
         r.bridge_cost.mean_us, r.bridge_cost.max_us, r.bridge_cost.mean_context_vehicles
-    );
+    )
 }
 
-fn run_one(a: &RunArgs) -> Result<(), String> {
-    let path = a.scenario.as_ref().ok_or("missing SCENARIO")?;
-    let loaded = scenario::load_case(path, a.case).map_err(|e| e.to_string())?;
+fn run_one(a: &RunArgs) -> Result<(), CliError> {
+    let path = a.scenario.as_ref().ok_or(CliError::Campaign("missing SCENARIO".into()))?;
+    let loaded = scenario::load_case(path, a.case)?;
     let collision_output = a
         .collision_output
         .clone()
@@ -162,24 +217,28 @@ fn run_one(a: &RunArgs) -> Result<(), String> {
         warmup: a.warmup,
         seed: a.seed,
         standalone: a.standalone,
+        interrupt: Some(interrupt_flag()),
     };
     for p in [&opt.fcd, &opt.collision_output, &a.json].into_iter().flatten() {
         if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+            std::fs::create_dir_all(d).map_err(io_err(d))?;
         }
     }
-    let report = experiment::run(&loaded, &opt).map_err(|e| e.to_string())?;
-    print_report(&report);
+    let report = experiment::run(&loaded, &opt)?;
     if let Some(j) = &a.json {
-        let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-        std::fs::write(j, text).map_err(|e| format!("{}: {e}", j.display()))?;
+        write_json(j, &report)?;
+    }
+    // stdout may be closed (a pipe whose reader left): the JSON is already written
+    let _ = print_report(&report);
+    if report.failed() || report.ended.starts_with("signal") {
+        return Err(CliError::Ended(report.ended));
     }
     Ok(())
 }
 
-fn experiments(dir: &Path) -> Result<Vec<PathBuf>, String> {
+fn experiments(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
     let mut v = vec![];
-    let rd = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let rd = std::fs::read_dir(dir).map_err(io_err(dir))?;
     for d in rd.flatten() {
         if let Ok(inner) = std::fs::read_dir(d.path()) {
             for f in inner.flatten() {
@@ -194,23 +253,33 @@ fn experiments(dir: &Path) -> Result<Vec<PathBuf>, String> {
     Ok(v)
 }
 
-fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Option<&Path>, out_dir: Option<&Path>) -> Result<(), String> {
+fn campaign(
+    networks: &Path,
+    background: f64,
+    warmup: f64,
+    jobs: usize,
+    json: Option<&Path>,
+    out_dir: Option<&Path>,
+) -> Result<(), CliError> {
     let files = experiments(networks)?;
     if files.is_empty() {
-        return Err(format!("{}: no sumo-*.toml experiment files", networks.display()));
+        return Err(CliError::Campaign(format!(
+            "{}: no sumo-*.toml experiment files",
+            networks.display()
+        )));
     }
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let exe = std::env::current_exe().map_err(io_err(Path::new("ecam-sumo")))?;
     let tmp = match out_dir {
         Some(d) => d.to_path_buf(),
         None => std::env::temp_dir().join(format!("ecam-sumo-campaign-{}", std::process::id())),
     };
-    std::fs::create_dir_all(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
     // one job per experiment, or per case when the experiment names a grid without case_index
     // (the paper's scenario files); experiments whose case names cooperative vehicles (Case IV)
     // run cooperatively, so that SUMO and the standalone simulator run the same setting
     let mut work: Vec<(usize, Option<usize>, bool)> = vec![];
     for (fi, f) in files.iter().enumerate() {
-        let l = scenario::load_case(f, Some(0)).map_err(|e| e.to_string())?;
+        let l = scenario::load_case(f, Some(0))?;
         let coop = !l.case.file.cooperative.is_empty();
         if l.n_cases > 1 && l.file.case_index.is_none() {
             work.extend((0..l.n_cases).map(|k| (fi, Some(k), coop)));
@@ -267,13 +336,14 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
         }
     }
     let mut rows = vec![];
-    let (mut n, mut ok_sumo, mut ok_early, mut ok_alone, mut errors) = (0usize, 0usize, 0usize, 0usize, 0usize);
+    let (mut n, mut ok_sumo, mut ok_early, mut ok_alone, mut errors, mut void) = (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     println!(
-        "{:<48} {:>6} {:>8} {:>12} {:>11}  first case",
-        "experiment", "cases", "SUMO", "SUMO@t_end", "standalone"
+        "{:<48} {:>6} {:>8} {:>12} {:>11} {:>13}  first case",
+        "experiment", "cases", "SUMO", "SUMO@t_end", "standalone", "inconclusive"
     );
     for (fi, f) in files.iter().enumerate() {
         let (mut fn_, mut fs, mut fa, mut fe, mut cases, mut first) = (0usize, 0usize, 0usize, 0usize, 0usize, String::new());
+        let mut fv = 0usize;
         for (_, case, r) in results.iter().filter(|(i, _, _)| *i == fi) {
             let text = match r {
                 Ok(t) => t,
@@ -284,10 +354,13 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
                     continue;
                 }
             };
-            let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+            let v: serde_json::Value = serde_json::from_str(text)?;
             let egos = v["egos"].as_array().cloned().unwrap_or_default();
             let ecam: Vec<&serde_json::Value> = egos.iter().filter(|e| e["control"] == "ecam").collect();
             let s_ok = ecam.iter().filter(|e| e["outcome"]["result"] == "success").count();
+            // the declared emergency did not happen as declared: neither a success nor a failure
+            let s_void = ecam.iter().filter(|e| e["outcome"]["result"] == "inconclusive").count();
+            fv += s_void;
             let alone: Vec<bool> = v["standalone"]["success"]
                 .as_array()
                 .map(|a| a.iter().map(|b| b.as_bool().unwrap_or(false)).collect())
@@ -330,7 +403,7 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
             }
             rows.push(serde_json::json!({
                 "experiment": f.display().to_string(), "case": case,
-                "sumo_success": s_ok, "sumo_success_at_standalone_end": s_early, "egos": ecam.len(),
+                "sumo_success": s_ok, "sumo_inconclusive": s_void, "sumo_success_at_standalone_end": s_early, "egos": ecam.len(),
                 "standalone_success": a_ok, "standalone_egos": alone.len(),
                 "report": v,
             }));
@@ -339,54 +412,54 @@ fn campaign(networks: &Path, background: f64, warmup: f64, jobs: usize, json: Op
         ok_sumo += fs;
         ok_early += fe;
         ok_alone += fa;
+        void += fv;
         println!(
-            "{:<48} {cases:>6} {:>8} {:>12} {:>11}  {first}",
+            "{:<48} {cases:>6} {:>8} {:>12} {:>11} {:>13}  {first}",
             f.display(),
             format!("{fs}/{fn_}"),
             format!("{fe}/{fn_}"),
-            format!("{fa}/{fn_}")
+            format!("{fa}/{fn_}"),
+            format!("{fv}/{fn_}")
         );
     }
     let rate = |a: usize| if n > 0 { 100.0 * a as f64 / n as f64 } else { 0.0 };
     println!(
-        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%; {ok_early}/{n} = {:.0}% judged at the standalone run's end), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up{}",
+        "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%; {ok_early}/{n} = {:.0}% judged at the standalone run's end; {void} inconclusive), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up{}",
         rate(ok_sumo),
         rate(ok_early),
         rate(ok_alone),
         if errors > 0 { format!("; {errors} runs FAILED") } else { String::new() }
     );
     if let Some(j) = json {
-        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "sumo_success_at_standalone_end": ok_early, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
-        std::fs::write(j, serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", j.display()))?;
+        let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "sumo_inconclusive": void, "sumo_success_at_standalone_end": ok_early, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
+        write_json(j, &s)?;
     }
     if errors > 0 {
-        return Err(format!("{errors} experiment runs failed"));
+        return Err(CliError::Campaign(format!("{errors} experiment runs failed")));
     }
     Ok(())
 }
 
-fn drive(sumocfg: &Path, route: &str, seconds: f64, step_length: f64) -> Result<(), String> {
+fn drive(sumocfg: &Path, route: &str, seconds: f64, step_length: f64) -> Result<(), CliError> {
     use ecam_sumo::session::{Session, SessionConfig};
     let mut cfg = SessionConfig::new(sumocfg, step_length);
-    cfg.scale = 0.0;
-    let mut s = Session::start(&cfg).map_err(|e| e.to_string())?;
-    s.add_vehicle("probe", route, "base", "max", "best").map_err(|e| e.to_string())?;
+    cfg.args.extend(["--scale", "0"].map(String::from));
+    let mut s = Session::start(&cfg)?;
+    s.add_vehicle("probe", route, "DEFAULT_VEHTYPE", "base", "max", "best")?;
     let mut edges: Vec<String> = vec![];
     let mut distance = 0.0;
     let mut last: Option<(f64, f64)> = None;
     let mut arrived_at = None;
     let n = (seconds / step_length).round() as usize;
     for k in 0..n {
-        s.step().map_err(|e| e.to_string())?;
-        match s.vehicle_state("probe").map_err(|e| e.to_string())? {
+        s.step()?;
+        match s.vehicle_state("probe")? {
             Some((p, _, _)) => {
                 if let Some((x, y)) = last {
                     distance += (p.x - x).hypot(p.y - y);
                 }
                 last = Some((p.x, p.y));
-                let e: String = s
-                    .call_with("vehicle.getRoadID", ("probe",), |r| r.extract())
-                    .map_err(|e| e.to_string())?;
+                let e: String = s.road_of("probe")?;
                 if !e.starts_with(':') && edges.last() != Some(&e) {
                     edges.push(e);
                 }
@@ -398,12 +471,10 @@ fn drive(sumocfg: &Path, route: &str, seconds: f64, step_length: f64) -> Result<
             None => {}
         }
     }
-    let route_edges: Vec<String> = s
-        .call_with("route.getEdges", (route,), |r| r.extract())
-        .map_err(|e| e.to_string())?;
-    s.close().map_err(|e| e.to_string())?;
+    let route_edges = s.route_edges(route)?;
+    s.close()?;
     let v = serde_json::json!({"route": route, "route_edges": route_edges, "edges": edges, "distance": distance, "arrived_at": arrived_at});
-    println!("{v}");
+    let _ = writeln!(std::io::stdout(), "{v}");
     Ok(())
 }
 

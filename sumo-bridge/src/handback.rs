@@ -1,0 +1,186 @@
+//! Handing an ego back to SUMO: once the threat is over, a tracking controller in the bridge
+//! steers it to the centre of a lane of its route (pure pursuit on the lane's centre line) at a
+//! safe speed (the lane's limit, lower behind a slower vehicle), and the ego is returned to
+//! SUMO when it is on that lane's centre, heading along it.
+
+use ecam_core::geometry::{v2, V2};
+use ecam_core::model::{AnyModel, VehicleModel, NU};
+use ecam_core::scene::sumo_net::{LaneKind, Net};
+use ecam_core::scene::Obstacle;
+
+/// Returned to SUMO within this distance of the lane centre (m) ...
+pub const RELEASE_LATERAL: f64 = 0.3;
+/// ... and this heading error (rad).
+pub const RELEASE_HEADING: f64 = 0.1;
+/// The gap kept to a vehicle ahead at standstill (m), and the deceleration the safe speed
+/// allows for (m/s², less than [`DECEL`]): at that speed the ego can stop behind it.
+const STANDSTILL_GAP: f64 = 3.0;
+const SAFE_DECEL: f64 = 3.0;
+/// Gentle braking and acceleration while returning (m/s²).
+const ACCEL: f64 = 2.0;
+const DECEL: f64 = -4.0;
+
+/// The lane an ego returns to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    pub lane: String,
+    pub edge: String,
+    /// Centre line, continued along the next edges of the route.
+    pub path: Vec<V2>,
+    pub speed_limit: f64,
+}
+
+/// Where an ego is relative to a path: lateral offset (m, left positive) and heading error (rad).
+pub fn offset(path: &[V2], p: V2, psi: f64) -> (f64, f64, usize, f64) {
+    let (mut best, mut bd, mut bi, mut bt) = (f64::INFINITY, 0.0, 0, 0.0);
+    for (i, w) in path.windows(2).enumerate() {
+        let ab = w[1] - w[0];
+        let t = ((p - w[0]).dot(ab) / ab.norm2()).clamp(0.0, 1.0);
+        let d = (p - (w[0] + ab * t)).norm();
+        if d < best {
+            best = d;
+            bd = ab.cross(p - w[0]) / ab.norm();
+            bi = i;
+            bt = t;
+        }
+    }
+    let ab = path[bi + 1] - path[bi];
+    let e = wrap(psi - ab.y.atan2(ab.x));
+    (bd, e, bi, bt)
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut r = a.rem_euclid(2.0 * std::f64::consts::PI);
+    if r > std::f64::consts::PI {
+        r -= 2.0 * std::f64::consts::PI;
+    }
+    r
+}
+
+/// The lane of the route (from the edge the ego is on or nearest to, on) whose centre line is
+/// nearest to the ego and roughly along its heading.
+pub fn choose(net: &Net, route: &[String], p: V2, psi: f64) -> Option<Target> {
+    let mut best: Option<(f64, Target)> = None;
+    for (k, edge) in route.iter().enumerate() {
+        for l in net.lanes_of(edge).filter(|l| l.kind == LaneKind::Normal && l.allows("passenger")) {
+            let (d, e, _, _) = offset(&l.shape, p, psi);
+            if e.abs() > 1.0 {
+                continue;
+            }
+            let score = d.abs() + 2.0 * e.abs();
+            if best.as_ref().is_none_or(|(s, _)| score < *s) {
+                let mut path = l.shape.clone();
+                // continue along the route's next edges (the lane of the same index, or the last)
+                for next in route.iter().skip(k + 1).take(3) {
+                    let lanes: Vec<_> = net.lanes_of(next).filter(|x| x.kind == LaneKind::Normal).collect();
+                    if let Some(n) = lanes.iter().find(|x| x.index == l.index).or(lanes.last()) {
+                        path.extend(n.shape.iter().copied());
+                    }
+                }
+                best = Some((
+                    score,
+                    Target {
+                        lane: l.id.clone(),
+                        edge: edge.clone(),
+                        path,
+                        speed_limit: l.speed,
+                    },
+                ));
+            }
+        }
+    }
+    best.map(|(_, t)| t)
+}
+
+/// The speed to return at: the lane's limit, less behind a vehicle ahead on the path (the speed
+/// from which the ego stops within the gap at [`SAFE_DECEL`], the leader braking as hard).
+pub fn safe_speed(target: &Target, z: &[f64], length: f64, around: &[Obstacle]) -> f64 {
+    let (c, s) = (z[2].cos(), z[2].sin());
+    let mut v = target.speed_limit;
+    for o in around {
+        let (dx, dy) = (o.state[0] - z[0], o.state[1] - z[1]);
+        let ahead = dx * c + dy * s;
+        let side = -dx * s + dy * c;
+        if ahead > 0.0 && side.abs() < 0.5 * (o.width + 1.8) + 0.3 {
+            let gap = ahead - 0.5 * (length + o.length);
+            // its speed along the ego's heading, and what the gap allows
+            let lead = (o.state[3] * (o.state[2].cos() * c + o.state[2].sin() * s)).max(0.0);
+            v = v.min((lead * lead + 2.0 * SAFE_DECEL * (gap - STANDSTILL_GAP).max(0.0)).sqrt());
+        }
+    }
+    v.max(0.0)
+}
+
+/// Pure pursuit of the path at speed `v_ref`: the model's inputs, within its bounds.
+pub fn track(model: &AnyModel, z: &[f64], target: &Target, v_ref: f64) -> [f64; NU] {
+    let (p, psi, u) = (v2(z[0], z[1]), z[2], z[3].max(0.0));
+    let look = (0.8 * u).clamp(4.0, 20.0);
+    let (_, _, i, t) = offset(&target.path, p, psi);
+    // the point `look` m ahead along the path from the ego's projection
+    let mut rest = look;
+    let mut q = target.path[i] + (target.path[i + 1] - target.path[i]) * t;
+    let mut j = i + 1;
+    loop {
+        let seg = target.path[j] - q;
+        let len = seg.norm();
+        if len >= rest || j + 1 >= target.path.len() {
+            q = q + seg * (rest / len.max(1e-9));
+            break;
+        }
+        rest -= len;
+        q = target.path[j];
+        j += 1;
+    }
+    let d = q - p;
+    let alpha = wrap(d.y.atan2(d.x) - psi);
+    let kappa = 2.0 * alpha.sin() / d.norm().max(1e-6);
+    // brake firmly towards a lower safe speed, accelerate gently towards a higher one
+    let gain = if v_ref < u { 4.0 } else { 1.0 };
+    let a = (gain * (v_ref - u)).clamp(DECEL, ACCEL);
+    let (lo, hi) = model.input_bounds();
+    let u_cmd = match model {
+        AnyModel::Unicycle(_) => [u * kappa, a],
+        AnyModel::Bicycle(b) => [b.params.m * a, (kappa * (b.params.lf + b.params.lr)).atan()],
+    };
+    [u_cmd[0].clamp(lo[0], hi[0]), u_cmd[1].clamp(lo[1], hi[1])]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ecam_core::model::Unicycle;
+
+    #[test]
+    fn pure_pursuit_brings_the_ego_back_to_the_lane_centre() {
+        let target = Target {
+            lane: "l".into(),
+            edge: "e".into(),
+            path: vec![v2(0.0, 1.8), v2(1000.0, 1.8)],
+            speed_limit: 20.0,
+        };
+        let model = AnyModel::Unicycle(Unicycle::default());
+        // 1.7 m off the centre, heading 0.2 rad away from it, too fast
+        let mut z = vec![0.0, 3.5, 0.2, 30.0];
+        for _ in 0..400 {
+            let u = track(&model, &z, &target, safe_speed(&target, &z, 4.5, &[]));
+            model.rk4(&mut z, &u, 0.05, 10);
+        }
+        let (d, e, _, _) = offset(&target.path, v2(z[0], z[1]), z[2]);
+        assert!(d.abs() < 0.05 && e.abs() < 0.01, "offset {d}, heading error {e}");
+        assert!((z[3] - 20.0).abs() < 0.1, "speed {}", z[3]);
+        // behind a stopped car: stops short of it
+        let stopped = Obstacle {
+            state: [z[0] + 120.0, 1.8, 0.0, 0.0],
+            inputs: [0.0, 0.0],
+            length: 4.5,
+            width: 1.8,
+            weight: 1.0,
+        };
+        for _ in 0..400 {
+            let u = track(&model, &z, &target, safe_speed(&target, &z, 4.5, std::slice::from_ref(&stopped)));
+            model.rk4(&mut z, &u, 0.05, 10);
+        }
+        let gap = stopped.state[0] - z[0] - 4.5;
+        assert!(gap > 1.0 && z[3] < 0.5, "gap {gap} m at {} m/s", z[3]);
+    }
+}
