@@ -57,17 +57,33 @@ fn wrap(a: f64) -> f64 {
     r
 }
 
-/// The lane of the route (from the edge the ego is on or nearest to, on) whose centre line is
-/// nearest to the ego and roughly along its heading.
-pub fn choose(net: &Net, route: &[String], p: V2, psi: f64) -> Option<Target> {
+/// Whether `p` lies beside the polyline (its projection between the two ends).
+fn beside(path: &[V2], p: V2) -> bool {
+    let (a, b) = (path[0], path[path.len() - 1]);
+    let (d0, d1) = (path[1] - a, b - path[path.len() - 2]);
+    (p - a).dot(d0) >= 0.0 && (p - b).dot(d1) <= 0.0
+}
+
+/// The lane of the route beside the ego and roughly along its heading whose centre line is
+/// nearest, a lane blocked ahead (its safe speed below 5 m/s) counting a lane width farther.
+pub fn choose(net: &Net, route: &[String], p: V2, psi: f64, z: &[f64], length: f64, around: &[Obstacle]) -> Option<Target> {
     let mut best: Option<(f64, Target)> = None;
     for (k, edge) in route.iter().enumerate() {
         for l in net.lanes_of(edge).filter(|l| l.kind == LaneKind::Normal && l.allows("passenger")) {
             let (d, e, _, _) = offset(&l.shape, p, psi);
-            if e.abs() > 1.0 {
+            if e.abs() > 1.0 || !beside(&l.shape, p) {
                 continue;
             }
-            let score = d.abs() + 2.0 * e.abs();
+            let mut score = d.abs() + 2.0 * e.abs();
+            let probe = Target {
+                lane: l.id.clone(),
+                edge: edge.clone(),
+                path: l.shape.clone(),
+                speed_limit: l.speed,
+            };
+            if safe_speed_on(&probe, z, length, around) < 5.0 {
+                score += l.width;
+            }
             if best.as_ref().is_none_or(|(s, _)| score < *s) {
                 let mut path = l.shape.clone();
                 // continue along the route's next edges (the lane of the same index, or the last)
@@ -92,15 +108,23 @@ pub fn choose(net: &Net, route: &[String], p: V2, psi: f64) -> Option<Target> {
     best.map(|(_, t)| t)
 }
 
-/// The speed to return at: the lane's limit, less behind a vehicle ahead on the path (the speed
+/// The speed to return at: the lane's limit, less behind a vehicle ahead on the lane (the speed
 /// from which the ego stops within the gap at [`SAFE_DECEL`], the leader braking as hard).
 pub fn safe_speed(target: &Target, z: &[f64], length: f64, around: &[Obstacle]) -> f64 {
-    let (c, s) = (z[2].cos(), z[2].sin());
+    safe_speed_on(target, z, length, around)
+}
+
+fn safe_speed_on(target: &Target, z: &[f64], length: f64, around: &[Obstacle]) -> f64 {
+    let p = v2(z[0], z[1]);
+    let (_, _, i, _) = offset(&target.path, p, z[2]);
+    let dir = target.path[i + 1] - target.path[i];
+    let (c, s) = (dir.x / dir.norm(), dir.y / dir.norm());
     let mut v = target.speed_limit;
     for o in around {
+        // ahead of the ego along the lane, and on the lane
         let (dx, dy) = (o.state[0] - z[0], o.state[1] - z[1]);
         let ahead = dx * c + dy * s;
-        let side = -dx * s + dy * c;
+        let (side, _, _, _) = offset(&target.path, v2(o.state[0], o.state[1]), o.state[2]);
         if ahead > 0.0 && side.abs() < 0.5 * (o.width + 1.8) + 0.3 {
             let gap = ahead - 0.5 * (length + o.length);
             // its speed along the ego's heading, and what the gap allows

@@ -342,6 +342,11 @@ impl Session {
         self.call_with("vehicle.getIDList", (), |r| r.extract())
     }
 
+    /// Ids of the vehicles SUMO has loaded: in the network and waiting for their departure.
+    pub fn loaded_ids(&self) -> Result<Vec<String>, SumoError> {
+        self.call_with("vehicle.getLoadedIDList", (), |r| r.extract())
+    }
+
     /// Whether vehicle `id` is in the network now.
     pub fn has_vehicle(&self, id: &str) -> Result<bool, SumoError> {
         Ok(self.vehicle_ids()?.iter().any(|v| v == id))
@@ -393,6 +398,11 @@ impl Session {
         let l = self.call_with("vehicletype.getLength", (vtype,), |r| r.extract())?;
         let w = self.call_with("vehicletype.getWidth", (vtype,), |r| r.extract())?;
         Ok((l, w))
+    }
+
+    /// Vehicles that arrived at the end of their route in the last step.
+    pub fn arrived(&self) -> Result<Vec<String>, SumoError> {
+        self.call_with("simulation.getArrivedIDList", (), |r| r.extract())
     }
 
     /// Vehicles that started a teleport in the last step.

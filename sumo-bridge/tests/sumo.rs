@@ -215,7 +215,7 @@ fn vanishing_vehicles_are_events_not_crashes() {
     let r = experiment(&file.display().to_string(), &[], "vanish");
     // ego "leaving" reaches the end of its route and leaves the network
     let e = ego(&r, "leaving");
-    assert_eq!(e["outcome"]["result"], "vanished", "{}", e["outcome"]);
+    assert_eq!(e["outcome"]["result"], "arrived", "{}", e["outcome"]);
     // the other ego drives on; the two breakers were removed mid-run (one while ecam placed it
     // off SUMO's control, one driven by SUMO)
     let e = ego(&r, "ego");
@@ -226,7 +226,7 @@ fn vanishing_vehicles_are_events_not_crashes() {
         .iter()
         .map(|v| format!("{} {}", v["vehicle"].as_str().unwrap_or(""), v["what"].as_str().unwrap_or("")))
         .collect();
-    for want in ["loc removed", "braker removed", "leaving ego vanished"] {
+    for want in ["loc removed", "braker removed", "leaving ego arrived"] {
         assert!(events.iter().any(|e| e.starts_with(want)), "no event {want:?} in {events:?}");
     }
     assert!(
@@ -295,4 +295,223 @@ fn a_case_of_a_paper_scenario_grid_runs_like_the_standalone_case() {
     let out = ecam_sumo(&["networks/highway-3lane/sumo-scenario-1.toml", "--case", "24"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("case_index"));
+}
+
+fn max_speed(e: &Value) -> f64 {
+    e["samples"]
+        .as_array()
+        .expect("samples")
+        .iter()
+        .filter_map(|s| s["state"][3].as_f64())
+        .fold(0.0, f64::max)
+}
+
+/// Hand-back (issue 14 item 3): after the swerve the ego is steered back to a lane centre and
+/// returned to SUMO, and 60 s in heavy traffic (background ×5) end without a collision, a road
+/// departure or a stopped ego being hit, at no more than the lane's speed.
+#[test]
+fn the_ego_is_handed_back_and_survives_60_s_of_heavy_traffic() {
+    for (file, tag) in [
+        ("networks/highway-2lane/sumo-sudden-stop.toml", "heavy-sudden-stop"),
+        ("networks/intersection/sumo-red-light.toml", "heavy-red-light"),
+    ] {
+        let json = tmp(&format!("{tag}.json"));
+        let j = json.display().to_string();
+        let out = ecam_sumo(&[file, "--steps", "1200", "--background", "5", "--json", &j]);
+        assert!(out.status.success(), "{file}: {}", String::from_utf8_lossy(&out.stderr));
+        let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("report")).expect("JSON");
+        let e = ego(&r, "ego");
+        let result = e["outcome"]["result"].as_str().unwrap_or("?");
+        assert!(result == "success" || result == "arrived", "{file}: {}", e["outcome"]);
+        assert!(e["engaged_at"].as_f64().is_some(), "{file}: ecam never engaged");
+        let rel = e["releases"].as_array().expect("releases");
+        assert!(!rel.is_empty(), "{file}: never handed back: {:?}", r["events"]);
+        for x in rel {
+            assert!(x["lateral"].as_f64().is_some_and(|d| d.abs() <= 0.3), "{x}");
+            assert!(x["lane"].as_str().is_some_and(|l| !l.is_empty()));
+        }
+        let v = max_speed(e);
+        assert!(v <= 34.0, "{file}: reached {v} m/s");
+        // SUMO reports no collision of the ego either
+        assert!(e["sumo_reported"].is_null(), "{file}: {}", e["sumo_reported"]);
+    }
+}
+
+/// The warm-up keeps the signal plan as the experiment declares it (issue 14 item 4): after 60 s
+/// the ego still has green (the signal is switched), so the uncontrolled ego is hit by the runner.
+#[test]
+fn after_a_warm_up_the_red_light_runner_still_runs_a_red_light() {
+    let r = experiment(
+        "networks/intersection/sumo-red-light.toml",
+        &["--uncontrolled", "--warmup", "60", "--background", "1"],
+        "red-warm",
+    );
+    let e = ego(&r, "ego");
+    assert_eq!(e["outcome"]["result"], "collision", "{}", e["outcome"]);
+    assert_eq!(e["outcome"]["with"], "runner");
+    let events = r["events"].as_array().expect("events");
+    assert!(
+        events
+            .iter()
+            .any(|v| v["what"].as_str().is_some_and(|w| w.contains("green for the ego"))),
+        "{events:?}"
+    );
+    // times in SUMO's clock as well
+    let off = r["sumo_time_offset"].as_f64().expect("offset");
+    assert!(off > 60.0, "{off}");
+    let s = &e["samples"][3];
+    assert!((s["sumo_t"].as_f64().expect("sumo_t") - s["t"].as_f64().expect("t") - off).abs() < 1e-9);
+}
+
+/// Faults (issue 14 item 7): SIGTERM and SIGINT end the run cleanly — SUMO closed (the FCD file
+/// complete), the JSON written with what was run and why it ended; a closed stdout loses nothing.
+#[test]
+fn signals_end_the_run_cleanly_and_a_closed_stdout_loses_nothing() {
+    for (sig, name) in [("TERM", "SIGTERM"), ("INT", "SIGINT")] {
+        let json = tmp(&format!("sig-{sig}.json"));
+        let fcd = tmp(&format!("sig-{sig}.fcd.xml"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
+            .args(["sumo-bridge/tests/data/long-drive.toml"])
+            .arg("--json")
+            .arg(&json)
+            .arg("--fcd")
+            .arg(&fcd)
+            .current_dir(repo())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("spawn");
+        // let it run a little (its JSON's steps count only after the egos are in), then signal it
+        std::thread::sleep(std::time::Duration::from_secs(4));
+        let kill = Command::new("kill")
+            .args([&format!("-{sig}"), &child.id().to_string()])
+            .status()
+            .expect("kill");
+        assert!(kill.success());
+        let status = child.wait().expect("wait");
+        assert_eq!(status.code(), Some(1), "{name}: {status:?}");
+        let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("JSON written")).expect("valid JSON");
+        assert_eq!(r["ended"], format!("signal {name}"), "{}", r["ended"]);
+        assert!(r["steps"].as_u64().is_some_and(|s| s > 0));
+        let text = std::fs::read_to_string(&fcd).expect("FCD");
+        assert!(
+            text.trim_end().ends_with("</fcd-export>"),
+            "{name}: FCD cut: …{}",
+            &text[text.len().saturating_sub(200)..]
+        );
+    }
+    // stdout closed before the report is printed: exit 0 and the JSON is there
+    let json = tmp("closed-stdout.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
+        .args(["networks/intersection/sumo-red-light.toml", "--json"])
+        .arg(&json)
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
+    drop(child.stdout.take());
+    let status = child.wait().expect("wait");
+    assert!(status.success(), "{status:?}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("JSON")).expect("valid JSON");
+    assert_eq!(r["ended"], "t_max");
+}
+
+/// A flow of the route files that makes a vehicle with an ego's id later in the run ends the run
+/// with SUMO's reason, and the JSON keeps everything run until then.
+#[test]
+fn a_route_file_vehicle_with_an_ego_id_ends_the_run_with_the_reason() {
+    let dir = tmp("idclash");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let net = repo().join("networks/highway-2lane");
+    std::fs::write(
+        dir.join("clash.rou.xml"),
+        r#"<routes><vType id="car" length="4.5" width="1.8"/><route id="r_east" edges="hw_in hw"/>
+<flow id="f" type="car" route="r_east" begin="0" end="100" period="1"/></routes>"#,
+    )
+    .expect("routes");
+    std::fs::write(
+        dir.join("clash.sumocfg"),
+        format!(
+            r#"<configuration><input><net-file value="{}"/><route-files value="clash.rou.xml"/></input></configuration>"#,
+            net.join("highway-2lane.net.xml").display()
+        ),
+    )
+    .expect("cfg");
+    let scen = dir.join("sumo-clash.toml");
+    std::fs::write(
+        &scen,
+        format!(
+            "name = \"clash\"\nsumocfg = \"clash.sumocfg\"\ncase = \"{}\"\nvtype = \"car\"\nt_max = 6.0\n[[ego]]\nid = \"f.3\"\nroute = \"r_east\"\nstate = [20.0, 1.8, 0.0, 25.0]\n",
+            net.join("case-sudden-stop.toml").display()
+        ),
+    )
+    .expect("scenario");
+    let json = dir.join("clash.json");
+    let out = ecam_sumo(&[&scen.display().to_string(), "--json", &json.display().to_string()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("Another vehicle with the id 'f.3' exists"), "{err}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("JSON kept")).expect("valid JSON");
+    assert!(r["ended"].as_str().is_some_and(|e| e.starts_with("error")), "{}", r["ended"]);
+    assert!(r["steps"].as_u64().is_some_and(|s| s >= 10), "{}", r["steps"]);
+}
+
+/// SUMO conventions (issue 14 item 6): the user's sumocfg wins unless the experiment sets an
+/// option (a note says so); `--no-warnings false` in sumo_options works; any vType, with a
+/// warning when it is not ecam's body; a route given as edges; the user's demand kept.
+#[test]
+fn the_sumocfg_wins_any_vtype_and_routes_as_edges() {
+    let dir = tmp("conventions");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let net = repo().join("networks/highway-2lane");
+    std::fs::write(
+        dir.join("own.rou.xml"),
+        r#"<routes><vType id="big" length="6.0" width="2.2"/><vType id="car" length="4.5" width="1.8"/>
+<flow id="mine" type="car" begin="0" end="100" vehsPerHour="1800" from="hw_in" to="hw"/></routes>"#,
+    )
+    .expect("routes");
+    std::fs::write(
+        dir.join("own.sumocfg"),
+        format!(
+            r#"<configuration><input><net-file value="{}"/><route-files value="own.rou.xml"/></input>
+<time><step-length value="0.1"/></time><processing><collision.action value="warn"/></processing></configuration>"#,
+            net.join("highway-2lane.net.xml").display()
+        ),
+    )
+    .expect("cfg");
+    let scen = dir.join("sumo-own.toml");
+    std::fs::write(
+        &scen,
+        format!(
+            "name = \"own\"\nsumocfg = \"own.sumocfg\"\ncase = \"{}\"\nvtype = \"big\"\nt_max = 2.0\nwarmup = 5.0\nsumo_options = [\"--no-warnings\", \"false\", \"--tripinfo-output\", \"trips.xml\"]\n[[ego]]\nid = \"ego\"\nedges = [\"hw_in\", \"hw\"]\nstate = [0.0, 1.8, 0.0, 20.0]\n",
+            net.join("case-sudden-stop.toml").display()
+        ),
+    )
+    .expect("scenario");
+    let r = experiment(&scen.display().to_string(), &[], "conventions");
+    let notes: Vec<&str> = r["notes"].as_array().expect("notes").iter().filter_map(|n| n.as_str()).collect();
+    assert!(
+        notes.iter().any(|n| n.contains("--step-length 0.05") && n.contains("0.1")),
+        "{notes:?}"
+    );
+    assert!(notes.iter().any(|n| n.contains("vType 'big' is 6 × 2.2 m")), "{notes:?}");
+    let cmd: Vec<&str> = r["sumo_command"]
+        .as_array()
+        .expect("command")
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    assert_eq!(cmd.iter().filter(|a| **a == "--no-warnings").count(), 1, "{cmd:?}");
+    assert!(!cmd.contains(&"--collision.action"), "the sumocfg's collision.action wins: {cmd:?}");
+    assert!(!cmd.contains(&"--scale"), "the user's demand is kept: {cmd:?}");
+    // the tripinfo file is relative to the experiment file
+    assert!(dir.join("trips.xml").exists(), "{cmd:?}");
+    // the demand of the user's route file drives in the network during the warm-up
+    let ev = r["events"].as_array().expect("events");
+    let warm = ev
+        .iter()
+        .find_map(|v| v["what"].as_str().filter(|w| w.contains("warm-up")))
+        .expect("warm-up event");
+    assert!(!warm.starts_with("after 5 s of warm-up: 0 background"), "{warm}");
 }

@@ -357,7 +357,10 @@ fn campaign(
             let v: serde_json::Value = serde_json::from_str(text)?;
             let egos = v["egos"].as_array().cloned().unwrap_or_default();
             let ecam: Vec<&serde_json::Value> = egos.iter().filter(|e| e["control"] == "ecam").collect();
-            let s_ok = ecam.iter().filter(|e| e["outcome"]["result"] == "success").count();
+            let s_ok = ecam
+                .iter()
+                .filter(|e| e["outcome"]["result"] == "success" || e["outcome"]["result"] == "arrived")
+                .count();
             // the declared emergency did not happen as declared: neither a success nor a failure
             let s_void = ecam.iter().filter(|e| e["outcome"]["result"] == "inconclusive").count();
             fv += s_void;
@@ -378,7 +381,9 @@ fn campaign(
                         .and_then(|t| t.last())
                         .and_then(|l| l[0].as_f64())
                         .unwrap_or(f64::INFINITY);
-                    o["result"] == "success" || (o["result"] == "collision" && o["t"].as_f64().is_some_and(|t| t > t_end + 1e-9))
+                    o["result"] == "success"
+                        || o["result"] == "arrived"
+                        || (o["result"] == "collision" && o["t"].as_f64().is_some_and(|t| t > t_end + 1e-9))
                 })
                 .count();
             fe += s_early;

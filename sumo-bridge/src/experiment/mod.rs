@@ -347,6 +347,9 @@ impl<'a> Experiment<'a> {
         let warmup = self.opt.warmup.unwrap_or(f.warmup);
         let warm = (warmup / self.dt).round() as usize;
         for _ in 0..warm {
+            if self.interrupted().is_some() {
+                return Ok(());
+            }
             self.session.step()?;
         }
         if warm > 0 {
@@ -382,11 +385,14 @@ impl<'a> Experiment<'a> {
 impl Experiment<'_> {
     /// Run the steps until `t_max` (or `--steps`, a signal, or every ego done); why it ended.
     fn steps(&mut self) -> Result<String, RunError> {
+        if let Some(sig) = self.interrupted() {
+            return Ok(format!("signal {sig} (in the warm-up)"));
+        }
         let f = &self.loaded.file;
         let n_steps = self.opt.steps.unwrap_or((f.t_max / self.dt).round() as usize);
         for k in 0..n_steps {
-            if let Some(sig) = self.opt.interrupt.as_ref().map(|s| s.load(Ordering::SeqCst)).filter(|&s| s != 0) {
-                return Ok(format!("signal {}", signal_name(sig)));
+            if let Some(sig) = self.interrupted() {
+                return Ok(format!("signal {sig}"));
             }
             self.steps_done = k + 1;
             if self.step(k)? {
@@ -394,6 +400,16 @@ impl Experiment<'_> {
             }
         }
         Ok(if self.opt.steps.is_some() { "steps".into() } else { "t_max".into() })
+    }
+
+    /// The signal that asked the run to end, if any.
+    fn interrupted(&self) -> Option<&'static str> {
+        self.opt
+            .interrupt
+            .as_ref()
+            .map(|s| s.load(Ordering::SeqCst))
+            .filter(|&s| s != 0)
+            .map(signal_name)
     }
 
     /// The road the MPC and the collision check use: the file's, or the one derived from the

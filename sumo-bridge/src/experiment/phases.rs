@@ -22,7 +22,7 @@ impl Experiment<'_> {
         let f = &self.loaded.file;
         let dt = self.dt;
         let n_egos = self.opt.egos.unwrap_or(f.egos.len());
-        let present = self.session.vehicle_ids()?;
+        let present = self.session.loaded_ids()?;
         let decls: Vec<(&'static str, &str, RouteSpec, String, Option<[f64; 4]>, [&str; 3])> = f
             .egos
             .iter()
@@ -343,7 +343,8 @@ impl Experiment<'_> {
             match e.mode {
                 Mode::Ecam if over => {
                     let p = v2(e.z[0], e.z[1]);
-                    match handback::choose(&self.net, &e.route, p, e.z[2]) {
+                    let around: Vec<Obstacle> = self.obs_of[i].iter().map(|(_, o)| o.clone()).collect();
+                    match handback::choose(&self.net, &e.route, p, e.z[2], &e.z, self.body.length, &around) {
                         Some(target) => {
                             let (id, lane) = (e.id.clone(), target.lane.clone());
                             let e = &mut self.egos[i];
@@ -379,7 +380,8 @@ impl Experiment<'_> {
     fn returning(&mut self, i: usize, t: f64) -> Result<(), RunError> {
         let e = &self.egos[i];
         let p = v2(e.z[0], e.z[1]);
-        if let Some(target) = handback::choose(&self.net, &e.route, p, e.z[2]) {
+        let around: Vec<Obstacle> = self.obs_of[i].iter().map(|(_, o)| o.clone()).collect();
+        if let Some(target) = handback::choose(&self.net, &e.route, p, e.z[2], &e.z, self.body.length, &around) {
             self.egos[i].target = Some(target);
         }
         let Some(target) = self.egos[i].target.clone() else { return Ok(()) };

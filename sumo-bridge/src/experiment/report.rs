@@ -28,6 +28,10 @@ pub enum EgoOutcome {
         t_end: f64,
         reason: String,
     },
+    /// It reached the end of its route and left the network (no collision until then).
+    Arrived {
+        t: f64,
+    },
     Vanished {
         t: f64,
     },
@@ -40,7 +44,7 @@ pub enum EgoOutcome {
 
 impl EgoOutcome {
     pub fn is_success(&self) -> bool {
-        matches!(self, EgoOutcome::Success { .. })
+        matches!(self, EgoOutcome::Success { .. } | EgoOutcome::Arrived { .. })
     }
     pub fn summary(&self) -> String {
         match self {
@@ -57,6 +61,7 @@ impl EgoOutcome {
             EgoOutcome::Inconclusive { t_end, reason } => {
                 format!("inconclusive (no collision until t = {t_end:.2} s, but {reason})")
             }
+            EgoOutcome::Arrived { t } => format!("success (arrived at the end of its route at t = {t:.2} s)"),
             EgoOutcome::Vanished { t } => format!("vanished from SUMO at t = {t:.2} s"),
             EgoOutcome::Teleported { t, reason } => format!("teleported by SUMO at t = {t:.2} s ({reason})"),
         }

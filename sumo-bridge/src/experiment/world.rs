@@ -110,8 +110,13 @@ impl Experiment<'_> {
             match self.session.vehicle_state(&e.id)? {
                 None => {
                     let id = e.id.clone();
-                    self.event(t, &id, "ego vanished".into());
-                    self.egos[i].outcome = Some(EgoOutcome::Vanished { t });
+                    if self.session.arrived()?.contains(&id) {
+                        self.event(t, &id, "ego arrived at the end of its route".into());
+                        self.egos[i].outcome = Some(EgoOutcome::Arrived { t });
+                    } else {
+                        self.event(t, &id, "ego vanished".into());
+                        self.egos[i].outcome = Some(EgoOutcome::Vanished { t });
+                    }
                     if let Some(c) = self.controllers.as_mut() {
                         c.drop_ego(i);
                     }
