@@ -515,3 +515,37 @@ fn the_sumocfg_wins_any_vtype_and_routes_as_edges() {
         .expect("warm-up event");
     assert!(!warm.starts_with("after 5 s of warm-up: 0 background"), "{warm}");
 }
+
+/// A trigger that never fires is an event, and the ego's "success" is inconclusive: the
+/// emergency the experiment declares never happened.
+#[test]
+fn a_trigger_that_never_fires_makes_the_run_inconclusive() {
+    let dir = tmp("never");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let net = repo().join("networks/intersection");
+    let text = std::fs::read_to_string(net.join("sumo-red-light.toml")).expect("file");
+    let text = text
+        .replace(
+            "sumocfg = \"intersection.sumocfg\"",
+            &format!("sumocfg = \"{}\"", net.join("intersection.sumocfg").display()),
+        )
+        .replace(
+            "case = \"case-red-light.toml\"",
+            &format!("case = \"{}\"", net.join("case-red-light.toml").display()),
+        )
+        .replace("trigger = { time = 0.0 }", "trigger = { time = 100.0 }");
+    assert!(text.contains("time = 100.0"), "{text}");
+    let scen = dir.join("sumo-never.toml");
+    std::fs::write(&scen, text).expect("write");
+    let r = experiment(&scen.display().to_string(), &["--steps", "20"], "never");
+    let e = ego(&r, "ego");
+    assert_eq!(e["outcome"]["result"], "inconclusive", "{}", e["outcome"]);
+    assert!(e["outcome"]["reason"].as_str().is_some_and(|w| w.contains("runner never fired")));
+    let events = r["events"].as_array().expect("events");
+    assert!(
+        events
+            .iter()
+            .any(|v| v["vehicle"] == "runner" && v["what"] == "trigger never fired"),
+        "{events:?}"
+    );
+}

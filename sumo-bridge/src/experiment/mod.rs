@@ -159,6 +159,9 @@ pub struct Experiment<'a> {
     collisions: Vec<CollisionRecord>,
     /// reasons why the declared emergency did not happen as declared
     void: Vec<String>,
+    /// ... and those that happened at a time: they void the success of an ego that ecam had
+    /// not engaged by then (the emergency never reached it)
+    void_at: Vec<(f64, String)>,
     cost_total: f64,
     cost_max: f64,
     ctx_total: usize,
@@ -308,6 +311,7 @@ impl<'a> Experiment<'a> {
             events: vec![],
             collisions: vec![],
             void: vec![],
+            void_at: vec![],
             cost_total: 0.0,
             cost_max: 0.0,
             ctx_total: 0,
@@ -486,8 +490,20 @@ impl Experiment<'_> {
         } else {
             None
         };
-        let void = self.void.join("; ");
         let steps = self.steps_done.max(1) as f64;
+        let (void, void_at) = (self.void, self.void_at);
+        // why an ego's success does not count: the emergency did not happen as declared, or a
+        // breaker's collision or teleport took place before ecam was engaged for it
+        let void_of = |engaged: Option<f64>| -> String {
+            let mut r = void.clone();
+            r.extend(
+                void_at
+                    .iter()
+                    .filter(|(t, _)| engaged.is_none_or(|e| *t < e))
+                    .map(|(_, w)| w.clone()),
+            );
+            r.join("; ")
+        };
         Ok(Report {
             scenario: self.loaded.path.display().to_string(),
             name: self.loaded.file.name.clone(),
@@ -502,16 +518,13 @@ impl Experiment<'_> {
                 .egos
                 .into_iter()
                 .map(|e| EgoReport {
+                    outcome: match (e.outcome, void_of(e.engaged_at)) {
+                        (Some(o), _) => o,
+                        (None, reason) if !reason.is_empty() => EgoOutcome::Inconclusive { t_end, reason },
+                        (None, _) => EgoOutcome::Success { t_end },
+                    },
                     id: e.id,
                     control: e.control,
-                    outcome: match e.outcome {
-                        Some(o) => o,
-                        None if !void.is_empty() => EgoOutcome::Inconclusive {
-                            t_end,
-                            reason: void.clone(),
-                        },
-                        None => EgoOutcome::Success { t_end },
-                    },
                     sumo_reported: e.sumo_reported,
                     engaged_at: e.engaged_at,
                     releases: e.releases,

@@ -190,8 +190,8 @@ impl Experiment<'_> {
                 let ego = |id: &str| self.ego_ids.iter().any(|e| e == id);
                 for (a, b) in [(&c.collider, &c.victim), (&c.victim, &c.collider)] {
                     if breaker(a) && !ego(b) && !breaker(b) {
-                        self.void
-                            .push(format!("rule breaker {a} collided with {b} (a third party) at t = {t:.2} s"));
+                        self.void_at
+                            .push((t, format!("rule breaker {a} collided with {b} (a third party) at t = {t:.2} s")));
                     }
                 }
                 self.event(
