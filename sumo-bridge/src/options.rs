@@ -45,7 +45,7 @@ pub fn read_sumocfg(path: &Path) -> Result<Vec<(String, String)>, OptionsError> 
                 let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
                 for a in e.attributes().flatten() {
                     if a.key.as_ref() == b"value" {
-                        let v = a.unescape_value().map_err(|err| xml(quick_xml::Error::from(err)))?.into_owned();
+                        let v = a.unescape_value().map_err(xml)?.into_owned();
                         out.push((name.clone(), v));
                     }
                 }

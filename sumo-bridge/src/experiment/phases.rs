@@ -13,6 +13,17 @@ use ecam_core::model::VehicleModel;
 use ecam_core::sim::{check_collision, Hit};
 use std::time::Instant;
 
+/// A vehicle the experiment declares, as inserted.
+struct Decl<'a> {
+    what: &'static str,
+    id: &'a str,
+    spec: RouteSpec,
+    vtype: String,
+    state: Option<[f64; 4]>,
+    /// depart position, speed and lane
+    depart: [&'a str; 3],
+}
+
 impl Experiment<'_> {
     /// Insert the egos and breakers (two SUMO steps: placed one step of straight motion before
     /// their declared states, then at them, so that at t = 0 they are exactly there with SUMO's
@@ -23,49 +34,46 @@ impl Experiment<'_> {
         let dt = self.dt;
         let n_egos = self.opt.egos.unwrap_or(f.egos.len());
         let present = self.session.loaded_ids()?;
-        let decls: Vec<(&'static str, &str, RouteSpec, String, Option<[f64; 4]>, [&str; 3])> = f
+        let decls: Vec<Decl> = f
             .egos
             .iter()
-            .map(|e| {
-                (
-                    "ego",
-                    e.id.as_str(),
-                    e.route_spec(),
-                    f.vtype_of(&e.vtype),
-                    e.state,
-                    [e.depart_pos.as_str(), e.depart_speed.as_str(), e.depart_lane.as_str()],
-                )
+            .map(|e| Decl {
+                what: "ego",
+                id: &e.id,
+                spec: e.route_spec(),
+                vtype: f.vtype_of(&e.vtype),
+                state: e.state,
+                depart: [&e.depart_pos, &e.depart_speed, &e.depart_lane],
             })
-            .chain(f.breakers.iter().map(|b| {
-                (
-                    "breaker",
-                    b.id.as_str(),
-                    b.route_spec(),
-                    f.vtype_of(&b.vtype),
-                    b.state,
-                    [b.depart_pos.as_str(), b.depart_speed.as_str(), b.depart_lane.as_str()],
-                )
+            .chain(f.breakers.iter().map(|b| Decl {
+                what: "breaker",
+                id: &b.id,
+                spec: b.route_spec(),
+                vtype: f.vtype_of(&b.vtype),
+                state: b.state,
+                depart: [&b.depart_pos, &b.depart_speed, &b.depart_lane],
             }))
             .collect();
-        for (what, id, spec, vtype, state, [pos, speed, lane]) in &decls {
-            if present.iter().any(|p| p == id) {
+        for d in &decls {
+            if present.iter().any(|p| p == d.id) {
                 return Err(RunError::IdTaken {
-                    what,
-                    id: id.to_string(),
+                    what: d.what,
+                    id: d.id.to_string(),
                     path: self.loaded.path.display().to_string(),
                 });
             }
-            let route = self.route_id(id, spec)?;
-            let speed = state.map(|s| format!("{}", s[3])).unwrap_or(speed.to_string());
-            self.session.add_vehicle(id, &route, vtype, pos, &speed, lane)?;
+            let route = self.route_id(d.id, &d.spec)?;
+            let [pos, speed, lane] = d.depart;
+            let speed = d.state.map(|s| format!("{}", s[3])).unwrap_or(speed.to_string());
+            self.session.add_vehicle(d.id, &route, &d.vtype, pos, &speed, lane)?;
         }
         let back = |s: &[f64; 4]| [s[0] - s[3] * dt * s[2].cos(), s[1] - s[3] * dt * s[2].sin(), s[2], s[3]];
         let mut dims: HashMap<String, (f64, f64)> = HashMap::new();
-        for (_, id, _, _, st, _) in &decls {
-            let (l, w) = self.session.vehicle_dims(id)?;
-            dims.insert(id.to_string(), (l, w));
-            if let Some(s) = st {
-                place(&self.session, id, &back(s), l, 2)?;
+        for d in &decls {
+            let (l, w) = self.session.vehicle_dims(d.id)?;
+            dims.insert(d.id.to_string(), (l, w));
+            if let Some(s) = &d.state {
+                place(&self.session, d.id, &back(s), l, 2)?;
             }
         }
         self.session.step()?;
@@ -81,9 +89,9 @@ impl Experiment<'_> {
                 other => other.into(),
             })?;
         }
-        for (_, id, _, _, st, _) in &decls {
-            if let Some(s) = st {
-                place(&self.session, id, s, dims[*id].0, 2)?;
+        for d in &decls {
+            if let Some(s) = &d.state {
+                place(&self.session, d.id, s, dims[d.id].0, 2)?;
             }
         }
         self.session.step()?;
@@ -488,7 +496,7 @@ impl Experiment<'_> {
                 }
             }
         }
-        for i in 0..self.egos.len() {
+        for (i, ttc) in ttcs.iter().enumerate() {
             let e = &self.egos[i];
             if e.outcome.is_some() {
                 continue;
@@ -509,7 +517,7 @@ impl Experiment<'_> {
                 mode: e.mode,
                 engaged: e.mode == Mode::Ecam,
                 u: (e.mode != Mode::Sumo).then_some(e.u),
-                ttc: ttcs[i],
+                ttc: *ttc,
                 context: self.obs_of[i].len(),
             };
             self.egos[i].samples.push(sample);
