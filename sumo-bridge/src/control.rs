@@ -7,8 +7,7 @@
 //! experiment.
 
 use ecam_core::model::AnyModel;
-use ecam_core::mpc::coop::CoopController;
-use ecam_core::mpc::{MpcError, MpcSettings};
+use ecam_core::mpc::{CoopController, MpcError, MpcSettings};
 use ecam_core::scene::{EgoBody, Obstacle, Road};
 
 /// What the controller needs to know of one ego this step.

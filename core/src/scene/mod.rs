@@ -11,10 +11,12 @@
 //!
 //! with the Coulomb constant k folded into the densities (k = 1).
 
+mod contact;
 mod road;
 pub mod sumo_net;
 pub(crate) use road::simplify;
 
+pub use contact::{ego_contact, EgoContact, Touched};
 pub use road::{Boundary, Road, RoadError, Side};
 
 use crate::ad::Real;

@@ -37,6 +37,8 @@ pub enum RunError {
     Sumo(#[from] SumoError),
     #[error("MPC: {0}")]
     Mpc(#[from] MpcError),
+    #[error("standalone simulator: {0}")]
+    Sim(#[from] ecam_core::sim::SimError),
     #[error(transparent)]
     Sumocfg(#[from] OptionsError),
     #[error("network: {0}")]
@@ -558,10 +560,10 @@ fn traj(samples: impl Iterator<Item = (f64, Vec<f64>)>) -> Vec<[f64; 5]> {
 }
 
 /// The standalone simulator on the experiment's case file (single ego, or cooperative).
-pub fn run_standalone(loaded: &Loaded, cooperative: bool) -> Result<Standalone, MpcError> {
+pub fn run_standalone(loaded: &Loaded, cooperative: bool) -> Result<Standalone, ecam_core::sim::SimError> {
     let case = &loaded.case;
     if cooperative && !case.file.cooperative.is_empty() {
-        let r = ecam_core::mpc::coop::run_cooperative(case)?;
+        let r = case.run_cooperative()?;
         let n = r.outcomes.len();
         Ok(Standalone {
             outcomes: r.outcomes.iter().map(|o| o.summary()).collect(),
@@ -579,7 +581,7 @@ pub fn run_standalone(loaded: &Loaded, cooperative: bool) -> Result<Standalone, 
         let r = case.run()?;
         let mut v = traj(r.samples.iter().map(|s| (s.t, s.ego.clone())));
         let t_last = match &r.outcome {
-            Outcome::Collision { t, .. } => *t,
+            Outcome::Collision { t, .. } | Outcome::Stopped { t } => *t,
             Outcome::Success { t_end, .. } => *t_end,
         };
         let z = &r.final_ego;

@@ -584,6 +584,7 @@ impl Experiment<'_> {
                         with: match hit {
                             Hit::Obstacle { index } => obs[n][index].0.clone(),
                             Hit::Road { index } => format!("road boundary {index}"),
+                            Hit::Ego { index } => format!("ego {index}"),
                         },
                         driver_zone: dz,
                         ego_speed: self.egos[i].z[3],

@@ -218,6 +218,7 @@ impl Experiment<'_> {
                 let with = match hit {
                     Hit::Obstacle { index } => self.obs_of[i][index].0.clone(),
                     Hit::Road { index } => format!("road boundary {index}"),
+                    Hit::Ego { index } => format!("ego {index}"),
                 };
                 self.egos[i].outcome = Some(EgoOutcome::Collision {
                     t,
