@@ -13,6 +13,8 @@
 
 mod contact;
 mod road;
+pub mod sumo_net;
+pub(crate) use road::simplify;
 
 pub use contact::{ego_contact, EgoContact, Touched};
 pub use road::{Boundary, Road, RoadError, Side};
