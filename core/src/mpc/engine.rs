@@ -85,6 +85,9 @@ pub(crate) struct Engine {
     pub contact: Vec<Option<PredictedContact>>,
     pub scale: [f64; NU],
     pub center: [f64; NU],
+    /// `settings.freeze_after_contact` (see problem.rs); linearise needs `ws.hit` to hold the
+    /// plan's first contacts: every path that changes the plan evaluates it
+    pub freeze: bool,
 }
 
 impl Engine {
@@ -121,6 +124,7 @@ impl Engine {
             contact: vec![None; n_egos],
             scale,
             center,
+            freeze: settings.freeze_after_contact,
             n_egos,
             settings,
         })
@@ -453,6 +457,7 @@ impl Engine {
             if !keep_out && v.merit <= cur.merit + 1e-4 * alpha * slope {
                 self.plan.copy_from_slice(&self.ws.u_try);
                 std::mem::swap(&mut self.ws.z, &mut self.ws.z_try);
+                std::mem::swap(&mut self.ws.hit, &mut self.ws.hit_try);
                 if first {
                     std::mem::swap(&mut self.ws.g_own, &mut self.ws.g_own_try);
                     self.ws.grad_cached = true;

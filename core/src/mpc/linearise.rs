@@ -25,8 +25,8 @@ impl Engine {
             pairs: &self.pairs,
             a: &ws.a,
             b: &ws.b,
-            hk: &ws.hk,
-            hp: &ws.hp,
+            hk: &ws.hq,
+            hp: &ws.hpq,
             gz: &ws.gz,
             plan: &self.plan,
             scale: self.scale,
@@ -70,9 +70,25 @@ impl Engine {
         let rho_road = self.settings.penalty_weight;
         let cached = self.ws.grad_cached;
         self.ws.grad_cached = false;
+        // how often stage k counts in the merit for a first contact at stage h (problem.rs)
+        let weight = |h: usize, k: usize| -> f64 {
+            if k < h {
+                1.0
+            } else if k == h {
+                (n - h + 1) as f64
+            } else {
+                0.0
+            }
+        };
         for k in 1..=n {
             for e in 0..ne {
                 let idx = e * (n + 1) + k;
+                let w = weight(self.ws.hit[e], k);
+                if w == 0.0 {
+                    self.ws.gz[idx] = [0.0; 3];
+                    self.ws.hq[idx] = [0.0; 9];
+                    continue;
+                }
                 let p = self.pose_in(&self.ws.z, e, k);
                 let rho = (rho_road, rho_road);
                 let ws = &mut self.ws;
@@ -93,10 +109,16 @@ impl Engine {
                 }
                 ws.pose_prev[idx] = p;
                 ws.g_prev[idx] = g0;
-                ws.gz[idx] = g0;
+                ws.gz[idx] = g0.map(|v| w * v);
+                ws.hq[idx] = ws.hk[idx].map(|v| w * v);
             }
             for (pi, &(i, j)) in self.pairs.iter().enumerate() {
                 let idx = pi * (n + 1) + k;
+                let w = weight(self.ws.hit[ne + pi], k);
+                if w == 0.0 {
+                    self.ws.hpq[idx] = [0.0; 36];
+                    continue;
+                }
                 let (a, b) = (self.pose_in(&self.ws.z, i, k), self.pose_in(&self.ws.z, j, k));
                 let x6 = [a[0], a[1], a[2], b[0], b[1], b[2]];
                 let ws = &mut self.ws;
@@ -114,9 +136,10 @@ impl Engine {
                 }
                 ws.pp_prev[idx] = x6;
                 ws.gp_prev[idx] = g;
+                ws.hpq[idx] = ws.hp[idx].map(|v| w * v);
                 for r in 0..3 {
-                    ws.gz[i * (n + 1) + k][r] += g[r];
-                    ws.gz[j * (n + 1) + k][r] += g[3 + r];
+                    ws.gz[i * (n + 1) + k][r] += w * g[r];
+                    ws.gz[j * (n + 1) + k][r] += w * g[3 + r];
                 }
             }
         }

@@ -142,6 +142,7 @@ impl Engine {
             };
             let mut best: Option<(usize, PredictedContact)> = None;
             let mut latest = own.t;
+            let mut latest_ci = None;
             let mut escape = None;
             for &(_, _, ci) in &order {
                 self.ws.u_try.copy_from_slice(&self.plan);
@@ -151,7 +152,10 @@ impl Engine {
                     escape = Some(ci);
                     break;
                 };
-                latest = latest.max(c.t);
+                if c.t > latest {
+                    latest = c.t;
+                    latest_ci = Some(ci);
+                }
                 if best.is_none_or(|(_, b)| less(cost(&c, protect, m.zone_margin), cost(&b, protect, m.zone_margin))) {
                     best = Some((ci, c));
                 }
@@ -165,7 +169,17 @@ impl Engine {
                 }
                 continue;
             }
-            if !predicted || latest > m.trigger + 1e-9 {
+            if latest > m.trigger + 1e-9 {
+                // not imminent: postpone the contact when an escape plan does by more than
+                // `delay` (the receding horizon re-plans before it comes)
+                if let Some(ci) = latest_ci.filter(|_| m.escape && latest >= own.t + m.postpone) {
+                    self.plan[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
+                    self.contact[e] = None;
+                    replaced[e] = true;
+                }
+                continue;
+            }
+            if !predicted {
                 continue;
             }
             self.mode[e] = Mode::Mitigate;

@@ -51,18 +51,33 @@ impl Engine {
     /// step is rejected often enough.)
     pub(crate) fn value_of_impl(&mut self, which: Which, grad: bool) -> PlanValue {
         self.rollout(which);
-        let n = self.settings.horizon;
+        let (n, ne) = (self.settings.horizon, self.n_egos);
         // full weight for the road's and the ego–ego penalties, also in mitigation
         let rho_road = self.settings.penalty_weight;
+        let rho = rho_road;
+        let freeze = self.freeze;
         let mut merit = 0.0;
         let mut energy = 0.0;
         let mut energy1 = 0.0;
         let mut max_pen = f64::NEG_INFINITY;
+        let mut hits = std::mem::take(if which == Which::Plan {
+            &mut self.ws.hit
+        } else {
+            &mut self.ws.hit_try
+        });
+        hits.fill(n + 1);
+        let mut frozen = std::mem::take(&mut self.ws.frozen);
         for k in 1..=n {
-            for e in 0..self.n_egos {
+            for e in 0..ne {
+                if hits[e] < k {
+                    // after its first contact the ego stays where it hit: the stages of a motion
+                    // through the obstacle repeat the contact stage's merit
+                    merit += frozen[e].0;
+                    energy += frozen[e].1;
+                    continue;
+                }
                 let z = if which == Which::Plan { &self.ws.z } else { &self.ws.z_try };
                 let p = self.pose_in(z, e, k);
-                let rho = rho_road;
                 let (en, pen, mp, pen_road) = if grad {
                     let dp = Pose::new(Dual3::var(p[0], 0), Dual3::var(p[1], 1), Dual3::var(p[2], 2));
                     let ev = self.scene.eval(dp, self.ws.pred.stage(k), &self.ws.pred.weights);
@@ -74,24 +89,46 @@ impl Engine {
                         .eval(Pose::new(p[0], p[1], p[2]), self.ws.pred.stage(k), &self.ws.pred.weights);
                     (ev.energy, ev.penalty - ev.penalty_road, ev.max_penetration, ev.penalty_road)
                 };
-                merit += en + rho * pen + rho_road * pen_road;
+                let m = en + rho * pen + rho_road * pen_road;
+                merit += m;
                 energy += en;
                 if k == 1 {
                     energy1 += en;
                 }
                 max_pen = max_pen.max(mp);
+                if freeze && mp > 0.0 {
+                    hits[e] = k;
+                    frozen[e] = (m, en);
+                }
             }
-            for &(i, j) in &self.pairs {
+            for (pi, &(i, j)) in self.pairs.iter().enumerate() {
+                let q = ne + pi;
+                if hits[q] < k {
+                    merit += frozen[q].0;
+                    energy += frozen[q].1;
+                    continue;
+                }
                 let z = if which == Which::Plan { &self.ws.z } else { &self.ws.z_try };
                 let (a, b) = (self.pose_in(z, i, k), self.pose_in(z, j, k));
                 let (en, pen, depth) = pair_energy(&self.scene, Pose::new(a[0], a[1], a[2]), Pose::new(b[0], b[1], b[2]));
-                merit += en + rho_road * pen;
+                let m = en + rho_road * pen;
+                merit += m;
                 energy += en;
                 if k == 1 {
                     energy1 += en;
                 }
                 max_pen = max_pen.max(depth);
+                if freeze && depth > 0.0 {
+                    hits[q] = k;
+                    frozen[q] = (m, en);
+                }
             }
+        }
+        self.ws.frozen = frozen;
+        if which == Which::Plan {
+            self.ws.hit = hits;
+        } else {
+            self.ws.hit_try = hits;
         }
         let u = if which == Which::Plan { &self.plan } else { &self.ws.u_try };
         let w = self.settings.input_weight;

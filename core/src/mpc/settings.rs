@@ -72,6 +72,10 @@ pub struct MpcSettings {
     /// Regularisation weight on the inputs, scaled by their ranges: Σ w·(u/u_range)².
     /// Small: it only makes inputs without effect on the horizon's energy well defined.
     pub input_weight: f64,
+    /// The stages after an ego's first predicted contact repeat the contact stage's merit
+    /// instead of describing a motion through the obstacle (off by default: measured on the
+    /// study, docs/performance.md).
+    pub freeze_after_contact: bool,
     /// Try a few extra initial plans (straight, brake, full left, full right, and their
     /// combinations) on the first step and whenever a collision is newly predicted.
     pub multi_start: bool,
@@ -102,6 +106,9 @@ pub struct MitigationSettings {
     /// escape set does not, apply that escape plan instead (the coarse stages of the MPC can
     /// miss a contact between them).
     pub escape: bool,
+    /// When no escape plan is free and the contact is not imminent, an escape plan that
+    /// postpones the first contact by at least this much (s) is applied instead.
+    pub postpone: f64,
 }
 
 impl Default for MitigationSettings {
@@ -112,6 +119,7 @@ impl Default for MitigationSettings {
             trigger: 0.4,
             zone_margin: 0.3,
             escape: true,
+            postpone: 0.3,
         }
     }
 }
@@ -126,6 +134,7 @@ impl Default for MpcSettings {
             tol: 1e-4,
             penalty_weight: 1e3,
             input_weight: 1e-4,
+            freeze_after_contact: false,
             multi_start: true,
             qp: QpBackend::Auto,
             charges: ChargeParams::default(),
@@ -175,6 +184,9 @@ impl MpcSettings {
         }
         if !(m.trigger >= 0.0 && m.trigger <= 10.0) {
             return err("mitigation.trigger", m.trigger.to_string(), "must be in [0, 10] s");
+        }
+        if !(m.postpone > 0.0 && m.postpone <= 10.0) {
+            return err("mitigation.postpone", m.postpone.to_string(), "must be in (0, 10] s");
         }
         if !(m.zone_margin >= 0.0 && m.zone_margin <= 5.0) {
             return err("mitigation.zone_margin", m.zone_margin.to_string(), "must be in [0, 5] m");
@@ -227,6 +239,7 @@ impl MpcSettingsBuilder {
     setter!(input_weight, f64);
     setter!(mitigation, MitigationSettings);
     setter!(multi_start, bool);
+    setter!(freeze_after_contact, bool);
     setter!(qp, QpBackend);
     setter!(charges, ChargeParams);
     /// Line density λ of the ego, the obstacles and the road at once.

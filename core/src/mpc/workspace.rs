@@ -42,6 +42,14 @@ pub(crate) struct Workspace {
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
     pub d: Vec<f64>,
+    /// first contact stage of each ego, then of each pair, in the plan's and the trial's
+    /// rollout (N + 1: none), and the merit and energy of that stage (repeated after it)
+    pub hit: Vec<usize>,
+    pub hit_try: Vec<usize>,
+    pub frozen: Vec<(f64, f64)>,
+    /// the stage blocks as the QP sees them (weighted by how often a stage counts)
+    pub hq: Vec<[f64; 9]>,
+    pub hpq: Vec<[f64; 36]>,
     /// the trial plan and the start plan of the step (the fallback)
     pub u_try: Vec<[f64; NU]>,
     pub u_best: Vec<[f64; NU]>,
@@ -86,6 +94,11 @@ impl Workspace {
             lo: vec![0.0; nv],
             hi: vec![0.0; nv],
             d: vec![0.0; nv],
+            hit: vec![n + 1; n_egos + n_pairs],
+            hit_try: vec![n + 1; n_egos + n_pairs],
+            frozen: vec![(0.0, 0.0); n_egos + n_pairs],
+            hq: vec![[0.0; 9]; ns],
+            hpq: vec![[0.0; 36]; np],
             u_try: vec![[0.0; NU]; n_egos * n],
             u_best: vec![[0.0; NU]; n_egos * n],
             obstacles: Vec::new(),

@@ -90,6 +90,7 @@ fn linearised(k: usize, model: &AnyModel, qp: QpBackend) -> Engine {
         let s = (i as f64 * 0.7).sin();
         *u = [c.center[0] + 0.3 * s * c.scale[0], c.center[1] - 0.2 * s * c.scale[1]];
     }
+    c.value_of(Which::Plan);
     c.linearise().expect("finite derivatives");
     c
 }

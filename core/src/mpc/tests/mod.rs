@@ -56,6 +56,7 @@ fn adjoint_gradient_matches_finite_differences_of_the_merit() {
                 assert!(c.plan[k][j] > lo[j] && c.plan[k][j] < hi[j]);
             }
         }
+        c.value_of(Which::Plan);
         c.linearise().expect("finite derivatives");
         let grad = c.ws.grad.clone();
         let base = c.plan.clone();
