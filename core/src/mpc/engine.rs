@@ -317,8 +317,7 @@ impl Engine {
         let mut best = self.value_of(Which::Plan);
         // multi-start on a cold start and when a collision is newly predicted (once the
         // extremes did not help, repeating them every step would only cost time)
-        let any_mitigating = self.mode.contains(&Mode::Mitigate);
-        if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && (!self.collision_predicted || any_mitigating))) {
+        if self.settings.multi_start && (fresh || (best.max_pen > 0.0 && !self.collision_predicted)) {
             best = self.multi_start(best);
         }
         (prev_plan_valid, best)

@@ -110,7 +110,7 @@ impl Engine {
             let scenery = Scenery {
                 model: &self.model,
                 body: &self.scene.body,
-                road: &self.road_full,
+                road: &self.scene.road,
                 obstacles: &self.ws.obstacles,
                 dt: self.settings.dt,
                 step: m.contact_step,
@@ -135,7 +135,7 @@ impl Engine {
             let scenery = Scenery {
                 model: &self.model,
                 body: &self.scene.body,
-                road: &self.road_full,
+                road: &self.scene.road,
                 obstacles: &self.ws.obstacles,
                 dt: self.settings.dt,
                 step: m.contact_step,

@@ -529,14 +529,16 @@ pub const POLYLINE_REACH: f64 = 10.0;
 fn polyline_point_depth<T: Real>(segs: &[(V2, V2)], sign: f64, p: V2<T>) -> T {
     let pv = p.val();
     let (mut best, mut bd, mut bt) = (0, f64::INFINITY, 0.0);
+    // the nearest segment by squared distance (no square root per segment)
     for (i, &(a, b)) in segs.iter().enumerate() {
         let ab = b - a;
         let t = ((pv - a).dot(ab) / ab.norm2()).clamp(0.0, 1.0);
-        let d = (pv - (a + ab * t)).norm();
-        if d < bd {
-            (best, bd, bt) = (i, d, t);
+        let d2 = (pv - (a + ab * t)).norm2();
+        if d2 < bd {
+            (best, bd, bt) = (i, d2, t);
         }
     }
+    let bd = bd.sqrt();
     let (a, b) = segs[best];
     let normal = |(a, b): (V2, V2)| (b - a).perp() * (sign / (b - a).norm());
     let closed = neighbour(segs, 0, true).is_some();

@@ -95,3 +95,19 @@ fn predicted_first_contact_is_the_closed_loops() {
         "{world:?} vs {contact:?}"
     );
 }
+
+/// Paper Case I: "the ego vehicle will turn right and decelerate in the beginning. Then the ego
+/// vehicle will turn left and hit the obstacle vehicle" — with the contact off the driver zone.
+#[test]
+fn case_i_turns_right_and_brakes_then_left_and_is_hit_off_the_driver_zone() {
+    let c = case("networks/highway-3lane/case-i.toml", 0);
+    let r = c.run().expect("runs");
+    let Outcome::Collision { driver_zone, .. } = r.outcome else {
+        panic!("Case I is a collision in the paper: {}", r.outcome.summary());
+    };
+    assert!(!driver_zone, "{}", r.outcome.summary());
+    let first = &r.samples[0];
+    assert!(first.u[0] < 0.0 && first.u[1] < 0.0, "right and brake first: {:?}", first.u);
+    let last = r.samples.last().expect("steps");
+    assert!(last.u[0] > 0.0, "then left: {:?}", last.u);
+}
