@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod model;
 pub mod mpc;
 pub mod output;
+pub mod rng;
 pub mod scenario;
 pub mod scene;
 pub mod sim;

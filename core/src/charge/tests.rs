@@ -8,24 +8,11 @@ use super::quad::{
 use super::*;
 use crate::ad::{Dual3, Real};
 use crate::geometry::{v2, Line, Ray, V2};
+use crate::rng::Rng;
 
-/// splitmix64: a fixed-seed PRNG for reproducible random configurations.
-struct Rng(u64);
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [a, b).
-    fn uni(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-    fn point(&mut self, r: f64) -> V2 {
-        v2(self.uni(-r, r), self.uni(-r, r))
-    }
+/// A random point in the square [-r, r]².
+fn point(rng: &mut Rng, r: f64) -> V2 {
+    v2(rng.range(-r, r), rng.range(-r, r))
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -121,11 +108,11 @@ fn gauss_legendre_rules_are_exact_for_polynomials() {
 
 #[test]
 fn point_segment_matches_oracle() {
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     let (a, b) = (v2(-1.0, 0.5), v2(2.5, -0.3));
     let mut worst: f64 = 0.0;
     for _ in 0..300 {
-        let p = rng.point(5.0);
+        let p = point(&mut rng, 5.0);
         let v = point_segment(p, a, b);
         worst = worst.max(rel(v, point_segment_oracle(p, a, b).value));
     }
@@ -169,17 +156,22 @@ fn point_line_and_ray_conventions() {
     assert!(rel(point_line(p, &line, 3.5), -2.0 * (rho / 3.5).ln()) < 1e-15);
     assert_eq!(point_line(v2(4.0, 4.0), &line, 1.0), f64::INFINITY);
     // Two opposite rays from one origin = the line.
-    let mut rng = Rng(2);
+    let mut rng = Rng::new(2);
     for _ in 0..100 {
-        let o = rng.point(3.0);
-        let d = rng.point(1.0);
-        let q = rng.point(5.0);
+        let o = point(&mut rng, 3.0);
+        let d = point(&mut rng, 1.0);
+        let q = point(&mut rng, 5.0);
         let r1 = Ray::new(o, d);
         let r2 = Ray::new(o, -d);
         let l = Line { origin: o, dir: r1.dir };
         let s = point_ray(q, &r1, 2.0) + point_ray(q, &r2, 2.0);
         assert!((s - point_line(q, &l, 2.0)).abs() < 1e-13 * (1.0 + s.abs()), "{s}");
-        // Against the regularised quadrature oracle.
+        // Against the regularised quadrature oracle, which loses the narrow peak of a point
+        // within millimetres of the ray (it returns NaN there, where mpmath confirms the closed
+        // form); the block below checks chosen points close to a ray.
+        if l.signed_distance(q).abs() < 1e-2 {
+            continue;
+        }
         let want = point_ray_oracle(q, &r1) + 2f64.ln();
         assert!((point_ray(q, &r1, 2.0) - want).abs() < 1e-12, "{q:?}");
     }
@@ -196,14 +188,14 @@ fn point_line_and_ray_conventions() {
 
 #[test]
 fn segment_segment_random_matches_oracle() {
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     let mut worst: f64 = 0.0;
     let mut n_cross = 0;
     for _ in 0..400 {
-        let c1 = rng.point(4.0);
-        let c2 = rng.point(4.0);
-        let (a1, a2) = (rng.uni(0.0, 6.3), rng.uni(0.0, 6.3));
-        let (h1, h2) = (rng.uni(0.2, 3.0), rng.uni(0.2, 3.0));
+        let c1 = point(&mut rng, 4.0);
+        let c2 = point(&mut rng, 4.0);
+        let (a1, a2) = (rng.range(0.0, 6.3), rng.range(0.0, 6.3));
+        let (h1, h2) = (rng.range(0.2, 3.0), rng.range(0.2, 3.0));
         let d1 = v2(a1.cos(), a1.sin()) * h1;
         let d2 = v2(a2.cos(), a2.sin()) * h2;
         let (p1, p2, q1, q2) = (c1 - d1, c1 + d1, c2 - d2, c2 + d2);
@@ -321,14 +313,14 @@ fn segment_segment_near_parallel_sweep() {
 
 #[test]
 fn segment_segment_gradients_match_finite_differences() {
-    let mut rng = Rng(4);
+    let mut rng = Rng::new(4);
     let (q1, q2) = (v2(-2.0, 0.0), v2(2.5, 0.0));
     let mut egos = vec![];
     // Random poses.
     for _ in 0..60 {
-        let c = rng.point(5.0);
-        let a = rng.uni(0.0, 6.3);
-        let d = v2(a.cos(), a.sin()) * rng.uni(0.5, 3.0);
+        let c = point(&mut rng, 5.0);
+        let a = rng.range(0.0, 6.3);
+        let d = v2(a.cos(), a.sin()) * rng.range(0.5, 3.0);
         egos.push(Ego::from_ends(c - d, c + d));
     }
     // Near-parallel, both regimes, and exact parallel.
@@ -353,13 +345,13 @@ fn segment_segment_gradients_match_finite_differences() {
 
 #[test]
 fn segment_line_matches_oracle_and_gradients() {
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let line = Line::through(v2(-3.0, -1.0), v2(5.0, 1.0));
     let mut worst: f64 = 0.0;
     for _ in 0..200 {
-        let c = rng.point(4.0);
-        let a = rng.uni(0.0, 6.3);
-        let d = v2(a.cos(), a.sin()) * rng.uni(0.3, 3.0);
+        let c = point(&mut rng, 4.0);
+        let a = rng.range(0.0, 6.3);
+        let d = v2(a.cos(), a.sin()) * rng.range(0.3, 3.0);
         let (p1, p2) = (c - d, c + d);
         let o = segment_line_oracle(p1, p2, &line, 2.5);
         let v = segment_line(p1, p2, &line, 2.5);
@@ -406,12 +398,12 @@ fn segment_line_matches_oracle_and_gradients() {
 #[test]
 fn segment_ray_matches_oracle_and_limits() {
     let ray = Ray::new(v2(1.0, -0.5), v2(2.0, 1.0));
-    let mut rng = Rng(6);
+    let mut rng = Rng::new(6);
     let mut worst: f64 = 0.0;
     for _ in 0..200 {
-        let c = rng.point(5.0);
-        let a = rng.uni(0.0, 6.3);
-        let d = v2(a.cos(), a.sin()) * rng.uni(0.3, 3.0);
+        let c = point(&mut rng, 5.0);
+        let a = rng.range(0.0, 6.3);
+        let d = v2(a.cos(), a.sin()) * rng.range(0.3, 3.0);
         let (p1, p2) = (c - d, c + d);
         if dist_point_seg(ray.origin, p1, p2) < 1e-3 {
             continue;
@@ -429,7 +421,7 @@ fn segment_ray_matches_oracle_and_limits() {
         dir: ray.dir,
     };
     for _ in 0..50 {
-        let (p1, p2) = (rng.point(4.0), rng.point(4.0));
+        let (p1, p2) = (point(&mut rng, 4.0), point(&mut rng, 4.0));
         let s = segment_ray(p1, p2, &ray, 1.3) + segment_ray(p1, p2, &back, 1.3);
         let l = segment_line(p1, p2, &line, 1.3);
         assert!((s - l).abs() < 1e-11 * (1.0 + l.abs()), "{s} vs {l}");
@@ -525,11 +517,11 @@ fn sum16<T: Real>(ego: &[V2<T>; 4], other: &[V2; 4]) -> T {
 
 #[test]
 fn polygon_polygon_equals_sum_of_sides() {
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let other = rect(v2(0.0, 0.0), 0.1, 4.5, 1.8);
     let mut cases = vec![];
     for _ in 0..100 {
-        cases.push(rect(rng.point(12.0), rng.uni(-3.2, 3.2), 4.5, 1.8));
+        cases.push(rect(point(&mut rng, 12.0), rng.range(-3.2, 3.2), 4.5, 1.8));
     }
     // Aligned and nearly aligned: beside, ahead in the same lane, reversed winding.
     for dpsi in [0.0, 1e-12, -1e-9, 1e-6, 1e-4, -2e-3, 9e-3, std::f64::consts::PI] {
@@ -677,12 +669,12 @@ fn interp_tau_measurement() {
 /// `+∞`, touching/crossing configurations are finite.
 #[test]
 fn contact_and_degenerate_configurations_are_never_nan() {
-    let mut rng = Rng(8);
+    let mut rng = Rng::new(8);
     for _ in 0..300 {
-        let (a, b) = (rng.point(5.0), rng.point(5.0));
-        let t = rng.uni(0.0, 1.0);
+        let (a, b) = (point(&mut rng, 5.0), point(&mut rng, 5.0));
+        let t = rng.range(0.0, 1.0);
         let m = a + (b - a) * t;
-        let c = rng.point(5.0);
+        let c = point(&mut rng, 5.0);
         let sub = (a + (b - a) * 0.2, a + (b - a) * 0.7);
         let ray = Ray::new(m, b - a);
         let ray_back = Ray::new(a, a - b);

@@ -16,7 +16,7 @@
 //! (seed, budget). A wall-clock budget stops at an evaluation boundary; the result is the same
 //! as the evaluation budget equal to the count it reached.
 
-use crate::rng::Rng;
+use ecam_core::rng::Rng;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 

@@ -4,7 +4,7 @@
 
 use crate::metrics::{generational_distance, hypervolume_2d, Curve};
 use crate::nsga2::{self, crowding_distance, dominates, fast_non_dominated_sort, Budget, Config, Evaluation, Problem};
-use crate::rng::Rng;
+use ecam_core::rng::Rng;
 use std::time::Duration;
 
 /// ZDT1: n = 30 genes in [0, 1]; f1 = x1, g = 1 + 9 Σ_{i≥2} x_i/(n−1), f2 = g (1 − √(f1/g)).

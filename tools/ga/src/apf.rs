@@ -334,7 +334,7 @@ mod tests {
     use std::path::Path;
 
     fn case_i() -> Case {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/highway-3lane/case-i.toml");
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../networks/highway-3lane/case-i.toml");
         scenario::load(&p).unwrap().remove(0)
     }
 
@@ -426,7 +426,7 @@ mod tests {
 
     #[test]
     fn the_online_view_drops_later_input_changes_only() {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/highway-3lane/scenario-4.toml");
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../networks/highway-3lane/scenario-4.toml");
         let c = scenario::load(&p).unwrap().remove(0);
         assert!(c.file.obstacles.iter().any(|o| !o.schedule.is_empty()));
         let v = online_view(&c);

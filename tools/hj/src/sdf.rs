@@ -180,7 +180,7 @@ mod tests {
     fn road_frames_map_the_off_road_side_to_negative_values() {
         let road = Road::from_file(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/../networks/highway-3lane/road.toml"
+            "/../../networks/highway-3lane/road.toml"
         )))
         .expect("road");
         // ego in the middle lane, heading +x: 5.4 − 0.9 = 4.5 m to the right edge, the same to the left
@@ -191,7 +191,7 @@ mod tests {
         }
         let inter = Road::from_file(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/../networks/intersection/road.toml"
+            "/../../networks/intersection/road.toml"
         )))
         .expect("road");
         // the intersection centre (10.8, 14.4) is on the road, the corner block (20, 5) is off it

@@ -11,7 +11,6 @@
 pub mod apf;
 pub mod metrics;
 pub mod nsga2;
-pub mod rng;
 
 #[cfg(test)]
 mod tests;

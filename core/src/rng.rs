@@ -1,6 +1,7 @@
-//! A small seeded pseudo-random generator: xoshiro256** (Blackman & Vigna) seeded through
-//! SplitMix64. Self-contained so that a seed means the same stream on every platform and
-//! every dependency version.
+//! The workspace's one pseudo-random generator: xoshiro256** (Blackman & Vigna) seeded through
+//! SplitMix64, used by the GA (`ecam-ga`) and by the tests' random configurations.
+//! Self-contained so that a seed means the same stream on every platform and every dependency
+//! version.
 
 /// xoshiro256** state.
 #[derive(Clone, Debug)]

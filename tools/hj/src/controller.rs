@@ -173,7 +173,7 @@ mod tests {
         });
         let road = Road::from_file(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/../networks/highway-3lane/road.toml"
+            "/../../networks/highway-3lane/road.toml"
         )))
         .expect("road");
         let mut c = HjController::new(AnyModel::Unicycle(Unicycle::default()), EgoBody::default(), road, 0.05, set).expect("ctrl");
