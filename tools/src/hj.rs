@@ -1,23 +1,18 @@
 //! `ecam hj …`: build and cache the HJ value functions, the Air3D benchmark, solver timings,
 //! and the HJ controller for `ecam campaign --controller hj` (docs/hj.md).
 
-use crate::campaign::CaseResult;
+use crate::say;
+use anyhow::{bail, Context, Result};
 use clap::Subcommand;
-use ecam_core::model::Unicycle;
-use ecam_core::scenario::Case;
 use ecam_hj::cache;
-use ecam_hj::controller::{HjController, ValueSet};
 use ecam_hj::problems::{build, Kind, Spec};
+use ecam_hj::set::{cache_path, ego_box, spec_of, ValueSet, DEFAULT_CACHE, DEFAULT_HORIZON, KINDS};
 use ecam_hj::systems::{InputBox, Relative6d, Road4d};
 use ecam_hj::{Grid, Settings};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-
-/// The default cache directory.
-pub const DEFAULT_CACHE: &str = "target/hj-cache";
-/// The default horizon (s); docs/hj.md explains the choice.
-pub const DEFAULT_HORIZON: f64 = 1.0;
+use ecam_study::output::check_file;
+use ecam_study::plot;
+use ecam_study::policies::Policies;
+use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]
 pub enum HjCmd {
@@ -98,46 +93,29 @@ pub enum HjCmd {
     },
 }
 
-fn ego_box() -> InputBox {
-    InputBox::from_unicycle(&Unicycle::default())
-}
-
-/// The spec of one problem with the default physics (the unicycle's input box for both
-/// vehicles, 4.5 m × 1.8 m rectangles).
-pub fn spec_of(kind: Kind, grid: Grid, settings: Settings, horizon: f64) -> Spec {
-    let rel = kind == Kind::Relative6d;
-    Spec {
-        kind,
-        grid,
-        ego_inputs: ego_box(),
-        obstacle_inputs: rel.then(ego_box),
-        ego_size: [4.5, 1.8],
-        obstacle_size: rel.then_some([4.5, 1.8]),
-        settings,
-        horizon,
-    }
-}
-
-fn settings_for_scheme(s: &str) -> Result<Settings, String> {
+fn settings_for_scheme(s: &str) -> Result<Settings> {
     let acc = match s {
         "first" => "low",
         "eno2" => "medium",
         "weno5" => "very_high",
-        o => return Err(format!("--scheme {o}: expected first, eno2 or weno5")),
+        o => bail!("--scheme {o}: expected first, eno2 or weno5"),
     };
-    Settings::with_accuracy(acc)
+    Ok(Settings::with_accuracy(acc)?)
 }
 
-fn parse_n(s: &str, want: usize, flag: &str) -> Result<Vec<usize>, String> {
-    let v: Result<Vec<usize>, _> = s.split(',').map(|x| x.trim().parse::<usize>()).collect();
-    let v = v.map_err(|e| format!("{flag} {s}: {e}"))?;
+fn parse_n(s: &str, want: usize, flag: &str) -> Result<Vec<usize>> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|x| x.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{flag} {s}"))?;
     if v.len() != want {
-        return Err(format!("{flag} {s}: expected {want} node counts"));
+        bail!("{flag} {s}: expected {want} node counts");
     }
     Ok(v)
 }
 
-fn grids(args: &[String]) -> Result<(Grid, Grid), String> {
+fn grids(args: &[String]) -> Result<(Grid, Grid)> {
     let mut g6 = Relative6d::paper_grid();
     let mut g4 = Road4d::paper_grid();
     for a in args {
@@ -149,22 +127,25 @@ fn grids(args: &[String]) -> Result<(Grid, Grid), String> {
             }
             o if o.starts_with("6d=") => g6 = Relative6d::grid_with(&parse_n(&o[3..], 6, "--grid 6d=")?),
             o if o.starts_with("4d=") => g4 = Road4d::grid_with(&parse_n(&o[3..], 4, "--grid 4d=")?),
-            o => return Err(format!("--grid {o}: expected full, reduced, 6d=n,n,n,n,n,n or 4d=n,n,n,n")),
+            o => bail!("--grid {o}: expected full, reduced, 6d=n,n,n,n,n,n or 4d=n,n,n,n"),
         }
     }
     for g in [&g6, &g4] {
-        Grid::new(g.lo.clone(), g.hi.clone(), g.n.clone(), g.periodic.clone()).map_err(|e| format!("--grid: {e}"))?;
+        Grid::new(g.lo.clone(), g.hi.clone(), g.n.clone(), g.periodic.clone()).context("--grid")?;
     }
     Ok((g6, g4))
 }
 
-const KINDS: [Kind; 3] = [Kind::Relative6d, Kind::RoadHalfPlane, Kind::RoadCorner];
-
-pub fn cache_path(dir: &Path, kind: Kind) -> PathBuf {
-    dir.join(format!("{}.hjv", kind.file_stem()))
+/// Check an optional plot output before anything runs.
+fn check_plot(flag: &str, p: Option<&PathBuf>, inputs: &[PathBuf]) -> Result<()> {
+    if let Some(p) = p {
+        plot::check_extension(flag, p)?;
+        check_file(flag, p, inputs)?;
+    }
+    Ok(())
 }
 
-pub fn run(cmd: HjCmd) -> Result<(), String> {
+pub fn run(cmd: HjCmd) -> Result<()> {
     match cmd {
         HjCmd::Build {
             grid,
@@ -175,14 +156,17 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             quiet,
         } => {
             if !(horizon > 0.0 && horizon.is_finite()) {
-                return Err(format!("--horizon {horizon}: must be a positive number of seconds"));
+                bail!("--horizon {horizon}: must be a positive number of seconds");
             }
             let settings = settings_for_scheme(&scheme)?;
             let (g6, g4) = grids(&grid)?;
             if let Some(o) = &only {
                 if let Some(bad) = o.iter().find(|s| !KINDS.iter().any(|k| k.file_stem() == s.as_str())) {
-                    return Err(format!("--only {bad}: expected relative6d, road4d-half_plane or road4d-corner"));
+                    bail!("--only {bad}: expected relative6d, road4d-half_plane or road4d-corner");
                 }
+            }
+            for kind in KINDS {
+                check_file("--out", &cache_path(&out, kind), &[])?;
             }
             for kind in KINDS {
                 if let Some(o) = &only {
@@ -192,12 +176,7 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
                 }
                 let g = if kind == Kind::Relative6d { g6.clone() } else { g4.clone() };
                 let spec = spec_of(kind, g, settings.clone(), horizon);
-                let pb = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1) };
-                pb.set_style(
-                    ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps ({eta} left) {msg}")
-                        .map_err(|e| e.to_string())?
-                        .progress_chars("=> "),
-                );
+                let pb = ecam_study::pool::progress_bar(!quiet, 1, "steps");
                 pb.set_message(format!("{} {}", kind.file_stem(), spec.grid.shape_string()));
                 let (v, info) = build(&spec, &mut |k, n| {
                     pb.set_length(n as u64);
@@ -206,7 +185,7 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
                 pb.finish_and_clear();
                 let p = cache_path(&out, kind);
                 cache::write(&p, &spec, &info, &v)?;
-                println!(
+                say!(
                     "{}: {} grid ({} nodes), T = {horizon} s, {} steps of {:.4} s, {:.1} s ({:.3} s/step) → {} [hash {}]",
                     kind.file_stem(),
                     spec.grid.shape_string(),
@@ -228,40 +207,40 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             plot,
             compare,
         } => {
-            let mut cases = ecam_core::scenario::load(&file).map_err(|e| e.to_string())?;
+            let mut cases = ecam_core::scenario::load(&file)?;
             if case >= cases.len() {
-                return Err(format!(
+                bail!(
                     "{}: --case {case} out of range: the file has {} case(s)",
                     file.display(),
                     cases.len()
-                ));
+                );
             }
             let c = cases.swap_remove(case);
-            let set = load_set(&cache)?;
-            let r = run_case(0, &c, true, &set)?;
-            let run = r.run.ok_or("no run kept")?;
+            let inputs = [file.clone(), ecam_study::plan::road_file(&c)];
+            check_plot("--plot", plot.as_ref(), &inputs)?;
+            check_plot("--compare", compare.as_ref(), &inputs)?;
+            let run = Policies::Hj(ValueSet::load(&cache)?).run(&c)?;
             let switches = run.samples.windows(2).filter(|w| w[0].u[0] != w[1].u[0]).count();
-            println!(
+            say!(
                 "{} (HJ): {} — {} steps, yaw-rate input switched {switches} times",
                 c.name,
                 run.outcome.summary(),
                 run.samples.len()
             );
             if let Some(p) = &plot {
-                crate::plot::plot_run(p, &c, &run).map_err(|e| format!("{}: {e}", p.display()))?;
-                println!("wrote {}", p.display());
+                plot::plot_run(p, &c, &run)?;
+                say!("wrote {}", p.display());
             }
             if let Some(p) = &compare {
-                let mpc = c.run().map_err(|e| format!("{}: {e}", c.name))?;
-                println!("{} (APF+MPC): {}", c.name, mpc.outcome.summary());
-                crate::plot::plot_inputs_compare(
+                let mpc = Policies::Mpc.run(&c)?;
+                say!("{} (APF+MPC): {}", c.name, mpc.outcome.summary());
+                plot::plot_inputs_compare(
                     p,
                     &format!("{}: inputs, HJ vs APF+MPC", c.name),
                     &c,
                     &[("HJ", &run), ("APF+MPC", &mpc)],
-                )
-                .map_err(|e| format!("{}: {e}", p.display()))?;
-                println!("wrote {}", p.display());
+                )?;
+                say!("wrote {}", p.display());
             }
             Ok(())
         }
@@ -269,16 +248,17 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             for kind in KINDS {
                 let p = cache_path(&dir, kind);
                 match cache::read_header(&p) {
-                    Ok(h) => println!("{}: {}", p.display(), serde_json::to_string(&h).map_err(|e| e.to_string())?),
-                    Err(e) => println!("{e}"),
+                    Ok(h) => say!("{}: {}", p.display(), serde_json::to_string(&h)?),
+                    Err(e) => say!("{e}"),
                 }
             }
             Ok(())
         }
         HjCmd::Air3d { n, horizon, accuracy, out } => {
             if n.len() != 3 {
-                return Err(format!("--n {n:?}: expected 3 node counts"));
+                bail!("--n {n:?}: expected 3 node counts");
             }
+            check_file("--out", &out, &[])?;
             let pi = std::f64::consts::PI;
             let grid = Grid::new(vec![-6.0, -10.0, -pi], vec![20.0, 10.0, pi], n, vec![false, false, true])?;
             let spec = Spec {
@@ -292,12 +272,12 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
                 obstacle_inputs: None,
                 ego_size: [0.0, 0.0],
                 obstacle_size: None,
-                settings: Settings::with_accuracy(&accuracy).map_err(|e| format!("--accuracy: {e}"))?,
+                settings: Settings::with_accuracy(&accuracy).context("--accuracy")?,
                 horizon,
             };
             let (v, info) = build(&spec, &mut |_, _| {})?;
             cache::write(&out, &spec, &info, &v)?;
-            println!(
+            say!(
                 "{{\"steps\": {}, \"dt\": {}, \"seconds\": {}, \"out\": {:?}}}",
                 info.steps,
                 info.dt,
@@ -310,13 +290,9 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
             let (k, grid) = match kind.as_str() {
                 "relative6d" if n.len() == 6 => (Kind::Relative6d, Relative6d::grid_with(&n)),
                 "road4d" if n.len() == 4 => (Kind::RoadHalfPlane, Road4d::grid_with(&n)),
-                o => {
-                    return Err(format!(
-                        "--kind {o} with --n {n:?}: expected relative6d with 6 counts or road4d with 4"
-                    ))
-                }
+                o => bail!("--kind {o} with --n {n:?}: expected relative6d with 6 counts or road4d with 4"),
             };
-            let settings = Settings::with_accuracy(&accuracy).map_err(|e| format!("--accuracy: {e}"))?;
+            let settings = Settings::with_accuracy(&accuracy).context("--accuracy")?;
             let spec = spec_of(k, grid.clone(), settings.clone(), 1.0);
             let g = spec.initial();
             let t = match k {
@@ -329,7 +305,7 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
                     time_steps(grid, &d, settings, g, steps)?
                 }
             };
-            println!(
+            say!(
                 "{{\"kind\": {kind:?}, \"points\": {}, \"accuracy\": {accuracy:?}, \"steps\": {steps}, \"dt\": {}, \"sec_per_step\": {}, \"threads\": {}}}",
                 spec.grid.len(),
                 t.1,
@@ -341,7 +317,7 @@ pub fn run(cmd: HjCmd) -> Result<(), String> {
     }
 }
 
-fn time_steps<D: ecam_hj::Dynamics>(grid: Grid, d: &D, s: Settings, g: Vec<f32>, steps: usize) -> Result<(f64, f64), String> {
+fn time_steps<D: ecam_hj::Dynamics>(grid: Grid, d: &D, s: Settings, g: Vec<f32>, steps: usize) -> Result<(f64, f64)> {
     let mut solver = ecam_hj::Solver::new(grid, d, s, g)?;
     let dt = solver.dt();
     // one warm-up step (first touch of the work buffers), as hj_reachability gets its JIT call
@@ -351,70 +327,4 @@ fn time_steps<D: ecam_hj::Dynamics>(grid: Grid, d: &D, s: Settings, g: Vec<f32>,
         solver.step(dt);
     }
     Ok((t0.elapsed().as_secs_f64() / steps.max(1) as f64, dt))
-}
-
-/// Load the cached value functions for the campaign. The grid, scheme and horizon are the
-/// build's choice (read from the headers); the physics must be the cases' (checked per case).
-pub fn load_set(dir: &Path) -> Result<Arc<ValueSet>, String> {
-    let mut vals = vec![];
-    for kind in KINDS {
-        let p = cache_path(dir, kind);
-        let h = cache::read_header(&p)?;
-        let expected = spec_of(kind, h.spec.grid.clone(), h.spec.settings.clone(), h.spec.horizon);
-        let (_, v) = cache::read(&p, &expected)?;
-        vals.push(v);
-    }
-    let corner = vals.pop().ok_or("no corner value function")?;
-    let half_plane = vals.pop().ok_or("no half-plane value function")?;
-    let relative = vals.pop().ok_or("no relative value function")?;
-    Ok(Arc::new(ValueSet {
-        relative,
-        half_plane,
-        corner,
-        ego_inputs: ego_box(),
-    }))
-}
-
-/// Whether the cached physics fit the case (same input box and rectangles).
-fn check_case(case: &Case) -> Result<(), String> {
-    let u = &case.file.unicycle;
-    let d = Unicycle::default();
-    if u != &d {
-        return Err(format!(
-            "{}: unicycle input limits {u:?} differ from the cached value functions' {d:?}",
-            case.source.display()
-        ));
-    }
-    let b = case.body();
-    if (b.length, b.width) != (4.5, 1.8) {
-        return Err(format!(
-            "{}: ego {} × {} m, the cache is for 4.5 × 1.8 m",
-            case.source.display(),
-            b.length,
-            b.width
-        ));
-    }
-    for (i, o) in case.file.obstacles.iter().enumerate() {
-        if (o.length, o.width) != (4.5, 1.8) {
-            return Err(format!(
-                "{}: obstacle[{i}] {} × {} m, the cache is for 4.5 × 1.8 m",
-                case.source.display(),
-                o.length,
-                o.width
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Run one case with the HJ controller.
-pub fn run_case(id: u32, case: &Case, keep_run: bool, set: &Arc<ValueSet>) -> Result<CaseResult, String> {
-    check_case(case)?;
-    let dt = case.mpc_settings().dt;
-    let mut ctrl =
-        HjController::new(case.model(), case.body(), case.road.clone(), dt, set.clone()).map_err(|e| format!("{}: {e}", case.name))?;
-    let run = case.run_policy(&mut ctrl).map_err(|e| format!("{}: {e}", case.name))?;
-    let mut r = crate::campaign::case_result(id, case, run, keep_run);
-    r.replay = format!("ecam campaign --controller hj --model unicycle --protection on --scenarios {id}");
-    Ok(r)
 }

@@ -25,14 +25,14 @@ fn locate_in(beside: Option<&std::path::Path>, path_var: Option<&std::ffi::OsStr
 }
 
 /// Replace this process by `ecam-sumo ARGS` (Unix), or run it and exit with its exit code.
-pub fn exec(args: &[String]) -> Result<(), String> {
+pub fn exec(args: &[String]) -> anyhow::Result<()> {
     let Some(bin) = locate() else {
-        return Err(format!(
+        anyhow::bail!(
             "`ecam sumo` needs the ecam-sumo binary, which is not beside {} nor on PATH: {BUILD_HINT}",
             std::env::current_exe()
                 .map(|p| p.display().to_string())
                 .unwrap_or_else(|_| "ecam".into())
-        ));
+        );
     };
     let mut cmd = Command::new(&bin);
     cmd.args(args);
@@ -40,13 +40,13 @@ pub fn exec(args: &[String]) -> Result<(), String> {
     {
         use std::os::unix::process::CommandExt;
         let e = cmd.exec();
-        Err(format!("cannot run {}: {e} ({BUILD_HINT})", bin.display()))
+        anyhow::bail!("cannot run {}: {e} ({BUILD_HINT})", bin.display())
     }
     #[cfg(not(unix))]
     {
         let st = cmd
             .status()
-            .map_err(|e| format!("cannot run {}: {e} ({BUILD_HINT})", bin.display()))?;
+            .map_err(|e| anyhow::anyhow!("cannot run {}: {e} ({BUILD_HINT})", bin.display()))?;
         std::process::exit(st.code().unwrap_or(1))
     }
 }

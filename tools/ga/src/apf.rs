@@ -42,7 +42,7 @@ use ecam_core::mpc::MpcError;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::scene::{Obstacle, Scene};
 use ecam_core::sim::{Outcome, RunResult};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// Settings of GA+APF.
@@ -73,7 +73,7 @@ impl Default for GaApfConfig {
 }
 
 /// The potential-function parameters a gene vector stands for.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ApfParams {
     /// Per-obstacle weight multipliers (absolute: file weight × 10^g).
     pub obstacle_weights: Vec<f64>,
@@ -117,23 +117,14 @@ impl GaApfResult {
     }
 }
 
-/// Errors of GA+APF: bad settings or a controller error.
-#[derive(Debug, Clone)]
+/// Errors of GA+APF: bad settings or a controller error on a case.
+#[derive(Debug, thiserror::Error)]
 pub enum GaApfError {
-    Config(ConfigError),
-    Mpc(String),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("{case}: {source}")]
+    Mpc { case: String, source: MpcError },
 }
-
-impl std::fmt::Display for GaApfError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            GaApfError::Config(e) => write!(f, "{e}"),
-            GaApfError::Mpc(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl std::error::Error for GaApfError {}
 
 /// Number of genes for a case.
 pub fn n_genes(case: &Case) -> usize {
@@ -298,9 +289,13 @@ pub fn run_case(case: &Case, cfg: &GaApfConfig) -> Result<GaApfResult, GaApfErro
         cfg,
         error: None,
     };
-    let out: RunOutcome = nsga2::run(&mut problem, &cfg.nsga, cfg.budget).map_err(GaApfError::Config)?;
+    let out: RunOutcome = nsga2::run(&mut problem, &cfg.nsga, cfg.budget)?;
+    let mpc_error = |source| GaApfError::Mpc {
+        case: case.name.clone(),
+        source,
+    };
     if let Some(e) = problem.error {
-        return Err(GaApfError::Mpc(format!("{}: {e}", case.name)));
+        return Err(mpc_error(e));
     }
     let front = out.front();
     let k = choose(&front);
@@ -312,9 +307,7 @@ pub fn run_case(case: &Case, cfg: &GaApfConfig) -> Result<GaApfResult, GaApfErro
     };
     let chosen = member(front[k]);
     let t0 = Instant::now();
-    let run = apply(case, &chosen.params)
-        .run()
-        .map_err(|e| GaApfError::Mpc(format!("{}: {e}", case.name)))?;
+    let run = apply(case, &chosen.params).run().map_err(mpc_error)?;
     Ok(GaApfResult {
         front: front.iter().map(|i| member(i)).collect(),
         chosen,

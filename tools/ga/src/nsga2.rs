@@ -339,52 +339,59 @@ pub fn polynomial_mutation(x: &mut [f64], lo: &[f64], hi: &[f64], eta: f64, pm: 
     }
 }
 
-/// Invalid settings or bounds.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError(pub String);
-
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// Invalid settings or bounds: the setting, its value and what it must be.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("NSGA-II {field} = {value}: {why}")]
+pub struct ConfigError {
+    pub field: String,
+    pub value: String,
+    pub why: String,
 }
 
-impl std::error::Error for ConfigError {}
-
 fn check(cfg: &Config, budget: &Budget, lo: &[f64], hi: &[f64]) -> Result<(), ConfigError> {
-    let e = |s: String| Err(ConfigError(s));
+    let e = |field: &str, value: String, why: &str| {
+        Err(ConfigError {
+            field: field.into(),
+            value,
+            why: why.into(),
+        })
+    };
     if cfg.pop_size < 4 || cfg.pop_size % 2 != 0 {
-        return e(format!("NSGA-II pop_size = {}: must be even and >= 4", cfg.pop_size));
+        return e("pop_size", cfg.pop_size.to_string(), "must be even and >= 4");
     }
     if !(0.0..=1.0).contains(&cfg.crossover_prob) {
-        return e(format!("NSGA-II crossover_prob = {}: must be in [0, 1]", cfg.crossover_prob));
+        return e("crossover_prob", cfg.crossover_prob.to_string(), "must be in [0, 1]");
     }
     if let Some(p) = cfg.mutation_prob {
         if !(0.0..=1.0).contains(&p) {
-            return e(format!("NSGA-II mutation_prob = {p}: must be in [0, 1]"));
+            return e("mutation_prob", p.to_string(), "must be in [0, 1]");
         }
     }
     for (name, v) in [("eta_c", cfg.eta_c), ("eta_m", cfg.eta_m)] {
         if !(v >= 0.0 && v.is_finite()) {
-            return e(format!("NSGA-II {name} = {v}: must be finite and >= 0"));
+            return e(name, v.to_string(), "must be finite and >= 0");
         }
     }
     if budget.evaluations.is_none() && budget.wall_clock.is_none() {
-        return e("NSGA-II budget: set an evaluation count, a wall-clock limit, or both".into());
+        return e("budget", "none".into(), "set an evaluation count, a wall-clock limit, or both");
     }
     if budget.evaluations == Some(0) {
-        return e("NSGA-II budget: evaluations = 0: must be >= 1".into());
+        return e("budget.evaluations", "0".into(), "must be >= 1");
     }
     if lo.len() != hi.len() || lo.is_empty() {
-        return e(format!(
-            "NSGA-II bounds: {} lower and {} upper bounds (need equal, >= 1)",
-            lo.len(),
-            hi.len()
-        ));
+        return e(
+            "bounds",
+            format!("{} lower and {} upper", lo.len(), hi.len()),
+            "need equal counts, >= 1",
+        );
     }
     for i in 0..lo.len() {
         if !(lo[i] < hi[i] && lo[i].is_finite() && hi[i].is_finite()) {
-            return e(format!("NSGA-II bounds of gene {i}: [{}, {}]: need finite lo < hi", lo[i], hi[i]));
+            return e(
+                &format!("bounds of gene {i}"),
+                format!("[{}, {}]", lo[i], hi[i]),
+                "need finite lo < hi",
+            );
         }
     }
     Ok(())

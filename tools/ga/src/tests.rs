@@ -160,9 +160,10 @@ fn bad_settings_are_rejected_with_the_field() {
         Budget::evaluations(10),
     )
     .unwrap_err();
-    assert!(e.0.contains("pop_size = 5"), "{e}");
+    assert_eq!((e.field.as_str(), e.value.as_str()), ("pop_size", "5"), "{e}");
+    assert!(e.to_string().contains("pop_size = 5"), "{e}");
     let e = nsga2::run(&mut Sch, &Config::default(), Budget::default()).unwrap_err();
-    assert!(e.0.contains("budget"), "{e}");
+    assert_eq!(e.field, "budget", "{e}");
 }
 
 fn ev(f: [f64; 2], v: f64) -> Evaluation {

@@ -14,10 +14,12 @@
 //! when the magic, version, hash, spec or data length do not match — a stale or foreign cache is
 //! never silently used.
 
+use crate::error::HjError;
 use crate::interp::ValueFn;
 use crate::problems::{BuildInfo, Spec, FORMAT_VERSION};
+use ecam_core::output::write_atomic;
 use serde::{Deserialize, Serialize};
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"ECAMHJV\0";
@@ -30,11 +32,17 @@ pub struct Header {
     pub created_by: String,
 }
 
-/// Write a value function with its header.
-pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result<(), String> {
-    let ps = path.display();
+fn cache_error(path: &Path, why: impl Into<String>) -> HjError {
+    HjError::Cache {
+        path: path.to_path_buf(),
+        why: why.into(),
+    }
+}
+
+/// Write a value function with its header (atomically: a kill or a full disk leaves the old file).
+pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result<(), HjError> {
     if v.grid != spec.grid || v.data.len() != spec.grid.len() {
-        return Err(format!("{ps}: the values do not match the spec's grid"));
+        return Err(cache_error(path, "the values do not match the spec's grid"));
     }
     let header = Header {
         spec: spec.clone(),
@@ -42,7 +50,7 @@ pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result
         build: build.clone(),
         created_by: format!("ecam-hj {}", env!("CARGO_PKG_VERSION")),
     };
-    let h = serde_json::to_vec(&header).map_err(|e| format!("{ps}: {e}"))?;
+    let h = serde_json::to_vec(&header).map_err(|e| cache_error(path, format!("header: {e}")))?;
     let mut buf = Vec::with_capacity(20 + h.len() + 4 * v.data.len());
     buf.extend_from_slice(MAGIC);
     buf.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -51,74 +59,80 @@ pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result
     for x in &v.data {
         buf.extend_from_slice(&x.to_le_bytes());
     }
-    if let Some(dir) = path.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        }
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| HjError::Io { path, source }
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
     }
-    let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    f.write_all(&buf).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| format!("{ps}: {e}"))
+    write_atomic(path, &buf).map_err(io(path))
 }
 
 /// Read only the header.
-pub fn read_header(path: &Path) -> Result<Header, String> {
-    let ps = path.display();
-    let mut f = std::fs::File::open(path).map_err(|e| format!("{ps}: cannot open: {e} (build it with `ecam hj build`)"))?;
+pub fn read_header(path: &Path) -> Result<Header, HjError> {
+    let bad = |why: String| cache_error(path, why);
+    let mut f = std::fs::File::open(path).map_err(|e| bad(format!("cannot open: {e} (build it with `ecam hj build`)")))?;
     let mut pre = [0u8; 20];
-    f.read_exact(&mut pre).map_err(|e| format!("{ps}: truncated header: {e}"))?;
+    f.read_exact(&mut pre).map_err(|e| bad(format!("truncated header: {e}")))?;
     if &pre[..8] != MAGIC {
-        return Err(format!("{ps}: not an ecam HJ value function (bad magic)"));
+        return Err(bad("not an ecam HJ value function (bad magic)".into()));
     }
     let ver = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
     if ver != FORMAT_VERSION {
-        return Err(format!(
-            "{ps}: format version {ver}, this build reads {FORMAT_VERSION}: rebuild with `ecam hj build`"
-        ));
+        return Err(bad(format!(
+            "format version {ver}, this build reads {FORMAT_VERSION}: rebuild with `ecam hj build`"
+        )));
     }
-    let hl = u64::from_le_bytes(pre[12..20].try_into().map_err(|_| format!("{ps}: bad header length"))?) as usize;
+    let hl = header_length(&pre).ok_or_else(|| bad("bad header length".into()))?;
     if hl > 1 << 24 {
-        return Err(format!("{ps}: header length {hl} is implausible"));
+        return Err(bad(format!("header length {hl} is implausible")));
     }
     let mut h = vec![0u8; hl];
-    f.read_exact(&mut h).map_err(|e| format!("{ps}: truncated header: {e}"))?;
-    serde_json::from_slice(&h).map_err(|e| format!("{ps}: header: {e}"))
+    f.read_exact(&mut h).map_err(|e| bad(format!("truncated header: {e}")))?;
+    serde_json::from_slice(&h).map_err(|e| bad(format!("header: {e}")))
+}
+
+/// The header length stored in the file's first 20 bytes.
+fn header_length(pre: &[u8]) -> Option<usize> {
+    Some(u64::from_le_bytes(pre.get(12..20)?.try_into().ok()?) as usize)
 }
 
 /// Read a value function, requiring it to have been built for `expected`.
-pub fn read(path: &Path, expected: &Spec) -> Result<(Header, ValueFn), String> {
-    let ps = path.display();
+pub fn read(path: &Path, expected: &Spec) -> Result<(Header, ValueFn), HjError> {
+    let bad = |why: String| cache_error(path, why);
     let header = read_header(path)?;
     if header.input_hash != header.spec.hash() {
-        return Err(format!(
-            "{ps}: header hash {} does not match its own spec ({}): corrupt or written by another version; rebuild with `ecam hj build`",
+        return Err(bad(format!(
+            "header hash {} does not match its own spec ({}): corrupt or written by another version; rebuild with `ecam hj build`",
             header.input_hash,
             header.spec.hash()
-        ));
+        )));
     }
     if header.spec != *expected {
-        return Err(format!(
-            "{ps}: stale or foreign cache: built for a different problem ({}); rebuild with `ecam hj build`",
+        return Err(bad(format!(
+            "stale or foreign cache: built for a different problem ({}); rebuild with `ecam hj build`",
             diff(&header.spec, expected)
-        ));
+        )));
     }
-    let bytes = std::fs::read(path).map_err(|e| format!("{ps}: {e}"))?;
-    let hl = u64::from_le_bytes(bytes[12..20].try_into().map_err(|_| format!("{ps}: bad header"))?) as usize;
-    let body = &bytes[20 + hl..];
+    let bytes = std::fs::read(path).map_err(|source| HjError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let hl = header_length(&bytes).ok_or_else(|| bad("bad header".into()))?;
+    let body = bytes.get(20 + hl..).unwrap_or_default();
     let n = expected.grid.len();
     if body.len() != 4 * n {
-        return Err(format!(
-            "{ps}: {} data bytes, expected {} for the {} grid",
+        return Err(bad(format!(
+            "{} data bytes, expected {} for the {} grid",
             body.len(),
             4 * n,
             expected.grid.shape_string()
-        ));
+        )));
     }
     let data: Vec<f32> = body.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     if let Some(i) = data.iter().position(|x| !x.is_finite()) {
-        return Err(format!("{ps}: value {i} is not finite"));
+        return Err(bad(format!("value {i} is not finite")));
     }
     Ok((header, ValueFn::new(expected.grid.clone(), data)?))
 }
@@ -173,15 +187,15 @@ mod tests {
         // a different horizon: rejected, naming the field
         let mut other = s.clone();
         other.horizon = 0.2;
-        let e = read(&p, &other).expect_err("stale");
+        let e = read(&p, &other).expect_err("stale").to_string();
         assert!(e.contains("horizon") && e.contains("stale"), "{e}");
         // a foreign file
         std::fs::write(dir.join("x.hjv"), b"hello world, not a cache").expect("write");
-        assert!(read(&dir.join("x.hjv"), &s).expect_err("foreign").contains("magic"));
+        assert!(read(&dir.join("x.hjv"), &s).expect_err("foreign").to_string().contains("magic"));
         // a truncated body
         let bytes = std::fs::read(&p).expect("read");
         std::fs::write(&p, &bytes[..bytes.len() - 4]).expect("write");
-        assert!(read(&p, &s).expect_err("truncated").contains("data bytes"));
+        assert!(read(&p, &s).expect_err("truncated").to_string().contains("data bytes"));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -6,28 +6,16 @@
 //! unsafe set), as the paper describes; hence the switching between subsystems and the
 //! chattering inputs.
 
-use crate::interp::ValueFn;
+use crate::error::HjError;
 use crate::sdf::{frames_at, wrap, RoadKind};
-use crate::systems::InputBox;
+use crate::set::ValueSet;
 use ecam_core::geometry::v2;
 use ecam_core::model::{AnyModel, VehicleModel};
 use ecam_core::mpc::{MpcError, SolveStatus, StepOutput};
+use ecam_core::scenario::Case;
 use ecam_core::scene::{EgoBody, Obstacle, Road};
 use ecam_core::sim::Policy;
 use std::sync::Arc;
-
-/// The value functions the controller composes.
-#[derive(Debug)]
-pub struct ValueSet {
-    /// Subsystem one, z = [x_rel, y_rel, ψ_e, ψ_o, u_e, u_o].
-    pub relative: ValueFn,
-    /// Subsystem two in a half-plane frame, z = [x, y, ψ, u].
-    pub half_plane: ValueFn,
-    /// Subsystem two in a 90° corner frame.
-    pub corner: ValueFn,
-    /// The ego's input box the values were computed with.
-    pub ego_inputs: InputBox,
-}
 
 /// Which subsystem attained the minimum.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,9 +38,11 @@ pub struct HjController {
 impl HjController {
     /// A controller for a unicycle ego; errors when the model is not the unicycle or the road has
     /// unsupported boundaries.
-    pub fn new(model: AnyModel, body: EgoBody, road: Road, dt: f64, set: Arc<ValueSet>) -> Result<Self, String> {
+    pub fn new(model: AnyModel, body: EgoBody, road: Road, dt: f64, set: Arc<ValueSet>) -> Result<Self, HjError> {
         if !matches!(model, AnyModel::Unicycle(_)) {
-            return Err("the HJ controller supports the unicycle model only (the paper's comparison)".into());
+            return Err(HjError::Unsupported(
+                "the HJ controller supports the unicycle model only (the paper's comparison)".into(),
+            ));
         }
         frames_at(&road, v2(0.0, 0.0))?;
         Ok(HjController {
@@ -63,6 +53,12 @@ impl HjController {
             set,
             last: None,
         })
+    }
+
+    /// The controller of a case, whose physics must be the value functions'.
+    pub fn for_case(case: &Case, set: Arc<ValueSet>) -> Result<Self, HjError> {
+        set.check_case(case)?;
+        HjController::new(case.model(), case.body(), case.road.clone(), case.mpc_settings().dt, set)
     }
 
     /// V and its minimising subsystem with the gradient, at ego state z.
@@ -137,7 +133,7 @@ impl Policy for HjController {
 mod tests {
     use super::*;
     use crate::problems::{build, Kind, Spec};
-    use crate::systems::{Relative6d, Road4d};
+    use crate::systems::{InputBox, Relative6d, Road4d};
     use ecam_core::model::Unicycle;
 
     fn spec(kind: Kind, grid: crate::Grid) -> Spec {

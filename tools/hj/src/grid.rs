@@ -2,6 +2,7 @@
 //! a periodic dimension has `n` nodes over `[lo, hi)` (spacing `(hi − lo)/n`), any other `n`
 //! nodes over `[lo, hi]` (spacing `(hi − lo)/(n − 1)`).
 
+use crate::error::HjError;
 use serde::{Deserialize, Serialize};
 
 /// The largest supported dimension.
@@ -17,28 +18,25 @@ pub struct Grid {
 
 impl Grid {
     /// A grid; errors name the offending dimension and value.
-    pub fn new(lo: Vec<f64>, hi: Vec<f64>, n: Vec<usize>, periodic: Vec<bool>) -> Result<Grid, String> {
+    pub fn new(lo: Vec<f64>, hi: Vec<f64>, n: Vec<usize>, periodic: Vec<bool>) -> Result<Grid, HjError> {
         let d = n.len();
         if d == 0 || d > MAX_DIM {
-            return Err(format!("grid: {d} dimensions (supported: 1..={MAX_DIM})"));
+            return Err(HjError::setup(format!("grid: {d} dimensions"), format!("supported: 1..={MAX_DIM}")));
         }
         if lo.len() != d || hi.len() != d || periodic.len() != d {
-            return Err(format!(
-                "grid: lo/hi/n/periodic lengths {}/{}/{}/{} differ",
-                lo.len(),
-                hi.len(),
-                d,
-                periodic.len()
+            return Err(HjError::setup(
+                format!("grid: lo/hi/n/periodic lengths {}/{}/{}/{}", lo.len(), hi.len(), d, periodic.len()),
+                "must be equal",
             ));
         }
         for k in 0..d {
             if n[k] < 4 {
-                return Err(format!("grid: n[{k}] = {}: needs at least 4 nodes", n[k]));
+                return Err(HjError::setup(format!("grid: n[{k}] = {}", n[k]), "needs at least 4 nodes"));
             }
             if hi[k] <= lo[k] || !lo[k].is_finite() || !hi[k].is_finite() {
-                return Err(format!(
-                    "grid: dimension {k}: bounds [{}, {}] must be finite with lo < hi",
-                    lo[k], hi[k]
+                return Err(HjError::setup(
+                    format!("grid: dimension {k}: bounds [{}, {}]", lo[k], hi[k]),
+                    "must be finite with lo < hi",
                 ));
             }
         }

@@ -1,6 +1,7 @@
 //! A stored value function: multilinear interpolation (periodic dimensions wrap, the others
 //! clamp to the grid) and gradients by central differences of the interpolant (step = one cell).
 
+use crate::error::HjError;
 use crate::grid::{Grid, MAX_DIM};
 
 #[derive(Clone, Debug)]
@@ -10,9 +11,12 @@ pub struct ValueFn {
 }
 
 impl ValueFn {
-    pub fn new(grid: Grid, data: Vec<f32>) -> Result<Self, String> {
+    pub fn new(grid: Grid, data: Vec<f32>) -> Result<Self, HjError> {
         if data.len() != grid.len() {
-            return Err(format!("value function: {} values for a {} grid", data.len(), grid.shape_string()));
+            return Err(HjError::setup(
+                format!("value function: {} values", data.len()),
+                format!("a {} grid has {}", grid.shape_string(), grid.len()),
+            ));
         }
         Ok(ValueFn { grid, data })
     }

@@ -10,16 +10,21 @@
 //! * [`sdf`]: the avoid sets' signed distances (rectangle overlap, road departure).
 //! * [`cache`]: the on-disk value-function format (header + f32 data) with staleness checks.
 //! * [`interp`]: multilinear interpolation and gradients of a stored value function.
+//! * [`set`]: the cached value functions of the decomposition ([`set::ValueSet`]) and their specs.
 //! * [`controller`]: `HjController`, an `ecam_core::sim::Policy`.
+//! * [`error`]: [`HjError`], the crate's errors.
 
 pub mod cache;
 pub mod controller;
+pub mod error;
 pub mod grid;
 pub mod interp;
 pub mod problems;
 pub mod sdf;
+pub mod set;
 pub mod solver;
 pub mod systems;
 
+pub use error::HjError;
 pub use grid::Grid;
 pub use solver::{Dissipation, Dynamics, Scheme, Settings, Solver, TimeIntegrator};

@@ -1,5 +1,6 @@
 //! The HJ problems we solve, each fully described by a [`Spec`] (the cache key), and their build.
 
+use crate::error::HjError;
 use crate::grid::Grid;
 use crate::interp::ValueFn;
 use crate::sdf::{relative_g, road_g, RoadKind};
@@ -101,7 +102,7 @@ pub struct BuildInfo {
 }
 
 /// Solve the problem to its horizon; `progress(done, total)` after each time step.
-pub fn build(spec: &Spec, progress: &mut dyn FnMut(usize, usize)) -> Result<(ValueFn, BuildInfo), String> {
+pub fn build(spec: &Spec, progress: &mut dyn FnMut(usize, usize)) -> Result<(ValueFn, BuildInfo), HjError> {
     let t0 = std::time::Instant::now();
     let g = spec.initial();
     let grid = spec.grid.clone();
@@ -136,7 +137,7 @@ fn run<D: crate::solver::Dynamics>(
     spec: &Spec,
     g: Vec<f32>,
     progress: &mut dyn FnMut(usize, usize),
-) -> Result<(Vec<f32>, usize, f64), String> {
+) -> Result<(Vec<f32>, usize, f64), HjError> {
     let mut s = Solver::new(grid, d, spec.settings.clone(), g)?;
     s.solve_to(spec.horizon, progress);
     let (steps, dt) = (s.steps(), s.dt());

@@ -10,6 +10,7 @@
 //! * a 90° curb corner (`corner`): frame with the corner at the origin and the off-road cone
 //!   {x ≤ 0, y ≤ 0}; the window [−5,25]² covers the road around the corner.
 
+use crate::error::HjError;
 use ecam_core::geometry::obb::penetration;
 use ecam_core::geometry::{v2, Obb, Pose, V2};
 use ecam_core::scene::Road;
@@ -114,7 +115,7 @@ fn line_frame(a: V2, b: V2, offroad: Side) -> RoadFrame {
 
 /// The frames relevant for the ego at `p`: one per line and corner, the nearest segment of each
 /// polyline. Errors name the boundary when it is not supported (a corner that is not 90°).
-pub fn frames_at(road: &Road, p: V2) -> Result<Vec<RoadFrame>, String> {
+pub fn frames_at(road: &Road, p: V2) -> Result<Vec<RoadFrame>, HjError> {
     let mut out = Vec::with_capacity(road.boundaries.len());
     for (i, b) in road.boundaries.iter().enumerate() {
         match b {
@@ -142,10 +143,10 @@ pub fn frames_at(road: &Road, p: V2) -> Result<Vec<RoadFrame>, String> {
                 d1 = d1 * (1.0 / d1.norm());
                 d2 = d2 * (1.0 / d2.norm());
                 if d1.dot(d2).abs() > 1e-6 {
-                    return Err(format!(
+                    return Err(HjError::Unsupported(format!(
                         "road {:?}: boundary[{i}] (corner) dir1 = {dir1:?}, dir2 = {dir2:?}: the HJ road subsystem supports 90° corners only",
                         road.name
-                    ));
+                    )));
                 }
                 if d1.cross(d2) < 0.0 {
                     std::mem::swap(&mut d1, &mut d2);

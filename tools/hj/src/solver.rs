@@ -23,6 +23,7 @@
 //! Storage is f32; the three buffers are allocated once, a time step allocates nothing; the
 //! stencil sweep runs in parallel (rayon) over contiguous chunks of the grid.
 
+use crate::error::HjError;
 use crate::grid::{advance, Grid, MAX_DIM};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -51,13 +52,13 @@ impl Scheme {
 }
 
 impl std::str::FromStr for Scheme {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = HjError;
+    fn from_str(s: &str) -> Result<Self, HjError> {
         match s {
             "first" => Ok(Scheme::First),
             "eno2" => Ok(Scheme::Eno2),
             "weno5" => Ok(Scheme::Weno5),
-            _ => Err(format!("scheme {s:?}: expected first, eno2 or weno5")),
+            _ => Err(HjError::setup(format!("scheme {s:?}"), "expected first, eno2 or weno5")),
         }
     }
 }
@@ -109,12 +110,12 @@ impl Default for Settings {
 impl Settings {
     /// hj_reachability's accuracy presets: low (first order + RK1), medium (ENO2 + RK2),
     /// very_high (WENO5 + RK3).
-    pub fn with_accuracy(acc: &str) -> Result<Settings, String> {
+    pub fn with_accuracy(acc: &str) -> Result<Settings, HjError> {
         let (scheme, integrator) = match acc {
             "low" => (Scheme::First, TimeIntegrator::Rk1),
             "medium" => (Scheme::Eno2, TimeIntegrator::Rk2),
             "very_high" => (Scheme::Weno5, TimeIntegrator::Rk3),
-            _ => return Err(format!("accuracy {acc:?}: expected low, medium or very_high")),
+            _ => return Err(HjError::setup(format!("accuracy {acc:?}"), "expected low, medium or very_high")),
         };
         Ok(Settings {
             scheme,
@@ -170,30 +171,34 @@ const CHUNK: usize = 2048;
 
 impl<'a, D: Dynamics> Solver<'a, D> {
     /// A solver starting from `g` (the values at τ = 0, length `grid.len()`).
-    pub fn new(grid: Grid, dynamics: &'a D, settings: Settings, g: Vec<f32>) -> Result<Self, String> {
+    pub fn new(grid: Grid, dynamics: &'a D, settings: Settings, g: Vec<f32>) -> Result<Self, HjError> {
         let nd = grid.ndim();
         if dynamics.ndim() != nd {
-            return Err(format!("dynamics has {} dimensions, grid {nd}", dynamics.ndim()));
+            return Err(HjError::setup(
+                format!("dynamics of {} dimensions", dynamics.ndim()),
+                format!("the grid has {nd}"),
+            ));
         }
         if g.len() != grid.len() {
-            return Err(format!("initial values: {} entries for a {} grid", g.len(), grid.shape_string()));
+            return Err(HjError::setup(
+                format!("initial values: {} entries", g.len()),
+                format!("a {} grid has {}", grid.shape_string(), grid.len()),
+            ));
         }
         if !(settings.cfl > 0.0 && settings.cfl <= 1.0) {
-            return Err(format!("cfl = {}: must be in (0, 1]", settings.cfl));
+            return Err(HjError::setup(format!("cfl = {}", settings.cfl), "must be in (0, 1]"));
         }
         if grid.n[nd - 1] > MAX_LAST {
-            return Err(format!(
-                "grid n[{}] = {}: the last dimension may have at most {MAX_LAST} nodes",
-                nd - 1,
-                grid.n[nd - 1]
+            return Err(HjError::setup(
+                format!("grid n[{}] = {}", nd - 1, grid.n[nd - 1]),
+                format!("the last dimension may have at most {MAX_LAST} nodes"),
             ));
         }
         for d in 0..nd {
             if grid.n[d] < 2 * settings.scheme.pad() {
-                return Err(format!(
-                    "grid n[{d}] = {}: the scheme needs at least {}",
-                    grid.n[d],
-                    2 * settings.scheme.pad()
+                return Err(HjError::setup(
+                    format!("grid n[{d}] = {}", grid.n[d]),
+                    format!("the scheme needs at least {}", 2 * settings.scheme.pad()),
                 ));
             }
         }

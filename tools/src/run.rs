@@ -1,0 +1,161 @@
+//! `ecam run` (one case closed-loop: the outcome, its JSON and a plot) and `ecam field` (the
+//! potential field of a scene).
+
+use crate::say;
+use anyhow::{bail, Context, Result};
+use ecam_core::model::{ModelKind, VehicleModel};
+use ecam_core::mpc::QpBackend;
+use ecam_core::scenario::{self, Case, Protection};
+use ecam_core::sim::RunResult;
+use ecam_study::output::{check_file, write_json};
+use ecam_study::plan::{check_charge, replay_command, road_file};
+use ecam_study::plot;
+use ecam_study::stats::SolveTimes;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// The longest time `ecam field --t` advances the obstacles by (s).
+const FIELD_T_MAX: f64 = 3600.0;
+
+/// The flags of `ecam run`.
+#[derive(Debug)]
+pub struct RunArgs {
+    pub file: PathBuf,
+    pub model: Option<ModelKind>,
+    pub protection: Option<Protection>,
+    pub case: usize,
+    pub qp: Option<QpBackend>,
+    pub q: Option<f64>,
+    pub json: Option<PathBuf>,
+    pub plot: Option<PathBuf>,
+}
+
+/// Case `case` of a scenario file.
+fn pick(file: &Path, case: usize) -> Result<Case> {
+    let mut cases = scenario::load(file)?;
+    let n = cases.len();
+    if case >= n {
+        bail!("{}: --case {case} out of range: the file has {n} case(s)", file.display());
+    }
+    Ok(cases.swap_remove(case))
+}
+
+/// Check `ecam run`'s and `ecam field`'s outputs before the run: writable, with a plot
+/// extension, and not the scenario or road file the case was read from.
+fn check_outputs(case: &Case, json: Option<&Path>, plot_out: Option<&Path>) -> Result<()> {
+    let inputs = [case.source.clone(), road_file(case)];
+    if let Some(p) = plot_out {
+        plot::check_extension("--plot", p)?;
+        check_file("--plot", p, &inputs)?;
+    }
+    if let Some(j) = json {
+        check_file("--json", j, &inputs)?;
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct RunJson<'a> {
+    case: &'a str,
+    source: String,
+    grid_index: Option<usize>,
+    params: &'a [(String, f64)],
+    model: String,
+    protection: String,
+    state_names: &'a [&'a str],
+    input_names: &'a [&'a str],
+    replay: String,
+    /// Per-step solve times; absent when the run ended at t = 0 without a control step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    solve_time: Option<SolveTimes>,
+    #[serde(flatten)]
+    run: &'a RunResult,
+}
+
+/// `ecam run`.
+pub fn run(a: &RunArgs) -> Result<()> {
+    let mut c = pick(&a.file, a.case)?;
+    check_outputs(&c, a.json.as_deref(), a.plot.as_deref())?;
+    if let Some(m) = a.model {
+        c = c.with_model(m);
+    }
+    if let Some(p) = a.protection {
+        c = c.with_protection(p);
+    }
+    if let Some(b) = a.qp {
+        c.file.mpc.qp = b;
+    }
+    if let Some(q) = a.q {
+        c.file.protection_q = check_charge(q)?;
+    }
+    let run = c.run().with_context(|| a.file.display().to_string())?;
+    let times = SolveTimes::of(run.solve_times());
+    say!(
+        "{} [{} model, protection {}]: {}; {}",
+        c.name,
+        c.file.model,
+        c.file.protection,
+        run.outcome.summary(),
+        match &times {
+            Some(t) => format!("{} control steps, solve time {}", t.steps, t.summary()),
+            None => "no control step (the run ended at t = 0)".into(),
+        }
+    );
+    if let Some(j) = &a.json {
+        let model = c.model();
+        let out = RunJson {
+            case: &c.name,
+            source: c.source.display().to_string(),
+            grid_index: c.grid_index,
+            params: &c.params,
+            model: c.file.model.to_string(),
+            protection: c.file.protection.to_string(),
+            state_names: model.state_names(),
+            input_names: model.input_names(),
+            replay: replay_command(&c),
+            solve_time: times,
+            run: &run,
+        };
+        write_json(j, &out)?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(p) = &a.plot {
+        plot::plot_run(p, &c, &run)?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `--extent x0,x1,y0,y1`: four finite numbers with x1 > x0 and y1 > y0.
+pub fn parse_extent(s: &str) -> Result<[f64; 4]> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{s:?}: expected four numbers x0,x1,y0,y1"))?;
+    match v[..] {
+        [x0, x1, y0, y1] if v.iter().all(|x| x.is_finite()) && x1 > x0 && y1 > y0 => Ok([x0, x1, y0, y1]),
+        _ => bail!("{s:?}: expected x0,x1,y0,y1 (m), finite, with x1 > x0 and y1 > y0"),
+    }
+}
+
+/// `ecam field`.
+pub fn field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<[f64; 4]>, cells: usize) -> Result<()> {
+    if !(0.0..=FIELD_T_MAX).contains(&t) {
+        bail!("--t {t:?}: must be a time from 0 to {FIELD_T_MAX} s");
+    }
+    if !(10..=4000).contains(&cells) {
+        bail!("--cells {cells}: must be in 10..=4000");
+    }
+    let c = pick(file, case)?;
+    check_outputs(&c, None, Some(out))?;
+    let mut obs = c.obstacles();
+    if t > 0.0 {
+        for o in obs.iter_mut() {
+            o.advance(t, (t / 0.005).ceil() as usize);
+        }
+    }
+    plot::plot_field(out, &c, &obs, extent, cells)?;
+    say!("wrote {}", out.display());
+    Ok(())
+}

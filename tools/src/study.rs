@@ -1,0 +1,319 @@
+//! `ecam campaign`, `ecam bound`, `ecam sweep` and `ecam cases`: the study, run by the
+//! `ecam-study` library; here the flags become a plan, the outputs are checked before anything
+//! runs, and the results are printed.
+
+use crate::say;
+use anyhow::Result;
+use ecam_core::model::ModelKind;
+use ecam_core::scenario::Protection;
+use ecam_core::sim::bound::BoundConfig;
+use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
+use ecam_study::bound::{self, check_same_cases, solved, BoundJson, BoundSummary};
+use ecam_study::campaign::CampaignJson;
+use ecam_study::ga::{self, GaSettings};
+use ecam_study::output::{check_dir, check_file, write_json};
+use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, SWEEP_MAIN};
+use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// The command line, as the reports quote it.
+fn command_line() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!("ecam {}", args.join(" "))
+}
+
+fn parse_models(s: &str) -> Result<Vec<ModelKind>> {
+    match s {
+        "both" => Ok(vec![ModelKind::Unicycle, ModelKind::Bicycle]),
+        o => Ok(vec![o.parse().map_err(|e: String| anyhow::anyhow!("--model: {e} (or both)"))?]),
+    }
+}
+
+fn parse_protections(s: &str) -> Result<Vec<Protection>> {
+    match s {
+        "both" => Ok(vec![Protection::On, Protection::Off]),
+        o => Ok(vec![o
+            .parse()
+            .map_err(|e: String| anyhow::anyhow!("--protection: {e} (or both)"))?]),
+    }
+}
+
+/// The plan of the common flags (the defaults: every scenario, one job per core).
+pub fn plan_of(
+    model: &str,
+    protection: &str,
+    scenarios: Option<Vec<u32>>,
+    jobs: Option<usize>,
+    networks: PathBuf,
+    quiet: bool,
+) -> Result<Plan> {
+    let d = Plan::default();
+    Ok(Plan {
+        models: parse_models(model)?,
+        protections: parse_protections(protection)?,
+        scenarios: scenarios.unwrap_or(d.scenarios),
+        jobs: jobs.unwrap_or(d.jobs),
+        networks,
+        progress: !quiet,
+        ..Plan::default()
+    })
+}
+
+/// The flags of `ecam campaign`.
+pub struct CampaignArgs {
+    pub plan: Plan,
+    pub ga: GaSettings,
+    pub json: Option<PathBuf>,
+    pub report: Option<PathBuf>,
+    pub no_bound: bool,
+    pub baselines: Vec<PathBuf>,
+}
+
+/// Check a run's outputs against its inputs before anything runs.
+fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs: &[PathBuf]) -> Result<()> {
+    if let Some(j) = json {
+        check_file("--json", j, inputs)?;
+    }
+    if let Some((d, main)) = report {
+        check_dir("--report", d, main, inputs)?;
+    }
+    Ok(())
+}
+
+/// `ecam campaign`.
+pub fn campaign(a: &CampaignArgs) -> Result<()> {
+    let plan = &a.plan;
+    plan.validate()?;
+    let ga = plan.controller == ControllerKind::Ga;
+    if ga {
+        a.ga.config()?;
+    }
+    // baselines are read and checked against the plan's cases before anything runs
+    let baselines = a.baselines.iter().map(|p| Baseline::load(p)).collect::<Result<Vec<_>, _>>()?;
+    let keys = plan_keys(plan)?;
+    for b in &baselines {
+        b.check(&keys)?;
+    }
+    let mut inputs = plan.input_files()?;
+    inputs.extend(a.baselines.iter().cloned());
+    let main = if ga { GA_MAIN } else { CAMPAIGN_MAIN };
+    check_outputs(a.json.as_deref(), a.report.as_deref().map(|d| (d, main)), &inputs)?;
+    if ga {
+        return ga_campaign(plan, a);
+    }
+    let mut out = ecam_study::campaign(plan)?;
+    if !a.no_bound {
+        out.bound = bound::bound(plan)?;
+    }
+    print_campaign(&out);
+    for l in summary_lines(&baselines) {
+        say!("{l}");
+    }
+    if let Some(j) = &a.json {
+        write_json(j, &out)?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(d) = &a.report {
+        let p = report::write_report(d, &out, &command_line(), &plan.networks, &baselines)?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn print_campaign(out: &CampaignJson) {
+    for r in &out.runs {
+        let per: Vec<String> = r
+            .scenarios
+            .iter()
+            .map(|s| format!("{}:{}/{}", s.id, s.successes, s.cases))
+            .collect();
+        say!(
+            "{} model, protection {}: success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
+            r.model,
+            r.protection,
+            r.successes,
+            r.cases,
+            r.success_rate,
+            r.driver_collisions,
+            r.cases,
+            r.driver_collision_rate,
+            per.join(" ")
+        );
+    }
+    for b in &out.bound {
+        say!(
+            "{} model: {}/{} cases avoidable at all (offline search, {:.1} s); the MPC (protection on) solved {} of them",
+            b.model,
+            b.avoidable.len(),
+            b.cases,
+            b.search_time_s,
+            solved(out, b, "on", None).avoidable
+        );
+    }
+    say!(
+        "{} runs in {:.1} s wall time ({} jobs); solve time per step: {}",
+        out.cases.len(),
+        out.wall_time_s,
+        out.jobs,
+        out.solve_time
+            .as_ref()
+            .map(|t| t.summary())
+            .unwrap_or_else(|| "none (no run made a control step)".into())
+    );
+}
+
+/// `ecam campaign --controller ga`: run, print Table 3, write the JSON and the report.
+fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
+    let (g, _mpc) = ga::campaign(plan, &a.ga)?;
+    for s in &g.summaries {
+        say!(
+            "{} model, GA+APF ({}): success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %; APF+MPC protection on: {:.2} %, {:.2} %; paper (unicycle, 60 s): GA+APF {:.2} %, {:.2} %, APF+MPC on {:.2} %, {:.2} %",
+            s.model,
+            g.budget,
+            s.successes,
+            s.cases,
+            s.success_rate,
+            s.driver_collisions,
+            s.cases,
+            s.driver_collision_rate,
+            s.mpc_on_success_rate,
+            s.mpc_on_driver_collision_rate,
+            paper::GA[0],
+            paper::GA[1],
+            paper::UNICYCLE.success_on,
+            paper::UNICYCLE.driver_on
+        );
+        say!(
+            "  budget used per case: {:.1} evaluations (min {}, max {}), {:.1} generations, GA time mean {:.2} s, max {:.2} s",
+            s.evaluations_mean,
+            s.evaluations_min,
+            s.evaluations_max,
+            s.generations_mean,
+            s.ga_time_mean_s,
+            s.ga_time_max_s
+        );
+    }
+    say!(
+        "{} GA+APF cases in {:.1} s wall time ({} jobs)",
+        g.cases.len(),
+        g.wall_time_s,
+        g.jobs
+    );
+    if let Some(j) = &a.json {
+        write_json(j, &g)?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(d) = &a.report {
+        let p = report::write_ga_report(d, &g, &command_line())?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `ecam bound`.
+pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&Path>) -> Result<()> {
+    plan.validate()?;
+    let model = plan.models[0];
+    // the campaign to compare with is read and checked before the search
+    let campaign = match against {
+        None => None,
+        Some(p) => {
+            let c = CampaignJson::read("--against", p)?;
+            let cases: BTreeSet<(u32, usize)> = plan.cases()?.iter().map(|(id, c)| (*id, c.grid_index.unwrap_or(0))).collect();
+            check_same_cases(&c, p, model, &cases)?;
+            Some(c)
+        }
+    };
+    let mut inputs = plan.input_files()?;
+    inputs.extend(against.map(Path::to_path_buf));
+    check_outputs(json, None, &inputs)?;
+    let cfg = BoundConfig {
+        random,
+        ..BoundConfig::default()
+    };
+    let (results, secs) = bound::search(plan, model, &cfg)?;
+    let summary = BoundSummary::of(model, &results, secs);
+    let doc = BoundJson::new(plan, model, cfg, results);
+    for s in &doc.scenarios {
+        let mut line = format!("scenario {}: {}/{} avoidable", s.id, s.avoidable, s.cases);
+        for r in campaign
+            .iter()
+            .flat_map(|c| c.runs.iter().filter(|r| r.model == summary.model).map(move |r| (c, r)))
+        {
+            let (c, run) = r;
+            let k = solved(c, &summary, &run.protection, Some(s.id));
+            line += &format!(
+                "; protection {}: MPC solved {}/{} of them{}",
+                run.protection,
+                k.avoidable,
+                s.avoidable,
+                if k.missed_by_search > 0 {
+                    format!(" (+{} the search missed)", k.missed_by_search)
+                } else {
+                    String::new()
+                }
+            );
+        }
+        say!("{line}");
+    }
+    say!(
+        "all: {}/{} cases avoidable ({:.2} %), search took {secs:.1} s",
+        doc.avoidable,
+        doc.cases,
+        100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64
+    );
+    if let Some(j) = json {
+        write_json(j, &doc)?;
+        say!("wrote {}", j.display());
+    }
+    Ok(())
+}
+
+/// `ecam sweep`.
+pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&Path>) -> Result<()> {
+    sweep::check_charges(charges)?;
+    plan.validate()?;
+    check_outputs(json, report.map(|d| (d, SWEEP_MAIN)), &plan.input_files()?)?;
+    let mut rows = vec![];
+    for &q in charges {
+        let r = sweep::row(plan, q)?;
+        say!(
+            "Q = {q} C: success {:.2} % ({}/{}), driver-position collisions {:.2} % ({}/{})",
+            r.success_rate,
+            r.successes,
+            r.cases,
+            r.driver_collision_rate,
+            r.driver_collisions,
+            r.cases
+        );
+        rows.push(r);
+    }
+    let doc = sweep::SweepJson {
+        model: plan.models[0].to_string(),
+        sweep: rows,
+    };
+    if let Some(j) = json {
+        write_json(j, &doc)?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(d) = report {
+        let p = report::write_sweep_report(d, &doc, &command_line())?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `ecam cases`.
+pub fn cases(networks: &Path, report: &Path, hj_cache: &Path) -> Result<()> {
+    check_dir("--report", report, case_studies::CASES_MAIN, &case_studies::input_files(networks))?;
+    let md = case_studies::run(networks, report, hj_cache)?;
+    for l in md
+        .lines()
+        .filter(|l| ["| protection", "| HJ", "| one", "| coop", "## "].iter().any(|p| l.starts_with(p)))
+    {
+        say!("{l}");
+    }
+    say!("wrote {}", report.join(case_studies::CASES_MAIN).display());
+    Ok(())
+}

@@ -1,0 +1,209 @@
+//! The baselines beside APF+MPC in the study report: `--baseline FILE.json` reads the JSON of
+//! an HJ-reachability campaign (`ecam campaign --controller hj --json …`) or of a GA+APF
+//! campaign (`ecam campaign --controller ga --json …`), and is checked to cover exactly the
+//! campaign's cases (Tables 1 and 3 of the paper; the report section is
+//! `report::baselines`).
+
+use crate::campaign::CampaignJson;
+use crate::error::StudyError;
+use crate::ga::GaCampaign;
+use crate::plan::Plan;
+use serde_json::Value;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// Which baseline a file holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BaselineKind {
+    Hj,
+    Ga,
+}
+
+impl BaselineKind {
+    pub fn label(self) -> &'static str {
+        match self {
+            BaselineKind::Hj => "HJ reachability",
+            BaselineKind::Ga => "GA+APF",
+        }
+    }
+}
+
+/// One case's outcome in a baseline run.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub model: String,
+    pub scenario: u32,
+    pub case: usize,
+    pub success: bool,
+    pub driver: bool,
+}
+
+/// A baseline's results, read from its campaign JSON.
+#[derive(Clone, Debug)]
+pub struct Baseline {
+    pub kind: BaselineKind,
+    pub source: PathBuf,
+    /// The GA's budget, as its JSON states it.
+    pub budget: Option<String>,
+    pub rows: Vec<Row>,
+}
+
+/// (model, scenario, case) of a run.
+pub type CaseKey = (String, u32, usize);
+
+impl Baseline {
+    /// Read a baseline JSON (HJ: a campaign JSON with `"controller": "hj"`; GA: the GA campaign
+    /// JSON with `summaries` and `budget`).
+    pub fn load(path: &Path) -> Result<Baseline, StudyError> {
+        let bad = |why: String| StudyError::path("--baseline", path, why);
+        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        let v: Value = serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
+        let not = |what: &str, e: serde_json::Error| bad(format!("not {what}: {e}"));
+        if v.get("budget").is_some() && v.get("summaries").is_some() {
+            let g: GaCampaign = serde_json::from_value(v).map_err(|e| not("a GA campaign JSON", e))?;
+            let rows = g
+                .cases
+                .iter()
+                .map(|c| Row {
+                    model: c.model.clone(),
+                    scenario: c.scenario,
+                    case: c.case,
+                    success: c.success,
+                    driver: c.driver_collision,
+                })
+                .collect();
+            return Ok(Baseline {
+                kind: BaselineKind::Ga,
+                source: path.to_path_buf(),
+                budget: Some(g.budget),
+                rows,
+            });
+        }
+        match v.get("controller").and_then(Value::as_str) {
+            Some("hj") => {}
+            Some(o) => {
+                return Err(bad(format!(
+                    "field `controller` is {o:?}; expected the JSON of `ecam campaign --controller hj` or `--controller ga`"
+                )))
+            }
+            None => {
+                return Err(bad(
+                    "neither an HJ campaign (field `controller` = \"hj\") nor a GA campaign (fields `budget`, `summaries`)".into(),
+                ))
+            }
+        }
+        let c: CampaignJson = serde_json::from_value(v).map_err(|e| not("an HJ campaign JSON", e))?;
+        // an HJ campaign may hold both protection modes; the HJ controller ignores the mode, so
+        // the "on" rows are the run
+        let rows = c
+            .cases
+            .iter()
+            .filter(|r| r.protection == "on")
+            .map(|r| Row {
+                model: r.model.clone(),
+                scenario: r.scenario,
+                case: r.case,
+                success: r.success,
+                driver: r.driver_collision,
+            })
+            .collect();
+        Ok(Baseline {
+            kind: BaselineKind::Hj,
+            source: path.to_path_buf(),
+            budget: None,
+            rows,
+        })
+    }
+
+    /// Check that the baseline covers exactly `want` (the campaign's runs with protection on)
+    /// for each model it has runs of.
+    pub fn check(&self, want: &BTreeSet<CaseKey>) -> Result<(), StudyError> {
+        for model in ["unicycle", "bicycle"] {
+            let have: BTreeSet<CaseKey> = self
+                .rows
+                .iter()
+                .filter(|r| r.model == model)
+                .map(|r| (r.model.clone(), r.scenario, r.case))
+                .collect();
+            let want: BTreeSet<CaseKey> = want.iter().filter(|k| k.0 == model).cloned().collect();
+            if have.is_empty() || want.is_empty() || have == want {
+                continue;
+            }
+            return Err(StudyError::path(
+                "--baseline",
+                &self.source,
+                format!(
+                    "its {model} cases are not the campaign's ({} of the campaign's cases missing, {} others); run both on the same scenarios",
+                    want.difference(&have).count(),
+                    have.difference(&want).count()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// (successes, driver collisions, cases) for one model and scenario (or all).
+    pub fn counts(&self, model: &str, scenario: Option<u32>) -> (usize, usize, usize) {
+        let mut s = (0, 0, 0);
+        for r in self
+            .rows
+            .iter()
+            .filter(|r| r.model == model && scenario.is_none_or(|id| r.scenario == id))
+        {
+            s.0 += r.success as usize;
+            s.1 += r.driver as usize;
+            s.2 += 1;
+        }
+        s
+    }
+}
+
+/// The runs with protection on of a plan, as baselines are checked against them.
+pub fn plan_keys(plan: &Plan) -> Result<BTreeSet<CaseKey>, StudyError> {
+    if !plan.protections.contains(&ecam_core::scenario::Protection::On) {
+        return Ok(BTreeSet::new());
+    }
+    let base = plan.cases()?;
+    Ok(plan
+        .models
+        .iter()
+        .flat_map(|m| base.iter().map(move |(id, c)| (m.to_string(), *id, c.grid_index.unwrap_or(0))))
+        .collect())
+}
+
+/// The runs with protection on of a campaign.
+pub fn campaign_keys(c: &CampaignJson) -> BTreeSet<CaseKey> {
+    c.cases
+        .iter()
+        .filter(|r| r.protection == "on")
+        .map(|r| (r.model.clone(), r.scenario, r.case))
+        .collect()
+}
+
+/// "48.44 % / 9.38 % (31, 6 of 64)": success and driver-position collision rates with counts.
+pub fn cell(s: usize, d: usize, n: usize) -> String {
+    if n == 0 {
+        return "—".into();
+    }
+    let p = |k: usize| 100.0 * k as f64 / n as f64;
+    format!("{:.2} % / {:.2} % ({s}, {d} of {n})", p(s), p(d))
+}
+
+/// One line per baseline and model for the terminal.
+pub fn summary_lines(baselines: &[Baseline]) -> Vec<String> {
+    let mut out = vec![];
+    for b in baselines {
+        for model in ["unicycle", "bicycle"] {
+            let (a, d, n) = b.counts(model, None);
+            if n > 0 {
+                out.push(format!(
+                    "{} ({model}, {}): success / driver-position collisions {}",
+                    b.kind.label(),
+                    b.source.display(),
+                    cell(a, d, n)
+                ));
+            }
+        }
+    }
+    out
+}

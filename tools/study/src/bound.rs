@@ -1,0 +1,185 @@
+//! The offline upper bound of the study: for every case, a search without time limit for any
+//! collision-free open-loop input sequence (`ecam_core::sim::bound`); how many cases are
+//! avoidable at all, and how many of those a campaign solved.
+
+use crate::campaign::CampaignJson;
+use crate::error::StudyError;
+use crate::plan::Plan;
+use crate::pool;
+use ecam_core::model::ModelKind;
+use ecam_core::sim::bound::{search as search_case, BoundConfig, BoundResult};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::Instant;
+
+/// How many cases are avoidable at all (offline search), for one model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BoundSummary {
+    pub model: String,
+    /// (scenario, case) pairs the search found avoidable
+    pub avoidable: Vec<(u32, usize)>,
+    pub cases: usize,
+    pub search_time_s: f64,
+}
+
+/// The search's result on one case.
+#[derive(Clone, Debug, Serialize)]
+pub struct BoundCase {
+    pub scenario: u32,
+    pub case: usize,
+    #[serde(flatten)]
+    pub result: BoundResult,
+}
+
+/// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
+pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig) -> Result<(Vec<BoundCase>, f64), StudyError> {
+    plan.validate()?;
+    let cases = plan.cases()?;
+    let bar = pool::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
+    let t0 = Instant::now();
+    let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
+        let c = c.clone().with_model(model);
+        BoundCase {
+            scenario: *id,
+            case: c.grid_index.unwrap_or(0),
+            result: search_case(&c.model(), &c.body(), &c.road, &c.ego_state(), &c.obstacles(), &c.file.sim, cfg),
+        }
+    })?;
+    Ok((found, t0.elapsed().as_secs_f64()))
+}
+
+impl BoundSummary {
+    /// The summary of a model's search results.
+    pub fn of(model: ModelKind, cases: &[BoundCase], search_time_s: f64) -> BoundSummary {
+        BoundSummary {
+            model: model.to_string(),
+            avoidable: cases.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect(),
+            cases: cases.len(),
+            search_time_s,
+        }
+    }
+
+    /// The avoidable cases of one scenario (or all).
+    pub fn avoidable_in(&self, scenario: Option<u32>) -> usize {
+        self.avoidable.iter().filter(|(s, _)| scenario.is_none_or(|id| *s == id)).count()
+    }
+}
+
+/// The bound of every model of the plan (default search budget).
+pub fn bound(plan: &Plan) -> Result<Vec<BoundSummary>, StudyError> {
+    let cfg = BoundConfig::default();
+    let mut out = vec![];
+    for &m in &plan.models {
+        let (cases, secs) = search(plan, m, &cfg)?;
+        out.push(BoundSummary::of(m, &cases, secs));
+    }
+    Ok(out)
+}
+
+/// A campaign's successes on a model's cases, against the bound.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Solved {
+    /// Runs of the protection mode (in the scenario, or all) that succeeded.
+    pub successes: usize,
+    /// ... of them on cases the search found avoidable.
+    pub avoidable: usize,
+    /// ... of them on cases the search did not find avoidable (the search missed them).
+    pub missed_by_search: usize,
+}
+
+/// How the campaign's runs of `b.model` with `protection` did, in `scenario` (or all).
+pub fn solved(c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>) -> Solved {
+    let avoidable: BTreeSet<&(u32, usize)> = b.avoidable.iter().collect();
+    let wins: Vec<bool> = c
+        .cases
+        .iter()
+        .filter(|x| x.model == b.model && x.protection == protection && x.success)
+        .filter(|x| scenario.is_none_or(|id| x.scenario == id))
+        .map(|x| avoidable.contains(&(x.scenario, x.case)))
+        .collect();
+    let on_avoidable = wins.iter().filter(|a| **a).count();
+    Solved {
+        successes: wins.len(),
+        avoidable: on_avoidable,
+        missed_by_search: wins.len() - on_avoidable,
+    }
+}
+
+/// Check that the campaign `c` (read from `source`) ran exactly the bound's cases of `model`
+/// in every protection mode it has.
+pub fn check_same_cases(c: &CampaignJson, source: &Path, model: ModelKind, cases: &BTreeSet<(u32, usize)>) -> Result<(), StudyError> {
+    let m = model.to_string();
+    let runs: Vec<&str> = c.runs.iter().filter(|r| r.model == m).map(|r| r.protection.as_str()).collect();
+    if runs.is_empty() {
+        return Err(StudyError::path(
+            "--against",
+            source,
+            format!("the campaign has no {m} runs; run it with --model {m} (or both)"),
+        ));
+    }
+    for p in runs {
+        let have: BTreeSet<(u32, usize)> = c
+            .cases
+            .iter()
+            .filter(|x| x.model == m && x.protection == p)
+            .map(|x| (x.scenario, x.case))
+            .collect();
+        if &have != cases {
+            return Err(StudyError::path(
+                "--against",
+                source,
+                format!(
+                    "its {m} cases with protection {p} are not the bound's ({} of the bound's cases missing, {} others); run both on the same scenarios",
+                    cases.difference(&have).count(),
+                    have.difference(cases).count()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Per scenario: how many cases, how many avoidable.
+#[derive(Clone, Debug, Serialize)]
+pub struct BoundScenario {
+    pub id: u32,
+    pub cases: usize,
+    pub avoidable: usize,
+}
+
+/// The JSON of `ecam bound`.
+#[derive(Clone, Debug, Serialize)]
+pub struct BoundJson {
+    pub model: String,
+    pub config: BoundConfig,
+    pub scenarios: Vec<BoundScenario>,
+    pub avoidable: usize,
+    pub cases: usize,
+    pub per_case: Vec<BoundCase>,
+}
+
+impl BoundJson {
+    pub fn new(plan: &Plan, model: ModelKind, config: BoundConfig, per_case: Vec<BoundCase>) -> BoundJson {
+        let scenarios: Vec<BoundScenario> = plan
+            .scenarios
+            .iter()
+            .map(|&id| {
+                let sel: Vec<&BoundCase> = per_case.iter().filter(|c| c.scenario == id).collect();
+                BoundScenario {
+                    id,
+                    cases: sel.len(),
+                    avoidable: sel.iter().filter(|c| c.result.avoidable).count(),
+                }
+            })
+            .collect();
+        BoundJson {
+            model: model.to_string(),
+            config,
+            avoidable: scenarios.iter().map(|s| s.avoidable).sum(),
+            cases: per_case.len(),
+            scenarios,
+            per_case,
+        }
+    }
+}

@@ -1,0 +1,283 @@
+//! The paper's study: every run of a [`Plan`] closed-loop, one [`CaseRecord`] per run, and
+//! their aggregation into the campaign JSON ([`CampaignJson`]).
+//!
+//! The two halves are separate so that records can be produced anywhere (in parallel here, or
+//! streamed one JSON Lines record per case from elsewhere) and aggregated into the same JSON:
+//! [`run_case`] makes one record, [`aggregate`] turns any order of records into the campaign.
+
+use crate::bound::BoundSummary;
+use crate::error::StudyError;
+use crate::plan::{Job, Plan};
+use crate::policies::Policies;
+use crate::pool;
+use crate::stats::SolveTimes;
+use ecam_core::sim::{Hit, Outcome, RunResult};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// One run's result: the campaign JSON's `cases` element, and the JSON Lines record of a
+/// streamed campaign.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CaseRecord {
+    pub scenario: u32,
+    pub case: usize,
+    pub model: String,
+    pub protection: String,
+    pub q_driver: f64,
+    pub success: bool,
+    pub driver_collision: bool,
+    /// "obstacle 0", "road boundary 1", or null
+    pub collided_with: Option<String>,
+    pub t_end: f64,
+    pub steps: usize,
+    pub params: Vec<(String, f64)>,
+    pub replay: String,
+    /// Every control step's solve time (s), for the campaign's statistics.
+    #[serde(default)]
+    pub solve_times_s: Vec<f64>,
+    /// The whole trajectory (kept for case 0 of each scenario, for the report's plots; not
+    /// serialised).
+    #[serde(skip)]
+    pub run: Option<RunResult>,
+}
+
+/// A scenario's counts in one run (model, protection) of the campaign.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScenarioSummary {
+    pub id: u32,
+    pub cases: usize,
+    pub successes: usize,
+    pub driver_collisions: usize,
+    pub success_rate: f64,
+    pub driver_collision_rate: f64,
+}
+
+/// One model and protection mode over all scenarios.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub model: String,
+    pub protection: String,
+    pub q_driver: f64,
+    pub scenarios: Vec<ScenarioSummary>,
+    pub cases: usize,
+    pub successes: usize,
+    pub driver_collisions: usize,
+    pub success_rate: f64,
+    pub driver_collision_rate: f64,
+}
+
+/// The campaign JSON (`ecam campaign --json`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CampaignJson {
+    /// The controller (mpc, hj).
+    pub controller: String,
+    pub runs: Vec<RunSummary>,
+    pub wall_time_s: f64,
+    pub jobs: usize,
+    /// Over every control step of every run; absent when no run made a step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solve_time: Option<SolveTimes>,
+    pub cases: Vec<CaseRecord>,
+    /// The offline upper bound per model (when computed).
+    #[serde(default)]
+    pub bound: Vec<BoundSummary>,
+}
+
+fn percent(k: usize, n: usize) -> f64 {
+    100.0 * k as f64 / n.max(1) as f64
+}
+
+/// "obstacle 0" or "road boundary 1".
+pub fn hit_name(h: &Hit) -> String {
+    match h {
+        Hit::Obstacle { index } => format!("obstacle {index}"),
+        Hit::Road { index } => format!("road boundary {index}"),
+    }
+}
+
+/// (success, driver zone hit, what was hit, end time) of an outcome.
+pub fn outcome_fields(o: &Outcome) -> (bool, bool, Option<String>, f64) {
+    match o {
+        Outcome::Success { t_end, .. } => (true, false, None, *t_end),
+        Outcome::Collision { t, with, driver_zone, .. } => (false, *driver_zone, Some(hit_name(with)), *t),
+    }
+}
+
+/// Run one job with the loaded controller; the record keeps the trajectory of case 0.
+pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
+    let run = policies.run(&job.case)?;
+    let case = &job.case;
+    let (success, driver_collision, collided_with, t_end) = outcome_fields(&run.outcome);
+    let index = case.grid_index.unwrap_or(0);
+    Ok(CaseRecord {
+        scenario: job.scenario,
+        case: index,
+        model: case.file.model.to_string(),
+        protection: case.file.protection.to_string(),
+        q_driver: case.mpc_settings().charges.q_driver,
+        success,
+        driver_collision,
+        collided_with,
+        t_end,
+        steps: run.samples.len(),
+        params: case.params.clone(),
+        replay: policies.replay(job),
+        solve_times_s: run.solve_times(),
+        run: (index == 0).then_some(run),
+    })
+}
+
+/// The campaign JSON of a plan's records, in any order (they are put into the plan's order:
+/// model, protection, scenario, case). `wall_time_s` is the time the runs took.
+pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) -> CampaignJson {
+    let position = |r: &CaseRecord| {
+        let pos = |v: Vec<String>, x: &str| v.iter().position(|s| s == x).unwrap_or(usize::MAX);
+        (
+            pos(plan.models.iter().map(|m| m.to_string()).collect(), &r.model),
+            pos(plan.protections.iter().map(|p| p.to_string()).collect(), &r.protection),
+            plan.scenarios.iter().position(|s| *s == r.scenario).unwrap_or(usize::MAX),
+            r.case,
+        )
+    };
+    records.sort_by_cached_key(position);
+    let mut runs = vec![];
+    for m in &plan.models {
+        for p in &plan.protections {
+            let (ms, ps) = (m.to_string(), p.to_string());
+            let mine: Vec<&CaseRecord> = records.iter().filter(|c| c.model == ms && c.protection == ps).collect();
+            let scenarios: Vec<ScenarioSummary> = plan
+                .scenarios
+                .iter()
+                .map(|&id| {
+                    let sel: Vec<&&CaseRecord> = mine.iter().filter(|c| c.scenario == id).collect();
+                    let (n, s, d) = (
+                        sel.len(),
+                        sel.iter().filter(|c| c.success).count(),
+                        sel.iter().filter(|c| c.driver_collision).count(),
+                    );
+                    ScenarioSummary {
+                        id,
+                        cases: n,
+                        successes: s,
+                        driver_collisions: d,
+                        success_rate: percent(s, n),
+                        driver_collision_rate: percent(d, n),
+                    }
+                })
+                .collect();
+            let n: usize = scenarios.iter().map(|s| s.cases).sum();
+            let s: usize = scenarios.iter().map(|s| s.successes).sum();
+            let d: usize = scenarios.iter().map(|s| s.driver_collisions).sum();
+            runs.push(RunSummary {
+                model: ms,
+                protection: ps,
+                q_driver: mine.first().map(|c| c.q_driver).unwrap_or(0.0),
+                scenarios,
+                cases: n,
+                successes: s,
+                driver_collisions: d,
+                success_rate: percent(s, n),
+                driver_collision_rate: percent(d, n),
+            });
+        }
+    }
+    CampaignJson {
+        controller: plan.controller.to_string(),
+        runs,
+        wall_time_s,
+        jobs: plan.jobs,
+        solve_time: SolveTimes::of(records.iter().flat_map(|c| c.solve_times_s.iter().copied())),
+        cases: records,
+        bound: vec![],
+    }
+}
+
+/// Run the plan (APF+MPC or HJ) in parallel and aggregate; without the bound (see
+/// [`crate::bound::bound`]).
+pub fn campaign(plan: &Plan) -> Result<CampaignJson, StudyError> {
+    let jobs = plan.jobs()?;
+    let policies = Policies::load(plan)?;
+    let bar = pool::progress_bar(plan.progress, jobs.len(), "cases");
+    let t0 = Instant::now();
+    let records = pool::par_map(plan.jobs, &jobs, &bar, |job| run_case(&policies, job))?;
+    let wall = t0.elapsed().as_secs_f64();
+    Ok(aggregate(plan, records.into_iter().collect::<Result<_, _>>()?, wall))
+}
+
+impl CampaignJson {
+    /// Read the JSON of an earlier `ecam campaign --json` given as `flag`.
+    pub fn read(flag: &str, path: &std::path::Path) -> Result<CampaignJson, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError::path(flag, path, e.to_string()))?;
+        serde_json::from_str(&text).map_err(|e| StudyError::path(flag, path, format!("not the JSON of `ecam campaign --json`: {e}")))
+    }
+
+    /// The run of a model and protection mode.
+    pub fn run(&self, model: &str, protection: &str) -> Option<&RunSummary> {
+        self.runs.iter().find(|r| r.model == model && r.protection == protection)
+    }
+
+    /// The scenario ids of the campaign, in its order.
+    pub fn scenario_ids(&self) -> Vec<u32> {
+        self.runs
+            .first()
+            .map(|r| r.scenarios.iter().map(|s| s.id).collect())
+            .unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(scenario: u32, case: usize, success: bool, times: &[f64]) -> CaseRecord {
+        CaseRecord {
+            scenario,
+            case,
+            model: "unicycle".into(),
+            protection: "on".into(),
+            q_driver: 3.0,
+            success,
+            driver_collision: !success,
+            collided_with: (!success).then(|| "obstacle 0".into()),
+            t_end: 0.5,
+            steps: times.len(),
+            params: vec![],
+            replay: String::new(),
+            solve_times_s: times.to_vec(),
+            run: None,
+        }
+    }
+
+    /// Records arriving in any order (streamed) give the campaign JSON of the plan's order; a
+    /// campaign whose every run ends at t = 0 has no solve-time statistic (no NaN, no null).
+    #[test]
+    fn aggregation_is_order_free_and_has_no_statistic_without_steps() {
+        let plan = Plan {
+            models: vec![ecam_core::model::ModelKind::Unicycle],
+            protections: vec![ecam_core::scenario::Protection::On],
+            scenarios: vec![2, 1],
+            ..Plan::default()
+        };
+        let recs = vec![
+            record(1, 1, false, &[0.004]),
+            record(2, 0, true, &[0.001, 0.002]),
+            record(1, 0, true, &[0.003]),
+        ];
+        let a = aggregate(&plan, recs.clone(), 1.0);
+        let b = aggregate(&plan, recs.into_iter().rev().collect(), 1.0);
+        let text = |c: &CampaignJson| serde_json::to_string(c).expect("json");
+        assert_eq!(text(&a), text(&b));
+        let order: Vec<(u32, usize)> = a.cases.iter().map(|c| (c.scenario, c.case)).collect();
+        assert_eq!(order, [(2, 0), (1, 0), (1, 1)]);
+        assert_eq!((a.runs[0].successes, a.runs[0].cases), (2, 3));
+        assert_eq!(a.runs[0].scenarios[1].driver_collisions, 1);
+        assert_eq!(a.solve_time.as_ref().map(|s| (s.steps, s.median_ms)), Some((4, 3.0)));
+        // the JSON round-trips (the records are what a stream would carry)
+        let back: CampaignJson = serde_json::from_str(&text(&a)).expect("parses");
+        assert_eq!(text(&back), text(&a));
+        let none = aggregate(&plan, vec![record(1, 0, false, &[])], 0.0);
+        assert!(none.solve_time.is_none());
+        let json = text(&none);
+        assert!(!json.contains("null") && !json.contains("median"), "{json}");
+    }
+}

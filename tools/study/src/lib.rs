@@ -1,0 +1,42 @@
+//! # ecam-study
+//!
+//! The paper's study as a library, so that the `ecam` CLI and other front ends (a Python
+//! package) run it the same way and get the same results:
+//!
+//! * [`plan`]: what to run ([`Plan`]: scenarios, models, protection modes, controller, jobs)
+//!   and the closed-loop runs it expands into ([`Job`]);
+//! * [`policies`]: the controllers, loaded once per campaign (APF+MPC, HJ reachability);
+//! * [`campaign`]: one run → one [`CaseRecord`] ([`campaign::run_case`]), any set of records →
+//!   the campaign JSON ([`campaign::aggregate`]), and both in parallel ([`campaign::campaign`]);
+//! * [`bound`]: the offline upper bound (how many cases are avoidable at all);
+//! * [`baseline`], [`ga`]: the baselines beside APF+MPC (HJ and GA+APF campaign JSONs, and the
+//!   GA+APF runner);
+//! * [`sweep`], [`cases`]: the charge sweep and the case studies I–IV;
+//! * [`report`], [`plot`]: Markdown reports with charts and trajectory plots;
+//! * [`output`]: output paths checked before a run, report directories written whole;
+//! * [`paper`], [`stats`], [`pool`]: the paper's numbers, the percentile, the worker pool.
+//!
+//! Imports go one way: report → campaign → policies → the controllers (`ecam-core`,
+//! `ecam-hj`, `ecam-ga`).
+
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+pub mod baseline;
+pub mod bound;
+pub mod campaign;
+pub mod cases;
+pub mod error;
+pub mod ga;
+pub mod output;
+pub mod paper;
+pub mod plan;
+pub mod plot;
+pub mod policies;
+pub mod pool;
+pub mod report;
+pub mod stats;
+pub mod sweep;
+
+pub use campaign::{aggregate, campaign, run_case, CampaignJson, CaseRecord};
+pub use error::StudyError;
+pub use plan::{ControllerKind, Job, Plan};

@@ -1,0 +1,231 @@
+//! Output paths, checked before anything runs, and report directories written whole.
+//!
+//! Every file is written through `ecam_core::output::write_atomic` (a temporary sibling,
+//! renamed over the target). A report directory is written into a temporary sibling directory
+//! and moved into place when complete: a kill or an error leaves either the old report or the
+//! new one, never new figures beside an old `report.md`.
+
+use crate::error::StudyError;
+use ecam_core::output::temp_sibling;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// Whether `a` and `b` are the same existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (fs::canonicalize(a), fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// The directory `path` is written in ("." for a bare file name).
+fn parent_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Create the parent directory of `path` and prove that a file can be created in it.
+fn check_writable(flag: &str, path: &Path) -> Result<(), StudyError> {
+    let dir = parent_of(path);
+    if dir.is_file() {
+        return Err(StudyError::path(
+            flag,
+            path,
+            format!("{} is a file, not a directory", dir.display()),
+        ));
+    }
+    fs::create_dir_all(dir).map_err(|e| StudyError::path(flag, path, format!("cannot create directory {}: {e}", dir.display())))?;
+    let probe = temp_sibling(path);
+    fs::File::create(&probe).map_err(|e| StudyError::path(flag, path, format!("cannot write in {}: {e}", dir.display())))?;
+    let _ = fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Check an output file given as `flag` before anything runs: not a directory, not one of
+/// the command's `inputs`, and writable.
+pub fn check_file(flag: &str, path: &Path, inputs: &[PathBuf]) -> Result<(), StudyError> {
+    if path.is_dir() {
+        return Err(StudyError::path(flag, path, "is a directory; give a file name"));
+    }
+    if let Some(input) = inputs.iter().find(|i| same_file(path, i)) {
+        return Err(StudyError::path(
+            flag,
+            path,
+            format!("is an input of this command ({}); refusing to overwrite it", input.display()),
+        ));
+    }
+    check_writable(flag, path)
+}
+
+/// Check a report directory given as `flag` before anything runs. It may be new, empty, or an
+/// earlier report of the same kind (holding `main_file`), which is then replaced as a whole; a
+/// file, a directory of other things, or one holding an input is refused.
+pub fn check_dir(flag: &str, dir: &Path, main_file: &str, inputs: &[PathBuf]) -> Result<(), StudyError> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(StudyError::path(flag, dir, "is a file; the report needs a directory"));
+        }
+        let full = fs::canonicalize(dir).map_err(|e| StudyError::path(flag, dir, e.to_string()))?;
+        if let Some(i) = inputs.iter().find(|i| fs::canonicalize(i).is_ok_and(|i| i.starts_with(&full))) {
+            return Err(StudyError::path(
+                flag,
+                dir,
+                format!("holds an input of this command ({})", i.display()),
+            ));
+        }
+        let empty = fs::read_dir(dir)
+            .map_err(|e| StudyError::path(flag, dir, e.to_string()))?
+            .next()
+            .is_none();
+        if !empty && !dir.join(main_file).is_file() {
+            return Err(StudyError::path(
+                flag,
+                dir,
+                format!("exists and is not an earlier report (no {main_file}); the report replaces its directory as a whole: choose a new or empty one"),
+            ));
+        }
+    }
+    check_writable(flag, dir)
+}
+
+/// Write the report directory `dir`: `fill` writes every file into a fresh temporary sibling
+/// directory, which then replaces `dir` (the old report is moved aside and removed only once
+/// the new one is in place). On an error `dir` is left as it was.
+pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError>) -> Result<T, StudyError> {
+    let tmp = temp_sibling(dir);
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp).map_err(StudyError::io(&tmp, "cannot remove"))?;
+    }
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent).map_err(StudyError::io(parent, "cannot create directory"))?;
+    }
+    fs::create_dir(&tmp).map_err(StudyError::io(&tmp, "cannot create directory"))?;
+    let result = fill(&tmp).and_then(|value| {
+        let old = old_sibling(dir);
+        if dir.exists() {
+            fs::rename(dir, &old).map_err(StudyError::io(dir, "cannot move the old report aside"))?;
+        }
+        fs::rename(&tmp, dir).map_err(StudyError::io(dir, "cannot move the new report into place"))?;
+        if old.exists() {
+            fs::remove_dir_all(&old).map_err(StudyError::io(&old, "cannot remove the old report"))?;
+        }
+        Ok(value)
+    });
+    if result.is_err() {
+        let _ = fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+/// Write `value` as pretty JSON to `path`, atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), StudyError> {
+    let text = serde_json::to_vec_pretty(value).map_err(|e| StudyError::Io {
+        path: path.to_path_buf(),
+        what: "cannot serialise",
+        source: e.into(),
+    })?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        fs::create_dir_all(dir).map_err(StudyError::io(dir, "cannot create directory"))?;
+    }
+    ecam_core::output::write_atomic(path, text).map_err(StudyError::io(path, "cannot write"))
+}
+
+/// Where the old report waits while the new one moves in (`.name.old-<pid>`).
+fn old_sibling(dir: &Path) -> PathBuf {
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    dir.with_file_name(format!(".{name}.old-{}", std::process::id()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ecam_core::output::write_atomic;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("ecam-study-output-{}-{name}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).expect("scratch dir");
+        d
+    }
+
+    fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = fs::read_dir(dir)
+            .expect("dir")
+            .map(|e| {
+                let e = e.expect("entry");
+                (e.file_name().to_string_lossy().into_owned(), fs::read(e.path()).expect("file"))
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// A report that fails half-way (a figure written, then an error) leaves the old report
+    /// exactly as it was and no temporary directory; a complete one replaces it whole.
+    #[test]
+    fn a_failed_report_leaves_the_old_one_and_a_complete_one_replaces_it() {
+        let root = scratch("dir");
+        let dir = root.join("report");
+        write_dir(&dir, |d| {
+            write_atomic(&d.join("report.md"), "old").map_err(StudyError::io(d, "cannot write"))?;
+            write_atomic(&d.join("a.png"), "old figure").map_err(StudyError::io(d, "cannot write"))
+        })
+        .map_err(|e| e.to_string())
+        .expect("first report");
+        let before = listing(&dir);
+        let failed = write_dir(&dir, |d| {
+            write_atomic(&d.join("a.png"), "").map_err(StudyError::io(d, "cannot write"))?;
+            Err::<(), _>(StudyError::invalid("test", "fails half-way"))
+        });
+        assert!(failed.is_err());
+        assert_eq!(listing(&dir), before);
+        write_dir(&dir, |d| {
+            write_atomic(&d.join("report.md"), "new").map_err(StudyError::io(d, "cannot write"))
+        })
+        .map_err(|e| e.to_string())
+        .expect("second report");
+        assert_eq!(listing(&dir), vec![("report.md".to_string(), b"new".to_vec())]);
+        // nothing but the report is left beside it
+        let names: Vec<String> = fs::read_dir(&root)
+            .expect("root")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["report"]);
+        fs::remove_dir_all(&root).ok();
+    }
+
+    #[test]
+    fn outputs_that_are_inputs_files_or_foreign_directories_are_refused() {
+        let root = scratch("check");
+        let input = root.join("case.toml");
+        fs::write(&input, "x").expect("write");
+        let inputs = vec![input.clone()];
+        let e = check_file("--json", &input, &inputs).expect_err("an input").to_string();
+        assert!(e.contains("--json") && e.contains("is an input"), "{e}");
+        assert!(check_file("--json", &root.join("new/out.json"), &inputs).is_ok());
+        let e = check_file("--json", &root, &inputs).expect_err("a directory").to_string();
+        assert!(e.contains("is a directory"), "{e}");
+        let e = check_file("--plot", &input.join("x.png"), &inputs)
+            .expect_err("under a file")
+            .to_string();
+        assert!(e.contains("is a file, not a directory"), "{e}");
+        let e = check_dir("--report", &input, "report.md", &inputs).expect_err("a file").to_string();
+        assert!(e.contains("is a file"), "{e}");
+        let e = check_dir("--report", &root, "report.md", &inputs)
+            .expect_err("holds inputs")
+            .to_string();
+        assert!(e.contains("holds an input"), "{e}");
+        let other = root.join("notes");
+        fs::create_dir_all(&other).expect("dir");
+        fs::write(other.join("mine.txt"), "keep").expect("write");
+        let e = check_dir("--report", &other, "report.md", &inputs)
+            .expect_err("foreign")
+            .to_string();
+        assert!(e.contains("not an earlier report"), "{e}");
+        fs::write(other.join("report.md"), "old report").expect("write");
+        assert!(check_dir("--report", &other, "report.md", &inputs).is_ok());
+        fs::remove_dir_all(&root).ok();
+    }
+}

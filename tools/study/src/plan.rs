@@ -1,0 +1,240 @@
+//! What a campaign runs: the scenarios, models, protection modes and controller ([`Plan`]),
+//! and the closed-loop runs it expands into ([`Job`]).
+
+use crate::error::StudyError;
+use crate::pool;
+use ecam_core::model::ModelKind;
+use ecam_core::mpc::QpBackend;
+use ecam_core::scenario::{self, Case, Protection};
+use std::collections::BTreeSet;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The paper's scenarios: id → scenario file under the networks folder.
+pub const SCENARIOS: [(u32, &str); 8] = [
+    (1, "highway-3lane/scenario-1.toml"),
+    (2, "highway-merge/scenario-2.toml"),
+    (3, "highway-2lane/scenario-3.toml"),
+    (4, "highway-3lane/scenario-4.toml"),
+    (5, "intersection/scenario-5.toml"),
+    (6, "intersection/scenario-6.toml"),
+    (7, "curved-road/scenario-7.toml"),
+    (8, "two-lane-two-way/scenario-8.toml"),
+];
+
+/// Which controller a campaign runs on the cases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ControllerKind {
+    /// APF+MPC (ecam's controller; both protection modes).
+    #[default]
+    Mpc,
+    /// HJ reachability with system decomposition (baseline; `ecam hj build` first; docs/hj.md).
+    Hj,
+    /// GA+APF: NSGA-II tunes the potential's weights and Q per case (docs/ga.md).
+    Ga,
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ControllerKind::Mpc => "mpc",
+            ControllerKind::Hj => "hj",
+            ControllerKind::Ga => "ga",
+        })
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = StudyError;
+    fn from_str(s: &str) -> Result<Self, StudyError> {
+        match s {
+            "mpc" => Ok(ControllerKind::Mpc),
+            "hj" => Ok(ControllerKind::Hj),
+            "ga" => Ok(ControllerKind::Ga),
+            o => Err(StudyError::invalid(format!("--controller {o}"), "expected mpc, hj or ga")),
+        }
+    }
+}
+
+/// What to run. [`Plan::default`] is the paper's study: every scenario, both models, both
+/// protection modes, APF+MPC, one job per core.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub controller: ControllerKind,
+    /// Where `ecam hj build` cached the value functions (`--controller hj`).
+    pub hj_cache: PathBuf,
+    /// The networks folder holding the scenario files.
+    pub networks: PathBuf,
+    pub models: Vec<ModelKind>,
+    pub protections: Vec<Protection>,
+    pub scenarios: Vec<u32>,
+    /// Driver charge when protection is on (None: the scenario file's, 3 C).
+    pub q_on: Option<f64>,
+    /// Parallel jobs (1 ..= [`pool::max_jobs`]).
+    pub jobs: usize,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Numeric overrides of scenario fields (`--set mpc.penalty_weight=10`).
+    pub overrides: Vec<(String, f64)>,
+    /// QP backend overriding the files' (`--qp`).
+    pub qp: Option<QpBackend>,
+}
+
+impl Default for Plan {
+    fn default() -> Self {
+        Plan {
+            controller: ControllerKind::Mpc,
+            hj_cache: ecam_hj::set::DEFAULT_CACHE.into(),
+            networks: "networks".into(),
+            models: vec![ModelKind::Unicycle, ModelKind::Bicycle],
+            protections: vec![Protection::On, Protection::Off],
+            scenarios: SCENARIOS.iter().map(|(id, _)| *id).collect(),
+            q_on: None,
+            jobs: pool::cores(),
+            progress: false,
+            overrides: vec![],
+            qp: None,
+        }
+    }
+}
+
+/// One closed-loop run of a campaign: a case of a scenario, set to its model, protection and
+/// charge.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub scenario: u32,
+    pub case: Case,
+}
+
+/// The error for a list with a repeated or no entry: `--scenarios 1,1` would count scenario 1
+/// twice in the text and once in the JSON.
+fn check_list<T: Ord + fmt::Display>(flag: &str, items: &[T]) -> Result<(), StudyError> {
+    let shown = || items.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+    if items.is_empty() {
+        return Err(StudyError::invalid(format!("{flag} (empty)"), "needs at least one value"));
+    }
+    let mut seen = BTreeSet::new();
+    for x in items {
+        if !seen.insert(x) {
+            return Err(StudyError::invalid(format!("{flag} {}", shown()), format!("{x} is listed twice")));
+        }
+    }
+    Ok(())
+}
+
+/// A driver charge: finite and >= 0 (the error names `--q`).
+pub fn check_charge(q: f64) -> Result<f64, StudyError> {
+    if q >= 0.0 && q.is_finite() {
+        Ok(q)
+    } else {
+        Err(StudyError::invalid(format!("--q {q}"), "must be a finite charge >= 0"))
+    }
+}
+
+impl Plan {
+    /// Check every setting before anything runs.
+    pub fn validate(&self) -> Result<(), StudyError> {
+        pool::check_jobs(self.jobs)?;
+        check_list("--scenarios", &self.scenarios)?;
+        for id in &self.scenarios {
+            scenario_path(&self.networks, *id)?;
+        }
+        let models: Vec<String> = self.models.iter().map(|m| m.to_string()).collect();
+        check_list("--model", &models)?;
+        let protections: Vec<String> = self.protections.iter().map(|p| p.to_string()).collect();
+        check_list("--protection", &protections)?;
+        if let Some(q) = self.q_on {
+            check_charge(q)?;
+        }
+        Ok(())
+    }
+
+    /// Every case of the plan's scenarios (in the file's model and protection), with the
+    /// overrides and the QP backend applied.
+    pub fn cases(&self) -> Result<Vec<(u32, Case)>, StudyError> {
+        let mut cases = load_cases(&self.networks, &self.scenarios, &self.overrides)?;
+        if let Some(qp) = self.qp {
+            for (_, c) in cases.iter_mut() {
+                c.file.mpc.qp = qp;
+            }
+        }
+        Ok(cases)
+    }
+
+    /// The runs of the plan, model by model, protection by protection, then scenario and case.
+    pub fn jobs(&self) -> Result<Vec<Job>, StudyError> {
+        self.validate()?;
+        let base = self.cases()?;
+        let mut jobs = vec![];
+        for &m in &self.models {
+            for &p in &self.protections {
+                for (id, c) in &base {
+                    let mut case = c.clone().with_model(m).with_protection(p);
+                    if let Some(q) = self.q_on {
+                        case.file.protection_q = q;
+                    }
+                    jobs.push(Job { scenario: *id, case });
+                }
+            }
+        }
+        Ok(jobs)
+    }
+
+    /// The files the plan reads (scenario and road files, and the HJ cache with `--controller
+    /// hj`): no output may overwrite one of them.
+    pub fn input_files(&self) -> Result<Vec<PathBuf>, StudyError> {
+        let mut files = BTreeSet::new();
+        for (_, c) in load_cases(&self.networks, &self.scenarios, &[])? {
+            files.insert(road_file(&c));
+            files.insert(c.source);
+        }
+        if self.controller == ControllerKind::Hj {
+            for kind in ecam_hj::set::KINDS {
+                files.insert(ecam_hj::set::cache_path(&self.hj_cache, kind));
+            }
+        }
+        Ok(files.into_iter().collect())
+    }
+}
+
+/// The road file a case was read with.
+pub fn road_file(case: &Case) -> PathBuf {
+    case.source.parent().unwrap_or(Path::new("")).join(&case.file.road)
+}
+
+/// The scenario file of scenario `id` under `networks`.
+pub fn scenario_path(networks: &Path, id: u32) -> Result<PathBuf, StudyError> {
+    let (_, rel) = SCENARIOS
+        .iter()
+        .find(|(i, _)| *i == id)
+        .ok_or_else(|| StudyError::invalid(format!("--scenarios {id}"), "no such scenario (expected 1..=8)"))?;
+    Ok(networks.join(rel))
+}
+
+/// Every case of the scenarios `ids`, with numeric overrides (`--set`).
+pub fn load_cases(networks: &Path, ids: &[u32], overrides: &[(String, f64)]) -> Result<Vec<(u32, Case)>, StudyError> {
+    let mut out = vec![];
+    for &id in ids {
+        let cases = scenario::load_with(&scenario_path(networks, id)?, overrides)?;
+        out.extend(cases.into_iter().map(|c| (id, c)));
+    }
+    Ok(out)
+}
+
+/// The `ecam run` command that replays a case alone (its grid index, model, protection, and
+/// the charge and QP backend when they are not the defaults).
+pub fn replay_command(case: &Case) -> String {
+    let mut s = format!("ecam run {}", case.source.display());
+    if let Some(i) = case.grid_index {
+        s += &format!(" --case {i}");
+    }
+    s += &format!(" --model {} --protection {}", case.file.model, case.file.protection);
+    let q = case.file.protection_q;
+    if case.file.protection == Protection::On && (q - 3.0).abs() > 1e-12 {
+        s += &format!(" --q {q}");
+    }
+    if case.file.mpc.qp != QpBackend::default() {
+        s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
+    }
+    s
+}

@@ -1,0 +1,165 @@
+//! The study's Markdown reports with their figures: the campaign report (our Tables 1 and 2
+//! beside the paper's, bar charts, baselines, the offline bound, one trajectory plot per
+//! scenario, every case with its replay command), the GA+APF report and the charge sweep's.
+//! Each is written whole ([`crate::output::write_dir`]).
+
+mod baselines;
+mod ga;
+mod tables;
+
+pub use ga::{table3, write_ga_report};
+
+use crate::baseline::{campaign_keys, Baseline};
+use crate::campaign::{CampaignJson, CaseRecord};
+use crate::error::StudyError;
+use crate::output::write_dir;
+use crate::plan::load_cases;
+use crate::plot;
+use crate::sweep::SweepJson;
+use ecam_core::output::write_atomic;
+use std::path::{Path, PathBuf};
+
+/// The main file of a campaign report (what marks a directory as an earlier report).
+pub const CAMPAIGN_MAIN: &str = "report.md";
+/// The main file of a GA+APF report.
+pub const GA_MAIN: &str = "ga-report.md";
+/// The main file of a charge-sweep report.
+pub const SWEEP_MAIN: &str = "sweep.md";
+
+/// Write `text` as `name` in the report directory being filled.
+pub(crate) fn write_text(dir: &Path, name: &str, text: &str) -> Result<(), StudyError> {
+    let p = dir.join(name);
+    write_atomic(&p, text).map_err(StudyError::io(p, "cannot write"))
+}
+
+/// Write the campaign report into `dir` (replacing an earlier report there); `command` is
+/// quoted as what produced it; `networks` holds the scenario files (for the trajectory plots);
+/// every baseline must cover exactly the campaign's cases. Returns the path of `report.md`.
+pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path, baselines: &[Baseline]) -> Result<PathBuf, StudyError> {
+    let keys = campaign_keys(c);
+    for b in baselines {
+        b.check(&keys)?;
+    }
+    write_dir(dir, |tmp| {
+        let mut md = header(c, command);
+        md += &tables::per_model(tmp, c)?;
+        md += &baselines::section(baselines, c);
+        md += &tables::bound(c);
+        md += &trajectories(tmp, c, networks)?;
+        md += &every_case(&c.cases);
+        write_text(tmp, CAMPAIGN_MAIN, &md)
+    })?;
+    Ok(dir.join(CAMPAIGN_MAIN))
+}
+
+fn header(c: &CampaignJson, command: &str) -> String {
+    let mut md = String::from("# ecam campaign report\n\n");
+    md += &format!(
+        "Produced by `{command}` in {:.1} s wall time with {} parallel jobs ({} closed-loop runs).\n\n",
+        c.wall_time_s,
+        c.jobs,
+        c.cases.len()
+    );
+    if c.controller != "mpc" {
+        md += &format!(
+            "Controller: `{}` (a baseline; \"ours\" below means this controller; the HJ controller ignores the protection mode, see docs/hj.md).\n\n",
+            c.controller
+        );
+    }
+    md += &match &c.solve_time {
+        Some(t) => format!("Per-step solve time over all {} steps: {}.\n\n", t.steps, t.summary()),
+        None => "No run made a control step (every run ended at t = 0), so there are no solve times.\n\n".into(),
+    };
+    md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
+    md
+}
+
+/// One trajectory plot per scenario: case 0 of the first run (model and protection), from the
+/// trajectories the records kept (a campaign read back from JSON has none).
+fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String, StudyError> {
+    let mut md = String::from("## Trajectories (case 0 of each scenario)\n\n");
+    let Some(first) = c.runs.first() else {
+        return Ok(md);
+    };
+    let kept: Vec<&CaseRecord> = c
+        .cases
+        .iter()
+        .filter(|r| r.case == 0 && r.run.is_some() && r.model == first.model && r.protection == first.protection)
+        .collect();
+    if kept.is_empty() {
+        md += "No trajectories: this campaign's runs were read back from JSON, which keeps outcomes only; each case's replay command below plots it (`--plot`).\n\n";
+        return Ok(md);
+    }
+    let base = load_cases(networks, &c.scenario_ids(), &[])?;
+    for r in kept {
+        let (Some(run), Some((_, case))) = (
+            &r.run,
+            base.iter().find(|(id, cs)| *id == r.scenario && cs.grid_index.unwrap_or(0) == 0),
+        ) else {
+            continue;
+        };
+        let case = case
+            .clone()
+            .with_model(r.model.parse().unwrap_or_default())
+            .with_protection(r.protection.parse().unwrap_or_default());
+        let name = format!("scenario-{}.png", r.scenario);
+        plot::plot_run(&dir.join(&name), &case, run)?;
+        md += &format!(
+            "### Scenario {}\n\n`{}` — {}\n\n![scenario {}]({name})\n\n",
+            r.scenario,
+            r.replay,
+            outcome_text(r, false),
+            r.scenario
+        );
+    }
+    Ok(md)
+}
+
+/// "success", or "collision with obstacle 0 [at 0.39 s][, driver zone hit]".
+fn outcome_text(r: &CaseRecord, with_time: bool) -> String {
+    if r.success {
+        return "success".into();
+    }
+    let with = r.collided_with.clone().unwrap_or_default();
+    match (with_time, r.driver_collision) {
+        (true, d) => format!("collision with {with} at {:.2} s{}", r.t_end, if d { ", **driver**" } else { "" }),
+        (false, d) => format!("collision with {with}{}", if d { ", driver zone hit" } else { "" }),
+    }
+}
+
+fn every_case(cases: &[CaseRecord]) -> String {
+    let mut md = String::from("## Every case\n\nEach case replays alone with the command shown.\n\n| scenario | case | model | protection | outcome | replay |\n|---|---|---|---|---|---|\n");
+    for r in cases {
+        md += &format!(
+            "| {} | {} | {} | {} | {} | `{}` |\n",
+            r.scenario,
+            r.case,
+            r.model,
+            r.protection,
+            outcome_text(r, true),
+            r.replay
+        );
+    }
+    md
+}
+
+/// Write the charge sweep's table (sweep.md) and plot (sweep.png) into `dir`; returns the path
+/// of sweep.md.
+pub fn write_sweep_report(dir: &Path, s: &SweepJson, command: &str) -> Result<PathBuf, StudyError> {
+    write_dir(dir, |tmp| {
+        let mut md = format!(
+            "# Charge sweep ({} model, protection on)\n\nProduced by `{command}`.\n\n| Q [C] | success rate | driver-position collision rate |\n|---|---|---|\n",
+            s.model
+        );
+        for r in &s.sweep {
+            md += &format!("| {} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);
+        }
+        md += "\nThe paper (Fig. SRDC) finds 3 C the better trade-off: a much lower driver-position collision rate than 1 C and a higher success rate than 5 C and 7 C.\n\n![sweep](sweep.png)\n";
+        let charges: Vec<f64> = s.sweep.iter().map(|r| r.q).collect();
+        let success: Vec<f64> = s.sweep.iter().map(|r| r.success_rate).collect();
+        let driver: Vec<f64> = s.sweep.iter().map(|r| r.driver_collision_rate).collect();
+        plot::sweep_chart(&tmp.join("sweep.png"), &charges, &success, &driver)?;
+        write_text(tmp, SWEEP_MAIN, &md)
+    })?;
+    Ok(dir.join(SWEEP_MAIN))
+}

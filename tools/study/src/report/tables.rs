@@ -1,0 +1,189 @@
+//! The campaign report's tables: per model, our success and driver-position collision rates
+//! beside the paper's (Tables 1 and 2) with bar charts; the offline bound.
+
+use crate::bound::solved;
+use crate::campaign::{CampaignJson, RunSummary, ScenarioSummary};
+use crate::error::StudyError;
+use crate::paper;
+use crate::plot;
+use std::path::Path;
+
+fn pct(v: f64) -> String {
+    format!("{v:.2} %")
+}
+
+/// The paper's per-scenario value (unicycle only: the paper gives the bicycle's averages).
+fn paper_at(model: &str, table: &[f64; 8], id: u32) -> String {
+    match (model, table.get(id.wrapping_sub(1) as usize)) {
+        ("unicycle", Some(v)) => pct(*v),
+        _ => "—".into(),
+    }
+}
+
+/// "40.62 % (78/192)" of a scenario's rate, or "—" without the run.
+fn cell(r: Option<&RunSummary>, k: usize, rate: fn(&ScenarioSummary) -> (f64, usize)) -> String {
+    r.and_then(|r| r.scenarios.get(k))
+        .map(|s| {
+            let (v, n) = rate(s);
+            format!("{} ({n}/{})", pct(v), s.cases)
+        })
+        .unwrap_or_else(|| "—".into())
+}
+
+fn total(r: Option<&RunSummary>, rate: fn(&RunSummary) -> f64) -> String {
+    r.map(|r| pct(rate(r))).unwrap_or_else(|| "—".into())
+}
+
+/// Tables 1 and 2 per model, the protection effect, and the bar charts (written into `dir`).
+pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyError> {
+    let mut md = String::new();
+    for model in ["unicycle", "bicycle"] {
+        let (on, off) = (c.run(model, "on"), c.run(model, "off"));
+        let Some(any) = on.or(off) else { continue };
+        let Some(avg) = paper::averages(model) else { continue };
+        let ids: Vec<u32> = any.scenarios.iter().map(|s| s.id).collect();
+        let success: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.success_rate, s.successes);
+        let driver: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.driver_collision_rate, s.driver_collisions);
+        md += &format!("## {model} model\n\n### Success rate (Table 1)\n\n");
+        md += "| scenario | ours, protection on | ours, protection off | paper, on | paper, off | paper, HJ |\n|---|---|---|---|---|---|\n";
+        for (k, id) in ids.iter().enumerate() {
+            md += &format!(
+                "| {id} | {} | {} | {} | {} | {} |\n",
+                cell(on, k, success),
+                cell(off, k, success),
+                paper_at(model, &paper::SUCCESS_ON, *id),
+                paper_at(model, &paper::SUCCESS_OFF, *id),
+                paper_at(model, &paper::SUCCESS_HJ, *id),
+            );
+        }
+        md += &format!(
+            "| **all** | **{}** | **{}** | {} | {} | {} |\n\n",
+            total(on, |r| r.success_rate),
+            total(off, |r| r.success_rate),
+            pct(avg.success_on),
+            pct(avg.success_off),
+            if model == "unicycle" {
+                pct(paper::HJ_SUCCESS)
+            } else {
+                "—".into()
+            }
+        );
+        md += "### Collision rate at the driver's position (Table 2)\n\n| scenario | ours, protection on | ours, protection off | paper, on | paper, off |\n|---|---|---|---|---|\n";
+        for (k, id) in ids.iter().enumerate() {
+            md += &format!(
+                "| {id} | {} | {} | {} | {} |\n",
+                cell(on, k, driver),
+                cell(off, k, driver),
+                paper_at(model, &paper::DRIVER_ON, *id),
+                paper_at(model, &paper::DRIVER_OFF, *id),
+            );
+        }
+        md += &format!(
+            "| **all** | **{}** | **{}** | {} | {} |\n\n",
+            total(on, |r| r.driver_collision_rate),
+            total(off, |r| r.driver_collision_rate),
+            pct(avg.driver_on),
+            pct(avg.driver_off)
+        );
+        if let (Some(on), Some(off)) = (on, off) {
+            md += &protection_effect(on, off);
+            md += &charts(dir, model, &ids, on, off)?;
+        }
+    }
+    Ok(md)
+}
+
+fn protection_effect(on: &RunSummary, off: &RunSummary) -> String {
+    let reduction = 100.0 * (1.0 - on.driver_collision_rate / off.driver_collision_rate);
+    format!(
+        "Protection changes the success rate by {:+.2} points and the driver-position collision rate by {:+.2} points ({}); the paper: {} (unicycle).\n\n",
+        on.success_rate - off.success_rate,
+        on.driver_collision_rate - off.driver_collision_rate,
+        if off.driver_collision_rate > 0.0 {
+            format!("a {reduction:.0} % reduction")
+        } else {
+            "no driver-position collisions without protection".into()
+        },
+        paper::PROTECTION_EFFECT
+    )
+}
+
+fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummary) -> Result<String, StudyError> {
+    let ours = |f: fn(&ScenarioSummary) -> f64| {
+        vec![
+            ("ours, on", on.scenarios.iter().map(f).collect()),
+            ("ours, off", off.scenarios.iter().map(f).collect()),
+        ]
+    };
+    let uni = model == "unicycle";
+    let paper_success = if uni {
+        vec![
+            ("paper, on", paper::SUCCESS_ON.to_vec()),
+            ("paper, off", paper::SUCCESS_OFF.to_vec()),
+            ("paper, HJ", paper::SUCCESS_HJ.to_vec()),
+        ]
+    } else {
+        vec![]
+    };
+    let paper_driver = if uni {
+        vec![("paper, on", paper::DRIVER_ON.to_vec()), ("paper, off", paper::DRIVER_OFF.to_vec())]
+    } else {
+        vec![]
+    };
+    plot::bar_chart(
+        &dir.join(format!("success-{model}.png")),
+        &format!("Success rate, {model} model"),
+        ids,
+        &ours(|s| s.success_rate),
+        paper_success,
+        "success rate [%]",
+    )?;
+    plot::bar_chart(
+        &dir.join(format!("driver-{model}.png")),
+        &format!("Driver-position collision rate, {model} model"),
+        ids,
+        &ours(|s| s.driver_collision_rate),
+        paper_driver,
+        "collision rate at the driver's position [%]",
+    )?;
+    Ok(format!(
+        "![success rate](success-{model}.png)\n\n![driver-position collisions](driver-{model}.png)\n\n"
+    ))
+}
+
+/// The offline bound's table: per model and scenario, how many cases are avoidable at all and
+/// how many of them the MPC solved.
+pub(super) fn bound(c: &CampaignJson) -> String {
+    if c.bound.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("## Offline upper bound: how many cases are avoidable at all\n\n");
+    md += "For every case, `ecam bound` searches without a time limit for any collision-free open-loop input sequence (all three-phase combinations of bound and middle inputs, then fixed-seed random sequences), simulated with the closed loop's plant, obstacles, collision checks and termination rule. A found sequence proves the case avoidable; a miss is evidence, not proof.\n\n";
+    md += "| model | scenario | avoidable | MPC success, on | MPC success on avoidable cases, on | MPC success, off |\n|---|---|---|---|---|---|\n";
+    for b in &c.bound {
+        let mut tot = (0, 0, 0, 0);
+        for id in c.scenario_ids() {
+            let av = b.avoidable_in(Some(id));
+            let on = solved(c, b, "on", Some(id));
+            let off = solved(c, b, "off", Some(id)).successes;
+            let runs = |p: &str| {
+                c.cases
+                    .iter()
+                    .filter(|x| x.scenario == id && x.model == b.model && x.protection == p)
+                    .count()
+            };
+            let n = runs("on").max(runs("off"));
+            tot = (tot.0 + av, tot.1 + on.successes, tot.2 + on.avoidable, tot.3 + off);
+            md += &format!(
+                "| {} | {id} | {av}/{n} | {} | {}/{av} | {off} |\n",
+                b.model, on.successes, on.avoidable
+            );
+        }
+        md += &format!(
+            "| {} | **all** | **{}/{}** | {} | {}/{} | {} |\n",
+            b.model, tot.0, b.cases, tot.1, tot.2, tot.0, tot.3
+        );
+    }
+    md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability.\n\n";
+    md
+}

@@ -1,0 +1,66 @@
+//! The one percentile function of the study, and the solve-time statistics built on it.
+
+use serde::{Deserialize, Serialize};
+
+/// The `p`-quantile (0 ≤ p ≤ 1) of ascending `sorted` values: the element of rank
+/// round((n − 1)·p); None when there are none.
+pub fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    let i = (last as f64 * p.clamp(0.0, 1.0)).round() as usize;
+    sorted.get(i.min(last)).copied()
+}
+
+/// `values` sorted ascending (NaN last).
+pub fn sorted(mut values: Vec<f64>) -> Vec<f64> {
+    values.sort_by(|a, b| a.total_cmp(b));
+    values
+}
+
+/// Per-step solve times: how many steps, median, p99 and maximum (ms).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveTimes {
+    pub steps: usize,
+    pub median_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+}
+
+impl SolveTimes {
+    /// The statistics of solve times in seconds; None without any step (a run that ends at
+    /// t = 0 has no control step, and no statistic is a number then).
+    pub fn of(times_s: impl IntoIterator<Item = f64>) -> Option<SolveTimes> {
+        let t = sorted(times_s.into_iter().collect());
+        let ms = |p: f64| percentile(&t, p).map(|s| s * 1e3);
+        Some(SolveTimes {
+            steps: t.len(),
+            median_ms: ms(0.5)?,
+            p99_ms: ms(0.99)?,
+            max_ms: ms(1.0)?,
+        })
+    }
+
+    /// "median 0.416 ms, p99 1.368 ms, max 1.368 ms".
+    pub fn summary(&self) -> String {
+        format!(
+            "median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+            self.median_ms, self.p99_ms, self.max_ms
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles_and_no_statistic_without_steps() {
+        let t = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(percentile(&t, 0.5), Some(3.0)); // rank round(1.5) = 2
+        assert_eq!(percentile(&t, 0.0), Some(1.0));
+        assert_eq!(percentile(&t, 1.0), Some(4.0));
+        assert_eq!(percentile(&[], 0.5), None);
+        let s = SolveTimes::of([0.003, 0.001, 0.002]).expect("steps");
+        assert_eq!((s.steps, s.median_ms, s.max_ms), (3, 2.0, 3.0));
+        assert_eq!(SolveTimes::of([]), None);
+    }
+}

@@ -1,0 +1,67 @@
+//! The charge sweep (paper Fig. SRDC): every case with protection on at each driver charge Q;
+//! success and driver-position collision rate per charge.
+
+use crate::campaign::{self, ScenarioSummary};
+use crate::error::StudyError;
+use crate::plan::{check_charge, Plan};
+use ecam_core::scenario::Protection;
+use serde::Serialize;
+
+/// The campaign's totals at one charge.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepRow {
+    pub q: f64,
+    pub cases: usize,
+    pub successes: usize,
+    pub driver_collisions: usize,
+    pub success_rate: f64,
+    pub driver_collision_rate: f64,
+    pub scenarios: Vec<ScenarioSummary>,
+}
+
+/// The sweep JSON (`ecam sweep --json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepJson {
+    pub model: String,
+    pub sweep: Vec<SweepRow>,
+}
+
+/// Check the charges: at least one, each finite and >= 0.
+pub fn check_charges(charges: &[f64]) -> Result<(), StudyError> {
+    if charges.is_empty() {
+        return Err(StudyError::invalid("--charges (empty)", "needs at least one charge"));
+    }
+    for &q in charges {
+        check_charge(q).map_err(|_| StudyError::invalid(format!("--charges {q}"), "need finite charges >= 0"))?;
+    }
+    Ok(())
+}
+
+/// The plan of the sweep at charge `q`: `plan`'s first model and scenarios, protection on.
+pub fn plan_at(plan: &Plan, q: f64) -> Plan {
+    Plan {
+        models: plan.models.iter().take(1).copied().collect(),
+        protections: vec![Protection::On],
+        q_on: Some(q),
+        ..plan.clone()
+    }
+}
+
+/// The campaign at charge `q`.
+pub fn row(plan: &Plan, q: f64) -> Result<SweepRow, StudyError> {
+    let out = campaign::campaign(&plan_at(plan, q))?;
+    let r = out
+        .runs
+        .into_iter()
+        .next()
+        .ok_or_else(|| StudyError::invalid("--model", "the sweep needs a model"))?;
+    Ok(SweepRow {
+        q,
+        cases: r.cases,
+        successes: r.successes,
+        driver_collisions: r.driver_collisions,
+        success_rate: r.success_rate,
+        driver_collision_rate: r.driver_collision_rate,
+        scenarios: r.scenarios,
+    })
+}
