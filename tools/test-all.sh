@@ -15,5 +15,7 @@ echo "== cargo doc tests"
 cargo test --workspace --doc
 echo "== lint: cargo fmt --check, cargo clippy -D warnings"
 cargo xtask lint
+echo "== import circles between modules (tools/check-imports.py)"
+python3 tools/check-imports.py tools tools/study tools/hj tools/ga
 echo "== python tests"
 .venv/bin/python -m pytest tests/python -q

@@ -1,7 +1,7 @@
 //! `ecam hj …`: build and cache the HJ value functions, the Air3D benchmark, solver timings,
 //! and the HJ controller for `ecam campaign --controller hj` (docs/hj.md).
 
-use crate::say;
+use crate::terminal::say;
 use anyhow::{bail, Context, Result};
 use clap::Subcommand;
 use ecam_hj::cache;

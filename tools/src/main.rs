@@ -7,6 +7,7 @@ mod peers;
 mod run;
 mod study;
 mod sumo;
+mod terminal;
 
 use clap::{Parser, Subcommand};
 use ecam_core::model::ModelKind;
@@ -15,15 +16,6 @@ use ecam_core::scenario::Protection;
 use ecam_study::ControllerKind;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// Print a line; a closed stdout (e.g. `| head`) is not an error worth a panic.
-macro_rules! say {
-    ($($t:tt)*) => {{
-        use std::io::Write;
-        let _ = writeln!(std::io::stdout().lock(), $($t)*);
-    }};
-}
-pub(crate) use say;
 
 #[derive(Parser, Debug)]
 #[command(name = "ecam", version, about = "Emergency collision avoidance and mitigation with MPC and a line-charge artificial potential (Shang & Eskandarian 2023)", long_about = None)]

@@ -1,7 +1,7 @@
 //! `ecam run` (one case closed-loop: the outcome, its JSON and a plot) and `ecam field` (the
 //! potential field of a scene).
 
-use crate::say;
+use crate::terminal::say;
 use anyhow::{bail, Context, Result};
 use ecam_core::model::{ModelKind, VehicleModel};
 use ecam_core::mpc::QpBackend;

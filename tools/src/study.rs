@@ -2,14 +2,14 @@
 //! `ecam-study` library; here the flags become a plan, the outputs are checked before anything
 //! runs, and the results are printed.
 
-use crate::say;
+use crate::terminal::say;
 use anyhow::Result;
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::BoundConfig;
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
-use ecam_study::bound::{self, check_same_cases, solved, BoundJson, BoundSummary};
-use ecam_study::campaign::CampaignJson;
+use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
+use ecam_study::campaign::{BoundSummary, CampaignJson};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::output::{check_dir, check_file, write_json};
 use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, SWEEP_MAIN};

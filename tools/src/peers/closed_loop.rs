@@ -1,7 +1,7 @@
 //! Closed loop: the IPOPT MPC as a policy, beside ecam's MPC on the same cases.
 
 use super::peer::Peer;
-use super::{pick_cases, PeersArgs};
+use super::setup::{pick_cases, PeersArgs};
 use anyhow::Result;
 use ecam_core::model::{AnyModel, ModelKind, VehicleModel, NU};
 use ecam_core::mpc::{Controller, MpcError, SolveStatus, StepOutput};

@@ -1,7 +1,7 @@
 //! Per-state comparison: states along ecam's closed-loop trajectories, solved by both.
 
 use super::peer::Peer;
-use super::{pick_cases, PeersArgs, PEER_SCENARIOS};
+use super::setup::{pick_cases, PeersArgs, PEER_SCENARIOS};
 use anyhow::Result;
 use ecam_core::model::{AnyModel, ModelKind};
 use ecam_core::mpc::{Controller, MpcError, SolveStatus, StepOutput};

@@ -1,8 +1,8 @@
 //! Scaling: solve time against the horizon N and the number of obstacles.
 
 use super::peer::Peer;
-use super::PeersArgs;
-use crate::say;
+use super::setup::PeersArgs;
+use crate::terminal::say;
 use anyhow::Result;
 use ecam_core::model::{AnyModel, ModelKind, VehicleModel, NU};
 use ecam_core::mpc::{Controller, QpBackend};

@@ -2,26 +2,16 @@
 //! collision-free open-loop input sequence (`ecam_core::sim::bound`); how many cases are
 //! avoidable at all, and how many of those a campaign solved.
 
-use crate::campaign::CampaignJson;
+use crate::campaign::{BoundSummary, CampaignJson};
 use crate::error::StudyError;
 use crate::plan::Plan;
 use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::sim::bound::{search as search_case, BoundConfig, BoundResult};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::Instant;
-
-/// How many cases are avoidable at all (offline search), for one model.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct BoundSummary {
-    pub model: String,
-    /// (scenario, case) pairs the search found avoidable
-    pub avoidable: Vec<(u32, usize)>,
-    pub cases: usize,
-    pub search_time_s: f64,
-}
 
 /// The search's result on one case.
 #[derive(Clone, Debug, Serialize)]

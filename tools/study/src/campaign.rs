@@ -5,7 +5,6 @@
 //! streamed one JSON Lines record per case from elsewhere) and aggregated into the same JSON:
 //! [`run_case`] makes one record, [`aggregate`] turns any order of records into the campaign.
 
-use crate::bound::BoundSummary;
 use crate::error::StudyError;
 use crate::plan::{Job, Plan};
 use crate::policies::Policies;
@@ -81,6 +80,17 @@ pub struct CampaignJson {
     /// The offline upper bound per model (when computed).
     #[serde(default)]
     pub bound: Vec<BoundSummary>,
+}
+
+/// How many cases are avoidable at all (the offline search of [`crate::bound`]), for one
+/// model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BoundSummary {
+    pub model: String,
+    /// (scenario, case) pairs the search found avoidable
+    pub avoidable: Vec<(u32, usize)>,
+    pub cases: usize,
+    pub search_time_s: f64,
 }
 
 fn percent(k: usize, n: usize) -> f64 {

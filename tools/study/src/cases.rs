@@ -4,10 +4,9 @@
 //! COMPHJ*, CONINPUT*, MVCC), written whole into a report directory.
 
 use crate::error::StudyError;
-use crate::output::write_dir;
+use crate::output::{write_dir, write_text};
 use crate::plot;
 use crate::policies::Policies;
-use crate::report::write_text;
 use ecam_core::scenario::{self, Case, Protection};
 use ecam_core::sim::RunResult;
 use ecam_hj::set::ValueSet;

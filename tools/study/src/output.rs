@@ -37,8 +37,14 @@ fn check_writable(flag: &str, path: &Path) -> Result<(), StudyError> {
         ));
     }
     fs::create_dir_all(dir).map_err(|e| StudyError::path(flag, path, format!("cannot create directory {}: {e}", dir.display())))?;
+    // the probe is the temporary sibling the atomic writer will use
     let probe = temp_sibling(path);
-    fs::File::create(&probe).map_err(|e| StudyError::path(flag, path, format!("cannot write in {}: {e}", dir.display())))?;
+    let _ = fs::remove_file(&probe);
+    fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(|e| StudyError::path(flag, path, format!("cannot write in {}: {e}", dir.display())))?;
     let _ = fs::remove_file(&probe);
     Ok(())
 }
@@ -117,6 +123,12 @@ pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError
         let _ = fs::remove_dir_all(&tmp);
     }
     result
+}
+
+/// Write `text` as `name` in the directory `dir` (a report being filled), atomically.
+pub fn write_text(dir: &Path, name: &str, text: &str) -> Result<(), StudyError> {
+    let p = dir.join(name);
+    ecam_core::output::write_atomic(&p, text).map_err(StudyError::io(p, "cannot write"))
 }
 
 /// Write `value` as pretty JSON to `path`, atomically.

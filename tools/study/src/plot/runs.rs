@@ -1,7 +1,7 @@
 //! Trajectory plots: one run (footprints and inputs over time), several runs' inputs, and a
 //! cooperative run.
 
-use super::{poly_points, render, road_chart, view, DrawResult, PlotResult};
+use super::canvas::{poly_points, render, road_chart, view, DrawResult, PlotResult};
 use ecam_core::geometry::{Obb, Pose, V2};
 use ecam_core::model::VehicleModel;
 use ecam_core::scenario::Case;

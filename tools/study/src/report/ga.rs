@@ -1,12 +1,14 @@
 //! The GA+APF report: Table 3 beside APF+MPC with protection on and the paper, the budget
 //! used, and every case's chosen parameters.
 
-use super::write_text;
 use crate::error::StudyError;
 use crate::ga::GaCampaign;
-use crate::output::write_dir;
+use crate::output::{write_dir, write_text};
 use crate::paper;
 use std::path::{Path, PathBuf};
+
+/// The main file of a GA+APF report.
+pub const GA_MAIN: &str = "ga-report.md";
 
 /// Table 3 as Markdown, per model.
 pub fn table3(g: &GaCampaign) -> String {
@@ -78,6 +80,6 @@ pub fn write_ga_report(dir: &Path, g: &GaCampaign, command: &str) -> Result<Path
             c.evaluations
         );
     }
-    write_dir(dir, |tmp| write_text(tmp, super::GA_MAIN, &md))?;
-    Ok(dir.join(super::GA_MAIN))
+    write_dir(dir, |tmp| write_text(tmp, GA_MAIN, &md))?;
+    Ok(dir.join(GA_MAIN))
 }

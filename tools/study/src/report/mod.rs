@@ -7,30 +7,21 @@ mod baselines;
 mod ga;
 mod tables;
 
-pub use ga::{table3, write_ga_report};
+pub use ga::{table3, write_ga_report, GA_MAIN};
 
 use crate::baseline::{campaign_keys, Baseline};
 use crate::campaign::{CampaignJson, CaseRecord};
 use crate::error::StudyError;
-use crate::output::write_dir;
+use crate::output::{write_dir, write_text};
 use crate::plan::load_cases;
 use crate::plot;
 use crate::sweep::SweepJson;
-use ecam_core::output::write_atomic;
 use std::path::{Path, PathBuf};
 
 /// The main file of a campaign report (what marks a directory as an earlier report).
 pub const CAMPAIGN_MAIN: &str = "report.md";
-/// The main file of a GA+APF report.
-pub const GA_MAIN: &str = "ga-report.md";
 /// The main file of a charge-sweep report.
 pub const SWEEP_MAIN: &str = "sweep.md";
-
-/// Write `text` as `name` in the report directory being filled.
-pub(crate) fn write_text(dir: &Path, name: &str, text: &str) -> Result<(), StudyError> {
-    let p = dir.join(name);
-    write_atomic(&p, text).map_err(StudyError::io(p, "cannot write"))
-}
 
 /// Write the campaign report into `dir` (replacing an earlier report there); `command` is
 /// quoted as what produced it; `networks` holds the scenario files (for the trajectory plots);

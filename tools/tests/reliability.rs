@@ -1,0 +1,350 @@
+//! Regression tests of the CLI's reliability findings (issue 15): outputs that are checked
+//! before anything runs, never overwrite an input, are written atomically and whole; capped
+//! resources; flags in the form the help gives; no NaN or null for a run without a step.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn ecam() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ecam"));
+    c.current_dir(repo());
+    c
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ecam-reliability-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+/// Run `cmd` and fail the test if it takes longer than `limit` (a hang or an unbounded run).
+fn within(mut cmd: Command, limit: Duration) -> Output {
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("runs");
+    let t0 = Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("still running after {limit:?}: {cmd:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Refused with exit code 2 and a message holding every one of `words`.
+fn refused(o: &Output, words: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stdout: {} stderr: {e}", stdout(o));
+    for w in words {
+        assert!(e.contains(w), "{w:?} not in: {e}");
+    }
+    assert!(
+        !e.contains("Os {") && !e.contains("Error {") && !e.contains("BackendError"),
+        "a debug value: {e}"
+    );
+}
+
+/// A copy of Case I (scenario and road file) in `dir`, with the ego's state replaced.
+fn case_i_copy(dir: &Path, ego: Option<&str>) -> PathBuf {
+    let src = repo().join("networks/highway-3lane");
+    let mut text = std::fs::read_to_string(src.join("case-i.toml")).expect("case I");
+    if let Some(e) = ego {
+        text = text.replace("state = [7.0, 5.4, 0.0, 25.0]", e);
+    }
+    std::fs::copy(src.join("road.toml"), dir.join("road.toml")).expect("road");
+    let p = dir.join("case-i.toml");
+    std::fs::write(&p, text).expect("write");
+    p
+}
+
+const QUICK: Duration = Duration::from_secs(20);
+
+#[test]
+fn run_never_overwrites_its_scenario_file() {
+    let d = scratch("run-input");
+    let scenario = case_i_copy(&d, None);
+    let before = std::fs::read(&scenario).expect("read");
+    let mut c = ecam();
+    c.arg("run").arg(&scenario).arg("--json").arg(&scenario);
+    refused(&within(c, QUICK), &["--json", "is an input"]);
+    assert_eq!(std::fs::read(&scenario).expect("read"), before);
+}
+
+/// `campaign --json` into a scenario file, or into a directory that cannot hold it, is refused
+/// before any case runs (nothing printed, nothing computed, the file intact).
+#[test]
+fn campaign_outputs_are_checked_before_any_case_runs() {
+    // a copy of scenario 8's files: a build with the bug must not destroy the repository's
+    let d = scratch("campaign-input");
+    let folder = d.join("networks/two-lane-two-way");
+    std::fs::create_dir_all(&folder).expect("dir");
+    for f in ["scenario-8.toml", "road.toml"] {
+        std::fs::copy(repo().join("networks/two-lane-two-way").join(f), folder.join(f)).expect("copy");
+    }
+    let scenario = folder.join("scenario-8.toml");
+    let before = std::fs::read(&scenario).expect("read");
+    let base = [
+        "campaign",
+        "--scenarios",
+        "8",
+        "--model",
+        "unicycle",
+        "--protection",
+        "on",
+        "--no-bound",
+        "--quiet",
+    ];
+    let mut c = ecam();
+    c.args(base).arg("--networks").arg(d.join("networks")).arg("--json").arg(&scenario);
+    let o = within(c, QUICK);
+    refused(&o, &["--json", "scenario-8.toml", "is an input"]);
+    assert!(stdout(&o).is_empty(), "{}", stdout(&o));
+    assert_eq!(std::fs::read(&scenario).expect("read"), before);
+    // a --json whose directory is a file: refused up front, not after every case has run
+    let file = d.join("not-a-dir");
+    std::fs::write(&file, "x").expect("write");
+    let mut c = ecam();
+    c.args(base).arg("--json").arg(file.join("out.json"));
+    let o = within(c, QUICK);
+    refused(&o, &["--json", "not-a-dir", "is a file, not a directory"]);
+    assert!(!stdout(&o).contains("runs in"), "{}", stdout(&o));
+}
+
+/// The report directory is written whole: a stale figure of an earlier report does not survive
+/// beside the new report, every figure the new report names is there and non-empty, and no
+/// temporary directory is left. A file, or a directory that is not a report, is refused.
+#[test]
+fn the_report_directory_is_replaced_whole() {
+    let d = scratch("report");
+    let dir = d.join("campaign");
+    std::fs::create_dir_all(&dir).expect("dir");
+    std::fs::write(dir.join("report.md"), "old report").expect("write");
+    std::fs::write(dir.join("scenario-3.png"), "").expect("write");
+    let mut c = ecam();
+    c.args([
+        "campaign",
+        "--scenarios",
+        "8",
+        "--model",
+        "unicycle",
+        "--no-bound",
+        "--quiet",
+        "--report",
+    ])
+    .arg(&dir);
+    let o = within(c, Duration::from_secs(300));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("report");
+    assert!(md.starts_with("# ecam campaign report"), "{md}");
+    assert!(
+        !dir.join("scenario-3.png").exists(),
+        "a stale figure survived beside the new report"
+    );
+    let mut figures = 0;
+    for name in md.split("](").skip(1).filter_map(|s| s.split(')').next()) {
+        let len = std::fs::metadata(dir.join(name)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 1000, "{name}: {len} bytes");
+        figures += 1;
+    }
+    assert!(figures >= 3, "{md}");
+    let left: Vec<String> = std::fs::read_dir(&d)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["campaign"]);
+    // a file, and a directory of other things, are refused before any case runs
+    let file = d.join("report.txt");
+    std::fs::write(&file, "x").expect("write");
+    let mut c = ecam();
+    c.args(["campaign", "--scenarios", "8", "--quiet", "--report"]).arg(&file);
+    refused(&within(c, QUICK), &["--report", "report.txt", "is a file"]);
+    let mine = d.join("mine");
+    std::fs::create_dir_all(&mine).expect("dir");
+    std::fs::write(mine.join("notes.txt"), "keep").expect("write");
+    let mut c = ecam();
+    c.args(["campaign", "--scenarios", "8", "--quiet", "--report"]).arg(&mine);
+    refused(&within(c, QUICK), &["--report", "not an earlier report"]);
+    assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).expect("kept"), "keep");
+}
+
+#[test]
+fn jobs_are_capped_and_scenarios_are_not_repeated() {
+    let mut c = ecam();
+    c.args(["campaign", "--jobs", "5000", "--quiet"]);
+    refused(&within(c, QUICK), &["--jobs 5000", "must be between 1 and"]);
+    for cmd in ["campaign", "sweep", "bound"] {
+        let mut c = ecam();
+        c.args([cmd, "--scenarios", "1,1", "--quiet"]);
+        refused(&within(c, QUICK), &["--scenarios 1,1", "1 is listed twice"]);
+    }
+}
+
+#[test]
+fn field_caps_its_time_and_takes_the_helps_extent() {
+    let d = scratch("field");
+    let png = d.join("field.png");
+    let mut c = ecam();
+    c.args(["field", "networks/highway-2lane/case-ii.toml", "--t", "1e300", "--plot"])
+        .arg(&png);
+    refused(&within(c, QUICK), &["--t 1e300", "3600"]);
+    for extent in [&["--extent", "0,40,0,11"][..], &["--extent=-10,40,-5,11"][..]] {
+        let mut c = ecam();
+        c.args(["field", "networks/highway-2lane/case-ii.toml", "--cells", "40", "--plot"])
+            .arg(&png)
+            .args(extent);
+        let o = within(c, QUICK);
+        assert!(o.status.success(), "{extent:?}: {}", stderr(&o));
+        assert_eq!(&std::fs::read(&png).expect("png")[..4], b"\x89PNG");
+    }
+    let mut c = ecam();
+    c.args(["field", "networks/highway-2lane/case-ii.toml", "--extent", "40,0,0,11", "--plot"])
+        .arg(&png);
+    refused(&within(c, QUICK), &["40,0,0,11", "x1 > x0"]);
+}
+
+/// A plot that cannot be written gives a clear message naming the path (no Rust debug value).
+#[test]
+fn an_unwritable_plot_gives_a_clear_message() {
+    let d = scratch("unwritable");
+    let file = d.join("plain-file");
+    std::fs::write(&file, "x").expect("write");
+    let mut c = ecam();
+    c.args(["field", "networks/highway-2lane/case-ii.toml", "--plot"])
+        .arg(file.join("f.png"));
+    refused(&within(c, QUICK), &["--plot", "plain-file", "is a file, not a directory"]);
+    // a read-only directory (root may write anyway: then the plot is simply written)
+    use std::os::unix::fs::PermissionsExt;
+    let ro = d.join("read-only");
+    std::fs::create_dir_all(&ro).expect("dir");
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).expect("chmod");
+    let probe_ok = std::fs::write(ro.join("probe"), "x").is_ok();
+    let mut c = ecam();
+    c.args(["field", "networks/highway-2lane/case-ii.toml", "--cells", "40", "--plot"])
+        .arg(ro.join("f.png"));
+    let o = within(c, QUICK);
+    if probe_ok {
+        assert!(o.status.success(), "{}", stderr(&o));
+    } else {
+        refused(&o, &["--plot", "read-only", "cannot write"]);
+    }
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+}
+
+/// A run that collides at t = 0 makes no control step: no "median NaN ms", and its JSON has no
+/// solve-time statistics (no null).
+#[test]
+fn a_collision_at_t0_prints_no_nan_and_writes_no_null() {
+    let d = scratch("t0");
+    let scenario = case_i_copy(&d, Some("state = [9.0, 9.0, 0.0, 25.0]"));
+    let json = d.join("run.json");
+    let mut c = ecam();
+    c.arg("run").arg(&scenario).arg("--json").arg(&json);
+    let o = within(c, QUICK);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("at t = 0.00 s") && out.contains("no control step"), "{out}");
+    assert!(!out.contains("NaN"), "{out}");
+    let text = std::fs::read_to_string(&json).expect("json");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("valid");
+    assert!(v.get("solve_time").is_none(), "{text}");
+    assert_eq!(v["samples"].as_array().map(Vec::len), Some(0));
+}
+
+/// `bound --against` takes only a campaign of the same cases, and says so before the search.
+#[test]
+fn bound_against_takes_a_campaign_of_the_same_cases_only() {
+    let d = scratch("against");
+    let other = d.join("other.json");
+    std::fs::write(&other, r#"{"model": "unicycle", "sweep": []}"#).expect("write");
+    let mut c = ecam();
+    c.args(["bound", "--scenarios", "1", "--quiet", "--against"]).arg(&other);
+    refused(
+        &within(c, QUICK),
+        &["--against", "other.json", "not the JSON of `ecam campaign --json`"],
+    );
+    // a campaign of scenario 8, against the bound of scenario 1
+    let camp = d.join("campaign-8.json");
+    let mut c = ecam();
+    c.args([
+        "campaign",
+        "--scenarios",
+        "8",
+        "--model",
+        "unicycle",
+        "--protection",
+        "on",
+        "--no-bound",
+        "--quiet",
+        "--json",
+    ])
+    .arg(&camp);
+    let o = within(c, Duration::from_secs(300));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut c = ecam();
+    c.args(["bound", "--scenarios", "1", "--quiet", "--against"]).arg(&camp);
+    refused(
+        &within(c, QUICK),
+        &["--against", "are not the bound's", "24 of the bound's cases missing"],
+    );
+    let mut c = ecam();
+    c.args(["bound", "--model", "bicycle", "--scenarios", "8", "--quiet", "--against"])
+        .arg(&camp);
+    refused(&within(c, QUICK), &["--against", "no bicycle runs"]);
+}
+
+/// Every file the tools write goes through the atomic writer: no direct `fs::write`,
+/// `File::create` or file-backed plot backend outside the tests.
+#[test]
+fn every_output_is_written_atomically() {
+    let dirs = ["src", "study/src", "hj/src", "ga/src"];
+    let banned = [
+        "fs::write(",
+        "File::create(",
+        "BitMapBackend::new(",
+        "SVGBackend::new(",
+        "fs::copy(",
+    ];
+    let mut found = vec![];
+    let mut files = vec![];
+    for d in dirs {
+        let mut stack = vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(d)];
+        while let Some(p) = stack.pop() {
+            for e in std::fs::read_dir(&p).expect("dir") {
+                let path = e.expect("entry").path();
+                if path.is_dir() {
+                    stack.push(path);
+                } else if path.extension().is_some_and(|x| x == "rs") && !path.ends_with("tests.rs") {
+                    files.push(path);
+                }
+            }
+        }
+    }
+    for f in &files {
+        let text = std::fs::read_to_string(f).expect("source");
+        // unit tests sit at the end of each file, after `#[cfg(test)]`
+        let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+        for (i, line) in code.lines().enumerate() {
+            if banned.iter().any(|b| line.contains(b)) && !line.trim_start().starts_with("//") {
+                found.push(format!("{}:{}: {}", f.display(), i + 1, line.trim()));
+            }
+        }
+    }
+    assert!(files.len() > 20, "{files:?}");
+    assert!(found.is_empty(), "non-atomic writes:\n{}", found.join("\n"));
+}
