@@ -20,7 +20,7 @@ Where the CasADi expressions differ from the Rust code (and why it does not matt
     the interpolation and every other pair the general (Grover-type) form. The general form's
     rounding error is ~2e-16/|sin ε| ≤ 1e-13 relative at |ε| ≥ 2e-3; the interpolation's error is
     far below that while the pair is not within a few mm of contact (the energy is analytic in
-    the angle well beyond ±2τ). The energy test (tools/src/peers.rs) bounds the difference.
+    the angle well beyond ±2τ). The energy test (tools/src/peers/peer.rs) bounds the difference.
   * Contact singularities (a corner exactly on a charge: +∞ in ecam) are not special-cased; they
     are measure-zero and IPOPT never evaluates them on the benchmark states.
   * Road structures: only infinite lines (`kind = "line"`) are implemented; the benchmark uses

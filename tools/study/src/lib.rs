@@ -18,6 +18,17 @@
 //!
 //! Imports go one way: report → campaign → policies → the controllers (`ecam-core`,
 //! `ecam-hj`, `ecam-ga`).
+//!
+//! ```no_run
+//! use ecam_study::{bound, campaign, report, Plan};
+//! # fn main() -> Result<(), ecam_study::StudyError> {
+//! let plan = Plan { scenarios: vec![1, 2], ..Plan::default() };
+//! let mut c = campaign::campaign(&plan)?; // every run, in parallel
+//! c.bound = bound::bound(&plan)?; // optional
+//! report::write_report("out/r".as_ref(), &c, "my study", &plan.networks, &[])?;
+//! # Ok(())
+//! # }
+//! ```
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
