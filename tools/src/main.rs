@@ -12,7 +12,6 @@ mod terminal;
 use clap::{Parser, Subcommand};
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
-use ecam_core::scenario::Protection;
 use ecam_study::ControllerKind;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,33 +31,7 @@ enum Cmd {
         what: peers::BenchCmd,
     },
     /// Run one case closed-loop: print the outcome, write the trajectory (JSON) and a plot.
-    Run {
-        /// Scenario file (TOML): one case, or a grid (then --case picks one).
-        file: PathBuf,
-        /// Vehicle model, overriding the file's.
-        #[arg(long)]
-        model: Option<ModelKind>,
-        /// Driver protection (point charge at the driver's seat), overriding the file's.
-        #[arg(long)]
-        protection: Option<Protection>,
-        /// Which case of a grid file (0-based).
-        #[arg(long, default_value_t = 0)]
-        case: usize,
-        /// QP backend of the SQP: auto (default: boxqp up to 64 condensed variables, i.e. N ≤ 32,
-        /// riccati above), riccati (interior point on the stage-wise QP, O(N)), boxqp (dense
-        /// active set on the condensed QP, O(N³)) or clarabel (condensed).
-        #[arg(long)]
-        qp: Option<QpBackend>,
-        /// Driver's point charge Q (C) when protection is on (default: the file's, 3 C).
-        #[arg(long)]
-        q: Option<f64>,
-        /// Write the trajectory, inputs and solver statistics as JSON (not over an input file).
-        #[arg(long, value_name = "OUT.json")]
-        json: Option<PathBuf>,
-        /// Plot the footprints over time and the inputs over time (.svg or .png).
-        #[arg(long, value_name = "OUT.svg")]
-        plot: Option<PathBuf>,
-    },
+    Run(run::RunArgs),
     /// Run the paper's study: every case of the 8 scenarios, closed-loop, per model and
     /// protection mode, in parallel; write a JSON summary and a Markdown report with plots.
     Campaign {
@@ -255,25 +228,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Bench { what } => peers::run(what),
-        Cmd::Run {
-            file,
-            model,
-            protection,
-            case,
-            qp,
-            q,
-            json,
-            plot,
-        } => run::run(&run::RunArgs {
-            file,
-            model,
-            protection,
-            case,
-            qp,
-            q,
-            json,
-            plot,
-        }),
+        Cmd::Run(a) => run::run(&a),
         Cmd::Campaign {
             model,
             protection,

@@ -18,15 +18,32 @@ use std::path::{Path, PathBuf};
 const FIELD_T_MAX: f64 = 3600.0;
 
 /// The flags of `ecam run`.
-#[derive(Debug)]
+#[derive(clap::Args, Debug)]
 pub struct RunArgs {
+    /// Scenario file (TOML): one case, or a grid (then --case picks one).
     pub file: PathBuf,
+    /// Vehicle model, overriding the file's.
+    #[arg(long)]
     pub model: Option<ModelKind>,
+    /// Driver protection (point charge at the driver's seat), overriding the file's.
+    #[arg(long)]
     pub protection: Option<Protection>,
+    /// Which case of a grid file (0-based).
+    #[arg(long, default_value_t = 0)]
     pub case: usize,
+    /// QP backend of the SQP: auto (default: boxqp up to 64 condensed variables, i.e. N ≤ 32,
+    /// riccati above), riccati (interior point on the stage-wise QP, O(N)), boxqp (dense
+    /// active set on the condensed QP, O(N³)) or clarabel (condensed).
+    #[arg(long)]
     pub qp: Option<QpBackend>,
+    /// Driver's point charge Q (C) when protection is on (default: the file's, 3 C).
+    #[arg(long)]
     pub q: Option<f64>,
+    /// Write the trajectory, inputs and solver statistics as JSON (not over an input file).
+    #[arg(long, value_name = "OUT.json")]
     pub json: Option<PathBuf>,
+    /// Plot the footprints over time and the inputs over time (.svg or .png).
+    #[arg(long, value_name = "OUT.svg")]
     pub plot: Option<PathBuf>,
 }
 

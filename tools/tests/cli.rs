@@ -1,19 +1,12 @@
 //! End-to-end tests of the `ecam` binary: the README's main command, its outputs, and clear
 //! errors on bad input.
 
+mod common;
+
+use common::{ecam, SCENARIO_8};
 use std::path::PathBuf;
-use std::process::Command;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn ecam() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_ecam"));
-    c.current_dir(repo());
-    c
-}
-
+/// A path in this process's temporary directory (kept across a test's calls).
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("ecam-cli-test-{}", std::process::id()));
     std::fs::create_dir_all(&d).expect("temp dir");
@@ -186,17 +179,7 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     let ours = tmp("base-ours.json");
     let base = |extra: &[&str]| {
         let mut c = ecam();
-        c.args([
-            "campaign",
-            "--scenarios",
-            "8",
-            "--model",
-            "unicycle",
-            "--protection",
-            "on",
-            "--no-bound",
-            "--quiet",
-        ]);
+        c.args(SCENARIO_8);
         c.args(extra);
         c.output().expect("runs")
     };

@@ -2,42 +2,12 @@
 //! before anything runs, never overwrite an input, are written atomically and whole; capped
 //! resources; flags in the form the help gives; no NaN or null for a run without a step.
 
+mod common;
+
+use common::{ecam, repo, scratch, within, SCENARIO_8};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn ecam() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_ecam"));
-    c.current_dir(repo());
-    c
-}
-
-/// A fresh scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ecam-reliability-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
-}
-
-/// Run `cmd` and fail the test if it takes longer than `limit` (a hang or an unbounded run).
-fn within(mut cmd: Command, limit: Duration) -> Output {
-    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("runs");
-    let t0 = Instant::now();
-    while child.try_wait().expect("wait").is_none() {
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("still running after {limit:?}: {cmd:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().expect("output")
-}
+use std::process::Output;
+use std::time::Duration;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -99,17 +69,7 @@ fn campaign_outputs_are_checked_before_any_case_runs() {
     }
     let scenario = folder.join("scenario-8.toml");
     let before = std::fs::read(&scenario).expect("read");
-    let base = [
-        "campaign",
-        "--scenarios",
-        "8",
-        "--model",
-        "unicycle",
-        "--protection",
-        "on",
-        "--no-bound",
-        "--quiet",
-    ];
+    let base = SCENARIO_8;
     let mut c = ecam();
     c.args(base).arg("--networks").arg(d.join("networks")).arg("--json").arg(&scenario);
     let o = within(c, QUICK);
@@ -281,19 +241,7 @@ fn bound_against_takes_a_campaign_of_the_same_cases_only() {
     // a campaign of scenario 8, against the bound of scenario 1
     let camp = d.join("campaign-8.json");
     let mut c = ecam();
-    c.args([
-        "campaign",
-        "--scenarios",
-        "8",
-        "--model",
-        "unicycle",
-        "--protection",
-        "on",
-        "--no-bound",
-        "--quiet",
-        "--json",
-    ])
-    .arg(&camp);
+    c.args(SCENARIO_8).arg("--json").arg(&camp);
     let o = within(c, Duration::from_secs(300));
     assert!(o.status.success(), "{}", stderr(&o));
     let mut c = ecam();

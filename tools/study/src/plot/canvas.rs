@@ -61,31 +61,28 @@ pub fn render(
     };
     if extension(path).as_deref() == Some("svg") {
         let mut text = String::new();
-        (|| -> DrawResult {
-            let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-            root.fill(&WHITE)?;
-            svg(root.clone())?;
-            root.present()?;
-            Ok(())
-        })()
-        .map_err(drawn)?;
+        draw_on(SVGBackend::with_string(&mut text, size).into_drawing_area(), svg).map_err(drawn)?;
         return write_atomic(path, text).map_err(StudyError::io(path, "cannot write"));
     }
     let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    (|| -> DrawResult {
-        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        root.fill(&WHITE)?;
-        png(root.clone())?;
-        root.present()?;
-        Ok(())
-    })()
-    .map_err(drawn)?;
+    draw_on(BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(), png).map_err(drawn)?;
     write_atomic_with(path, |w| {
         image::codecs::png::PngEncoder::new(w)
             .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
             .map_err(std::io::Error::other)
     })
     .map_err(StudyError::io(path, "cannot write"))
+}
+
+/// `draw` on a white `root`, then flush it.
+fn draw_on<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, draw: &dyn Fn(DrawingArea<DB, Shift>) -> DrawResult) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    draw(root.clone())?;
+    root.present()?;
+    Ok(())
 }
 
 pub(crate) fn poly_points(c: &[V2]) -> Vec<(f64, f64)> {
