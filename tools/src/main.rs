@@ -41,9 +41,8 @@ enum Cmd {
         /// Protection: on, off, or both.
         #[arg(long, default_value = "both")]
         protection: String,
-        /// Scenarios to run, e.g. 1,2,5 (default: all 8; each at most once).
-        #[arg(long, value_delimiter = ',')]
-        scenarios: Option<Vec<u32>>,
+        #[command(flatten)]
+        study: study::StudyArgs,
         /// Driver charge Q (C) when protection is on (default 3, the paper's choice).
         #[arg(long)]
         q: Option<f64>,
@@ -54,12 +53,6 @@ enum Cmd {
         /// an earlier report, which is replaced as a whole once the new one is complete.
         #[arg(long, value_name = "DIR")]
         report: Option<PathBuf>,
-        /// Parallel jobs (default: the number of cores; at most 4 per core).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// The networks folder holding the scenario files.
-        #[arg(long, default_value = "networks")]
-        networks: PathBuf,
         /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
         /// (repeatable; dotted paths as in scenario grids).
         #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
@@ -76,9 +69,6 @@ enum Cmd {
         /// same cases (repeatable; checked case by case before any case runs).
         #[arg(long, value_name = "BASELINE.json")]
         baseline: Vec<PathBuf>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
         /// Controller: mpc (APF+MPC), hj (HJ reachability baseline; run `ecam hj build` first;
         /// unicycle only; docs/hj.md) or ga (GA+APF: NSGA-II tunes the obstacle and road
         /// weights and Q per case, then runs APF+MPC with its choice; reported beside APF+MPC
@@ -117,9 +107,8 @@ enum Cmd {
         /// Vehicle model.
         #[arg(long, default_value = "unicycle")]
         model: ModelKind,
-        /// Scenarios to run (default: all 8; each at most once).
-        #[arg(long, value_delimiter = ',')]
-        scenarios: Option<Vec<u32>>,
+        #[command(flatten)]
+        study: study::StudyArgs,
         /// Write the JSON here.
         #[arg(long, value_name = "OUT.json")]
         json: Option<PathBuf>,
@@ -127,15 +116,6 @@ enum Cmd {
         /// one, or an earlier sweep report, replaced as a whole).
         #[arg(long, value_name = "DIR")]
         report: Option<PathBuf>,
-        /// Parallel jobs (default: the number of cores; at most 4 per core).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// The networks folder holding the scenario files.
-        #[arg(long, default_value = "networks")]
-        networks: PathBuf,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
     },
     /// Offline upper bound: for every case, search (no time limit) for any collision-free
     /// open-loop input sequence; report how many cases are avoidable at all.
@@ -143,9 +123,8 @@ enum Cmd {
         /// Vehicle model.
         #[arg(long, default_value = "unicycle")]
         model: ModelKind,
-        /// Scenarios (default: all 8; each at most once).
-        #[arg(long, value_delimiter = ',')]
-        scenarios: Option<Vec<u32>>,
+        #[command(flatten)]
+        study: study::StudyArgs,
         /// Random sequences tried after the exhaustive part, per case.
         #[arg(long, default_value_t = 2000)]
         random: usize,
@@ -156,15 +135,6 @@ enum Cmd {
         /// against the bound.
         #[arg(long, value_name = "CAMPAIGN.json")]
         against: Option<PathBuf>,
-        /// Parallel jobs (default: the number of cores; at most 4 per core).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// The networks folder holding the scenario files.
-        #[arg(long, default_value = "networks")]
-        networks: PathBuf,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
     },
     /// The paper's case studies I–IV: protection on/off and the HJ-comparison states, with
     /// trajectory and input-vs-time plots, and Case IV's cooperative run, into a report
@@ -232,16 +202,13 @@ fn main() -> ExitCode {
         Cmd::Campaign {
             model,
             protection,
-            scenarios,
+            study,
             q,
             json,
             report,
-            jobs,
-            networks,
             set,
             qp,
             no_bound,
-            quiet,
             controller,
             budget_s,
             ga_evals,
@@ -249,7 +216,7 @@ fn main() -> ExitCode {
             seed,
             hj_cache,
             baseline,
-        } => study::plan_of(&model, &protection, scenarios, jobs, networks, quiet).and_then(|p| {
+        } => study.plan(&model, &protection).and_then(|p| {
             study::campaign(&study::CampaignArgs {
                 plan: ecam_study::Plan {
                     controller,
@@ -279,25 +246,21 @@ fn main() -> ExitCode {
         } => study::cases(&networks, &report, &hj_cache),
         Cmd::Bound {
             model,
-            scenarios,
+            study,
             random,
             json,
             against,
-            jobs,
-            networks,
-            quiet,
-        } => study::plan_of(&model.to_string(), "on", scenarios, jobs, networks, quiet)
+        } => study
+            .plan(&model.to_string(), "on")
             .and_then(|plan| study::bound(&plan, random, json.as_deref(), against.as_deref())),
         Cmd::Sweep {
             charges,
             model,
-            scenarios,
+            study,
             json,
             report,
-            jobs,
-            networks,
-            quiet,
-        } => study::plan_of(&model.to_string(), "on", scenarios, jobs, networks, quiet)
+        } => study
+            .plan(&model.to_string(), "on")
             .and_then(|plan| study::sweep(&plan, &charges, json.as_deref(), report.as_deref())),
         Cmd::Field {
             file,

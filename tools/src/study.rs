@@ -39,25 +39,38 @@ fn parse_protections(s: &str) -> Result<Vec<Protection>> {
     }
 }
 
-/// The plan of the common flags (the defaults: every scenario, one job per core).
-pub fn plan_of(
-    model: &str,
-    protection: &str,
+/// The flags `ecam campaign`, `sweep` and `bound` share.
+#[derive(clap::Args, Debug)]
+pub struct StudyArgs {
+    /// Scenarios to run, e.g. 1,2,5 (default: all 8; each at most once).
+    #[arg(long, value_delimiter = ',')]
     scenarios: Option<Vec<u32>>,
+    /// Parallel jobs (default: the number of cores; at most 4 per core).
+    #[arg(long)]
     jobs: Option<usize>,
+    /// The networks folder holding the scenario files.
+    #[arg(long, default_value = "networks")]
     networks: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
     quiet: bool,
-) -> Result<Plan> {
-    let d = Plan::default();
-    Ok(Plan {
-        models: parse_models(model)?,
-        protections: parse_protections(protection)?,
-        scenarios: scenarios.unwrap_or(d.scenarios),
-        jobs: jobs.unwrap_or(d.jobs),
-        networks,
-        progress: !quiet,
-        ..Plan::default()
-    })
+}
+
+impl StudyArgs {
+    /// The plan of these flags and the models and protection modes (the defaults: every
+    /// scenario, one job per core).
+    pub fn plan(&self, model: &str, protection: &str) -> Result<Plan> {
+        let d = Plan::default();
+        Ok(Plan {
+            models: parse_models(model)?,
+            protections: parse_protections(protection)?,
+            scenarios: self.scenarios.clone().unwrap_or(d.scenarios),
+            jobs: self.jobs.unwrap_or(d.jobs),
+            networks: self.networks.clone(),
+            progress: !self.quiet,
+            ..Plan::default()
+        })
+    }
 }
 
 /// The flags of `ecam campaign`.
