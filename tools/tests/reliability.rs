@@ -254,6 +254,17 @@ fn bound_against_takes_a_campaign_of_the_same_cases_only() {
     c.args(["bound", "--model", "bicycle", "--scenarios", "8", "--quiet", "--against"])
         .arg(&camp);
     refused(&within(c, QUICK), &["--against", "no bicycle runs"]);
+    // the same cases: compared, scenario by scenario
+    let mut c = ecam();
+    c.args(["bound", "--scenarios", "8", "--random", "20", "--quiet", "--against"])
+        .arg(&camp);
+    let o = within(c, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("scenario 8: ") && stdout(&o).contains("protection on: MPC solved"),
+        "{}",
+        stdout(&o)
+    );
 }
 
 /// Every file the tools write goes through the atomic writer: no direct `fs::write`,

@@ -97,8 +97,10 @@ pub fn solved(c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Op
 }
 
 /// Check that the campaign `c` (read from `source`) ran exactly the bound's cases of `model`
-/// in every protection mode it has.
+/// in every protection mode it has, scenario by scenario (other scenarios of the campaign are
+/// not compared).
 pub fn check_same_cases(c: &CampaignJson, source: &Path, model: ModelKind, cases: &BTreeSet<(u32, usize)>) -> Result<(), StudyError> {
+    let scenarios: BTreeSet<u32> = cases.iter().map(|(s, _)| *s).collect();
     let m = model.to_string();
     let runs: Vec<&str> = c.runs.iter().filter(|r| r.model == m).map(|r| r.protection.as_str()).collect();
     if runs.is_empty() {
@@ -112,7 +114,7 @@ pub fn check_same_cases(c: &CampaignJson, source: &Path, model: ModelKind, cases
         let have: BTreeSet<(u32, usize)> = c
             .cases
             .iter()
-            .filter(|x| x.model == m && x.protection == p)
+            .filter(|x| x.model == m && x.protection == p && scenarios.contains(&x.scenario))
             .map(|x| (x.scenario, x.case))
             .collect();
         if &have != cases {

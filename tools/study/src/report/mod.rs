@@ -143,7 +143,7 @@ pub fn write_sweep_report(dir: &Path, s: &SweepJson, command: &str) -> Result<Pa
             s.model
         );
         for r in &s.sweep {
-            md += &format!("| {} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);
+            md += &format!("| {:?} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);
         }
         md += "\nThe paper (Fig. SRDC) finds 3 C the better trade-off: a much lower driver-position collision rate than 1 C and a higher success rate than 5 C and 7 C.\n\n![sweep](sweep.png)\n";
         let charges: Vec<f64> = s.sweep.iter().map(|r| r.q).collect();
