@@ -38,9 +38,9 @@
 
 use crate::nsga2::{self, Budget, Config, ConfigError, Evaluation, Problem, RunOutcome, StopReason};
 use ecam_core::geometry::{v2, Pose, V2};
-use ecam_core::mpc::MpcError;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::scene::{Obstacle, Scene};
+use ecam_core::sim::SimError;
 use ecam_core::sim::{Outcome, RunResult};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -117,13 +117,13 @@ impl GaApfResult {
     }
 }
 
-/// Errors of GA+APF: bad settings or a controller error on a case.
+/// Errors of GA+APF: bad settings or a closed-loop error on a case.
 #[derive(Debug, thiserror::Error)]
 pub enum GaApfError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error("{case}: {source}")]
-    Mpc { case: String, source: MpcError },
+    Run { case: String, source: SimError },
 }
 
 /// Number of genes for a case.
@@ -199,6 +199,8 @@ pub fn violation(o: &Outcome) -> f64 {
         Outcome::Success { .. } => 0.0,
         Outcome::Collision { driver_zone: false, .. } => 1.0,
         Outcome::Collision { driver_zone: true, .. } => 2.0,
+        // one ego: never stopped by another ego's collision
+        Outcome::Stopped { .. } => 1.0,
     }
 }
 
@@ -215,7 +217,7 @@ struct CaseProblem<'a> {
     view: Case,
     reference: &'a Case,
     cfg: &'a GaApfConfig,
-    error: Option<MpcError>,
+    error: Option<SimError>,
 }
 
 impl Problem for CaseProblem<'_> {
@@ -290,12 +292,12 @@ pub fn run_case(case: &Case, cfg: &GaApfConfig) -> Result<GaApfResult, GaApfErro
         error: None,
     };
     let out: RunOutcome = nsga2::run(&mut problem, &cfg.nsga, cfg.budget)?;
-    let mpc_error = |source| GaApfError::Mpc {
+    let run_error = |source| GaApfError::Run {
         case: case.name.clone(),
         source,
     };
     if let Some(e) = problem.error {
-        return Err(mpc_error(e));
+        return Err(run_error(e));
     }
     let front = out.front();
     let k = choose(&front);
@@ -307,7 +309,7 @@ pub fn run_case(case: &Case, cfg: &GaApfConfig) -> Result<GaApfResult, GaApfErro
     };
     let chosen = member(front[k]);
     let t0 = Instant::now();
-    let run = apply(case, &chosen.params).run().map_err(mpc_error)?;
+    let run = apply(case, &chosen.params).run().map_err(run_error)?;
     Ok(GaApfResult {
         front: front.iter().map(|i| member(i)).collect(),
         chosen,

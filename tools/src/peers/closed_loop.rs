@@ -3,10 +3,10 @@
 use super::peer::Peer;
 use super::setup::{pick_cases, PeersArgs};
 use anyhow::Result;
-use ecam_core::model::{AnyModel, ModelKind, VehicleModel, NU};
-use ecam_core::mpc::{Controller, MpcError, SolveStatus, StepOutput};
-use ecam_core::scene::{EgoBody, Obstacle, Road};
-use ecam_core::sim::{Outcome, Policy};
+use ecam_core::model::{ModelKind, VehicleModel, NU};
+use ecam_core::mpc::{Controller, SolveStatus};
+use ecam_core::scene::Obstacle;
+use ecam_core::sim::{Decision, Outcome, Policy, PolicyError, SolverReport};
 use serde::Serialize;
 
 /// The IPOPT MPC: warm started every step exactly as ecam's step starts its SQP (shift of the
@@ -21,19 +21,8 @@ struct IpoptPolicy<'a> {
 }
 
 impl Policy for IpoptPolicy<'_> {
-    fn model(&self) -> &AnyModel {
-        self.ctrl.model()
-    }
-    fn body(&self) -> &EgoBody {
-        &self.ctrl.scene().body
-    }
-    fn road(&self) -> &Road {
-        self.ctrl.road()
-    }
-    fn dt(&self) -> f64 {
-        self.ctrl.settings().dt
-    }
-    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
+        let z: &[f64] = &egos[0];
         let mut m = self.ctrl.memory();
         m.plan.clone_from(&self.plan);
         m.has_plan = self.has_plan;
@@ -41,31 +30,28 @@ impl Policy for IpoptPolicy<'_> {
         m.hk_valid.fill(false);
         self.ctrl.restore_memory(&m)?;
         let warm = self.ctrl.initial_plan(z, obstacles)?;
-        let sol = self.peer.solve(&self.ctrl, z, obstacles, &warm).map_err(|why| MpcError::Memory {
-            why: format!("IPOPT peer: {why}"),
-        })?;
+        let sol = self
+            .peer
+            .solve(&self.ctrl, z, obstacles, &warm)
+            .map_err(|e| PolicyError::from(format!("IPOPT peer: {e}")))?;
         let finite = sol.plan.iter().all(|u| u[0].is_finite() && u[1].is_finite());
         self.plan = if finite { sol.plan.clone() } else { warm };
         self.has_plan = true;
         let v = self.ctrl.evaluate_plan(z, obstacles, &self.plan)?;
         self.collision_predicted = v.max_penetration > 0.0;
-        let mut next = vec![0.0; self.ctrl.model().nx()];
-        self.ctrl.model().euler_step(z, &self.plan[0], self.ctrl.settings().dt, &mut next);
-        Ok(StepOutput {
-            u: self.plan[0],
-            status: if sol.success {
-                SolveStatus::Converged
-            } else {
-                SolveStatus::IterationLimit
-            },
-            iterations: sol.iterations.max(0) as usize,
-            qp_iterations: 0,
-            cost: v.merit,
-            energy: v.energy,
-            energy_next: 0.0,
-            predicted_collision: self.collision_predicted,
-            next_state: next,
+        Ok(Decision {
+            u: vec![self.plan[0]],
             solve_time: sol.solve_time,
+            solver: Some(SolverReport {
+                energy_next: 0.0,
+                status: if sol.success {
+                    SolveStatus::Converged
+                } else {
+                    SolveStatus::IterationLimit
+                },
+                iterations: sol.iterations.max(0) as usize,
+                predicted_collision: self.collision_predicted,
+            }),
         })
     }
 }
@@ -95,6 +81,7 @@ fn outcome_str(o: &Outcome) -> String {
                 if *driver_zone { " (driver zone)" } else { "" }
             )
         }
+        Outcome::Stopped { t } => format!("stopped at {t:.2} s"),
     }
 }
 

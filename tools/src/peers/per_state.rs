@@ -3,10 +3,10 @@
 use super::peer::Peer;
 use super::setup::{pick_cases, PeersArgs, PEER_SCENARIOS};
 use anyhow::Result;
-use ecam_core::model::{AnyModel, ModelKind};
-use ecam_core::mpc::{Controller, MpcError, SolveStatus, StepOutput};
-use ecam_core::scene::{EgoBody, Obstacle, Road};
-use ecam_core::sim::Policy;
+use ecam_core::model::ModelKind;
+use ecam_core::mpc::{Controller, SolveStatus, StepOutput};
+use ecam_core::scene::Obstacle;
+use ecam_core::sim::{Decision, Policy, PolicyError};
 use ecam_study::stats::{percentile, sorted};
 use serde::Serialize;
 
@@ -19,25 +19,13 @@ pub(super) struct Recorder {
 }
 
 impl Policy for Recorder {
-    fn model(&self) -> &AnyModel {
-        self.ctrl.model()
-    }
-    fn body(&self) -> &EgoBody {
-        &self.ctrl.scene().body
-    }
-    fn road(&self) -> &Road {
-        self.ctrl.road()
-    }
-    fn dt(&self) -> f64 {
-        self.ctrl.settings().dt
-    }
-    fn step(&mut self, z: &[f64], obstacles: &[Obstacle]) -> Result<StepOutput, MpcError> {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
         if self.step % self.every == 0 {
             let t = self.step as f64 * self.ctrl.settings().dt;
-            self.snaps.push((t, self.ctrl.clone(), z.to_vec(), obstacles.to_vec()));
+            self.snaps.push((t, self.ctrl.clone(), egos[0].clone(), obstacles.to_vec()));
         }
         self.step += 1;
-        self.ctrl.step(z, obstacles)
+        self.ctrl.decide(egos, obstacles)
     }
 }
 

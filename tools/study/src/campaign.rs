@@ -97,11 +97,12 @@ fn percent(k: usize, n: usize) -> f64 {
     100.0 * k as f64 / n.max(1) as f64
 }
 
-/// "obstacle 0" or "road boundary 1".
+/// "obstacle 0", "road boundary 1" or "ego 1".
 pub fn hit_name(h: &Hit) -> String {
     match h {
         Hit::Obstacle { index } => format!("obstacle {index}"),
         Hit::Road { index } => format!("road boundary {index}"),
+        Hit::Ego { index } => format!("ego {index}"),
     }
 }
 
@@ -110,6 +111,7 @@ pub fn outcome_fields(o: &Outcome) -> (bool, bool, Option<String>, f64) {
     match o {
         Outcome::Success { t_end, .. } => (true, false, None, *t_end),
         Outcome::Collision { t, with, driver_zone, .. } => (false, *driver_zone, Some(hit_name(with)), *t),
+        Outcome::Stopped { t } => (false, false, None, *t),
     }
 }
 

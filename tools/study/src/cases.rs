@@ -59,8 +59,8 @@ pub fn input_files(networks: &Path) -> Vec<PathBuf> {
 const CASE_IV: [&str; 2] = ["highway-2lane/case-iv.toml", "highway-2lane/case-iv-r1.toml"];
 
 /// The cooperative closed loop of Case IV.
-fn cooperative(case: &Case) -> Result<ecam_core::mpc::coop::CoopRunResult, StudyError> {
-    ecam_core::mpc::coop::run_cooperative(case).map_err(|source| StudyError::Mpc {
+fn cooperative(case: &Case) -> Result<ecam_core::sim::CoopRunResult, StudyError> {
+    case.run_cooperative().map_err(|source| StudyError::Run {
         case: case.name.clone(),
         source,
     })

@@ -1,7 +1,7 @@
 //! The study's errors: each names the flag, file or case, the value and what is wrong.
 
-use ecam_core::mpc::MpcError;
 use ecam_core::scenario::ScenarioError;
+use ecam_core::sim::SimError;
 use ecam_ga::apf::GaApfError;
 use ecam_hj::HjError;
 use std::path::PathBuf;
@@ -13,9 +13,10 @@ pub enum StudyError {
     Invalid { what: String, why: String },
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// The controller refused a case's input (never a numerical failure: that is a status).
+    /// The closed loop of a case failed: its controller refused the input (never a numerical
+    /// failure: that is a status).
     #[error("{case}: {source}")]
-    Mpc { case: String, source: MpcError },
+    Run { case: String, source: SimError },
     /// The HJ value functions (cache) or a case they do not fit.
     #[error("{case}{}{source}", if case.is_empty() { "" } else { ": " })]
     Hj { case: String, source: HjError },

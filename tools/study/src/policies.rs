@@ -35,7 +35,7 @@ impl Policies {
     /// The closed loop of one case.
     pub fn run(&self, case: &Case) -> Result<RunResult, StudyError> {
         match self {
-            Policies::Mpc => case.run().map_err(|source| StudyError::Mpc {
+            Policies::Mpc => case.run().map_err(|source| StudyError::Run {
                 case: case.name.clone(),
                 source,
             }),
@@ -45,7 +45,7 @@ impl Policies {
                     source,
                 };
                 let mut ctrl = HjController::for_case(case, set.clone()).map_err(hj)?;
-                case.run_policy(&mut ctrl).map_err(|source| StudyError::Mpc {
+                case.run_policy(&mut ctrl).map_err(|source| StudyError::Run {
                     case: case.name.clone(),
                     source,
                 })
