@@ -9,7 +9,7 @@ use crate::error::StudyError;
 use crate::plan::{Job, Plan};
 use crate::policies::Policies;
 use crate::pool;
-use crate::stats::SolveTimes;
+use crate::stats::{percent, SolveTimes};
 use ecam_core::sim::{Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -91,10 +91,6 @@ pub struct BoundSummary {
     pub avoidable: Vec<(u32, usize)>,
     pub cases: usize,
     pub search_time_s: f64,
-}
-
-fn percent(k: usize, n: usize) -> f64 {
-    100.0 * k as f64 / n.max(1) as f64
 }
 
 /// "obstacle 0", "road boundary 1" or "ego 1".

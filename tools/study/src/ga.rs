@@ -11,6 +11,7 @@ use crate::campaign::{self, outcome_fields, CampaignJson};
 use crate::error::StudyError;
 use crate::plan::{ControllerKind, Job, Plan};
 use crate::pool;
+use crate::stats::{mean, percent};
 use ecam_core::scenario::Protection;
 use ecam_ga::apf::{self, ApfParams, GaApfConfig};
 use ecam_ga::nsga2::{Budget, Config};
@@ -199,14 +200,6 @@ pub fn mpc_plan(plan: &Plan) -> Plan {
         controller: ControllerKind::Mpc,
         ..plan.clone()
     }
-}
-
-fn percent(k: usize, n: usize) -> f64 {
-    100.0 * k as f64 / n.max(1) as f64
-}
-
-fn mean(v: impl Iterator<Item = f64>, n: usize) -> f64 {
-    v.sum::<f64>() / n.max(1) as f64
 }
 
 /// The GA campaign JSON of the GA's case records and the APF+MPC comparison run.

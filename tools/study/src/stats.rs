@@ -1,4 +1,5 @@
-//! The one percentile function of the study, and the solve-time statistics built on it.
+//! The study's statistics: rates, means, the one percentile function, and the solve-time
+//! statistics built on it.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,6 +9,16 @@ pub fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
     let last = sorted.len().checked_sub(1)?;
     let i = (last as f64 * p.clamp(0.0, 1.0)).round() as usize;
     sorted.get(i.min(last)).copied()
+}
+
+/// `k` of `n` in percent (0 when `n` is 0).
+pub fn percent(k: usize, n: usize) -> f64 {
+    100.0 * k as f64 / n.max(1) as f64
+}
+
+/// The mean of `n` values given as an iterator (0 when `n` is 0).
+pub fn mean(values: impl Iterator<Item = f64>, n: usize) -> f64 {
+    values.sum::<f64>() / n.max(1) as f64
 }
 
 /// `values` sorted ascending (NaN last).

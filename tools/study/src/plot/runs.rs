@@ -3,7 +3,7 @@
 
 use super::canvas::{poly_points, render, road_chart, view, DrawResult, PlotResult};
 use ecam_core::geometry::{Obb, Pose, V2};
-use ecam_core::model::VehicleModel;
+use ecam_core::model::{VehicleModel, NU};
 use ecam_core::scenario::Case;
 use ecam_core::sim::{Outcome, RunResult};
 use plotters::coord::Shift;
@@ -111,32 +111,8 @@ where
         .position(SeriesLabelPosition::UpperLeft)
         .draw()?;
 
-    // inputs over time
-    let model = case.model();
-    let names = model.input_names();
-    let (b_lo, b_hi) = model.input_bounds();
-    let parts = bottom.split_evenly((1, 2));
-    for j in 0..2 {
-        let t_end = run.samples.last().map(|s| s.t + run.dt).unwrap_or(1.0).max(run.dt);
-        let (lo, hi) = (b_lo[j] * 1.05, b_hi[j] * 1.05);
-        let mut c = ChartBuilder::on(&parts[j])
-            .caption(format!("{} vs time", names[j]), ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_end, lo..hi)?;
-        c.configure_mesh().x_desc("t [s]").y_desc(names[j]).draw()?;
-        let mut pts = vec![];
-        for s in &run.samples {
-            pts.push((s.t, s.u[j]));
-            pts.push((s.t + run.dt, s.u[j]));
-        }
-        c.draw_series(LineSeries::new(pts, BLUE.stroke_width(2)))?;
-        for b in [b_lo[j], b_hi[j]] {
-            c.draw_series(LineSeries::new(vec![(0.0, b), (t_end, b)], BLACK.mix(0.4)))?;
-        }
-    }
-    Ok(())
+    let steps = run.samples.iter().map(|s| (s.t, s.u)).collect();
+    input_panels(&bottom, case, run.dt, &[(None, BLUE, steps)])
 }
 
 fn short_outcome(o: &Outcome) -> String {
@@ -165,42 +141,15 @@ fn draw_inputs_compare<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let model = case.model();
-    let names = model.input_names();
-    let (b_lo, b_hi) = model.input_bounds();
     let root = root.titled(title, ("sans-serif", 20))?;
-    let parts = root.split_evenly((1, 2));
     let colours = [BLUE, RED, RGBColor(0, 150, 0), MAGENTA];
-    let t_end = runs
+    let dt = runs.first().map(|(_, r)| r.dt).unwrap_or(0.05);
+    let series: Vec<InputSeries> = runs
         .iter()
-        .filter_map(|(_, r)| r.samples.last().map(|s| s.t + r.dt))
-        .fold(0.1, f64::max);
-    for j in 0..2 {
-        let (lo, hi) = (b_lo[j] * 1.05, b_hi[j] * 1.05);
-        let mut c = ChartBuilder::on(&parts[j])
-            .caption(format!("{} vs time", names[j]), ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_end, lo..hi)?;
-        c.configure_mesh().x_desc("t [s]").y_desc(names[j]).draw()?;
-        for (k, (label, run)) in runs.iter().enumerate() {
-            let col = colours[k % colours.len()];
-            let mut pts = vec![];
-            for s in &run.samples {
-                pts.push((s.t, s.u[j]));
-                pts.push((s.t + run.dt, s.u[j]));
-            }
-            c.draw_series(LineSeries::new(pts, col.stroke_width(2)))?
-                .label(*label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
-        }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-    }
-    Ok(())
+        .zip(colours.iter().cycle())
+        .map(|((label, r), col)| (Some(label.to_string()), *col, r.samples.iter().map(|s| (s.t, s.u)).collect()))
+        .collect();
+    input_panels(&root, case, dt, &series)
 }
 
 /// A cooperative run (paper Figs. MVCC and CONINPUT4): the footprints of every ego (one colour
@@ -315,12 +264,36 @@ where
         .border_style(BLACK)
         .position(SeriesLabelPosition::UpperLeft)
         .draw()?;
+    let series: Vec<InputSeries> = (0..k)
+        .map(|e| {
+            let steps = run.samples.iter().map(|s| (s.t, s.u[e])).collect();
+            (Some(format!("ego {}", e + 1)), EGO_COLOURS[e % EGO_COLOURS.len()], steps)
+        })
+        .collect();
+    input_panels(&bottom, case, run.dt, &series)
+}
+
+/// One run's inputs over time: its legend label, its colour, and each control step's start
+/// time and input (held for the control period).
+type InputSeries = (Option<String>, RGBColor, Vec<(f64, [f64; NU])>);
+
+/// One panel per input of the case's model: every series' inputs over time (held over the
+/// control period `dt`), and the input bounds.
+fn input_panels<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, case: &Case, dt: f64, series: &[InputSeries]) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
     let model = case.model();
     let names = model.input_names();
     let (b_lo, b_hi) = model.input_bounds();
-    let parts = bottom.split_evenly((1, 2));
-    let t_end = run.samples.last().map(|s| s.t + run.dt).unwrap_or(1.0).max(run.dt);
-    for j in 0..2 {
+    let t_end = series
+        .iter()
+        .filter_map(|(_, _, steps)| steps.last().map(|(t, _)| t + dt))
+        .fold(None, |m: Option<f64>, t| Some(m.map_or(t, |m| m.max(t))))
+        .unwrap_or(1.0)
+        .max(dt);
+    let parts = area.split_evenly((1, NU));
+    for j in 0..NU {
         let mut c = ChartBuilder::on(&parts[j])
             .caption(format!("{} vs time", names[j]), ("sans-serif", 18))
             .margin(10)
@@ -328,24 +301,25 @@ where
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..t_end, (b_lo[j] * 1.05)..(b_hi[j] * 1.05))?;
         c.configure_mesh().x_desc("t [s]").y_desc(names[j]).draw()?;
-        for e in 0..k {
-            let col = EGO_COLOURS[e % EGO_COLOURS.len()];
-            let mut pts = vec![];
-            for s in &run.samples {
-                pts.push((s.t, s.u[e][j]));
-                pts.push((s.t + run.dt, s.u[e][j]));
+        for (label, col, steps) in series {
+            let pts: Vec<(f64, f64)> = steps.iter().flat_map(|(t, u)| [(*t, u[j]), (t + dt, u[j])]).collect();
+            let drawn = c.draw_series(LineSeries::new(pts, col.stroke_width(2)))?;
+            if let Some(label) = label {
+                let col = *col;
+                drawn
+                    .label(label.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
             }
-            c.draw_series(LineSeries::new(pts, col.stroke_width(2)))?
-                .label(format!("ego {}", e + 1))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
         }
         for b in [b_lo[j], b_hi[j]] {
             c.draw_series(LineSeries::new(vec![(0.0, b), (t_end, b)], BLACK.mix(0.4)))?;
         }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        if series.iter().any(|(label, _, _)| label.is_some()) {
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+        }
     }
     Ok(())
 }
