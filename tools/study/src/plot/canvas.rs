@@ -183,3 +183,17 @@ where
     }
     Ok(chart)
 }
+
+/// The legend of a trajectory chart, in its upper left corner.
+pub(crate) fn legend_upper_left<'a, DB: DrawingBackend + 'a>(chart: &mut XyChart<'a, DB>) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    Ok(())
+}

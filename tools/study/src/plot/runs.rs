@@ -1,7 +1,7 @@
 //! Trajectory plots: one run (footprints and inputs over time), several runs' inputs, and a
 //! cooperative run.
 
-use super::canvas::{poly_points, render, road_chart, view, DrawResult, PlotResult};
+use super::canvas::{legend_upper_left, poly_points, render, road_chart, view, DrawResult, PlotResult};
 use ecam_core::geometry::{Obb, Pose, V2};
 use ecam_core::model::{VehicleModel, NU};
 use ecam_core::scenario::Case;
@@ -104,12 +104,7 @@ where
             .label(if *driver_zone { "contact (driver zone hit)" } else { "contact" })
             .legend(move |(x, y)| Cross::new((x + 10, y), 5, style));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
+    legend_upper_left(&mut chart)?;
 
     let steps = run.samples.iter().map(|s| (s.t, s.u)).collect();
     input_panels(&bottom, case, run.dt, &[(None, BLUE, steps)])
@@ -258,12 +253,7 @@ where
             )))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
+    legend_upper_left(&mut chart)?;
     let series: Vec<InputSeries> = (0..k)
         .map(|e| {
             let steps = run.samples.iter().map(|s| (s.t, s.u[e])).collect();
