@@ -12,5 +12,9 @@ pub mod apf;
 pub mod metrics;
 pub mod nsga2;
 
+/// The workspace's seeded generator, which lived here before it moved to `ecam_core::rng`
+/// (re-exported for the code that still names it `ecam_ga::rng`).
+pub use ecam_core::rng;
+
 #[cfg(test)]
 mod tests;
