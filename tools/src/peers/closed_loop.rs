@@ -52,6 +52,8 @@ impl Policy for IpoptPolicy<'_> {
                 iterations: sol.iterations.max(0) as usize,
                 predicted_collision: self.collision_predicted,
             }),
+            modes: vec![],
+            contacts: vec![],
         })
     }
 }
