@@ -4,6 +4,7 @@
 
 mod hj;
 mod peers;
+mod road;
 mod run;
 mod study;
 mod sumo;
@@ -161,6 +162,8 @@ enum Cmd {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// The road ecam derives from a SUMO network: `ecam road FILE.net.xml --plot road.png --toml road.toml`.
+    Road(road::RoadArgs),
     /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
     Field {
         /// Scenario file (TOML).
@@ -271,6 +274,7 @@ fn main() -> ExitCode {
             cells,
         } => run::field(&file, &plot, case, t, extent, cells),
         Cmd::Sumo { args } => sumo::exec(&args),
+        Cmd::Road(a) => road::run(&a).map_err(anyhow::Error::msg),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,15 +7,15 @@ use crate::error::StudyError;
 use crate::plan::Plan;
 use crate::pool;
 use ecam_core::model::ModelKind;
-use ecam_core::sim::bound::{search as search_case, BoundConfig, BoundResult};
+use ecam_core::sim::bound::{search as search_case, BoundCase, BoundConfig, BoundResult};
 use serde::Serialize;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::Instant;
 
-/// The search's result on one case.
+/// The search's result on one case (no seeds: the search alone).
 #[derive(Clone, Debug, Serialize)]
-pub struct BoundCase {
+pub struct BoundRecord {
     pub scenario: u32,
     pub case: usize,
     #[serde(flatten)]
@@ -23,17 +23,25 @@ pub struct BoundCase {
 }
 
 /// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
-pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig) -> Result<(Vec<BoundCase>, f64), StudyError> {
+pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig) -> Result<(Vec<BoundRecord>, f64), StudyError> {
     plan.validate()?;
     let cases = plan.cases()?;
     let bar = pool::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
     let t0 = Instant::now();
     let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
         let c = c.clone().with_model(model);
-        BoundCase {
+        let (plant, ego0, obstacles, schedule) = (c.plant(), c.ego_state(), c.obstacles(), c.schedule());
+        let case = BoundCase {
+            plant: &plant,
+            sim: &c.file.sim,
+            ego0: &ego0,
+            obstacles: &obstacles,
+            schedule: &schedule,
+        };
+        BoundRecord {
             scenario: *id,
             case: c.grid_index.unwrap_or(0),
-            result: search_case(&c.model(), &c.body(), &c.road, &c.ego_state(), &c.obstacles(), &c.file.sim, cfg),
+            result: search_case(case, &[], cfg),
         }
     })?;
     Ok((found, t0.elapsed().as_secs_f64()))
@@ -41,7 +49,7 @@ pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig) -> Result<(Vec<B
 
 impl BoundSummary {
     /// The summary of a model's search results.
-    pub fn of(model: ModelKind, cases: &[BoundCase], search_time_s: f64) -> BoundSummary {
+    pub fn of(model: ModelKind, cases: &[BoundRecord], search_time_s: f64) -> BoundSummary {
         BoundSummary {
             model: model.to_string(),
             avoidable: cases.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect(),
@@ -148,16 +156,16 @@ pub struct BoundJson {
     pub scenarios: Vec<BoundScenario>,
     pub avoidable: usize,
     pub cases: usize,
-    pub per_case: Vec<BoundCase>,
+    pub per_case: Vec<BoundRecord>,
 }
 
 impl BoundJson {
-    pub fn new(plan: &Plan, model: ModelKind, config: BoundConfig, per_case: Vec<BoundCase>) -> BoundJson {
+    pub fn new(plan: &Plan, model: ModelKind, config: BoundConfig, per_case: Vec<BoundRecord>) -> BoundJson {
         let scenarios: Vec<BoundScenario> = plan
             .scenarios
             .iter()
             .map(|&id| {
-                let sel: Vec<&BoundCase> = per_case.iter().filter(|c| c.scenario == id).collect();
+                let sel: Vec<&BoundRecord> = per_case.iter().filter(|c| c.scenario == id).collect();
                 BoundScenario {
                     id,
                     cases: sel.len(),

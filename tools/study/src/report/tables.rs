@@ -158,7 +158,7 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         return String::new();
     }
     let mut md = String::from("## Offline upper bound: how many cases are avoidable at all\n\n");
-    md += "For every case, `ecam bound` searches without a time limit for any collision-free open-loop input sequence (all three-phase combinations of bound and middle inputs, then fixed-seed random sequences), simulated with the closed loop's plant, obstacles, collision checks and termination rule. A found sequence proves the case avoidable; a miss is evidence, not proof.\n\n";
+    md += "For every case, `ecam bound` searches without a time limit for any collision-free open-loop input sequence (every combination of bound and middle inputs over a few phases, then fixed-seed random sequences), simulated with the closed loop's plant, obstacles and their schedules, collision checks and termination rule. A found sequence proves the case avoidable; a miss is evidence, not proof.\n\n";
     md += "| model | scenario | avoidable | MPC success, on | MPC success on avoidable cases, on | MPC success, off |\n|---|---|---|---|---|---|\n";
     for b in &c.bound {
         let mut tot = (0, 0, 0, 0);
