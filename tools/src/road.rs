@@ -59,12 +59,12 @@ pub fn run(a: &RoadArgs) -> Result<(), String> {
     );
     if let Some(t) = &a.toml {
         let text = road_toml(&road, &a.net).map_err(|e| format!("{}: {e}", t.display()))?;
-        crate::write_parent(t)?;
+        ecam_study::output::check_file("--toml", t, std::slice::from_ref(&a.net)).map_err(|e| e.to_string())?;
         ecam_core::output::write_atomic(t, text).map_err(|e| format!("{}: {e}", t.display()))?;
         println!("wrote {}", t.display());
     }
     if let Some(p) = &a.plot {
-        crate::write_parent(p)?;
+        ecam_study::output::check_file("--plot", p, std::slice::from_ref(&a.net)).map_err(|e| e.to_string())?;
         let (lo, hi) = match &window {
             Some(w) => (w.points[0] - v2(w.radius, w.radius), w.points[0] + v2(w.radius, w.radius)),
             None => net.bounds(),
@@ -72,7 +72,7 @@ pub fn run(a: &RoadArgs) -> Result<(), String> {
         let pad = 5.0;
         let extent = [lo.x - pad, hi.x + pad, lo.y - pad, hi.y + pad];
         let case = scene_case(road, &a.net, v2(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y)))?;
-        crate::plot::plot_field(p, &case, &[], Some(extent), 400).map_err(|e| format!("{}: {e}", p.display()))?;
+        ecam_study::plot::plot_field(p, &case, &[], Some(extent), 400).map_err(|e| format!("{}: {e}", p.display()))?;
         println!("wrote {}", p.display());
     }
     Ok(())
