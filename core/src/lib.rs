@@ -12,6 +12,7 @@
 pub mod ad;
 pub mod charge;
 pub mod geometry;
+pub mod limits;
 pub mod model;
 pub mod mpc;
 pub mod output;

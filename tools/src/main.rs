@@ -89,7 +89,7 @@ enum Cmd {
         networks: PathBuf,
         /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
         /// (repeatable; dotted paths as in scenario grids).
-        #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
+        #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
         set: Vec<(String, f64)>,
         /// QP backend of the SQP in every case, overriding the files' (auto, the default; riccati;
         /// boxqp; clarabel: see `ecam run --help`).
@@ -414,16 +414,6 @@ fn cmd_field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<Vec<f6
     plot::plot_field(out, &c, &obs, ext, cells).map_err(|e| format!("{}: {e}", out.display()))?;
     say!("wrote {}", out.display());
     Ok(())
-}
-
-/// `FIELD=VALUE` with a numeric value.
-fn parse_override(s: &str) -> Result<(String, f64), String> {
-    let (k, v) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected FIELD=VALUE"))?;
-    let v: f64 = v.trim().parse().map_err(|_| format!("{s:?}: the value must be a number"))?;
-    if k.trim().is_empty() || !v.is_finite() {
-        return Err(format!("{s:?}: needs a field name and a finite value"));
-    }
-    Ok((k.trim().to_string(), v))
 }
 
 fn parse_models(s: &str) -> Result<Vec<ModelKind>, String> {

@@ -5,6 +5,7 @@
 //! longitudinal speed `u` (m/s); the energy only depends on the pose.
 
 mod bicycle;
+mod check;
 mod unicycle;
 
 pub use bicycle::{Bicycle, BicycleParams};

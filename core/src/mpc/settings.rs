@@ -1,5 +1,6 @@
-//! MPC settings with a validating builder.
+//! MPC settings with a validating builder; their ranges (`crate::limits`).
 
+use crate::limits::{self, Check, Checked, FieldError, Range};
 use crate::scene::ChargeParams;
 use serde::{Deserialize, Serialize};
 
@@ -108,69 +109,32 @@ impl Default for MpcSettings {
     }
 }
 
-/// A settings field that failed validation.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("MPC setting `{field}` = {value}: {why}")]
-pub struct SettingsError {
-    pub field: &'static str,
-    pub value: String,
-    pub why: &'static str,
-}
+/// A settings field that failed validation (the field of [`MpcSettings`], `charges.…` for
+/// the charges).
+pub type SettingsError = FieldError;
 
 impl MpcSettings {
     pub fn builder() -> MpcSettingsBuilder {
         MpcSettingsBuilder { s: MpcSettings::default() }
     }
+}
 
-    /// Check every field; the error names the field and the value.
-    pub fn validate(&self) -> Result<(), SettingsError> {
-        let err = |field, value: String, why| Err(SettingsError { field, value, why });
-        if self.horizon == 0 || self.horizon > 400 {
-            return err("horizon", self.horizon.to_string(), "must be in 1..=400");
-        }
-        if !(self.dt > 0.0 && self.dt <= 1.0) {
-            return err("dt", self.dt.to_string(), "must be in (0, 1] s");
-        }
-        if self.max_iter == 0 || self.max_iter > 1000 {
-            return err("max_iter", self.max_iter.to_string(), "must be in 1..=1000");
-        }
-        if !(self.time_limit >= 0.0 && self.time_limit.is_finite()) {
-            return err("time_limit", self.time_limit.to_string(), "must be >= 0 s (0 = none)");
-        }
-        if !(self.tol > 0.0 && self.tol.is_finite()) {
-            return err("tol", self.tol.to_string(), "must be positive");
-        }
-        if !(self.penalty_weight >= 0.0 && self.penalty_weight.is_finite()) {
-            return err("penalty_weight", self.penalty_weight.to_string(), "must be >= 0");
-        }
-        if !(self.mitigation_weight >= 0.0 && self.mitigation_weight.is_finite()) {
-            return err("mitigation_weight", self.mitigation_weight.to_string(), "must be >= 0");
-        }
-        if !(self.mitigation_horizon >= 0.0 && self.mitigation_horizon.is_finite()) {
-            return err("mitigation_horizon", self.mitigation_horizon.to_string(), "must be >= 0 s");
-        }
-        if !(self.input_weight >= 0.0 && self.input_weight.is_finite()) {
-            return err("input_weight", self.input_weight.to_string(), "must be >= 0");
-        }
-        let c = &self.charges;
-        for (field, v) in [
-            ("charges.lambda_ego", c.lambda_ego),
-            ("charges.lambda_obstacle", c.lambda_obstacle),
-            ("charges.lambda_road", c.lambda_road),
-            ("charges.q_driver", c.q_driver),
-            ("charges.w_obstacle", c.w_obstacle),
-            ("charges.w_road", c.w_road),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return err(field, v.to_string(), "must be finite and >= 0");
-            }
-        }
-        if !(c.d0_road > 0.0 && c.d0_road.is_finite()) {
-            return err("charges.d0_road", c.d0_road.to_string(), "must be positive");
-        }
-        Ok(())
+impl Checked for MpcSettings {
+    fn check(&self, c: &mut Check) {
+        c.count("horizon", self.horizon, Range::new(1.0, 400.0, ""));
+        c.num("dt", self.dt, Range::new(0.0, 1.0, "s").open_lo());
+        c.count("max_iter", self.max_iter, Range::new(1.0, 1000.0, ""));
+        c.num("time_limit", self.time_limit, Range::new(0.0, 60.0, "s"));
+        c.num("tol", self.tol, Range::new(0.0, 1.0, "").open_lo());
+        c.num("penalty_weight", self.penalty_weight, limits::PENALTY);
+        c.num("mitigation_weight", self.mitigation_weight, limits::PENALTY);
+        c.num("mitigation_horizon", self.mitigation_horizon, Range::new(0.0, 60.0, "s"));
+        c.num("input_weight", self.input_weight, limits::WEIGHT);
+        c.within("charges", &self.charges);
     }
 }
+
+limits::validate_method!(MpcSettings);
 
 /// Builder for [`MpcSettings`]; `build` validates.
 #[derive(Debug, Clone)]

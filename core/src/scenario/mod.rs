@@ -22,6 +22,13 @@
 //! values = [45, 80]
 //! ```
 
+mod check;
+mod paths;
+
+pub use check::{ranges_table, road_path};
+pub use paths::{parse_override, Axis, Grid};
+
+use crate::limits::{self, FieldError};
 use crate::model::{AnyModel, Bicycle, BicycleParams, ModelKind, Unicycle};
 use crate::mpc::{Controller, MpcError, MpcSettings};
 use crate::scene::{EgoBody, Obstacle, Road, RoadError};
@@ -79,6 +86,18 @@ pub struct EgoSpec {
     pub driver_zone_half: [f64; 2],
 }
 
+impl EgoSpec {
+    /// The ego's body (footprint, seat, driver zone).
+    pub fn body(&self) -> EgoBody {
+        EgoBody {
+            length: self.length,
+            width: self.width,
+            driver_seat: self.driver_seat,
+            driver_zone_half: self.driver_zone_half,
+        }
+    }
+}
+
 fn default_length() -> f64 {
     4.5
 }
@@ -123,37 +142,17 @@ pub struct ObstacleSpec {
     pub weight: f64,
 }
 
-/// One grid axis: a dotted path into the case (`ego.state.3`, `obstacle.0.state.1`, …) and
-/// its values. `also` lists more paths that take the same value (e.g. the ego's and the
-/// obstacle's speed); `offset` is added to the value for every path in order
-/// (`offset = [7.0]` for `field` puts an obstacle at 7 + value).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Axis {
-    pub field: String,
-    #[serde(default)]
-    pub also: Vec<String>,
-    /// Added to the value, per path (`field` first, then `also`); missing entries are 0.
-    #[serde(default)]
-    pub offset: Vec<f64>,
-    /// Multiplies the value, per path; missing entries are 1.
-    #[serde(default)]
-    pub factor: Vec<f64>,
-    pub values: Vec<f64>,
-    /// `"mph"` converts the values to m/s; `"deg"` to rad; absent: SI.
-    #[serde(default)]
-    pub unit: Option<String>,
-}
-
-/// A grid of cases: the cartesian product of the axes (or their zip).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Grid {
-    #[serde(default)]
-    pub axis: Vec<Axis>,
-    /// `"product"` (default) or `"zip"`.
-    #[serde(default)]
-    pub mode: Option<String>,
+impl ObstacleSpec {
+    /// The obstacle at t = 0 (its `inputs`, before any `schedule` entry).
+    pub fn obstacle(&self) -> Obstacle {
+        Obstacle {
+            state: self.state,
+            inputs: self.inputs,
+            length: self.length,
+            width: self.width,
+            weight: self.weight,
+        }
+    }
 }
 
 /// A scenario file as written.
@@ -211,10 +210,36 @@ pub enum ScenarioError {
     },
     #[error("{path}: road file: {source}")]
     Road { path: String, source: RoadError },
+    /// A `--set FIELD=VALUE` that the file cannot take (the file alone is valid).
+    #[error("--set {set} (on {path}): {why}")]
+    Set { set: String, path: String, why: String },
 }
 
-/// An axis' paths and per-path offsets and factors: (field, also, offset, factor).
-type AxisPaths = (String, Vec<String>, Vec<f64>, Vec<f64>);
+impl ScenarioError {
+    fn invalid(path: &str, e: FieldError) -> ScenarioError {
+        ScenarioError::Invalid {
+            path: path.to_string(),
+            field: e.field,
+            value: e.value,
+            why: e.why,
+        }
+    }
+    /// This error of the file at `path` blamed on the override `(field, value)`.
+    fn blame(self, path: &str, (field, value): &(String, f64)) -> ScenarioError {
+        let why = match self {
+            ScenarioError::Set { .. } => return self,
+            ScenarioError::Invalid { field, value, why, .. } => format!("`{field}` = {value}: {why}"),
+            ScenarioError::Parse { msg, .. } => msg,
+            ScenarioError::Io { source, .. } => source.to_string(),
+            ScenarioError::Road { source, .. } => source.to_string(),
+        };
+        ScenarioError::Set {
+            set: format!("{field}={}", limits::num(*value)),
+            path: path.to_string(),
+            why,
+        }
+    }
+}
 
 /// A fully resolved case, ready to run.
 #[derive(Clone, Debug)]
@@ -239,13 +264,7 @@ impl Case {
         }
     }
     pub fn body(&self) -> EgoBody {
-        let e = &self.file.ego;
-        EgoBody {
-            length: e.length,
-            width: e.width,
-            driver_seat: e.driver_seat,
-            driver_zone_half: e.driver_zone_half,
-        }
+        self.file.ego.body()
     }
     /// MPC settings with Q set by the protection mode.
     pub fn mpc_settings(&self) -> MpcSettings {
@@ -260,17 +279,7 @@ impl Case {
         self.model().state_from_unicycle(self.file.ego.state)
     }
     pub fn obstacles(&self) -> Vec<Obstacle> {
-        self.file
-            .obstacles
-            .iter()
-            .map(|o| Obstacle {
-                state: o.state,
-                inputs: o.inputs,
-                length: o.length,
-                width: o.width,
-                weight: o.weight,
-            })
-            .collect()
+        self.file.obstacles.iter().map(ObstacleSpec::obstacle).collect()
     }
     pub fn with_model(mut self, m: ModelKind) -> Self {
         self.file.model = m;
@@ -312,9 +321,7 @@ impl Case {
 
 /// Load a scenario file: one case, or every case of its grid.
 pub fn load(path: &Path) -> Result<Vec<Case>, ScenarioError> {
-    let ps = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: ps.clone(), source })?;
-    load_str(&text, path)
+    load_with(path, &[])
 }
 
 /// Parse scenario TOML; `path` names the file and anchors the road path.
@@ -326,22 +333,44 @@ pub fn load_str(text: &str, path: &Path) -> Result<Vec<Case>, ScenarioError> {
 /// `("mpc.penalty_weight", 10.0)` (dotted paths as in grid axes; missing tables are created).
 pub fn load_with(path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
     let ps = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: ps.clone(), source })?;
+    let text = limits::read_text(path).map_err(|source| ScenarioError::Io { path: ps, source })?;
     load_str_with(&text, path, overrides)
 }
 
-/// [`load_str`] with overrides (see [`load_with`]).
+/// [`load_str`] with overrides (see [`load_with`]). An error the file has without them names
+/// the file; one that only an override brings names the first such `--set`.
 pub fn load_str_with(text: &str, path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
     let ps = path.display().to_string();
-    let mut table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+    let table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
         path: ps.clone(),
         msg: e.to_string(),
     })?;
-    for (field, v) in overrides {
-        set_or_insert(&mut table, field, *v).map_err(|why| ScenarioError::Invalid {
+    let err = match cases_of(table.clone(), path, overrides) {
+        Ok(cases) => return Ok(cases),
+        Err(e) if overrides.is_empty() => return Err(e),
+        Err(e) => e,
+    };
+    cases_of(table.clone(), path, &[])?;
+    // the first override that breaks the file
+    for k in 1..overrides.len() {
+        if let Err(e) = cases_of(table.clone(), path, &overrides[..k]) {
+            return Err(e.blame(&ps, &overrides[k - 1]));
+        }
+    }
+    Err(err.blame(&ps, &overrides[overrides.len() - 1]))
+}
+
+/// Every case of the file `table` at `path` with `overrides`.
+fn cases_of(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
+    let ps = path.display().to_string();
+    let parse = |e: toml::de::Error| ScenarioError::Parse {
+        path: ps.clone(),
+        msg: e.to_string(),
+    };
+    for o in overrides {
+        paths::set_or_insert(&mut table, &o.0, o.1).map_err(|why| ScenarioError::Set {
+            set: format!("{}={}", o.0, limits::num(o.1)),
             path: ps.clone(),
-            field: format!("--set {field}"),
-            value: v.to_string(),
             why,
         })?;
     }
@@ -352,313 +381,53 @@ pub fn load_str_with(text: &str, path: &Path, overrides: &[(String, f64)]) -> Re
             msg: format!("in [grid]: {e}"),
         })?),
     };
-    // check the base file on its own (catches unknown fields with their names)
-    let base: ScenarioFile = toml::Value::Table(table.clone())
-        .try_into()
-        .map_err(|e: toml::de::Error| ScenarioError::Parse {
-            path: ps.clone(),
-            msg: e.to_string(),
-        })?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let road_path = dir.join(&base.road);
+    // the base file on its own first (unknown fields with their names)
+    let base: ScenarioFile = toml::Value::Table(table.clone()).try_into().map_err(parse)?;
+    let road_path = road_path(path, &base.road).map_err(|why| ScenarioError::Invalid {
+        path: ps.clone(),
+        field: "road".into(),
+        value: format!("{:?}", base.road),
+        why,
+    })?;
     let road = Road::from_file(&road_path).map_err(|source| ScenarioError::Road { path: ps.clone(), source })?;
-    let combos = match &grid {
-        None => vec![vec![]],
-        Some(g) => expand(g, &ps)?,
-    };
-    let extra: Vec<AxisPaths> = grid
-        .as_ref()
-        .map(|g| {
-            g.axis
-                .iter()
-                .map(|a| (a.field.clone(), a.also.clone(), a.offset.clone(), a.factor.clone()))
-                .collect()
-        })
-        .unwrap_or_default();
-    let mut cases = Vec::with_capacity(combos.len());
-    for (ci, combo) in combos.iter().enumerate() {
-        let mut t = table.clone();
-        for (ai, (field, v)) in combo.iter().enumerate() {
-            let (also, offset, factor) = extra.get(ai).map(|e| (&e.1[..], &e.2[..], &e.3[..])).unwrap_or((&[], &[], &[]));
-            for (pi, path_i) in std::iter::once(field).chain(also.iter()).enumerate() {
-                let val = v * factor.get(pi).copied().unwrap_or(1.0) + offset.get(pi).copied().unwrap_or(0.0);
-                set_path(&mut t, path_i, val).map_err(|why| ScenarioError::Invalid {
-                    path: ps.clone(),
-                    field: format!("grid.axis[field = {path_i:?}]"),
-                    value: val.to_string(),
-                    why,
-                })?;
-            }
-        }
-        let mut file: ScenarioFile = toml::Value::Table(t)
-            .try_into()
-            .map_err(|e: toml::de::Error| ScenarioError::Parse {
-                path: ps.clone(),
-                msg: e.to_string(),
-            })?;
-        file.grid = grid.clone();
-        validate(&file, &ps)?;
-        let name = if grid.is_some() {
-            format!("{} #{ci}", file.name)
-        } else {
-            file.name.clone()
-        };
-        cases.push(Case {
-            name,
+    let Some(grid) = grid else {
+        base.validate().map_err(|e| ScenarioError::invalid(&ps, e))?;
+        return Ok(vec![Case {
+            name: base.name.clone(),
             source: path.to_path_buf(),
-            grid_index: grid.as_ref().map(|_| ci),
-            params: combo.clone(),
+            grid_index: None,
+            params: vec![],
+            file: base,
+            road,
+        }]);
+    };
+    grid.validate().map_err(|e| {
+        ScenarioError::invalid(
+            &ps,
+            FieldError {
+                field: format!("grid.{}", e.field),
+                ..e
+            },
+        )
+    })?;
+    let combos = grid.expand();
+    let mut cases = Vec::with_capacity(combos.len());
+    for (ci, combo) in combos.into_iter().enumerate() {
+        let mut t = table.clone();
+        grid.apply(&combo, &mut t).map_err(|e| ScenarioError::invalid(&ps, e))?;
+        let mut file: ScenarioFile = toml::Value::Table(t).try_into().map_err(parse)?;
+        file.validate().map_err(|e| ScenarioError::invalid(&ps, e))?;
+        file.grid = Some(grid.clone());
+        cases.push(Case {
+            name: format!("{} #{ci}", file.name),
+            source: path.to_path_buf(),
+            grid_index: Some(ci),
+            params: combo,
             file,
             road: road.clone(),
         });
     }
     Ok(cases)
-}
-
-fn expand(g: &Grid, ps: &str) -> Result<Vec<Vec<(String, f64)>>, ScenarioError> {
-    let mut axes: Vec<(String, Vec<f64>)> = vec![];
-    for (i, a) in g.axis.iter().enumerate() {
-        let f = match a.unit.as_deref() {
-            None | Some("si") => 1.0,
-            Some("mph") => MPH,
-            Some("deg") => std::f64::consts::PI / 180.0,
-            Some(u) => {
-                return Err(ScenarioError::Invalid {
-                    path: ps.to_string(),
-                    field: format!("grid.axis[{i}].unit"),
-                    value: format!("{u:?}"),
-                    why: "expected \"mph\", \"deg\" or \"si\"".into(),
-                })
-            }
-        };
-        if a.values.is_empty() {
-            return Err(ScenarioError::Invalid {
-                path: ps.to_string(),
-                field: format!("grid.axis[{i}].values"),
-                value: "[]".into(),
-                why: "needs at least one value".into(),
-            });
-        }
-        axes.push((a.field.clone(), a.values.iter().map(|v| v * f).collect()));
-        if a.offset.len() > 1 + a.also.len() || a.factor.len() > 1 + a.also.len() {
-            return Err(ScenarioError::Invalid {
-                path: ps.to_string(),
-                field: format!("grid.axis[{i}].offset/factor"),
-                value: format!("{} / {} entries", a.offset.len(), a.factor.len()),
-                why: format!("at most one entry per path ({})", 1 + a.also.len()),
-            });
-        }
-    }
-    match g.mode.as_deref() {
-        None | Some("product") => {
-            let mut out: Vec<Vec<(String, f64)>> = vec![vec![]];
-            for (f, vals) in &axes {
-                let mut next = vec![];
-                for c in &out {
-                    for v in vals {
-                        let mut c2 = c.clone();
-                        c2.push((f.clone(), *v));
-                        next.push(c2);
-                    }
-                }
-                out = next;
-            }
-            Ok(out)
-        }
-        Some("zip") => {
-            let n = axes.first().map(|a| a.1.len()).unwrap_or(0);
-            if let Some((f, v)) = axes.iter().find(|a| a.1.len() != n) {
-                return Err(ScenarioError::Invalid {
-                    path: ps.to_string(),
-                    field: format!("grid.axis[field = {f:?}].values"),
-                    value: format!("{} values", v.len()),
-                    why: format!("zip mode needs every axis to have {n} values"),
-                });
-            }
-            Ok((0..n).map(|i| axes.iter().map(|(f, v)| (f.clone(), v[i])).collect()).collect())
-        }
-        Some(m) => Err(ScenarioError::Invalid {
-            path: ps.to_string(),
-            field: "grid.mode".into(),
-            value: format!("{m:?}"),
-            why: "expected \"product\" or \"zip\"".into(),
-        }),
-    }
-}
-
-/// Like [`set_path`], but creates missing tables on the way and a missing last key (for
-/// overrides of fields that have defaults, such as `mpc.penalty_weight`).
-fn set_or_insert(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
-    let parts: Vec<&str> = path.split('.').collect();
-    if parts.iter().any(|p| p.parse::<usize>().is_ok()) {
-        return set_path(t, path, v);
-    }
-    let mut cur = t;
-    for p in &parts[..parts.len() - 1] {
-        let e = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = match e {
-            toml::Value::Table(tt) => tt,
-            _ => return Err(format!("{p:?} is not a table")),
-        };
-    }
-    let last = parts[parts.len() - 1];
-    let int_like = matches!(cur.get(last), Some(toml::Value::Integer(_))) || INTEGER_FIELDS.contains(&last);
-    cur.insert(
-        last.to_string(),
-        if int_like && v.fract() == 0.0 {
-            toml::Value::Integer(v as i64)
-        } else {
-            toml::Value::Float(v)
-        },
-    );
-    Ok(())
-}
-
-/// Fields that are integers in the file format (an override `mpc.horizon=40` must stay one).
-const INTEGER_FIELDS: [&str; 4] = ["horizon", "max_iter", "substeps", "levels"];
-
-/// Set a dotted path (`ego.state.3`, `obstacle.1.state.0`, `mpc.horizon`) to a number.
-fn set_path(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
-    let parts: Vec<&str> = path.split('.').collect();
-    let mut cur: &mut toml::Value = t.get_mut(parts[0]).ok_or_else(|| format!("no field {:?} in the file", parts[0]))?;
-    for (depth, p) in parts.iter().enumerate().skip(1) {
-        cur = match cur {
-            toml::Value::Table(tt) => tt
-                .get_mut(*p)
-                .ok_or_else(|| format!("no field {p:?} under {:?}", parts[..depth].join(".")))?,
-            toml::Value::Array(a) => {
-                let i: usize = p
-                    .parse()
-                    .map_err(|_| format!("{p:?} is not an index of {:?}", parts[..depth].join(".")))?;
-                let len = a.len();
-                a.get_mut(i)
-                    .ok_or_else(|| format!("index {i} out of range (len {len}) in {:?}", parts[..depth].join(".")))?
-            }
-            _ => return Err(format!("{:?} is not a table or array", parts[..depth].join("."))),
-        };
-    }
-    *cur = match cur {
-        toml::Value::Integer(_) if v.fract() == 0.0 => toml::Value::Integer(v as i64),
-        _ => toml::Value::Float(v),
-    };
-    Ok(())
-}
-
-fn validate(f: &ScenarioFile, ps: &str) -> Result<(), ScenarioError> {
-    let bad = |field: String, value: String, why: &str| ScenarioError::Invalid {
-        path: ps.to_string(),
-        field,
-        value,
-        why: why.to_string(),
-    };
-    let names = ["X", "Y", "psi", "u"];
-    for (i, v) in f.ego.state.iter().enumerate() {
-        if !v.is_finite() {
-            return Err(bad(format!("ego.state[{i}] ({})", names[i]), v.to_string(), "must be finite"));
-        }
-    }
-    if f.ego.state[3] < 0.0 {
-        return Err(bad("ego.state[3] (u)".into(), f.ego.state[3].to_string(), "speed must be >= 0"));
-    }
-    for (field, v) in [("ego.length", f.ego.length), ("ego.width", f.ego.width)] {
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(bad(field.into(), v.to_string(), "must be positive"));
-        }
-    }
-    if f.ego.driver_seat[0].abs() > 0.5 * f.ego.length || f.ego.driver_seat[1].abs() > 0.5 * f.ego.width {
-        return Err(bad(
-            "ego.driver_seat".into(),
-            format!("{:?}", f.ego.driver_seat),
-            "must lie inside the ego's footprint",
-        ));
-    }
-    for (i, o) in f.obstacles.iter().enumerate() {
-        for (j, v) in o.state.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(bad(
-                    format!("obstacle[{i}].state[{j}] ({})", names[j]),
-                    v.to_string(),
-                    "must be finite",
-                ));
-            }
-        }
-        if o.state[3] < 0.0 {
-            return Err(bad(
-                format!("obstacle[{i}].state[3] (u)"),
-                o.state[3].to_string(),
-                "speed must be >= 0",
-            ));
-        }
-        for (j, v) in o.inputs.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(bad(format!("obstacle[{i}].inputs[{j}]"), v.to_string(), "must be finite"));
-            }
-        }
-        for (field, v) in [("length", o.length), ("width", o.width)] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(bad(format!("obstacle[{i}].{field}"), v.to_string(), "must be positive"));
-            }
-        }
-        if !(o.weight >= 0.0 && o.weight.is_finite()) {
-            return Err(bad(
-                format!("obstacle[{i}].weight"),
-                o.weight.to_string(),
-                "must be finite and >= 0",
-            ));
-        }
-        for (k, e) in o.schedule.iter().enumerate() {
-            if !(e.t >= 0.0 && e.t.is_finite()) || e.inputs.iter().any(|v| !v.is_finite()) {
-                return Err(bad(
-                    format!("obstacle[{i}].schedule[{k}]"),
-                    format!("t = {}, inputs = {:?}", e.t, e.inputs),
-                    "must be finite with t >= 0",
-                ));
-            }
-        }
-    }
-    if !(f.protection_q >= 0.0 && f.protection_q.is_finite()) {
-        return Err(bad("protection_q".into(), f.protection_q.to_string(), "must be finite and >= 0"));
-    }
-    f.mpc
-        .validate()
-        .map_err(|e| bad(format!("mpc.{}", e.field), e.value.clone(), e.why))?;
-    if !(f.sim.t_max > 0.0 && f.sim.t_max.is_finite()) {
-        return Err(bad("sim.t_max".into(), f.sim.t_max.to_string(), "must be positive"));
-    }
-    if f.sim.substeps == 0 || f.sim.substeps > 1000 {
-        return Err(bad("sim.substeps".into(), f.sim.substeps.to_string(), "must be in 1..=1000"));
-    }
-    if !(f.sim.hold > 0.0 && f.sim.hold.is_finite()) {
-        return Err(bad("sim.hold".into(), f.sim.hold.to_string(), "must be positive"));
-    }
-    let u = &f.unicycle;
-    if !(u.r_max > 0.0 && u.a_min < 0.0 && u.a_max > 0.0 && [u.r_max, u.a_min, u.a_max].iter().all(|v| v.is_finite())) {
-        return Err(bad(
-            "unicycle".into(),
-            format!("r_max = {}, a_min = {}, a_max = {}", u.r_max, u.a_min, u.a_max),
-            "needs r_max > 0, a_min < 0 < a_max, finite",
-        ));
-    }
-    let b = &f.bicycle;
-    for (field, v) in [
-        ("bicycle.m", b.m),
-        ("bicycle.iz", b.iz),
-        ("bicycle.lf", b.lf),
-        ("bicycle.lr", b.lr),
-        ("bicycle.cf", b.cf),
-        ("bicycle.cr", b.cr),
-        ("bicycle.u_floor", b.u_floor),
-        ("bicycle.delta_max", b.delta_max),
-        ("bicycle.fx_max", b.fx_max),
-    ] {
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(bad(field.into(), v.to_string(), "must be positive"));
-        }
-    }
-    if !(b.fx_min < 0.0 && b.fx_min.is_finite()) {
-        return Err(bad("bicycle.fx_min".into(), b.fx_min.to_string(), "must be negative"));
-    }
-    Ok(())
 }
 
 #[cfg(test)]

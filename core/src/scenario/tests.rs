@@ -127,3 +127,205 @@ values = [-2, 4]
     let bad = text.replace("offset = [7.0]", "offset = [7.0, 1.0, 2.0]");
     assert!(in_3lane(&bad).unwrap_err().to_string().contains("offset/factor"));
 }
+
+/// Case I with `extra` appended (a table or fields of the last table).
+fn case_i_with(extra: &str) -> Result<Vec<Case>, ScenarioError> {
+    let text = std::fs::read_to_string(repo().join("networks/highway-3lane/case-i.toml")).expect("case-i.toml");
+    in_3lane(&(text + extra))
+}
+
+fn err(r: Result<Vec<Case>, ScenarioError>) -> String {
+    match r {
+        Ok(c) => panic!("accepted ({} cases)", c.len()),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn every_shipped_scenario_file_loads() {
+    let mut n = 0;
+    for net in std::fs::read_dir(repo().join("networks")).expect("networks/") {
+        let net = net.expect("entry").path();
+        for f in std::fs::read_dir(&net).into_iter().flatten() {
+            let f = f.expect("entry").path();
+            let name = f.file_name().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+            if name.ends_with(".toml") && name != "road.toml" && !name.starts_with("sumo-") {
+                load(&f).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+    }
+    assert!(n >= 20, "only {n} scenario files found");
+}
+
+#[test]
+fn sim_settings_that_turn_case_i_into_a_false_success_are_refused() {
+    // Regression (issue 15): each of these made Case I's collision a "success" at 0.05-0.25 s.
+    for (sim, field) in [("eps = nan", "sim.eps"), ("eps = 1e9", "sim.eps"), ("hold = 1e-9", "sim.hold")] {
+        let e = err(case_i_with(&format!("{sim}\n")));
+        assert!(e.contains(field) && e.contains("must be in"), "{sim}: {e}");
+    }
+    let e = err(in_3lane(&(base() + "[sim]\nt_max = 1e300\n")));
+    assert!(e.contains("sim.t_max") && e.contains("1e300"), "{e}");
+}
+
+#[test]
+fn nan_in_the_driver_seat_and_zone_is_refused() {
+    // Regression (issue 15): comparisons used as checks let NaN through.
+    let e = err(in_3lane(
+        &base().replace("20.0]\n[[obstacle]]", "20.0]\ndriver_seat = [nan, 0.0]\n[[obstacle]]"),
+    ));
+    assert!(e.contains("ego.driver_seat[0]") && e.contains("NaN"), "{e}");
+    let e = err(in_3lane(
+        &base().replace("20.0]\n[[obstacle]]", "20.0]\ndriver_zone_half = [-1.0, nan]\n[[obstacle]]"),
+    ));
+    assert!(e.contains("ego.driver_zone_half[0]") && e.contains("-1"), "{e}");
+}
+
+#[test]
+fn huge_finite_numbers_are_out_of_range() {
+    // Regression (issue 15): 1e300 counted as finite (an obstacle covering the ego at t = 0 was
+    // a "success"; a_max = 1e300 jumped the ego past the obstacle).
+    let e = err(in_3lane(&base().replace("[10.0, 9.0, 0.0, 20.0]", "[1e300, 9.0, 0.0, 20.0]")));
+    assert!(e.contains("obstacle[0].state[0] (X)") && e.contains("1e300"), "{e}");
+    let e = err(in_3lane(
+        &base().replace("inputs = [-1.0, 0.0]", "inputs = [-1.0, 0.0]\nlength = 1e300"),
+    ));
+    assert!(e.contains("obstacle[0].length"), "{e}");
+    let e = err(case_i_with("[unicycle]\na_max = 1e300\n"));
+    assert!(e.contains("unicycle.a_max") && e.contains("1e300"), "{e}");
+    let e = err(in_3lane(&base().replace("20.0]\n[[obstacle]]", "1e6]\n[[obstacle]]")));
+    assert!(e.contains("ego.state[3] (u)") && e.contains("[0, 100] m/s"), "{e}");
+    let e = err(case_i_with("[mpc.charges]\ndriver_penalty = 1e300\n"));
+    assert!(e.contains("mpc.charges.driver_penalty"), "{e}");
+    let e = Road::from_toml(
+        "[[boundary]]\nkind = \"line\"\na = [0.0, 1e300]\nb = [100.0, 0.0]\noffroad = \"right\"\n",
+        "r.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("boundary[0].a[1]") && e.contains("1e300"), "{e}");
+}
+
+#[test]
+fn set_errors_name_the_override_and_its_value() {
+    let path = repo().join("networks/highway-3lane/case-i.toml");
+    // Regression (issue 15): `--set` errors blamed the scenario file.
+    let e = load_with(&path, &[("sim.t_max".into(), 2.0), ("mpc.horizon".into(), 0.0)])
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("--set mpc.horizon=0 (on ") && e.contains("case-i.toml"), "{e}");
+    // Regression (issue 15): 1e300 into an integer field showed 9223372036854775807.
+    let e = load_with(&path, &[("mpc.horizon".into(), 1e300)]).unwrap_err().to_string();
+    assert!(
+        e.starts_with("--set mpc.horizon=1e300") && !e.contains("9223372036854775807"),
+        "{e}"
+    );
+    // an override that breaks a rule between fields is still the override's fault
+    let e = load_with(&path, &[("ego.length".into(), 0.5)]).unwrap_err().to_string();
+    assert!(e.starts_with("--set ego.length=0.5") && e.contains("ego.driver_seat[0]"), "{e}");
+    let e = load_with(&path, &[("name".into(), 3.0)]).unwrap_err().to_string();
+    assert!(e.starts_with("--set name=3"), "{e}");
+    let e = load_with(&path, &[("ego.state.x".into(), 3.0)]).unwrap_err().to_string();
+    assert!(e.starts_with("--set ego.state.x=3"), "{e}");
+    // the file's own errors still name the file
+    let bad = std::fs::read_to_string(&path)
+        .expect("case-i")
+        .replace("horizon = 20", "horizon = 0");
+    let e = load_str_with(&bad, &path, &[("sim.t_max".into(), 2.0)]).unwrap_err().to_string();
+    assert!(e.starts_with(&path.display().to_string()) && e.contains("mpc.horizon"), "{e}");
+    let ok = load_with(&path, &[("mpc.horizon".into(), 30.0)]).expect("a valid override");
+    assert_eq!(ok[0].file.mpc.horizon, 30);
+    assert_eq!(parse_override("mpc.dt=0.1"), Ok(("mpc.dt".to_string(), 0.1)));
+    assert!(parse_override("mpc.dt=nan").is_err() && parse_override("=1").is_err());
+}
+
+#[test]
+fn cooperative_grid_and_name_mistakes_are_refused() {
+    // Regression (issue 15): each of these was accepted.
+    let text = std::fs::read_to_string(repo().join("networks/highway-3lane/case-i.toml")).expect("case-i");
+    let e = err(in_3lane(
+        &text.replace("protection_q = 3.0", "protection_q = 3.0\ncooperative = [7]"),
+    ));
+    assert!(e.contains("cooperative") && e.contains("[7] with 1 obstacles"), "{e}");
+    let also = base() + "[grid]\n[[grid.axis]]\nfield = \"ego.state.3\"\nalso = [\"ego.state.3\"]\nvalues = [20]\n";
+    let e = err(in_3lane(&also));
+    assert!(e.contains("grid.axis[0].also") && e.contains("ego.state.3"), "{e}");
+    let e = err(in_3lane(&base().replace("name = \"grid test\"", "name = \"\"")));
+    assert!(e.contains("`name`"), "{e}");
+    let e = err(in_3lane(&base().replace("name = \"grid test\"", "name = \"   \"")));
+    assert!(e.contains("`name`"), "{e}");
+}
+
+#[test]
+fn grids_are_capped_before_their_cases_are_made() {
+    let axis = |f: &str| format!("[[grid.axis]]\nfield = \"{f}\"\nvalues = [{}]\n", vec!["20"; 50].join(", "));
+    let text = base() + "[grid]\n" + &axis("ego.state.3") + &axis("ego.state.1") + &axis("ego.state.0");
+    let t0 = std::time::Instant::now();
+    let e = err(in_3lane(&text));
+    assert!(e.contains("125000 cases") && e.contains("at most 100000"), "{e}");
+    assert!(t0.elapsed().as_secs_f64() < 1.0, "{:?}", t0.elapsed());
+}
+
+#[test]
+fn road_paths_stay_in_the_scenario_tree_and_nothing_else_is_echoed() {
+    // Regression (issue 15): `road = "../../../etc/passwd"` was read and its first line
+    // echoed; `road = ""` said "Is a directory".
+    for road in [
+        "../../../../../../../../etc/passwd",
+        "../../Cargo.toml",
+        "/etc/hostname.toml",
+        "road.md",
+    ] {
+        let e = err(in_3lane(&base().replace("road.toml", road)));
+        assert!(e.contains("`road`") && e.contains("inside the scenario's folder"), "{road}: {e}");
+        assert!(!e.contains("root") && !e.contains("workspace"), "{road}: {e}");
+    }
+    let e = err(in_3lane(&base().replace("\"road.toml\"", "\"\"")));
+    assert!(e.contains("must name the road file") && !e.contains("directory"), "{e}");
+    // another network's road is inside networks/
+    let other = in_3lane(&base().replace("road.toml", "../highway-2lane/road.toml")).expect("networks/ road");
+    assert_eq!(other[0].road.name, "highway-2lane");
+}
+
+#[test]
+fn road_and_scenario_files_have_a_size_cap() {
+    let dir = std::env::temp_dir().join(format!("ecam-scenario-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let big = format!("# {}\n", "x".repeat(1000)).repeat(5000);
+    std::fs::write(dir.join("road.toml"), &big).expect("write");
+    let e = Road::from_file(&dir.join("road.toml")).unwrap_err().to_string();
+    assert!(e.contains("MiB"), "{e}");
+    std::fs::write(dir.join("big.toml"), base() + &big).expect("write");
+    let e = load(&dir.join("big.toml")).unwrap_err().to_string();
+    assert!(e.contains("big.toml") && e.contains("MiB"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_ranges_table_in_the_docs_matches_the_code() {
+    let doc_path = repo().join("docs/scenario-format.md");
+    let doc = std::fs::read_to_string(&doc_path).expect("docs/scenario-format.md");
+    let (begin, end) = ("<!-- ranges: begin -->\n", "<!-- ranges: end -->");
+    let a = doc.find(begin).expect("the begin marker") + begin.len();
+    let b = doc.find(end).expect("the end marker");
+    let table = ranges_table();
+    if std::env::var_os("ECAM_BLESS_DOCS").is_some() {
+        let text = format!("{}{table}{}", &doc[..a], &doc[b..]);
+        crate::output::write_atomic(&doc_path, text.as_bytes()).expect("write the docs");
+        return;
+    }
+    assert_eq!(
+        doc[a..b],
+        table,
+        "docs/scenario-format.md's ranges differ from the code; regenerate them with \
+         ECAM_BLESS_DOCS=1 cargo test -p ecam-core the_ranges_table"
+    );
+    for row in [
+        "`sim.hold` | in [0.1, 60] s",
+        "`ego.state[3] (u)` | in [0, 100] m/s",
+        "`cooperative`",
+    ] {
+        assert!(table.contains(row), "{row} missing from\n{table}");
+    }
+}

@@ -11,8 +11,11 @@
 //!
 //! with the Coulomb constant k folded into the densities (k = 1).
 
+mod check;
 mod road;
+mod road_check;
 
+pub use check::{check_obstacle_inputs, check_pose_speed};
 pub use road::{Boundary, Road, RoadError, Side};
 
 use crate::ad::Real;

@@ -24,6 +24,7 @@ use crate::ad::Real;
 use crate::charge;
 use crate::geometry::obb::{clip_convex, penetration};
 use crate::geometry::{v2, Line, Ray, V2};
+use crate::limits::FieldError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -55,14 +56,8 @@ pub enum RoadError {
     Io { path: String, source: std::io::Error },
     #[error("{path}: {msg}")]
     Parse { path: String, msg: String },
-    #[error("{path}: boundary[{index}].{field} = {value}: {why}")]
-    Invalid {
-        path: String,
-        index: usize,
-        field: &'static str,
-        value: String,
-        why: &'static str,
-    },
+    #[error("{path}: {source}")]
+    Invalid { path: String, source: FieldError },
 }
 
 /// A road: its boundaries (charges and off-road regions).
@@ -112,7 +107,7 @@ impl Road {
     /// Read and validate a `road.toml`.
     pub fn from_file(path: &Path) -> Result<Road, RoadError> {
         let ps = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| RoadError::Io { path: ps.clone(), source })?;
+        let text = crate::limits::read_text(path).map_err(|source| RoadError::Io { path: ps.clone(), source })?;
         Road::from_toml(&text, &ps)
     }
 
@@ -122,7 +117,10 @@ impl Road {
             path: origin.to_string(),
             msg: e.to_string(),
         })?;
-        r.validate(origin)?;
+        r.validate().map_err(|source| RoadError::Invalid {
+            path: origin.to_string(),
+            source,
+        })?;
         r.prepare();
         Ok(r)
     }
@@ -135,64 +133,12 @@ impl Road {
             boundaries,
             prepared: vec![],
         };
-        r.validate(name)?;
+        r.validate().map_err(|source| RoadError::Invalid {
+            path: name.to_string(),
+            source,
+        })?;
         r.prepare();
         Ok(r)
-    }
-
-    fn validate(&self, origin: &str) -> Result<(), RoadError> {
-        let bad = |index, field, value: String, why| RoadError::Invalid {
-            path: origin.to_string(),
-            index,
-            field,
-            value,
-            why,
-        };
-        let finite = |a: &[f64; 2]| a[0].is_finite() && a[1].is_finite();
-        for (i, b) in self.boundaries.iter().enumerate() {
-            match b {
-                Boundary::Line { a, b: bb, .. } => {
-                    if !finite(a) || !finite(bb) {
-                        return Err(bad(i, "a/b", format!("{a:?}/{bb:?}"), "must be finite"));
-                    }
-                    if p2(*a) == p2(*bb) {
-                        return Err(bad(i, "b", format!("{bb:?}"), "must differ from a"));
-                    }
-                }
-                Boundary::Corner { origin, dir1, dir2 } => {
-                    if !finite(origin) {
-                        return Err(bad(i, "origin", format!("{origin:?}"), "must be finite"));
-                    }
-                    for (f, d) in [("dir1", dir1), ("dir2", dir2)] {
-                        if !finite(d) || p2(*d).norm() < 1e-9 {
-                            return Err(bad(i, f, format!("{d:?}"), "must be a non-zero direction"));
-                        }
-                    }
-                    let c = p2(*dir1).cross(p2(*dir2));
-                    if c.abs() < 1e-9 {
-                        return Err(bad(i, "dir2", format!("{dir2:?}"), "must not be parallel to dir1"));
-                    }
-                }
-                Boundary::Polyline { points, .. } => {
-                    if points.len() < 2 {
-                        return Err(bad(i, "points", format!("{} points", points.len()), "needs at least 2"));
-                    }
-                    if let Some(p) = points.iter().find(|p| !finite(p)) {
-                        return Err(bad(i, "points", format!("{p:?}"), "must be finite"));
-                    }
-                }
-            }
-        }
-        if !(self.lane_width > 0.0 && self.lane_width.is_finite()) {
-            return Err(RoadError::Invalid {
-                path: origin.to_string(),
-                index: 0,
-                field: "lane_width",
-                value: self.lane_width.to_string(),
-                why: "must be positive",
-            });
-        }
-        Ok(())
     }
 
     /// Compute the derived geometry (called by the constructors; call again after editing

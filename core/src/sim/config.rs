@@ -1,5 +1,6 @@
 //! Settings of the closed-loop simulation.
 
+use crate::limits::{self, Check, Checked, Range};
 use serde::{Deserialize, Serialize};
 
 /// Simulation settings.
@@ -24,6 +25,77 @@ impl Default for SimConfig {
             t_max: 6.0,
             hold: 0.25,
             eps: 1e-6,
+        }
+    }
+}
+
+impl Checked for SimConfig {
+    fn check(&self, c: &mut Check) {
+        c.count("substeps", self.substeps, Range::new(1.0, 1000.0, ""));
+        c.num("t_max", self.t_max, limits::TIME.open_lo());
+        // A run that ends after one quiet control period calls a collision about to happen a
+        // success (Case I with hold = 0.05 s): at least 0.1 s.
+        c.num("hold", self.hold, Range::new(0.1, 60.0, "s"));
+        // More than rounding hides real approach (Case I with eps = 1 m is a "success").
+        c.num("eps", self.eps, Range::new(0.0, 0.01, "m"));
+    }
+}
+
+limits::validate_method!(SimConfig);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sim_settings_that_turn_a_collision_into_success_are_refused() {
+        // Regression (issue 15): eps = nan, eps = 1e9 and hold = 1e-9 made Case I a "success".
+        assert_eq!(SimConfig::default().validate(), Ok(()));
+        for (cfg, field) in [
+            (
+                SimConfig {
+                    eps: f64::NAN,
+                    ..SimConfig::default()
+                },
+                "eps",
+            ),
+            (
+                SimConfig {
+                    eps: 1e9,
+                    ..SimConfig::default()
+                },
+                "eps",
+            ),
+            (
+                SimConfig {
+                    hold: 1e-9,
+                    ..SimConfig::default()
+                },
+                "hold",
+            ),
+            (
+                SimConfig {
+                    t_max: 1e300,
+                    ..SimConfig::default()
+                },
+                "t_max",
+            ),
+            (
+                SimConfig {
+                    t_max: 0.0,
+                    ..SimConfig::default()
+                },
+                "t_max",
+            ),
+            (
+                SimConfig {
+                    substeps: 0,
+                    ..SimConfig::default()
+                },
+                "substeps",
+            ),
+        ] {
+            assert_eq!(cfg.validate().unwrap_err().field, field, "{cfg:?}");
         }
     }
 }
