@@ -17,49 +17,28 @@ use std::fmt;
 use std::io::Read;
 use std::path::Path;
 
-/// An interval of allowed values with its unit; either bound may be open.
+/// A closed interval [lo, hi] of allowed values, with its unit. Positive quantities have a
+/// real lower bound, not an open one: a limit of 1e-320 is as wrong as one of 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Range {
     pub lo: f64,
     pub hi: f64,
-    /// The lower bound itself is not allowed.
-    pub lo_open: bool,
-    /// The upper bound itself is not allowed.
-    pub hi_open: bool,
     pub unit: &'static str,
 }
 
 impl Range {
-    /// The closed interval [lo, hi].
     pub const fn new(lo: f64, hi: f64, unit: &'static str) -> Range {
-        Range {
-            lo,
-            hi,
-            lo_open: false,
-            hi_open: false,
-            unit,
-        }
-    }
-    /// The same interval without its lower bound: (lo, hi].
-    pub const fn open_lo(self) -> Range {
-        Range { lo_open: true, ..self }
-    }
-    /// The same interval without its upper bound: [lo, hi).
-    pub const fn open_hi(self) -> Range {
-        Range { hi_open: true, ..self }
+        Range { lo, hi, unit }
     }
     /// Whether `v` is allowed (never for NaN).
     pub fn contains(&self, v: f64) -> bool {
-        let above = if self.lo_open { v > self.lo } else { v >= self.lo };
-        let below = if self.hi_open { v < self.hi } else { v <= self.hi };
-        above && below
+        v >= self.lo && v <= self.hi
     }
 }
 
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let (l, r) = (if self.lo_open { '(' } else { '[' }, if self.hi_open { ')' } else { ']' });
-        write!(f, "{l}{}, {}{r}", num(self.lo), num(self.hi))?;
+        write!(f, "[{}, {}]", num(self.lo), num(self.hi))?;
         if !self.unit.is_empty() {
             write!(f, " {}", self.unit)?;
         }
@@ -90,9 +69,9 @@ pub const YAW_RATE: Range = Range::new(-10.0, 10.0, "rad/s");
 /// A longitudinal acceleration (m/s²).
 pub const ACCEL: Range = Range::new(-A_LIMIT, A_LIMIT, "m/s²");
 /// A braking limit (m/s²): negative.
-pub const BRAKING: Range = Range::new(-A_LIMIT, 0.0, "m/s²").open_hi();
+pub const BRAKING: Range = Range::new(-A_LIMIT, -0.1, "m/s²");
 /// A driving (acceleration) limit (m/s²): positive.
-pub const DRIVING: Range = Range::new(0.0, A_LIMIT, "m/s²").open_lo();
+pub const DRIVING: Range = Range::new(0.1, A_LIMIT, "m/s²");
 /// A length or width of a vehicle or a lane (m).
 pub const SIZE: Range = Range::new(0.1, 30.0, "m");
 /// A half-extent (m): half a [`SIZE`].
@@ -347,8 +326,8 @@ mod tests {
         for r in [POSITION, HEADING, SPEED, YAW_RATE, ACCEL, BRAKING, DRIVING, SIZE, TIME, WEIGHT] {
             assert!(!r.contains(f64::NAN) && !r.contains(1e300) && !r.contains(-1e300) && !r.contains(f64::INFINITY));
         }
-        assert!(!BRAKING.contains(0.0) && BRAKING.contains(-15.0) && !DRIVING.contains(0.0));
-        assert_eq!(BRAKING.to_string(), "[-15, 0) m/s²");
+        assert!(!BRAKING.contains(0.0) && BRAKING.contains(-15.0) && !DRIVING.contains(1e-320));
+        assert_eq!(BRAKING.to_string(), "[-15, -0.1] m/s²");
         assert_eq!(num(1e300), "1e300");
         assert_eq!(num(1e-9), "1e-9");
         assert_eq!(num(25.0), "25");

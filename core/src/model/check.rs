@@ -6,7 +6,7 @@ use crate::limits::{self, Check, Checked, Range};
 
 impl Checked for Unicycle {
     fn check(&self, c: &mut Check) {
-        c.num("r_max", self.r_max, Range::new(0.0, limits::YAW_RATE.hi, "rad/s").open_lo());
+        c.num("r_max", self.r_max, Range::new(0.01, limits::YAW_RATE.hi, "rad/s"));
         c.num("a_min", self.a_min, limits::BRAKING);
         c.num("a_max", self.a_max, limits::DRIVING);
     }
@@ -20,14 +20,14 @@ impl Checked for BicycleParams {
         c.num("lr", self.lr, limits::HALF_SIZE);
         c.num("cf", self.cf, Range::new(1e3, 1e7, "N/rad"));
         c.num("cr", self.cr, Range::new(1e3, 1e7, "N/rad"));
-        c.num("u_floor", self.u_floor, Range::new(0.0, 30.0, "m/s").open_lo());
+        c.num("u_floor", self.u_floor, Range::new(0.1, 30.0, "m/s"));
         // the force limits as accelerations of the mass (m is checked first)
         if c.failed() {
             return;
         }
         c.num("fx_min / m", self.fx_min / self.m, limits::BRAKING);
         c.num("fx_max / m", self.fx_max / self.m, limits::DRIVING);
-        c.num("delta_max", self.delta_max, Range::new(0.0, 1.2, "rad").open_lo());
+        c.num("delta_max", self.delta_max, Range::new(0.01, 1.2, "rad"));
     }
 }
 
@@ -62,17 +62,20 @@ mod tests {
             ..Unicycle::default()
         };
         assert_eq!(u.validate().unwrap_err().field, "a_max");
-        let u = Unicycle {
-            r_max: f64::NAN,
-            ..Unicycle::default()
-        };
-        assert_eq!(u.validate().unwrap_err().field, "r_max");
+        for r_max in [f64::NAN, 0.0, 1e-320] {
+            // (found by the scenario fuzz test: 1e-320 made the scaled inputs infinite)
+            let u = Unicycle {
+                r_max,
+                ..Unicycle::default()
+            };
+            assert_eq!(u.validate().unwrap_err().field, "r_max");
+        }
         let b = BicycleParams {
             fx_max: 1e7,
             ..BicycleParams::default()
         };
         let e = b.validate().unwrap_err();
         assert_eq!(e.field, "fx_max / m");
-        assert!(e.why.contains("(0, 15] m/s²"), "{e}");
+        assert!(e.why.contains("[0.1, 15] m/s²"), "{e}");
     }
 }

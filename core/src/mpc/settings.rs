@@ -122,10 +122,10 @@ impl MpcSettings {
 impl Checked for MpcSettings {
     fn check(&self, c: &mut Check) {
         c.count("horizon", self.horizon, Range::new(1.0, 400.0, ""));
-        c.num("dt", self.dt, Range::new(0.0, 1.0, "s").open_lo());
+        c.num("dt", self.dt, Range::new(1e-3, 1.0, "s"));
         c.count("max_iter", self.max_iter, Range::new(1.0, 1000.0, ""));
         c.num("time_limit", self.time_limit, Range::new(0.0, 60.0, "s"));
-        c.num("tol", self.tol, Range::new(0.0, 1.0, "").open_lo());
+        c.num("tol", self.tol, Range::new(1e-12, 1.0, ""));
         c.num("penalty_weight", self.penalty_weight, limits::PENALTY);
         c.num("mitigation_weight", self.mitigation_weight, limits::PENALTY);
         c.num("mitigation_horizon", self.mitigation_horizon, Range::new(0.0, 60.0, "s"));

@@ -431,4 +431,6 @@ fn cases_of(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) ->
 }
 
 #[cfg(test)]
+mod fuzz;
+#[cfg(test)]
 mod tests;

@@ -279,7 +279,7 @@ fn road_paths_stay_in_the_scenario_tree_and_nothing_else_is_echoed() {
     ] {
         let e = err(in_3lane(&base().replace("road.toml", road)));
         assert!(e.contains("`road`") && e.contains("inside the scenario's folder"), "{road}: {e}");
-        assert!(!e.contains("root") && !e.contains("workspace"), "{road}: {e}");
+        assert!(!e.contains("root") && !e.contains("parse error"), "{road}: {e}");
     }
     let e = err(in_3lane(&base().replace("\"road.toml\"", "\"\"")));
     assert!(e.contains("must name the road file") && !e.contains("directory"), "{e}");
@@ -315,11 +315,11 @@ fn the_ranges_table_in_the_docs_matches_the_code() {
         crate::output::write_atomic(&doc_path, text.as_bytes()).expect("write the docs");
         return;
     }
-    assert_eq!(
-        doc[a..b],
-        table,
-        "docs/scenario-format.md's ranges differ from the code; regenerate them with \
-         ECAM_BLESS_DOCS=1 cargo test -p ecam-core the_ranges_table"
+    let first_diff = doc[a..b].lines().zip(table.lines()).find(|(d, c)| d != c);
+    assert!(
+        doc[a..b] == table,
+        "docs/scenario-format.md's ranges differ from the code (first: {first_diff:?}); regenerate \
+         them with ECAM_BLESS_DOCS=1 cargo test -p ecam-core the_ranges_table"
     );
     for row in [
         "`sim.hold` | in [0.1, 60] s",

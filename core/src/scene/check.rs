@@ -43,7 +43,7 @@ impl Checked for ChargeParams {
         c.num("q_driver", self.q_driver, limits::CHARGE);
         c.num("w_obstacle", self.w_obstacle, limits::WEIGHT);
         c.num("w_road", self.w_road, limits::WEIGHT);
-        c.num("d0_road", self.d0_road, Range::new(0.0, limits::POSITION.hi, "m").open_lo());
+        c.num("d0_road", self.d0_road, Range::new(1e-3, limits::POSITION.hi, "m"));
         c.num("driver_penalty", self.driver_penalty, limits::WEIGHT);
     }
 }

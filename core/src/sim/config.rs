@@ -32,7 +32,7 @@ impl Default for SimConfig {
 impl Checked for SimConfig {
     fn check(&self, c: &mut Check) {
         c.count("substeps", self.substeps, Range::new(1.0, 1000.0, ""));
-        c.num("t_max", self.t_max, limits::TIME.open_lo());
+        c.num("t_max", self.t_max, Range::new(0.01, limits::TIME.hi, "s"));
         // A run that ends after one quiet control period calls a collision about to happen a
         // success (Case I with hold = 0.05 s): at least 0.1 s.
         c.num("hold", self.hold, Range::new(0.1, 60.0, "s"));
