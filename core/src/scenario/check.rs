@@ -46,17 +46,24 @@ impl Checked for ScenarioFile {
         c.within("ego", &self.ego);
         c.each("obstacle", &self.obstacles);
         let n = self.obstacles.len();
-        let k = &self.cooperative;
         c.rule(
             "cooperative",
-            k.iter().enumerate().all(|(j, i)| *i < n && !k[..j].contains(i)),
-            || format!("{k:?} with {n} obstacles"),
+            self.cooperative_is_valid(),
+            || format!("{:?} with {n} obstacles", self.cooperative),
             || "must list distinct indices of the file's obstacles (from 0)".into(),
         );
         c.within("mpc", &self.mpc);
         c.within("sim", &self.sim);
         c.within("unicycle", &self.unicycle);
         c.within("bicycle", &self.bicycle);
+    }
+}
+
+impl ScenarioFile {
+    /// Whether `cooperative` lists distinct indices of the file's obstacles.
+    pub fn cooperative_is_valid(&self) -> bool {
+        let (k, n) = (&self.cooperative, self.obstacles.len());
+        k.iter().enumerate().all(|(j, i)| *i < n && !k[..j].contains(i))
     }
 }
 
