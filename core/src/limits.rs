@@ -207,6 +207,9 @@ impl Check {
     }
 
     fn report(&mut self, field: &str, ok: bool, value: impl FnOnce() -> String, rule: impl FnOnce() -> Rule) {
+        if ok && matches!(self.outcome, Outcome::Valid(_)) {
+            return;
+        }
         let full = self.full(field);
         match &mut self.outcome {
             Outcome::Valid(first @ None) if !ok => {
