@@ -70,14 +70,6 @@ pub struct MpcSettings {
     /// Weight ρ of the collision penalty ρ·Σ depth² (m⁻²) added to the energy: the paper's
     /// energy is finite when charges cross, so collision is penalised explicitly.
     pub penalty_weight: f64,
-    /// The obstacle-collision penalty weight once no collision-free plan is found and the
-    /// collision is imminent (mitigation mode, our addition; leaving the road stays penalised
-    /// by `penalty_weight`). 0 leaves the paper's energy alone to decide where the predicted
-    /// collision happens, instead of minimising the overlap's depth. The default equals
-    /// `penalty_weight`: the mode is off (see docs/performance.md for what it measured).
-    pub mitigation_weight: f64,
-    /// Mitigation starts only when the first predicted collision is at most this far ahead (s).
-    pub mitigation_horizon: f64,
     /// Regularisation weight on the inputs, scaled by their ranges: Σ w·(u/u_range)².
     /// Small: it only makes inputs without effect on the horizon's energy well defined.
     pub input_weight: f64,
@@ -88,6 +80,36 @@ pub struct MpcSettings {
     pub qp: QpBackend,
     /// Line densities, point charge and weights (eq. PEEQ).
     pub charges: ChargeParams,
+    /// Mitigation mode: where the collision happens when it is unavoidable.
+    pub mitigation: MitigationSettings,
+}
+
+/// Settings of mitigation mode (see [`crate::mpc`]'s `mitigation` module docs: when a
+/// collision is unavoidable, the plan is chosen by its predicted first contact).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MitigationSettings {
+    /// Mitigation mode on (our addition to the paper); off: the MPC's plan always.
+    pub enabled: bool,
+    /// Sub-step of the rollout that locates the first contact (s); the plant's (T / 10) by
+    /// default, so that predicted and simulated contacts agree.
+    pub contact_step: f64,
+    /// Mitigation starts only when even the latest first contact of the escape set is at most
+    /// this far ahead (s).
+    pub trigger: f64,
+    /// A contact closer than this to the driver zone falls short of protecting the driver (m).
+    pub zone_margin: f64,
+}
+
+impl Default for MitigationSettings {
+    fn default() -> Self {
+        MitigationSettings {
+            enabled: true,
+            contact_step: 0.005,
+            trigger: 0.4,
+            zone_margin: 0.3,
+        }
+    }
 }
 
 impl Default for MpcSettings {
@@ -99,12 +121,11 @@ impl Default for MpcSettings {
             time_limit: 0.0,
             tol: 1e-4,
             penalty_weight: 1e3,
-            mitigation_weight: 1e3,
-            mitigation_horizon: 0.5,
             input_weight: 1e-4,
             multi_start: true,
             qp: QpBackend::Auto,
             charges: ChargeParams::default(),
+            mitigation: MitigationSettings::default(),
         }
     }
 }
@@ -127,14 +148,28 @@ impl Checked for MpcSettings {
         c.num("time_limit", self.time_limit, Range::new(0.0, 60.0, "s"));
         c.num("tol", self.tol, Range::new(1e-12, 1.0, ""));
         c.num("penalty_weight", self.penalty_weight, limits::PENALTY);
-        c.num("mitigation_weight", self.mitigation_weight, limits::PENALTY);
-        c.num("mitigation_horizon", self.mitigation_horizon, Range::new(0.0, 60.0, "s"));
         c.num("input_weight", self.input_weight, limits::WEIGHT);
         c.within("charges", &self.charges);
+        c.within("mitigation", &self.mitigation);
+        let step = self.mitigation.contact_step;
+        c.rule(
+            "mitigation.contact_step",
+            step <= self.dt,
+            || limits::num(step),
+            || "must be at most dt".into(),
+        );
     }
 }
 
-limits::validate_method!(MpcSettings);
+impl Checked for MitigationSettings {
+    fn check(&self, c: &mut Check) {
+        c.num("contact_step", self.contact_step, Range::new(1e-4, 1.0, "s"));
+        c.num("trigger", self.trigger, Range::new(0.0, 10.0, "s"));
+        c.num("zone_margin", self.zone_margin, Range::new(0.0, 5.0, "m"));
+    }
+}
+
+limits::validate_method!(MpcSettings, MitigationSettings);
 
 /// Builder for [`MpcSettings`]; `build` validates.
 #[derive(Debug, Clone)]
@@ -159,8 +194,7 @@ impl MpcSettingsBuilder {
     setter!(tol, f64);
     setter!(penalty_weight, f64);
     setter!(input_weight, f64);
-    setter!(mitigation_weight, f64);
-    setter!(mitigation_horizon, f64);
+    setter!(mitigation, MitigationSettings);
     setter!(multi_start, bool);
     setter!(qp, QpBackend);
     setter!(charges, ChargeParams);

@@ -12,10 +12,12 @@
 //! with the Coulomb constant k folded into the densities (k = 1).
 
 mod check;
+mod contact;
 mod road;
 mod road_check;
 
 pub use check::{check_obstacle_inputs, check_pose_speed};
+pub use contact::{ego_contact, EgoContact, Touched};
 pub use road::{Boundary, Road, RoadError, Side};
 
 use crate::ad::Real;
