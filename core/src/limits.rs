@@ -154,6 +154,15 @@ pub fn rules<T: Checked + ?Sized>(x: &T) -> Vec<(String, Rule)> {
     }
 }
 
+/// The range of `field` of `x` as [`rules`] names it (`"dt"`, `"charges.d0_road"`), for
+/// importers that declare ranges of their own variables (the FMU's min/max).
+pub fn range_of<T: Checked + ?Sized>(x: &T, field: &str) -> Option<Range> {
+    rules(x).into_iter().find_map(|(f, r)| match r {
+        Rule::Range(r) if f == field => Some(r),
+        _ => None,
+    })
+}
+
 #[derive(Debug)]
 enum Outcome {
     /// Validating: the first failure.
@@ -353,6 +362,8 @@ mod tests {
         assert_eq!(e.field, "pair[1].b[1]");
         assert_eq!(e.value, "NaN");
         assert_eq!(e.to_string(), "`pair[1].b[1]` = NaN: must be in [-1e6, 1e6] m");
+        assert_eq!(range_of(&bad, "pair[i].a"), Some(SIZE));
+        assert_eq!(range_of(&bad, "pair[i].b"), None);
         let rows: Vec<String> = rules(&bad).iter().map(|(f, r)| format!("{f}: {r}")).collect();
         assert_eq!(
             rows,
