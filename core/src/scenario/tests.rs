@@ -170,6 +170,16 @@ fn sim_settings_that_turn_case_i_into_a_false_success_are_refused() {
 }
 
 #[test]
+fn steps_too_small_to_finish_are_refused() {
+    // Regression: on main, Case I with contact_step = 1e-7 s (accepted: in (0, dt]) had not
+    // finished after 60 s; dt = 1e-6 s makes 5e6 control steps of t_max = 5 s.
+    let e = err(case_i_with("[mpc.mitigation]\ncontact_step = 1e-7\n"));
+    assert!(e.contains("mpc.mitigation.contact_step") && e.contains("1e-7"), "{e}");
+    let e = err(in_3lane(&(base() + "[mpc]\ndt = 1e-6\n")));
+    assert!(e.contains("mpc.dt") && e.contains("1e-6"), "{e}");
+}
+
+#[test]
 fn nan_in_the_driver_seat_and_zone_is_refused() {
     // Regression (issue 15): comparisons used as checks let NaN through.
     let e = err(in_3lane(
