@@ -195,19 +195,22 @@ impl Checked for Grid {
 
 limits::validate_method!(Grid);
 
-/// A number as a TOML value: an integer where the file format has one (`mpc.horizon = 40`)
-/// and the number is one exactly, else a float (which an integer field then refuses, naming
-/// the value instead of saturating it to 2⁶³ − 1).
-fn toml_number(v: f64, integer: bool) -> toml::Value {
+/// A number as a TOML value at `key`: a count (`mpc.horizon = 40`) must be an integer
+/// exactly (not 2.5, nor 1e300 saturated to 2⁶³ − 1); a number that replaces an integer stays
+/// one when it is one (`ego.state = [0, 5, 0, 20]`); anything else is a float.
+fn toml_number(key: &str, v: f64, was_integer: bool) -> Result<toml::Value, String> {
     const EXACT: f64 = 9_007_199_254_740_992.0; // 2^53
-    if integer && v.fract() == 0.0 && v.abs() <= EXACT {
-        toml::Value::Integer(v as i64)
+    let exact = v.fract() == 0.0 && v.abs() <= EXACT;
+    if INTEGER_FIELDS.contains(&key) && !exact {
+        Err(format!("{} is not an integer (`{key}` is a count)", limits::num(v)))
+    } else if exact && (was_integer || INTEGER_FIELDS.contains(&key)) {
+        Ok(toml::Value::Integer(v as i64))
     } else {
-        toml::Value::Float(v)
+        Ok(toml::Value::Float(v))
     }
 }
 
-/// Fields that are integers in the file format (an override `mpc.horizon=40` must stay one).
+/// Fields that are counts in the file format (an override `mpc.horizon=40` must stay one).
 const INTEGER_FIELDS: [&str; 3] = ["horizon", "max_iter", "substeps"];
 
 /// `FIELD=VALUE` with a finite numeric value (the `--set` flag).
@@ -236,8 +239,8 @@ pub fn set_or_insert(t: &mut toml::Table, path: &str, v: f64) -> Result<(), Stri
         };
     }
     let last = parts[parts.len() - 1];
-    let integer = matches!(cur.get(last), Some(toml::Value::Integer(_))) || INTEGER_FIELDS.contains(&last);
-    cur.insert(last.to_string(), toml_number(v, integer));
+    let was_integer = matches!(cur.get(last), Some(toml::Value::Integer(_)));
+    cur.insert(last.to_string(), toml_number(last, v, was_integer)?);
     Ok(())
 }
 
@@ -261,6 +264,6 @@ pub fn set_path(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
             _ => return Err(format!("{:?} is not a table or array", parts[..depth].join("."))),
         };
     }
-    *cur = toml_number(v, matches!(cur, toml::Value::Integer(_)));
+    *cur = toml_number(parts[parts.len() - 1], v, matches!(cur, toml::Value::Integer(_)))?;
     Ok(())
 }
