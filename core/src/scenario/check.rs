@@ -137,11 +137,17 @@ points = [[0.0, 0.0], [1.0, 0.0]]
 offroad = "left"
 "#;
 
+/// The samples of [`ranges_table`]: a scenario file and a road with one of every list element.
+pub(super) fn samples() -> (ScenarioFile, Road) {
+    let file = toml::from_str(SAMPLE).expect("the sample scenario parses");
+    let road = toml::from_str(SAMPLE_ROAD).expect("the sample road parses");
+    (file, road)
+}
+
 /// The Markdown table of every range and rule of scenario and road files, as
 /// docs/scenario-format.md shows it (a test keeps the two equal).
 pub fn ranges_table() -> String {
-    let file: ScenarioFile = toml::from_str(SAMPLE).expect("the sample scenario parses");
-    let road: Road = toml::from_str(SAMPLE_ROAD).expect("the sample road parses");
+    let (file, road) = samples();
     let grid = file.grid.clone().unwrap_or(Grid { axis: vec![], mode: None });
     let mut rows: Vec<(String, Rule)> = limits::rules(&file);
     rows.extend(limits::rules(&grid).into_iter().map(|(f, r)| (format!("grid.{f}"), r)));

@@ -1,4 +1,5 @@
 use super::*;
+use crate::limits;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -337,5 +338,61 @@ fn the_ranges_table_in_the_docs_matches_the_code() {
         "`cooperative`",
     ] {
         assert!(table.contains(row), "{row} missing from\n{table}");
+    }
+}
+
+/// Every number of `v` as a path with its list indices blanked: `obstacle[].state[]`.
+fn number_paths(v: &toml::Value, path: String, out: &mut Vec<String>) {
+    match v {
+        toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path),
+        toml::Value::Array(a) => a.iter().for_each(|x| number_paths(x, format!("{path}[]"), out)),
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                number_paths(x, if path.is_empty() { k.clone() } else { format!("{path}.{k}") }, out)
+            }
+        }
+        _ => {}
+    }
+}
+
+/// A rule's field in the same form (`obstacle[i].state[0] (X)` → `obstacle[].state[]`).
+fn blank(field: &str) -> String {
+    let head = field.split(' ').next().unwrap_or_default();
+    let mut out = String::new();
+    let mut in_index = false;
+    for ch in head.chars() {
+        match ch {
+            '[' => {
+                in_index = true;
+                out.push_str("[]");
+            }
+            ']' => in_index = false,
+            _ if !in_index => out.push(ch),
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn every_number_of_scenario_and_road_files_has_a_range() {
+    let (mut file, road) = check::samples();
+    file.grid = None; // grid values have the ranges of the fields they set
+    let ruled = |x: &dyn Fn() -> Vec<(String, limits::Rule)>| x().iter().map(|(f, _)| blank(f)).collect::<Vec<_>>();
+    for (value, fields) in [
+        (toml::Value::try_from(&file).expect("serialises"), ruled(&|| limits::rules(&file))),
+        (toml::Value::try_from(&road).expect("serialises"), ruled(&|| limits::rules(&road))),
+    ] {
+        let mut numbers = vec![];
+        number_paths(&value, String::new(), &mut numbers);
+        assert!(numbers.len() > 10, "{numbers:?}");
+        for n in numbers {
+            // a list of indices has one rule for the list (`cooperative`)
+            let list = n.strip_suffix("[]").unwrap_or(&n).to_string();
+            assert!(
+                fields.contains(&n) || fields.contains(&list),
+                "`{n}` has no range: give it one in its struct's check"
+            );
+        }
     }
 }

@@ -42,6 +42,7 @@ impl Checked for SimConfig {
         c.num("hold", self.hold, Range::new(0.1, 60.0, "s"));
         // More than rounding hides real approach (Case I with eps = 1 m is a "success").
         c.num("eps", self.eps, Range::new(0.0, 0.01, "m"));
+        c.num("strict_until", self.strict_until, limits::TIME);
     }
 }
 
