@@ -73,6 +73,10 @@ pub struct MpcSettings {
     /// Regularisation weight on the inputs, scaled by their ranges: Σ w·(u/u_range)².
     /// Small: it only makes inputs without effect on the horizon's energy well defined.
     pub input_weight: f64,
+    /// The stages after an ego's first predicted contact repeat the contact stage's merit
+    /// instead of describing a motion through the obstacle (off by default: measured on the
+    /// study, docs/performance.md).
+    pub freeze_after_contact: bool,
     /// Try a few extra initial plans (straight, brake, full left, full right, and their
     /// combinations) on the first step and whenever a collision is newly predicted.
     pub multi_start: bool,
@@ -103,6 +107,9 @@ pub struct MitigationSettings {
     /// escape set does not, apply that escape plan instead (the coarse stages of the MPC can
     /// miss a contact between them).
     pub escape: bool,
+    /// When no escape plan is free and the contact is not imminent, an escape plan that
+    /// postpones the first contact by at least this much (s) is applied instead.
+    pub postpone: f64,
 }
 
 impl Default for MitigationSettings {
@@ -113,6 +120,7 @@ impl Default for MitigationSettings {
             trigger: 0.4,
             zone_margin: 0.3,
             escape: true,
+            postpone: 0.3,
         }
     }
 }
@@ -127,6 +135,7 @@ impl Default for MpcSettings {
             tol: 1e-4,
             penalty_weight: 1e3,
             input_weight: 1e-4,
+            freeze_after_contact: false,
             multi_start: true,
             qp: QpBackend::Auto,
             charges: ChargeParams::default(),
@@ -170,6 +179,7 @@ impl Checked for MitigationSettings {
     fn check(&self, c: &mut Check) {
         c.num("contact_step", self.contact_step, Range::new(1e-4, 1.0, "s"));
         c.num("trigger", self.trigger, Range::new(0.0, 10.0, "s"));
+        c.num("postpone", self.postpone, Range::new(0.01, 10.0, "s"));
         c.num("zone_margin", self.zone_margin, Range::new(0.0, 5.0, "m"));
     }
 }
@@ -201,6 +211,7 @@ impl MpcSettingsBuilder {
     setter!(input_weight, f64);
     setter!(mitigation, MitigationSettings);
     setter!(multi_start, bool);
+    setter!(freeze_after_contact, bool);
     setter!(qp, QpBackend);
     setter!(charges, ChargeParams);
     /// Line density λ of the ego, the obstacles and the road at once.
