@@ -56,7 +56,7 @@ enum Cmd {
         report: Option<PathBuf>,
         /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
         /// (repeatable; dotted paths as in scenario grids).
-        #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = parse_override)]
+        #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
         set: Vec<(String, f64)>,
         /// QP backend of the SQP in every case, overriding the files' (auto, the default; riccati;
         /// boxqp; clarabel: see `ecam run --help`).
@@ -187,15 +187,6 @@ enum Cmd {
     },
 }
 
-/// `FIELD=VALUE` with a numeric value.
-fn parse_override(s: &str) -> anyhow::Result<(String, f64)> {
-    let (k, v) = s.split_once('=').ok_or_else(|| anyhow::anyhow!("{s:?}: expected FIELD=VALUE"))?;
-    let v: f64 = v.trim().parse().map_err(|_| anyhow::anyhow!("{s:?}: the value must be a number"))?;
-    if k.trim().is_empty() || !v.is_finite() {
-        anyhow::bail!("{s:?}: needs a field name and a finite value");
-    }
-    Ok((k.trim().to_string(), v))
-}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();

@@ -37,22 +37,19 @@ impl Case {
         Ok(r)
     }
 
-    /// The `cooperative` obstacle indices, checked: distinct indices of obstacles in the file.
+    /// The `cooperative` obstacle indices, checked (as loading does): distinct indices of
+    /// obstacles in the file.
     pub fn cooperative_indices(&self) -> Result<Vec<usize>, MpcError> {
         let f = &self.file;
-        let mut coop: Vec<usize> = vec![];
-        for &i in &f.cooperative {
-            if i >= f.obstacles.len() || coop.contains(&i) {
-                return Err(MpcError::Obstacle {
-                    index: i,
-                    field: "cooperative",
-                    value: format!("{:?}", f.cooperative),
-                    why: "must list distinct indices of obstacles in the file",
-                });
-            }
-            coop.push(i);
+        if !f.cooperative_is_valid() {
+            return Err(MpcError::Obstacle {
+                index: f.cooperative.iter().copied().max().unwrap_or(0),
+                field: "cooperative",
+                value: format!("{:?}", f.cooperative),
+                why: "must list distinct indices of obstacles in the file",
+            });
         }
-        Ok(coop)
+        Ok(f.cooperative.clone())
     }
 }
 
