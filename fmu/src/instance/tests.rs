@@ -207,19 +207,21 @@ fn every_mpc_setting_is_a_parameter() {
     }
 }
 
-/// The declared ranges agree with ecam-core's validation of MpcSettings: just outside a bound
-/// is refused, just inside accepted.
+/// The declared ranges are ecam-core's (taken from its rules): just outside a bound is
+/// refused, just inside accepted (an open bound itself is refused by ecam-core's validation).
 #[test]
 fn declared_ranges_are_core_s() {
     let params = &layout().params;
     let mut checked = 0;
     for (p, &i) in params.params.iter().zip(&params.vrs) {
-        let Some(field) = p.field.strip_prefix("settings.") else {
-            continue;
-        };
+        let field = p.field;
         let var = &FmuKind::Controller.table().vars[i];
         for (bound, out) in [(var.min, -1.0), (var.max, 1.0)] {
             let Some(b) = bound else { continue };
+            // the contact step is also bounded by T (a rule between two fields)
+            if field == "settings.mitigation.contact_step" && out > 0.0 {
+                continue;
+            }
             let (mut i, _) = inst(FmuKind::Controller);
             let outside = b + out * 1e-9 * b.abs().max(1.0);
             let inside = b - out * 1e-9 * b.abs().max(1.0);
@@ -240,7 +242,10 @@ fn declared_ranges_are_core_s() {
             checked += 1;
         }
     }
-    assert!(checked >= 15, "{checked} bounds checked");
+    assert!(checked >= 50, "{checked} bounds checked");
+    // an open bound: dt = 0 is in the declared [0, 1] but refused by ecam-core
+    let (mut i, _) = inst(FmuKind::Controller);
+    assert_eq!(i.set_real(&[vr(FmuKind::Controller, "T")], &[0.0]), Status::Error);
 }
 
 /// Setters go through ecam-core's validation, and the error names the FMI variable.
@@ -250,7 +255,7 @@ fn setters_are_checked_by_core() {
     let (mut i, log) = inst(k);
     assert_eq!(i.set_real(&[vr(k, "tol")], &[0.0]), Status::Error, "core: tol must be positive");
     let m = messages(&log);
-    assert!(m.iter().any(|(_, m)| m.contains("tol = 0") && m.contains("positive")), "{m:?}");
+    assert!(m.iter().any(|(_, m)| m.contains("tol = 0") && m.contains("outside")), "{m:?}");
     let (mut i, _) = inst(k);
     assert_eq!(i.set_string(&[vr(k, "qp")], &[Some("dense".into())]), Status::Error);
     let (mut i, _) = inst(k);
@@ -258,6 +263,25 @@ fn setters_are_checked_by_core() {
         i.set_real(&[vr(k, "d0_road")], &[0.0]),
         Status::Error,
         "core: d0_road must be positive"
+    );
+    let (mut i, _) = inst(k);
+    assert_eq!(
+        i.set_real(&[vr(k, "unicycle.a_max")], &[1e300]),
+        Status::Error,
+        "core: a_max within 1.5 g"
+    );
+    let (mut i, _) = inst(k);
+    assert_eq!(i.set_real(&[vr(k, "driver_zone_half.x")], &[f64::NAN]), Status::Error);
+    // a combination: the seat outside a shortened footprint is refused at the build
+    let (mut i, log) = inst(k);
+    assert_eq!(i.set_real(&[vr(k, "ego_length")], &[0.5]), Status::Ok);
+    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(i.enter_initialization_mode(), Status::Ok);
+    assert_eq!(i.exit_initialization_mode(), Status::Error);
+    assert!(
+        messages(&log).iter().any(|(_, m)| m.contains("driver_seat.x")),
+        "{:?}",
+        messages(&log)
     );
     // a valid set of every kind of parameter builds and steps
     let mut i = case_i_controller();
@@ -514,7 +538,7 @@ fn road_file_is_capped() {
         assert_eq!(i.enter_initialization_mode(), Status::Ok);
         assert_eq!(i.exit_initialization_mode(), Status::Error, "{file}");
         assert!(
-            messages(&log).iter().any(|(_, m)| m.contains("not a regular file")),
+            messages(&log).iter().any(|(_, m)| m.contains("road_file") && m.contains(file)),
             "{:?}",
             messages(&log)
         );

@@ -8,6 +8,7 @@
 
 use crate::model::{ParamError, Values};
 use crate::variables::{Range, Start, TableBuilder, Type};
+use ecam_core::limits::{rules, Checked, FieldError, Rule};
 use ecam_core::model::{AnyModel, Bicycle, BicycleParams, ModelKind, Unicycle};
 use ecam_core::mpc::QpBackend;
 
@@ -102,9 +103,15 @@ fn qp_name(q: QpBackend) -> String {
 }
 
 impl<C: Clone + 'static> ParamSet<C> {
-    /// Add the parameters to the table, with the defaults of `default` as start values.
-    pub fn declare(params: Vec<Param<C>>, default: &C, b: &mut TableBuilder) -> ParamSet<C> {
+    /// Add the parameters to the table, with the defaults of `default` as start values and,
+    /// for the fields ecam-core validates, ecam-core's ranges (`core`: field paths in `C`).
+    pub fn declare(mut params: Vec<Param<C>>, default: &C, core: &[(String, Range)], b: &mut TableBuilder) -> ParamSet<C> {
         let mut vrs = Vec::with_capacity(params.len());
+        for p in params.iter_mut() {
+            if let Some((_, r)) = core.iter().find(|(f, _)| *f == rule_key(p.field)) {
+                p.range = *r;
+            }
+        }
         for p in &params {
             let mut c = default.clone();
             let start = match p.slot {
@@ -158,17 +165,19 @@ impl<C: Clone + 'static> ParamSet<C> {
             .map(|(p, &i)| (p, i))
     }
 
-    /// Map an error of ecam-core's validation (`field` relative to the configuration) to the
-    /// FMI variable; `Ok` when the field is not among `changed` (left to the build).
-    pub fn refuse(&self, field: &str, value: String, why: String, changed: Option<&[usize]>) -> Result<(), ParamError> {
-        let hit = self.by_field(field);
+    /// Map an error of ecam-core's validation (its field a path in the configuration, such as
+    /// `plant.bicycle.fx_min / m`) to the FMI variable; `Ok` when that variable is not among
+    /// `changed` (a combination a later set may still fix: left to the build).
+    pub fn refuse(&self, e: FieldError, changed: Option<&[usize]>) -> Result<(), ParamError> {
+        let FieldError { field, value, why } = e;
+        let hit = self.by_field(field.split(' ').next().unwrap_or(&field));
         if let (Some(changed), Some((_, vr))) = (changed, hit) {
             if !changed.contains(&vr) {
                 return Ok(());
             }
         }
         Err(ParamError {
-            variable: hit.map(|(p, _)| p.name.to_string()).unwrap_or_else(|| field.to_string()),
+            variable: hit.map(|(p, _)| p.name.to_string()).unwrap_or(field),
             value,
             why,
         })
@@ -188,6 +197,69 @@ impl<C: Clone + 'static> ParamSet<C> {
     }
 }
 
+/// A field path as ecam-core's rules name list elements (`driver_zone_half[1]` →
+/// `driver_zone_half[k]`).
+fn rule_key(field: &str) -> String {
+    match field.rsplit_once('[') {
+        Some((head, tail)) if tail.ends_with(']') && tail[..tail.len() - 1].chars().all(|c| c.is_ascii_digit()) => {
+            format!("{head}[k]")
+        }
+        _ => field.to_string(),
+    }
+}
+
+/// ecam-core's ranges of the fields of `x`, as paths under `prefix`.
+pub fn core_ranges<T: Checked>(prefix: &str, x: &T) -> Vec<(String, Range)> {
+    rules(x)
+        .into_iter()
+        .filter_map(|(f, r)| match r {
+            Rule::Range(r) => Some((format!("{prefix}{f}"), (Some(r.lo), Some(r.hi)))),
+            Rule::Text(_) => None,
+        })
+        .collect()
+}
+
+/// ecam-core's validation of `x`, the failing field as a path under `prefix`.
+pub fn core_validate(prefix: &str, r: Result<(), FieldError>) -> Result<(), FieldError> {
+    r.map_err(|e| FieldError {
+        field: format!("{prefix}{}", e.field),
+        ..e
+    })
+}
+
+fn core_range(r: ecam_core::limits::Range) -> Range {
+    (Some(r.lo), Some(r.hi))
+}
+
+/// A vehicle's state: name, unit, description and ecam-core's range (`limits`).
+pub fn state_vars() -> [(&'static str, &'static str, &'static str, Range); 6] {
+    use ecam_core::limits::{HEADING, POSITION, SPEED, YAW_RATE};
+    [
+        ("X", "m", "position X (east)", core_range(POSITION)),
+        ("Y", "m", "position Y (north)", core_range(POSITION)),
+        ("psi", "rad", "heading psi (counter-clockwise from X)", core_range(HEADING)),
+        (
+            "u",
+            "m/s",
+            "longitudinal speed u (kept >= 0: braking stops, never reverses)",
+            core_range(SPEED),
+        ),
+        (
+            "v",
+            "m/s",
+            "lateral speed v (bicycle only; 0 for the unicycle)",
+            (Some(-SPEED.hi), Some(SPEED.hi)),
+        ),
+        ("r", "rad/s", "yaw rate r (bicycle only; 0 for the unicycle)", core_range(YAW_RATE)),
+    ]
+}
+
+/// ecam-core's ranges of a yaw-rate input, an acceleration input and an energy weight.
+pub fn input_ranges() -> (Range, Range, Range) {
+    use ecam_core::limits::{ACCEL, WEIGHT, YAW_RATE};
+    (core_range(YAW_RATE), core_range(ACCEL), core_range(WEIGHT))
+}
+
 /// The vehicle model and both models' parameters (the FMU picks one by `model`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PlantConfig {
@@ -197,6 +269,17 @@ pub struct PlantConfig {
 }
 
 impl PlantConfig {
+    /// ecam-core's validation of both models' parameters (paths under `plant.`).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        core_validate("plant.unicycle.", self.unicycle.validate())?;
+        core_validate("plant.bicycle.", self.bicycle.validate())
+    }
+    /// ecam-core's ranges of both models' parameters.
+    pub fn ranges(&self) -> Vec<(String, Range)> {
+        let mut r = core_ranges("plant.unicycle.", &self.unicycle);
+        r.extend(core_ranges("plant.bicycle.", &self.bicycle));
+        r
+    }
     pub fn model(&self) -> AnyModel {
         match self.kind {
             ModelKind::Unicycle => AnyModel::Unicycle(self.unicycle.clone()),
@@ -214,123 +297,26 @@ pub trait HasPlant {
 
 const MODEL_DOC: &str = "vehicle model: 0 = unicycle (state X, Y, psi, u; inputs r, a), 1 = dynamic bicycle (state X, Y, psi, u, v, r; inputs F_xT, delta), with the unicycle.* or bicycle.* parameters";
 
-/// A positive quantity (ecam-core refuses 0 and non-finite values).
-const POSITIVE: Range = (Some(0.0), None);
-/// A negative quantity.
-const NEGATIVE: Range = (None, Some(0.0));
+/// The range of a field ecam-core validates comes from ecam-core ([`ParamSet::declare`]).
+const CORE: Range = crate::variables::ANY;
 
-/// The plant's parameters: the model and the parameters of both vehicle models.
+/// The plant's parameters: the model and the parameters of both vehicle models (one line each).
+#[rustfmt::skip]
 pub fn plant_params<C: HasPlant + 'static>() -> Vec<Param<C>> {
     vec![
         param!(C, "model", Model, None, (Some(0.0), Some(1.0)), MODEL_DOC, plant.kind),
-        param!(
-            C,
-            "unicycle.r_max",
-            Real,
-            Some("rad/s"),
-            POSITIVE,
-            "unicycle: yaw-rate limit |r| <= r_max",
-            plant.unicycle.r_max
-        ),
-        param!(
-            C,
-            "unicycle.a_min",
-            Real,
-            Some("m/s2"),
-            NEGATIVE,
-            "unicycle: deceleration limit (negative)",
-            plant.unicycle.a_min
-        ),
-        param!(
-            C,
-            "unicycle.a_max",
-            Real,
-            Some("m/s2"),
-            POSITIVE,
-            "unicycle: acceleration limit",
-            plant.unicycle.a_max
-        ),
-        param!(C, "bicycle.m", Real, Some("kg"), POSITIVE, "bicycle: mass m", plant.bicycle.m),
-        param!(
-            C,
-            "bicycle.iz",
-            Real,
-            Some("kg.m2"),
-            POSITIVE,
-            "bicycle: yaw inertia I_z",
-            plant.bicycle.iz
-        ),
-        param!(
-            C,
-            "bicycle.lf",
-            Real,
-            Some("m"),
-            POSITIVE,
-            "bicycle: centre of gravity to front axle l_f",
-            plant.bicycle.lf
-        ),
-        param!(
-            C,
-            "bicycle.lr",
-            Real,
-            Some("m"),
-            POSITIVE,
-            "bicycle: centre of gravity to rear axle l_r",
-            plant.bicycle.lr
-        ),
-        param!(
-            C,
-            "bicycle.cf",
-            Real,
-            Some("N/rad"),
-            POSITIVE,
-            "bicycle: front axle cornering stiffness C_f",
-            plant.bicycle.cf
-        ),
-        param!(
-            C,
-            "bicycle.cr",
-            Real,
-            Some("N/rad"),
-            POSITIVE,
-            "bicycle: rear axle cornering stiffness C_r",
-            plant.bicycle.cr
-        ),
-        param!(
-            C,
-            "bicycle.u_floor",
-            Real,
-            Some("m/s"),
-            POSITIVE,
-            "bicycle: speed floor of the slip angles",
-            plant.bicycle.u_floor
-        ),
-        param!(
-            C,
-            "bicycle.fx_min",
-            Real,
-            Some("N"),
-            NEGATIVE,
-            "bicycle: lower limit of the tyre force F_xT (negative)",
-            plant.bicycle.fx_min
-        ),
-        param!(
-            C,
-            "bicycle.fx_max",
-            Real,
-            Some("N"),
-            POSITIVE,
-            "bicycle: upper limit of the tyre force F_xT",
-            plant.bicycle.fx_max
-        ),
-        param!(
-            C,
-            "bicycle.delta_max",
-            Real,
-            Some("rad"),
-            POSITIVE,
-            "bicycle: steering limit |delta| <= delta_max",
-            plant.bicycle.delta_max
-        ),
+        param!(C, "unicycle.r_max", Real, Some("rad/s"), CORE, "unicycle: yaw-rate limit |r| <= r_max", plant.unicycle.r_max),
+        param!(C, "unicycle.a_min", Real, Some("m/s2"), CORE, "unicycle: deceleration limit (negative)", plant.unicycle.a_min),
+        param!(C, "unicycle.a_max", Real, Some("m/s2"), CORE, "unicycle: acceleration limit", plant.unicycle.a_max),
+        param!(C, "bicycle.m", Real, Some("kg"), CORE, "bicycle: mass m", plant.bicycle.m),
+        param!(C, "bicycle.iz", Real, Some("kg.m2"), CORE, "bicycle: yaw inertia I_z", plant.bicycle.iz),
+        param!(C, "bicycle.lf", Real, Some("m"), CORE, "bicycle: centre of gravity to front axle l_f", plant.bicycle.lf),
+        param!(C, "bicycle.lr", Real, Some("m"), CORE, "bicycle: centre of gravity to rear axle l_r", plant.bicycle.lr),
+        param!(C, "bicycle.cf", Real, Some("N/rad"), CORE, "bicycle: front axle cornering stiffness C_f", plant.bicycle.cf),
+        param!(C, "bicycle.cr", Real, Some("N/rad"), CORE, "bicycle: rear axle cornering stiffness C_r", plant.bicycle.cr),
+        param!(C, "bicycle.u_floor", Real, Some("m/s"), CORE, "bicycle: speed floor of the slip angles", plant.bicycle.u_floor),
+        param!(C, "bicycle.fx_min", Real, Some("N"), CORE, "bicycle: lower limit of the tyre force F_xT (negative; ecam-core checks it as a deceleration of the mass)", plant.bicycle.fx_min),
+        param!(C, "bicycle.fx_max", Real, Some("N"), CORE, "bicycle: upper limit of the tyre force F_xT (ecam-core checks it as an acceleration of the mass)", plant.bicycle.fx_max),
+        param!(C, "bicycle.delta_max", Real, Some("rad"), CORE, "bicycle: steering limit |delta| <= delta_max", plant.bicycle.delta_max),
     ]
 }

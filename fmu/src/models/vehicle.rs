@@ -3,7 +3,7 @@
 
 use crate::codec::{Reader, Writer};
 use crate::model::{Env, Model, ModelError, ParamError, Values};
-use crate::models::params::{param, plant_params, HasPlant, ParamSet, PlantConfig};
+use crate::models::params::{input_ranges, param, plant_params, state_vars, HasPlant, ParamSet, PlantConfig};
 use crate::variables::{InitialDependencies, Start, Table, TableBuilder, Type, Variability, ANY};
 use ecam_core::model::{AnyModel, ModelKind, VehicleModel};
 use std::sync::OnceLock;
@@ -55,37 +55,32 @@ fn build_layout() -> Layout {
         "classical RK4 steps per communication step (inputs held)",
         substeps
     ));
-    let params = ParamSet::declare(list, &VehicleConfig::default(), &mut b);
-    let names = [
-        ("X", "m", "position X (east)"),
-        ("Y", "m", "position Y (north)"),
-        ("psi", "rad", "heading psi (counter-clockwise from X)"),
-        ("u", "m/s", "longitudinal speed u (kept >= 0: braking stops, never reverses)"),
-        ("v", "m/s", "lateral speed v (bicycle only; 0 for the unicycle)"),
-        ("r", "rad/s", "yaw rate r (bicycle only; 0 for the unicycle)"),
-    ];
+    let default = VehicleConfig::default();
+    let params = ParamSet::declare(list, &default, &default.plant.ranges(), &mut b);
+    let names = state_vars();
     let mut x0 = [0; 6];
-    for (i, (n, unit, d)) in names.iter().enumerate() {
+    for (i, (n, unit, d, range)) in names.iter().enumerate() {
         x0[i] = b.parameter(
             &format!("x0.{n}"),
             Some(unit),
             Start::Real(0.0),
-            ANY,
+            *range,
             &format!("initial state: {d}"),
         );
     }
+    let (yaw_rate, accel, _) = input_ranges();
     let inputs = [
-        ("u.r", "rad/s", "yaw-rate input r (unicycle), applied as given"),
-        ("u.a", "m/s2", "acceleration input a (unicycle), applied as given"),
-        ("u.F_xT", "N", "total longitudinal tyre force F_xT (bicycle), applied as given"),
-        ("u.delta", "rad", "steering angle delta (bicycle), applied as given"),
+        ("u.r", "rad/s", yaw_rate, "yaw-rate input r (unicycle), applied as given"),
+        ("u.a", "m/s2", accel, "acceleration input a (unicycle), applied as given"),
+        ("u.F_xT", "N", ANY, "total longitudinal tyre force F_xT (bicycle), applied as given"),
+        ("u.delta", "rad", ANY, "steering angle delta (bicycle), applied as given"),
     ];
     let mut u = [0; 4];
-    for (i, (n, unit, d)) in inputs.iter().enumerate() {
-        u[i] = b.real_in(n.to_string(), unit, 0.0, ANY, d);
+    for (i, (n, unit, range, d)) in inputs.iter().enumerate() {
+        u[i] = b.real_in(n.to_string(), unit, 0.0, *range, d);
     }
     let mut x = [0; 6];
-    for (i, (n, unit, d)) in names.iter().enumerate() {
+    for (i, (n, unit, d, _)) in names.iter().enumerate() {
         // in initialization mode the state is the initial state
         let init = InitialDependencies::On(vec![x0[i]]);
         x[i] = b.output(
@@ -138,13 +133,21 @@ impl Model for VehicleFmu {
 
     fn initial_outputs(&self, _v: &mut Values) {}
 
-    fn check_parameters(&self, v: &Values, _changed: &[usize]) -> Result<(), ParamError> {
-        layout().params.read(&VehicleConfig::default(), v).map(|_| ())
+    fn check_parameters(&self, v: &Values, changed: &[usize]) -> Result<(), ParamError> {
+        let l = layout();
+        match l.params.read(&VehicleConfig::default(), v)?.plant.validate() {
+            Ok(()) => Ok(()),
+            Err(e) => l.params.refuse(e, Some(changed)),
+        }
     }
 
     fn build(&mut self, v: &Values, _env: &Env) -> Result<(), ModelError> {
         if self.built.is_none() {
-            let c = layout().params.read(&VehicleConfig::default(), v)?;
+            let l = layout();
+            let c = l.params.read(&VehicleConfig::default(), v)?;
+            if let Err(e) = c.plant.validate() {
+                l.params.refuse(e, None)?;
+            }
             let m = c.plant.model();
             let z = vec![0.0; m.nx()];
             self.built = Some((m, c.substeps, z));

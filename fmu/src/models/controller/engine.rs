@@ -7,11 +7,7 @@ use crate::codec::{FormatError, Reader, Writer};
 use crate::model::{resource_path, Env, ModelError, Values};
 use ecam_core::mpc::{ControllerMemory, CoopController, MpcError};
 use ecam_core::scene::{Boundary, Road, Side};
-use std::io::Read;
 
-/// Largest road file the FMU reads (bytes): a device that never ends, or a huge file, is an
-/// error and not an allocation.
-pub const ROAD_FILE_MAX_BYTES: u64 = 4 << 20;
 
 /// The controller for the configuration (n_egos egos, one engine).
 pub fn controller(config: &ControllerConfig, road: Road) -> Result<CoopController, MpcError> {
@@ -68,21 +64,6 @@ pub fn read_memory(r: &mut Reader) -> Result<ControllerMemory, FormatError> {
     })
 }
 
-/// Read a road file of at most [`ROAD_FILE_MAX_BYTES`].
-fn read_road_file(path: &std::path::Path) -> std::io::Result<String> {
-    let f = std::fs::File::open(path)?;
-    if !f.metadata()?.is_file() {
-        return Err(std::io::Error::other("not a regular file"));
-    }
-    let mut text = String::new();
-    f.take(ROAD_FILE_MAX_BYTES + 1).read_to_string(&mut text)?;
-    if text.len() as u64 > ROAD_FILE_MAX_BYTES {
-        let why = format!("larger than {} MiB: not a road file", ROAD_FILE_MAX_BYTES >> 20);
-        return Err(std::io::Error::other(why));
-    }
-    Ok(text)
-}
-
 /// The road from `road_file` and the `road.line*` parameters.
 pub fn road(l: &Layout, v: &Values, env: &Env) -> Result<Road, ModelError> {
     let file = v.string(l.road_file);
@@ -91,8 +72,9 @@ pub fn road(l: &Layout, v: &Values, env: &Env) -> Result<Road, ModelError> {
         Road::new("fmu", vec![]).map_err(|e| bad(e.to_string()))?
     } else {
         let path = resource_path(env, &file).ok_or_else(|| bad("a relative path, but the importer gave no resource location".into()))?;
-        let text = read_road_file(&path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
-        Road::from_toml(&text, &path.display().to_string()).map_err(|e| bad(e.to_string()))?
+        // ecam-core's reader: a regular file of at most 4 MiB (a device or a huge file is an
+        // error, not an allocation)
+        Road::from_file(&path).map_err(|e| bad(e.to_string()))?
     };
     for (k, li) in l.lines.iter().enumerate() {
         if !v.bools[li[0]] {
@@ -143,22 +125,5 @@ mod tests {
         let mut w = Writer::default();
         write_memory(&mut w, &bad);
         assert!(read_memory(&mut Reader::new(&w.0)).is_err());
-    }
-
-    #[test]
-    fn road_files_are_capped() {
-        if std::path::Path::new("/dev/zero").exists() {
-            // issue 15: /dev/zero was read until out of memory
-            let e = read_road_file(std::path::Path::new("/dev/zero")).expect_err("a device");
-            assert!(e.to_string().contains("not a regular file"), "{e}");
-        }
-        let dir = std::env::temp_dir().join(format!("ecam-fmu-road-{}", std::process::id()));
-        let _ = std::fs::create_dir_all(&dir);
-        let big = dir.join("big.toml");
-        let f = std::fs::File::create(&big).expect("create");
-        f.set_len(ROAD_FILE_MAX_BYTES + 1).expect("sparse file");
-        let e = read_road_file(&big).expect_err("too big");
-        assert!(e.to_string().contains("MiB"), "{e}");
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

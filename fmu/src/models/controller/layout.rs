@@ -1,7 +1,10 @@
 //! The controller FMU's configuration and variable table.
 
-use crate::models::params::{param, plant_params, HasPlant, Param, ParamSet, PlantConfig};
-use crate::variables::{InitialDependencies, Range, Table, TableBuilder, Type, Variability, ANY, NON_NEGATIVE};
+use crate::models::params::{
+    core_ranges, core_validate, input_ranges, param, plant_params, state_vars, HasPlant, Param, ParamSet, PlantConfig,
+};
+use crate::variables::{InitialDependencies, Range, Table, TableBuilder, Type, Variability, ANY};
+use ecam_core::limits::FieldError;
 use ecam_core::mpc::MpcSettings;
 use ecam_core::scene::EgoBody;
 use std::sync::OnceLock;
@@ -59,10 +62,17 @@ impl ControllerConfig {
         s
     }
     /// ecam-core's validation: the first failing field (a path in this struct), its value and why.
-    pub fn validate(&self) -> Result<(), (String, String, String)> {
-        self.settings
-            .validate()
-            .map_err(|e| (format!("settings.{}", e.field), e.value, e.why.to_string()))
+    pub fn validate(&self) -> Result<(), FieldError> {
+        core_validate("settings.", self.settings.validate())?;
+        core_validate("body.", self.body.validate())?;
+        self.plant.validate()
+    }
+    /// ecam-core's ranges of the fields it validates (paths in this struct).
+    pub fn ranges(&self) -> Vec<(String, Range)> {
+        let mut r = core_ranges("settings.", &self.settings);
+        r.extend(core_ranges("body.", &self.body));
+        r.extend(self.plant.ranges());
+        r
     }
 }
 
@@ -93,48 +103,50 @@ pub struct Layout {
     pub predicted_collision: usize,
 }
 
-const RANGE_N: Range = (Some(1.0), Some(400.0));
-const RANGE_T: Range = (Some(0.0), Some(1.0));
-const RANGE_ITER: Range = (Some(1.0), Some(1000.0));
-const RANGE_SIZE: Range = (Some(0.1), Some(30.0));
+/// The range of a field ecam-core validates comes from ecam-core ([`ParamSet::declare`]).
+const CORE: Range = ANY;
+/// An obstacle's length or width (ecam-core's `limits::SIZE`).
+const RANGE_SIZE: Range = (Some(ecam_core::limits::SIZE.lo), Some(ecam_core::limits::SIZE.hi));
 
 type Cfg = ControllerConfig;
 
-/// One line per configuration field.
+/// One line per configuration field (ranges of the fields ecam-core validates: `CORE`, filled
+/// in from ecam-core's rules).
+#[rustfmt::skip]
 fn controller_params() -> Vec<Param<ControllerConfig>> {
     let mut p = plant_params();
     p.extend([
-        param!(Cfg, "N", Count, None, RANGE_N, "prediction horizon N (stages)", settings.horizon),
-        param!(Cfg, "T", Real, Some("s"), RANGE_T, "MPC time step T of the prediction z_{k+1} = z_k + f(z_k, u_k) T (> 0); use it as the communication step size", settings.dt),
-        param!(Cfg, "max_iter", Count, None, RANGE_ITER, "SQP iteration limit per control step", settings.max_iter),
-        param!(Cfg, "time_limit", Real, Some("s"), NON_NEGATIVE, "wall-clock limit per control step (0 = none; > 0 makes results depend on the machine's speed)", settings.time_limit),
-        param!(Cfg, "tol", Real, Some("1"), NON_NEGATIVE, "SQP tolerance (> 0): stop when the infinity norm of the range-scaled projected gradient falls below it", settings.tol),
-        param!(Cfg, "penalty_weight", Real, Some("1/m2"), NON_NEGATIVE, "weight rho of the collision penalty rho * sum(depth^2) added to the energy", settings.penalty_weight),
+        param!(Cfg, "N", Count, None, CORE, "prediction horizon N (stages)", settings.horizon),
+        param!(Cfg, "T", Real, Some("s"), CORE, "MPC time step T of the prediction z_{k+1} = z_k + f(z_k, u_k) T (> 0); use it as the communication step size", settings.dt),
+        param!(Cfg, "max_iter", Count, None, CORE, "SQP iteration limit per control step", settings.max_iter),
+        param!(Cfg, "time_limit", Real, Some("s"), CORE, "wall-clock limit per control step (0 = none; > 0 makes results depend on the machine's speed)", settings.time_limit),
+        param!(Cfg, "tol", Real, Some("1"), CORE, "SQP tolerance (> 0): stop when the infinity norm of the range-scaled projected gradient falls below it", settings.tol),
+        param!(Cfg, "penalty_weight", Real, Some("1/m2"), CORE, "weight rho of the collision penalty rho * sum(depth^2) added to the energy", settings.penalty_weight),
         param!(Cfg, "mitigation.enabled", Flag, None, ANY, "mitigation mode: when the collision is unavoidable, choose the plan by its predicted first contact (driver zone, margin, relative speed)", settings.mitigation.enabled),
-        param!(Cfg, "mitigation.contact_step", Real, Some("s"), NON_NEGATIVE, "sub-step of the rollout that locates the first contact (> 0, <= T)", settings.mitigation.contact_step),
-        param!(Cfg, "mitigation.trigger", Real, Some("s"), NON_NEGATIVE, "mitigation starts only when even the latest first contact of the escape plans is at most this far ahead", settings.mitigation.trigger),
-        param!(Cfg, "mitigation.zone_margin", Real, Some("m"), NON_NEGATIVE, "a contact closer than this to the driver zone falls short of protecting the driver", settings.mitigation.zone_margin),
+        param!(Cfg, "mitigation.contact_step", Real, Some("s"), CORE, "sub-step of the rollout that locates the first contact (<= T)", settings.mitigation.contact_step),
+        param!(Cfg, "mitigation.trigger", Real, Some("s"), CORE, "mitigation starts only when even the latest first contact of the escape plans is at most this far ahead", settings.mitigation.trigger),
+        param!(Cfg, "mitigation.zone_margin", Real, Some("m"), CORE, "a contact closer than this to the driver zone falls short of protecting the driver", settings.mitigation.zone_margin),
         param!(Cfg, "mitigation.escape", Flag, None, ANY, "check every plan by the sub-stepped rollout; apply a free escape plan when the MPC's plan collides", settings.mitigation.escape),
-        param!(Cfg, "mitigation.postpone", Real, Some("s"), NON_NEGATIVE, "when no escape plan is free and the contact is not imminent, apply one that postpones the contact by at least this much (> 0)", settings.mitigation.postpone),
+        param!(Cfg, "mitigation.postpone", Real, Some("s"), CORE, "when no escape plan is free and the contact is not imminent, apply one that postpones the contact by at least this much", settings.mitigation.postpone),
         param!(Cfg, "freeze_after_contact", Flag, None, ANY, "the stages after the first predicted contact repeat the contact stage's merit", settings.freeze_after_contact),
-        param!(Cfg, "input_weight", Real, Some("1"), NON_NEGATIVE, "regularisation weight on the range-scaled inputs", settings.input_weight),
+        param!(Cfg, "input_weight", Real, Some("1"), CORE, "regularisation weight on the range-scaled inputs", settings.input_weight),
         param!(Cfg, "multi_start", Flag, None, ANY, "try extra initial plans on the first step and when a collision is newly predicted", settings.multi_start),
         param!(Cfg, "qp", Qp, None, ANY, "QP backend: auto (dense box QP up to 64 condensed variables, Riccati above), boxqp, clarabel or riccati", settings.qp),
         param!(Cfg, "protection", Flag, None, ANY, "driver protection: the driver's point charge is Q when true, 0 when false", protection),
-        param!(Cfg, "Q", Real, Some("C"), NON_NEGATIVE, "driver's point charge Q when protection is on (the paper: 3 C)", settings.charges.q_driver),
-        param!(Cfg, "lambda_ego", Real, Some("C/m"), NON_NEGATIVE, "line charge density of the ego's sides (Coulomb constant folded in)", settings.charges.lambda_ego),
-        param!(Cfg, "lambda_obstacle", Real, Some("C/m"), NON_NEGATIVE, "line charge density of every obstacle side", settings.charges.lambda_obstacle),
-        param!(Cfg, "lambda_road", Real, Some("C/m"), NON_NEGATIVE, "line charge density of the road structures", settings.charges.lambda_road),
-        param!(Cfg, "w_obstacle", Real, Some("1"), NON_NEGATIVE, "weight w_o of the obstacle energies", settings.charges.w_obstacle),
-        param!(Cfg, "w_road", Real, Some("1"), NON_NEGATIVE, "weight w_r of the road-structure energies", settings.charges.w_road),
-        param!(Cfg, "d0_road", Real, Some("m"), NON_NEGATIVE, "zero-potential distance of the infinite and semi-infinite road line charges (> 0; shifts the energy by a constant)", settings.charges.d0_road),
-        param!(Cfg, "driver_penalty", Real, Some("1"), ANY, "extra collision penalty on an overlap with the driver zone, per coulomb of Q (0 = off)", settings.charges.driver_penalty),
-        param!(Cfg, "ego_length", Real, Some("m"), RANGE_SIZE, "length of each ego's footprint", body.length),
-        param!(Cfg, "ego_width", Real, Some("m"), RANGE_SIZE, "width of each ego's footprint", body.width),
+        param!(Cfg, "Q", Real, Some("C"), CORE, "driver's point charge Q when protection is on (the paper: 3 C)", settings.charges.q_driver),
+        param!(Cfg, "lambda_ego", Real, Some("C/m"), CORE, "line charge density of the ego's sides (Coulomb constant folded in)", settings.charges.lambda_ego),
+        param!(Cfg, "lambda_obstacle", Real, Some("C/m"), CORE, "line charge density of every obstacle side", settings.charges.lambda_obstacle),
+        param!(Cfg, "lambda_road", Real, Some("C/m"), CORE, "line charge density of the road structures", settings.charges.lambda_road),
+        param!(Cfg, "w_obstacle", Real, Some("1"), CORE, "weight w_o of the obstacle energies", settings.charges.w_obstacle),
+        param!(Cfg, "w_road", Real, Some("1"), CORE, "weight w_r of the road-structure energies", settings.charges.w_road),
+        param!(Cfg, "d0_road", Real, Some("m"), CORE, "zero-potential distance of the infinite and semi-infinite road line charges (> 0; shifts the energy by a constant)", settings.charges.d0_road),
+        param!(Cfg, "driver_penalty", Real, Some("1"), CORE, "extra collision penalty on an overlap with the driver zone, per coulomb of Q (0 = off)", settings.charges.driver_penalty),
+        param!(Cfg, "ego_length", Real, Some("m"), CORE, "length of each ego's footprint", body.length),
+        param!(Cfg, "ego_width", Real, Some("m"), CORE, "width of each ego's footprint", body.width),
         param!(Cfg, "driver_seat.x", Real, Some("m"), ANY, "driver's seat in the body frame: x forward of the centre", body.driver_seat[0]),
         param!(Cfg, "driver_seat.y", Real, Some("m"), ANY, "driver's seat in the body frame: y left of the centre", body.driver_seat[1]),
-        param!(Cfg, "driver_zone_half.x", Real, Some("m"), NON_NEGATIVE, "half-length of the driver zone around the seat", body.driver_zone_half[0]),
-        param!(Cfg, "driver_zone_half.y", Real, Some("m"), NON_NEGATIVE, "half-width of the driver zone around the seat", body.driver_zone_half[1]),
+        param!(Cfg, "driver_zone_half.x", Real, Some("m"), CORE, "half-length of the driver zone around the seat", body.driver_zone_half[0]),
+        param!(Cfg, "driver_zone_half.y", Real, Some("m"), CORE, "half-width of the driver zone around the seat", body.driver_zone_half[1]),
         param!(Cfg, "compensate_lag", Flag, None, ANY, "false: doStep(t, h) plans from the inputs at t and outputs that plan's first control; true: for importers whose connections pass values once per step (libcosim), the controller first predicts the egos (its model, RK4 with `substeps`) and the obstacles over [t, t+h] under its current output and plans from the prediction, so the output at t+h is the control for [t+h, t+2h); the first control is computed in initialization mode", compensate_lag),
         param!(Cfg, "substeps", Count, None, (Some(1.0), Some(10000.0)), "RK4 sub-steps per communication step of the prediction used by compensate_lag (match the vehicle FMU's)", substeps),
         param!(Cfg, "n_egos", Count, None, (Some(1.0), Some(MAX_EGOS as f64)), "structural parameter: the number of egos planned jointly (1 = ego.* only; k > 1: one cooperative MPC over ego.*, ego1.*, ..., their mutual energies included, outputs u.*, u1.*, ...)", n_egos),
@@ -150,18 +162,10 @@ fn ego_prefix(k: usize, base: &str) -> String {
     }
 }
 
-const STATE: [(&str, &str, &str); 6] = [
-    ("X", "m", "position X (east)"),
-    ("Y", "m", "position Y (north)"),
-    ("psi", "rad", "heading psi (counter-clockwise from X)"),
-    ("u", "m/s", "longitudinal speed u"),
-    ("v", "m/s", "lateral speed v (bicycle model only; ignored by the unicycle)"),
-    ("r", "rad/s", "yaw rate r (bicycle model only; ignored by the unicycle)"),
-];
-
 fn build() -> Layout {
     let mut b = TableBuilder::default();
-    let params = ParamSet::declare(controller_params(), &ControllerConfig::default(), &mut b);
+    let default = ControllerConfig::default();
+    let params = ParamSet::declare(controller_params(), &default, &default.ranges(), &mut b);
     let road_file = b.parameter(
         "road_file",
         None,
@@ -194,6 +198,8 @@ fn build() -> Layout {
             ),
         ];
     }
+    let state = state_vars();
+    let (yaw_rate, accel, weight) = input_ranges();
     let mut egos = [[0; 6]; MAX_EGOS];
     for (k, e) in egos.iter_mut().enumerate() {
         let who = if k == 0 {
@@ -201,8 +207,8 @@ fn build() -> Layout {
         } else {
             format!("ego {k} (used when n_egos > {k})")
         };
-        for (i, (n, unit, d)) in STATE.iter().enumerate() {
-            e[i] = b.real_in(format!("{}.{n}", ego_prefix(k, "ego")), unit, 0.0, ANY, &format!("{who}: {d}"));
+        for (i, (n, unit, d, range)) in state.iter().enumerate() {
+            e[i] = b.real_in(format!("{}.{n}", ego_prefix(k, "ego")), unit, 0.0, *range, &format!("{who}: {d}"));
         }
     }
     let mut obs = [[0; 10]; N_OBS];
@@ -210,27 +216,27 @@ fn build() -> Layout {
         let p = format!("obs{o}");
         let d = |s: &str| format!("obstacle {o}: {s}");
         *r = [
-            b.real_in(format!("{p}.X"), "m", 0.0, ANY, &d("position X")),
-            b.real_in(format!("{p}.Y"), "m", 0.0, ANY, &d("position Y")),
-            b.real_in(format!("{p}.psi"), "rad", 0.0, ANY, &d("heading psi")),
-            b.real_in(format!("{p}.u"), "m/s", 0.0, ANY, &d("speed u")),
+            b.real_in(format!("{p}.X"), "m", 0.0, state[0].3, &d("position X")),
+            b.real_in(format!("{p}.Y"), "m", 0.0, state[1].3, &d("position Y")),
+            b.real_in(format!("{p}.psi"), "rad", 0.0, state[2].3, &d("heading psi")),
+            b.real_in(format!("{p}.u"), "m/s", 0.0, state[3].3, &d("speed u")),
             b.real_in(
                 format!("{p}.r_in"),
                 "rad/s",
                 0.0,
-                ANY,
+                yaw_rate,
                 &d("known yaw-rate input r, held over the prediction"),
             ),
             b.real_in(
                 format!("{p}.a_in"),
                 "m/s2",
                 0.0,
-                ANY,
+                accel,
                 &d("known acceleration input a, held over the prediction"),
             ),
             b.real_in(format!("{p}.length"), "m", 4.5, RANGE_SIZE, &d("length")),
             b.real_in(format!("{p}.width"), "m", 1.8, RANGE_SIZE, &d("width")),
-            b.real_in(format!("{p}.weight"), "1", 1.0, NON_NEGATIVE, &d("weight multiplier of its energy")),
+            b.real_in(format!("{p}.weight"), "1", 1.0, weight, &d("weight multiplier of its energy")),
             b.bool_in(format!("{p}.active"), &d("present (inactive slots are ignored)")),
         ];
     }
@@ -239,12 +245,12 @@ fn build() -> Layout {
         let p = format!("other{k}");
         let d = |s: &str| format!("other ego {k}: {s}");
         *r = [
-            b.real_in(format!("{p}.X"), "m", 0.0, ANY, &d("position X")),
-            b.real_in(format!("{p}.Y"), "m", 0.0, ANY, &d("position Y")),
-            b.real_in(format!("{p}.psi"), "rad", 0.0, ANY, &d("heading psi")),
-            b.real_in(format!("{p}.u"), "m/s", 0.0, ANY, &d("speed u")),
-            b.real_in(format!("{p}.r_in"), "rad/s", 0.0, ANY, &d("its current yaw-rate input (connect its controller's u.r), held over the prediction")),
-            b.real_in(format!("{p}.a_in"), "m/s2", 0.0, ANY, &d("its current acceleration input (connect its controller's u.a), held over the prediction")),
+            b.real_in(format!("{p}.X"), "m", 0.0, state[0].3, &d("position X")),
+            b.real_in(format!("{p}.Y"), "m", 0.0, state[1].3, &d("position Y")),
+            b.real_in(format!("{p}.psi"), "rad", 0.0, state[2].3, &d("heading psi")),
+            b.real_in(format!("{p}.u"), "m/s", 0.0, state[3].3, &d("speed u")),
+            b.real_in(format!("{p}.r_in"), "rad/s", 0.0, yaw_rate, &d("its current yaw-rate input (connect its controller's u.r), held over the prediction")),
+            b.real_in(format!("{p}.a_in"), "m/s2", 0.0, accel, &d("its current acceleration input (connect its controller's u.a), held over the prediction")),
             b.bool_in(format!("{p}.active"), &d("present: a charged vehicle of the ego's size in this controller's scene (a decentralised scheme; n_egos > 1 plans jointly instead)")),
         ];
     }
@@ -275,7 +281,7 @@ fn build() -> Layout {
                 &format!("first control of {whose}: {d}"),
             );
         }
-        for (i, (n, unit, _)) in STATE.iter().enumerate() {
+        for (i, (n, unit, _, _)) in state.iter().enumerate() {
             let d = format!("predicted next state z_1 of {whose} (Euler step of length T): {n}");
             pred[k][i] = b.output(format!("{pp}.{n}"), Type::Real, Some(unit), disc, dep(), &d);
         }

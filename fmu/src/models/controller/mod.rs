@@ -12,7 +12,6 @@ use crate::variables::Table;
 use ecam_core::model::{ModelKind, VehicleModel};
 use ecam_core::mpc::{ControllerMemory, CoopController};
 use ecam_core::scene::{Obstacle, Road};
-pub use engine::ROAD_FILE_MAX_BYTES;
 pub use layout::{layout, ControllerConfig, Layout, MAX_EGOS, N_LINES, N_OBS, N_OTHER_EGOS};
 
 /// The controller's variable table.
@@ -43,8 +42,8 @@ pub struct ControllerModel {
 pub fn config_from(v: &Values, env: &Env) -> Result<(ControllerConfig, Road), ModelError> {
     let l = layout();
     let config = l.params.read(&ControllerConfig::default(), v)?;
-    if let Err((field, value, why)) = config.validate() {
-        l.params.refuse(&field, value, why, None)?;
+    if let Err(e) = config.validate() {
+        l.params.refuse(e, None)?;
     }
     Ok((config, engine::road(l, v, env)?))
 }
@@ -149,7 +148,7 @@ impl Model for ControllerModel {
         let config = l.params.read(&ControllerConfig::default(), v)?;
         match config.validate() {
             Ok(()) => Ok(()),
-            Err((field, value, why)) => l.params.refuse(&field, value, why, Some(changed)),
+            Err(e) => l.params.refuse(e, Some(changed)),
         }
     }
 
