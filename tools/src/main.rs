@@ -187,7 +187,6 @@ enum Cmd {
     },
 }
 
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {

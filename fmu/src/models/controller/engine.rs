@@ -8,7 +8,6 @@ use crate::model::{resource_path, Env, ModelError, Values};
 use ecam_core::mpc::{ControllerMemory, CoopController, MpcError};
 use ecam_core::scene::{Boundary, Road, Side};
 
-
 /// The controller for the configuration (n_egos egos, one engine).
 pub fn controller(config: &ControllerConfig, road: Road) -> Result<CoopController, MpcError> {
     CoopController::new(
