@@ -117,7 +117,7 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     }
     let mut out = ecam_study::campaign(plan)?;
     if !a.no_bound {
-        out.bound = bound::bound(plan)?;
+        out.bound = bound::bound(plan, &out.cases)?;
     }
     print_campaign(&out);
     for l in summary_lines(&baselines) {
@@ -142,12 +142,14 @@ fn print_campaign(out: &CampaignJson) {
             .map(|s| format!("{}:{}/{}", s.id, s.successes, s.cases))
             .collect();
         say!(
-            "{} model, protection {}: success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
+            "{} model, protection {}: success {}/{} = {:.2} % (strict rule: {}/{}), driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
             r.model,
             r.protection,
             r.successes,
             r.cases,
             r.success_rate,
+            r.strict_successes,
+            r.cases,
             r.driver_collisions,
             r.cases,
             r.driver_collision_rate,
@@ -156,12 +158,14 @@ fn print_campaign(out: &CampaignJson) {
     }
     for b in &out.bound {
         say!(
-            "{} model: {}/{} cases avoidable at all (offline search, {:.1} s); the MPC (protection on) solved {} of them",
+            "{} model: {}/{} cases avoidable at all (offline search seeded with the runs, {:.1} s); the MPC (protection on) solved {} of them; {} of the {} others protectable",
             b.model,
             b.avoidable.len(),
             b.cases,
             b.search_time_s,
-            solved(out, b, "on", None).avoidable
+            solved(out, b, "on", None).avoidable,
+            b.protectable.len(),
+            b.cases - b.avoidable.len()
         );
     }
     say!(
@@ -245,11 +249,16 @@ pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&P
         random,
         ..BoundConfig::default()
     };
-    let (results, secs) = bound::search(plan, model, &cfg)?;
+    // seeds are the controller's inputs, which only a campaign in the same process has
+    let (results, secs) = bound::search(plan, model, &cfg, &bound::Seeds::new())?;
     let summary = BoundSummary::of(model, &results, secs);
     let doc = BoundJson::new(plan, model, cfg, results);
     for s in &doc.scenarios {
-        let mut line = format!("scenario {}: {}/{} avoidable", s.id, s.avoidable, s.cases);
+        let protectable = summary.protectable.iter().filter(|(id, _)| *id == s.id).count();
+        let mut line = format!(
+            "scenario {}: {}/{} avoidable, {protectable} of the others protectable",
+            s.id, s.avoidable, s.cases
+        );
         for r in campaign
             .iter()
             .flat_map(|c| c.runs.iter().filter(|r| r.model == summary.model).map(move |r| (c, r)))
@@ -271,10 +280,12 @@ pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&P
         say!("{line}");
     }
     say!(
-        "all: {}/{} cases avoidable ({:.2} %), search took {secs:.1} s",
+        "all: {}/{} cases avoidable ({:.2} %), {} of the {} others protectable (a first contact off the driver zone); search took {secs:.1} s",
         doc.avoidable,
         doc.cases,
-        100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64
+        100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64,
+        summary.protectable.len(),
+        doc.cases - doc.avoidable
     );
     if let Some(j) = json {
         write_json(j, &doc)?;

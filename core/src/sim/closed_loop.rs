@@ -139,6 +139,14 @@ impl RunResult {
     pub fn solve_times(&self) -> Vec<f64> {
         self.samples.iter().map(|s| s.solve_time).collect()
     }
+    /// The input applied in each control period (a seed for the offline bound).
+    pub fn inputs(&self) -> Vec<[f64; NU]> {
+        self.samples.iter().map(|s| s.u).collect()
+    }
+    /// Control periods the MPC spent in mitigation mode.
+    pub fn mitigation_steps(&self) -> usize {
+        self.samples.iter().filter(|s| s.mode == Some(Mode::Mitigate)).count()
+    }
 }
 
 /// The start of a run.

@@ -2,18 +2,32 @@
 //! collision-free open-loop input sequence (`ecam_core::sim::bound`); how many cases are
 //! avoidable at all, and how many of those a campaign solved.
 
-use crate::campaign::{BoundSummary, CampaignJson};
+use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
 use crate::plan::Plan;
 use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::sim::bound::{search as search_case, BoundCase, BoundConfig, BoundResult};
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Instant;
 
-/// The search's result on one case (no seeds: the search alone).
+/// Per (scenario, case): input sequences to seed the search with (the controller's own, one
+/// input per control period).
+pub type Seeds = BTreeMap<(u32, usize), Vec<Vec<[f64; 2]>>>;
+
+/// The seeds of a campaign's records of `model`: each run's applied inputs (both protection
+/// modes).
+pub fn seeds_of(records: &[CaseRecord], model: ModelKind) -> Seeds {
+    let mut s = Seeds::new();
+    for r in records.iter().filter(|r| r.model == model.to_string() && !r.inputs.is_empty()) {
+        s.entry((r.scenario, r.case)).or_default().push(r.inputs.clone());
+    }
+    s
+}
+
+/// The search's result on one case.
 #[derive(Clone, Debug, Serialize)]
 pub struct BoundRecord {
     pub scenario: u32,
@@ -23,7 +37,7 @@ pub struct BoundRecord {
 }
 
 /// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
-pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig) -> Result<(Vec<BoundRecord>, f64), StudyError> {
+pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -> Result<(Vec<BoundRecord>, f64), StudyError> {
     plan.validate()?;
     let cases = plan.cases()?;
     let bar = pool::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
@@ -38,10 +52,12 @@ pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig) -> Result<(Vec<B
             obstacles: &obstacles,
             schedule: &schedule,
         };
+        let index = c.grid_index.unwrap_or(0);
+        let seeds = seeds.get(&(*id, index)).map(Vec::as_slice).unwrap_or(&[]);
         BoundRecord {
             scenario: *id,
-            case: c.grid_index.unwrap_or(0),
-            result: search_case(case, &[], cfg),
+            case: index,
+            result: search_case(case, seeds, cfg),
         }
     })?;
     Ok((found, t0.elapsed().as_secs_f64()))
@@ -53,6 +69,11 @@ impl BoundSummary {
         BoundSummary {
             model: model.to_string(),
             avoidable: cases.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect(),
+            protectable: cases
+                .iter()
+                .filter(|c| c.result.protectable == Some(true))
+                .map(|c| (c.scenario, c.case))
+                .collect(),
             cases: cases.len(),
             search_time_s,
         }
@@ -64,12 +85,13 @@ impl BoundSummary {
     }
 }
 
-/// The bound of every model of the plan (default search budget).
-pub fn bound(plan: &Plan) -> Result<Vec<BoundSummary>, StudyError> {
+/// The bound of every model of the plan (default search budget), the search seeded with the
+/// campaign's own runs (`records`; empty: the search alone).
+pub fn bound(plan: &Plan, records: &[CaseRecord]) -> Result<Vec<BoundSummary>, StudyError> {
     let cfg = BoundConfig::default();
     let mut out = vec![];
     for &m in &plan.models {
-        let (cases, secs) = search(plan, m, &cfg)?;
+        let (cases, secs) = search(plan, m, &cfg, &seeds_of(records, m))?;
         out.push(BoundSummary::of(m, &cases, secs));
     }
     Ok(out)

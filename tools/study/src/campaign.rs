@@ -28,7 +28,16 @@ pub struct CaseRecord {
     /// "obstacle 0", "road boundary 1", or null
     pub collided_with: Option<String>,
     pub t_end: f64,
+    /// The strict rule (every contact until `sim.strict_until`, 3 s, counts): success, and
+    /// whether its first contact touches the driver zone.
+    #[serde(default)]
+    pub strict_success: bool,
+    #[serde(default)]
+    pub strict_driver_collision: bool,
     pub steps: usize,
+    /// Control steps in mitigation mode (the collision was unavoidable).
+    #[serde(default)]
+    pub mitigation_steps: usize,
     pub params: Vec<(String, f64)>,
     pub replay: String,
     /// Every control step's solve time (s), for the campaign's statistics.
@@ -38,6 +47,10 @@ pub struct CaseRecord {
     /// serialised).
     #[serde(skip)]
     pub run: Option<RunResult>,
+    /// The inputs the controller applied, one per control period (seeds of the bound's search;
+    /// not serialised).
+    #[serde(skip)]
+    pub inputs: Vec<[f64; 2]>,
 }
 
 /// A scenario's counts in one run (model, protection) of the campaign.
@@ -49,6 +62,11 @@ pub struct ScenarioSummary {
     pub driver_collisions: usize,
     pub success_rate: f64,
     pub driver_collision_rate: f64,
+    /// By the strict rule (every contact until 3 s counts).
+    #[serde(default)]
+    pub strict_successes: usize,
+    #[serde(default)]
+    pub strict_success_rate: f64,
 }
 
 /// One model and protection mode over all scenarios.
@@ -63,6 +81,11 @@ pub struct RunSummary {
     pub driver_collisions: usize,
     pub success_rate: f64,
     pub driver_collision_rate: f64,
+    /// By the strict rule (every contact until 3 s counts).
+    #[serde(default)]
+    pub strict_successes: usize,
+    #[serde(default)]
+    pub strict_success_rate: f64,
 }
 
 /// The campaign JSON (`ecam campaign --json`).
@@ -89,6 +112,10 @@ pub struct BoundSummary {
     pub model: String,
     /// (scenario, case) pairs the search found avoidable
     pub avoidable: Vec<(u32, usize)>,
+    /// (scenario, case) pairs not found avoidable where some sequence's first contact stays
+    /// off the driver zone (the mitigation bound)
+    #[serde(default)]
+    pub protectable: Vec<(u32, usize)>,
     pub cases: usize,
     pub search_time_s: f64,
 }
@@ -116,6 +143,7 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
     let run = policies.run(&job.case)?;
     let case = &job.case;
     let (success, driver_collision, collided_with, t_end) = outcome_fields(&run.outcome);
+    let (strict_success, strict_driver_collision, _, _) = outcome_fields(&run.strict);
     let index = case.grid_index.unwrap_or(0);
     Ok(CaseRecord {
         scenario: job.scenario,
@@ -127,10 +155,14 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
         driver_collision,
         collided_with,
         t_end,
+        strict_success,
+        strict_driver_collision,
         steps: run.samples.len(),
+        mitigation_steps: run.mitigation_steps(),
         params: case.params.clone(),
         replay: policies.replay(job),
         solve_times_s: run.solve_times(),
+        inputs: run.inputs(),
         run: (index == 0).then_some(run),
     })
 }
@@ -163,6 +195,7 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
                         sel.iter().filter(|c| c.success).count(),
                         sel.iter().filter(|c| c.driver_collision).count(),
                     );
+                    let strict = sel.iter().filter(|c| c.strict_success).count();
                     ScenarioSummary {
                         id,
                         cases: n,
@@ -170,12 +203,15 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
                         driver_collisions: d,
                         success_rate: percent(s, n),
                         driver_collision_rate: percent(d, n),
+                        strict_successes: strict,
+                        strict_success_rate: percent(strict, n),
                     }
                 })
                 .collect();
             let n: usize = scenarios.iter().map(|s| s.cases).sum();
             let s: usize = scenarios.iter().map(|s| s.successes).sum();
             let d: usize = scenarios.iter().map(|s| s.driver_collisions).sum();
+            let strict: usize = scenarios.iter().map(|s| s.strict_successes).sum();
             runs.push(RunSummary {
                 model: ms,
                 protection: ps,
@@ -186,6 +222,8 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
                 driver_collisions: d,
                 success_rate: percent(s, n),
                 driver_collision_rate: percent(d, n),
+                strict_successes: strict,
+                strict_success_rate: percent(strict, n),
             });
         }
     }
@@ -248,11 +286,15 @@ mod tests {
             driver_collision: !success,
             collided_with: (!success).then(|| "obstacle 0".into()),
             t_end: 0.5,
+            strict_success: success,
+            strict_driver_collision: !success,
             steps: times.len(),
+            mitigation_steps: 0,
             params: vec![],
             replay: String::new(),
             solve_times_s: times.to_vec(),
             run: None,
+            inputs: vec![],
         }
     }
 

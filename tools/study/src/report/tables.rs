@@ -68,6 +68,24 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
                 "—".into()
             }
         );
+        let strict: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.strict_success_rate, s.strict_successes);
+        md += "### Success by the strict rule\n\nThe paper's rule ends a run once no distance decreased for 0.25 s; the strict rule runs every case to 3 s and counts every obstacle and road contact before it.\n\n| scenario | on, paper's rule | on, strict | off, paper's rule | off, strict |\n|---|---|---|---|---|\n";
+        for (k, id) in ids.iter().enumerate() {
+            md += &format!(
+                "| {id} | {} | {} | {} | {} |\n",
+                cell(on, k, success),
+                cell(on, k, strict),
+                cell(off, k, success),
+                cell(off, k, strict)
+            );
+        }
+        md += &format!(
+            "| **all** | **{}** | **{}** | **{}** | **{}** |\n\n",
+            total(on, |r| r.success_rate),
+            total(on, |r| r.strict_success_rate),
+            total(off, |r| r.success_rate),
+            total(off, |r| r.strict_success_rate)
+        );
         md += "### Collision rate at the driver's position (Table 2)\n\n| scenario | ours, protection on | ours, protection off | paper, on | paper, off |\n|---|---|---|---|---|\n";
         for (k, id) in ids.iter().enumerate() {
             md += &format!(
@@ -184,6 +202,24 @@ pub(super) fn bound(c: &CampaignJson) -> String {
             b.model, tot.0, b.cases, tot.1, tot.2, tot.0, tot.3
         );
     }
-    md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability.\n\n";
+    md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable).\n\n";
+    md += "### The mitigation bound: can the driver be protected?\n\nFor every case not found avoidable, the same search looks for a sequence whose first contact stays off the driver zone. A protectable case hit at the driver's position is a mitigation failure.\n\n| model | not avoidable | protectable | driver-position collisions, on | off |\n|---|---|---|---|---|\n";
+    for b in &c.bound {
+        let drivers = |p: &str| {
+            c.cases
+                .iter()
+                .filter(|x| x.model == b.model && x.protection == p && x.driver_collision)
+                .count()
+        };
+        md += &format!(
+            "| {} | {} | {} | {} | {} |\n",
+            b.model,
+            b.cases - b.avoidable.len(),
+            b.protectable.len(),
+            drivers("on"),
+            drivers("off")
+        );
+    }
+    md += "\n";
     md
 }
