@@ -19,7 +19,8 @@
 //! | [`polygon_polygon`] | Σ FFEQ over the 4×4 sides of two rectangles |
 //!
 //! Singular contact (a point on a line charge, collinear overlapping segments, a segment lying
-//! on a line or ray) returns `+∞`, never NaN. Crossing segments, a segment crossing a road
+//! on a line or ray) counts the charges [`CONTACT_GAP`] (1e-9 m) apart: a large finite energy,
+//! never `+∞` or NaN. Crossing segments, a segment crossing a road
 //! line, and touching ends of non-parallel segments have *finite* energy (integrable
 //! singularity) and return it. See `docs/maths.md` for derivations and accuracy figures.
 
@@ -32,6 +33,7 @@ mod util;
 pub use point::{point_line, point_ray, point_segment};
 pub use polygon::polygon_polygon;
 pub use segment::{segment_line, segment_ray, segment_segment, EPS_FORM_TAN, INTERP_TAU};
+pub use util::CONTACT_GAP;
 
 #[cfg(test)]
 mod tests;

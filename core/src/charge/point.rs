@@ -1,6 +1,6 @@
 //! Potentials of a unit point charge in the field of unit-density line charges (kernel 1/R).
 
-use super::util::{crossc, dotc, inf, pot_c, r_minus_x, subc};
+use super::util::{crossc, dotc, pot_c, r_minus_x, subc, CONTACT_GAP};
 use crate::ad::Real;
 use crate::geometry::{Line, Ray, V2};
 
@@ -9,7 +9,8 @@ use crate::geometry::{Line, Ray, V2};
 ///
 /// Evaluated as `ln((R_a+R_b+L)/(R_a+R_b−L)) = 2·atanh(L/(R_a+R_b))` with `R_a+R_b−L` formed
 /// without cancellation, so it is accurate to rounding up to the segment. Dimensionless
-/// (m/m). `+∞` when `p` lies on the closed segment (contact); `0` for a zero-length segment.
+/// (m/m). On the closed segment (contact): [`CONTACT_GAP`](super::CONTACT_GAP) away; `0` for a
+/// zero-length segment.
 #[inline]
 pub fn point_segment<T: Real>(p: V2<T>, a: V2, b: V2) -> T {
     let d = b - a;
@@ -27,13 +28,11 @@ pub fn point_segment<T: Real>(p: V2<T>, a: V2, b: V2) -> T {
 
 /// Potential at `p` of an infinite unit-density line: `−2·ln(|ρ|/d₀)`, `ρ` the distance of `p`
 /// from the line, `d₀` (m) the zero-potential distance (paper eq. **IFLEQ**
-/// `V = 2kλ₁ ln(d₀/d)` with `kλ₁ = 1`; eq. **QIEQ** is `Q` times this). `+∞` on the line.
+/// `V = 2kλ₁ ln(d₀/d)` with `kλ₁ = 1`; eq. **QIEQ** is `Q` times this). On the line: [`CONTACT_GAP`](super::CONTACT_GAP) away.
 #[inline]
 pub fn point_line<T: Real>(p: V2<T>, line: &Line, d0: f64) -> T {
     let rho = line.signed_distance(p).abs();
-    if rho.val() == 0.0 {
-        return inf();
-    }
+    let rho = if rho.val() == 0.0 { T::cst(CONTACT_GAP) } else { rho };
     (rho / d0).ln() * -2.0
 }
 
@@ -43,16 +42,14 @@ pub fn point_line<T: Real>(p: V2<T>, line: &Line, d0: f64) -> T {
 /// It is the finite part of the potential of the segment `[E₀, E₀ + M f]` as `M → ∞`
 /// (`ln(2M/d₀)` dropped); with this convention two opposite rays from one origin add up to the
 /// infinite line: `−ln((R−a)/d₀) − ln((R+a)/d₀) = −2 ln(ρ/d₀)`. `R − a` is formed as
-/// `ρ²/(R + a)` when `a > 0`. `+∞` on the ray (including its origin).
+/// `ρ²/(R + a)` when `a > 0`. On the ray (including its origin): [`CONTACT_GAP`](super::CONTACT_GAP) away.
 #[inline]
 pub fn point_ray<T: Real>(p: V2<T>, ray: &Ray, d0: f64) -> T {
     let r = subc(p, ray.origin);
     let a = dotc(r, ray.dir);
     let y = crossc(r, ray.dir);
     let rma = r_minus_x(r.norm(), a, y);
-    if rma.val() <= 0.0 {
-        return inf();
-    }
+    let rma = if rma.val() <= 0.0 { T::cst(CONTACT_GAP) } else { rma };
     -(rma / d0).ln()
 }
 
@@ -60,8 +57,6 @@ pub fn point_ray<T: Real>(p: V2<T>, ray: &Ray, d0: f64) -> T {
 #[inline(always)]
 pub(crate) fn ray_pot<T: Real>(r: T, a: T, y: T) -> T {
     let rma = r_minus_x(r, a, y);
-    if rma.val() <= 0.0 {
-        return inf();
-    }
+    let rma = if rma.val() <= 0.0 { T::cst(CONTACT_GAP) } else { rma };
     -rma.ln()
 }

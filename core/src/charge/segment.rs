@@ -1,7 +1,7 @@
 //! Energies of a unit-density ego segment with a unit-density segment, infinite line or ray.
 
 use super::point::ray_pot;
-use super::util::{crossc, dotc, eps_corner, eps_form_ok, hv, inf, log1p_div, pot, pot_c, subc, well_separated};
+use super::util::{crossc, dotc, eps_corner, eps_form_ok, hv, log1p_div, pot, pot_c, subc, well_separated, CONTACT_GAP};
 use crate::ad::Real;
 use crate::geometry::{Line, Ray, V2};
 
@@ -43,7 +43,8 @@ fn ego_dir<T: Real>(p1: V2<T>, p2: V2<T>) -> Option<(V2<T>, T)> {
 /// `1/sin ε` cancellation (see [`EPS_FORM_TAN`], [`INTERP_TAU`] and `docs/maths.md`).
 ///
 /// Crossing segments and touching ends give finite energies (integrable singularity) and are
-/// returned. Collinear overlapping segments diverge: `+∞`. A zero-length segment gives `0`.
+/// returned. Collinear overlapping segments count as [`CONTACT_GAP`] apart (finite). A zero-length
+/// segment gives `0`.
 #[inline]
 pub fn segment_segment<T: Real>(p1: V2<T>, p2: V2<T>, q1: V2, q2: V2) -> T {
     let d2 = q2 - q1;
@@ -266,7 +267,7 @@ pub(crate) enum Route {
 /// Otherwise the pair is nearly collinear and overlapping or touching, i.e. near contact: the
 /// ε-form if its margin test passes and no corner is within rounding noise of the other carrier
 /// line (`|y| < 1e-12·R`), else the general form if `|tan ε| ≥ 1e-8`, else the parallel form
-/// (`+∞` on exact contact).
+/// ([`CONTACT_GAP`] apart on exact contact).
 #[inline(always)]
 pub(crate) fn route(valid: bool, separated: bool, noise: bool, cr: f64, dt: f64, apart: bool) -> Route {
     if valid && separated {
@@ -351,7 +352,7 @@ pub(crate) fn ss_interp<T: Real>(tau: f64, p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: 
     match interp_angle(tau, eps, m, half, e2, general, parallel) {
         Some(v) => v,
         None if cr.val() != 0.0 => ss_general(p1, p2, e1, l1, q1, q2, e2, l2, cr),
-        None => inf(),
+        None => ss_parallel(m, half, q1, e2, l2),
     }
 }
 
@@ -360,7 +361,7 @@ pub(crate) fn ss_interp<T: Real>(tau: f64, p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: 
 /// √(u²+h²)`, evaluated as `Σ± [|u| ln(|u| + R_u) − R_u] − c·ln h` with `c = Σ±|u|` (twice the
 /// overlap length, exactly 0 when the projections do not overlap): no `1/h` cancellation in
 /// the value or the gradient as `h → 0`, and `h = 0` (collinear, `G₀(u) = |u| ln|u|` up to
-/// terms that cancel) needs no special case. Collinear and overlapping: `+∞`.
+/// terms that cancel) needs no special case. Collinear and overlapping: [`CONTACT_GAP`] apart.
 #[inline]
 pub(crate) fn ss_parallel<T: Real>(m: V2<T>, half: T, q1: V2, e: V2, l2: f64) -> T {
     let r = subc(m, q1);
@@ -369,9 +370,8 @@ pub(crate) fn ss_parallel<T: Real>(m: V2<T>, half: T, q1: V2, e: V2, l2: f64) ->
     let x1 = xc - half;
     let x2 = xc + half;
     let overlap = x2.val() > 0.0 && x1.val() < l2;
-    if overlap && h.val() == 0.0 {
-        return inf();
-    }
+    // collinear and overlapping: `CONTACT_GAP` apart
+    let h = if overlap && h.val() == 0.0 { T::cst(CONTACT_GAP) } else { h };
     let h2 = h * h;
     let g = |u: T| {
         let a = u.abs();
@@ -402,7 +402,7 @@ pub(crate) fn ss_parallel<T: Real>(m: V2<T>, half: T, q1: V2, e: V2, l2: f64) ->
 /// `= −2L·(⟨ln|ρ|⟩ − ln d₀)` with the mean of `ln|ρ|` along the segment evaluated stably:
 /// both ends on one side: `ln ρ_big + log1p(r)/r − 1`, `r = (ρ_big − ρ_small)/ρ_small` (exact at
 /// θ = 0); crossing or touching the line: `(g(ρ₂) − g(ρ₁))/(ρ₂ − ρ₁)`, `g(ρ) = ρ ln|ρ| − ρ`
-/// (finite). A segment lying on the line: `+∞`. Zero length: `0`.
+/// (finite). A segment lying on the line: [`CONTACT_GAP`] from it. Zero length: `0`.
 #[inline]
 pub fn segment_line<T: Real>(p1: V2<T>, p2: V2<T>, line: &Line, d0: f64) -> T {
     let l = (p2 - p1).norm();
@@ -411,10 +411,9 @@ pub fn segment_line<T: Real>(p1: V2<T>, p2: V2<T>, line: &Line, d0: f64) -> T {
     }
     let r1 = line.signed_distance(p1);
     let r2 = line.signed_distance(p2);
-    match mean_ln_abs(r1, r2) {
-        Some(m) => (m - d0.ln()) * l * -2.0,
-        None => inf(),
-    }
+    // a segment on the line: `CONTACT_GAP` from it
+    let m = mean_ln_abs(r1, r2).unwrap_or_else(|| T::cst(CONTACT_GAP.ln()));
+    (m - d0.ln()) * l * -2.0
 }
 
 /// Mean of `ln|ρ|` over a linear `ρ` from `r1` to `r2`; `None` if `r1 = r2 = 0`.
@@ -453,7 +452,7 @@ pub(crate) fn mean_ln_abs<T: Real>(r1: T, r2: T) -> Option<T> {
 /// dropped): `[y₂V_r(P₂) − y₁V_r(P₁) + h'V(E₀)]/(ê₁ × f) + L₁ + L₁ ln d₀`, with `V_r` the
 /// unregularised ray potential, `V(E₀)` the ego segment's potential at the ray origin, `y_k`,
 /// `h'` signed distances from the other carrier line. Near-parallel pairs use the exact ε-form
-/// or, near-collinear, the angle interpolation of [`segment_segment`]. `+∞` when the segment
+/// or, near-collinear, the angle interpolation of [`segment_segment`]. [`CONTACT_GAP`] apart when the segment
 /// overlaps the ray on a positive length; finite when crossing it.
 #[inline]
 pub fn segment_ray<T: Real>(p1: V2<T>, p2: V2<T>, ray: &Ray, d0: f64) -> T {
@@ -527,7 +526,7 @@ fn sr_near_parallel<T: Real>(p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, o: V2, f: V
             match interp_angle(INTERP_TAU, eps, m, half, f, general, parallel) {
                 Some(v) => v,
                 None if cr.val() != 0.0 => sr_general(p1, p2, e1, l1, o, f, cr),
-                None => inf(),
+                None => sr_parallel(m, half, o, f),
             }
         }
         Route::Parallel => sr_parallel((p1 + p2) * 0.5, l1 * 0.5, o, f),
@@ -538,7 +537,7 @@ fn sr_near_parallel<T: Real>(p1: V2<T>, p2: V2<T>, e1: V2<T>, l1: T, o: V2, f: V
 /// `∫ −ln(R − a) da = [a·asinh(a/h) − R]_{a₁}^{a₂} − (a₂−a₁) ln h`, evaluated as
 /// `[|a| ln(|a| + R) − R]_{a₁}^{a₂} − c·ln h`, `c = |a₂| − |a₁| + a₂ − a₁` (exactly 0 when the
 /// segment lies behind the origin), so that nearly collinear segments behind the ray are
-/// accurate in value and gradient. On the ray itself (`h = 0`, `a₂ > 0`): `+∞`.
+/// accurate in value and gradient. On the ray itself (`h = 0`, `a₂ > 0`): [`CONTACT_GAP`] from it.
 #[inline]
 fn sr_parallel<T: Real>(m: V2<T>, half: T, o: V2, f: V2) -> T {
     let r = subc(m, o);
@@ -547,9 +546,8 @@ fn sr_parallel<T: Real>(m: V2<T>, half: T, o: V2, f: V2) -> T {
     let a1 = ac - half;
     let a2 = ac + half;
     let overlap = a2.val() > 0.0;
-    if overlap && h.val() == 0.0 {
-        return inf();
-    }
+    // on the ray: `CONTACT_GAP` from it
+    let h = if overlap && h.val() == 0.0 { T::cst(CONTACT_GAP) } else { h };
     let h2 = h * h;
     let g = |u: T| {
         let a = u.abs();

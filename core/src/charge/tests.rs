@@ -137,14 +137,14 @@ fn point_segment_matches_oracle() {
         let want = (da.max(db) / da.min(db)).ln();
         worst = worst.max(rel(point_segment(p, a0, b0), want));
     }
-    assert_eq!(point_segment(v2(3.0, -1e-300), a0, b0), f64::INFINITY);
+    assert_contact(point_segment(v2(3.0, -1e-300), a0, b0));
     let far = v2(1000.0, 400.0);
     worst = worst.max(rel(point_segment(far, a, b), point_segment_oracle(far, a, b).value));
     println!("point_segment: worst rel err {worst:.2e}");
     assert!(worst < 1e-12, "worst {worst:e}");
     // Contact: +∞; zero length: 0.
-    assert_eq!(point_segment((a + b) * 0.5, a, b), f64::INFINITY);
-    assert_eq!(point_segment(a, a, b), f64::INFINITY);
+    assert_contact(point_segment((a + b) * 0.5, a, b));
+    assert_contact(point_segment(a, a, b));
     assert_eq!(point_segment(v2(3.0, 3.0), a, a), 0.0);
 }
 
@@ -154,7 +154,7 @@ fn point_line_and_ray_conventions() {
     let p = v2(2.0, -1.0);
     let rho = line.signed_distance(p).abs();
     assert!(rel(point_line(p, &line, 3.5), -2.0 * (rho / 3.5).ln()) < 1e-15);
-    assert_eq!(point_line(v2(4.0, 4.0), &line, 1.0), f64::INFINITY);
+    assert_contact(point_line(v2(4.0, 4.0), &line, 1.0));
     // Two opposite rays from one origin = the line.
     let mut rng = Rng::new(2);
     for _ in 0..100 {
@@ -182,8 +182,8 @@ fn point_line_and_ray_conventions() {
         let got = point_ray(q, &ray, 1.0);
         assert!((got - want).abs() < 1e-11 * (1.0 + want.abs()), "{q:?}: {got} vs {want}");
     }
-    assert_eq!(point_ray(v2(3.0, 0.0), &ray, 1.0), f64::INFINITY);
-    assert_eq!(point_ray(v2(0.0, 0.0), &ray, 1.0), f64::INFINITY);
+    assert_contact(point_ray(v2(3.0, 0.0), &ray, 1.0));
+    assert_contact(point_ray(v2(0.0, 0.0), &ray, 1.0));
 }
 
 #[test]
@@ -255,10 +255,9 @@ fn segment_segment_named_cases() {
         let w = segment_segment(q2, q1, p2, p1);
         assert!(rel(w, v) < 1e-11, "{name}: swapped {w} vs {v}");
     }
-    // Contact: overlapping collinear segments diverge.
-    let inf = f64::INFINITY;
-    assert_eq!(segment_segment(v2(2.0, 0.0), v2(6.0, 0.0), v2(0.0, 0.0), v2(4.0, 0.0)), inf);
-    assert_eq!(segment_segment(v2(0.0, 0.0), v2(4.0, 0.0), v2(0.0, 0.0), v2(4.0, 0.0)), inf);
+    // Contact: overlapping collinear segments count as CONTACT_GAP apart.
+    assert_contact(segment_segment(v2(2.0, 0.0), v2(6.0, 0.0), v2(0.0, 0.0), v2(4.0, 0.0)));
+    assert_contact(segment_segment(v2(0.0, 0.0), v2(4.0, 0.0), v2(0.0, 0.0), v2(4.0, 0.0)));
     // Zero length.
     let z = v2(1.0, 1.0);
     assert_eq!(segment_segment(z, z, v2(0.0, 0.0), v2(4.0, 0.0)), 0.0);
@@ -380,7 +379,7 @@ fn segment_line_matches_oracle_and_gradients() {
     }
     println!("segment_line: worst rel err {worst:.2e}");
     assert!(worst < 1e-12, "worst {worst:e}");
-    assert_eq!(segment_line(base, base + t * 3.0, &line, 1.0), f64::INFINITY);
+    assert_contact(segment_line(base, base + t * 3.0, &line, 1.0));
     assert_eq!(segment_line(base, base, &line, 1.0), 0.0);
     // Gradients, including θ = 0 exactly and crossing.
     for (p1, p2) in [
@@ -455,7 +454,7 @@ fn segment_ray_matches_oracle_and_limits() {
     println!("segment_ray incl. near-parallel: worst rel err {worst:.2e}");
     // Contact and crossing.
     let on = ray.origin + f * 2.0;
-    assert_eq!(segment_ray(on, on + f * 3.0, &ray, 1.0), f64::INFINITY);
+    assert_contact(segment_ray(on, on + f * 3.0, &ray, 1.0));
     let cross = segment_ray(on - n, on + n, &ray, 1.0);
     assert!(cross.is_finite());
     // Gradients.
@@ -703,8 +702,8 @@ fn contact_and_degenerate_configurations_are_never_nan() {
     }
     // The named contact cases.
     let (a, b) = (v2(0.0, 0.0), v2(4.0, 0.0));
-    assert_eq!(segment_segment(a, b, a, b), f64::INFINITY);
-    assert_eq!(segment_segment(a, b, v2(1.0, 0.0), v2(2.0, 0.0)), f64::INFINITY);
+    assert_contact(segment_segment(a, b, a, b));
+    assert_contact(segment_segment(a, b, v2(1.0, 0.0), v2(2.0, 0.0)));
     assert!(segment_segment(a, b, v2(2.0, 0.0), v2(2.0, 1.0)).is_finite());
     assert!(segment_segment(a, b, v2(4.0, 0.0), v2(5.0, 0.0)).is_finite());
 }
@@ -757,4 +756,10 @@ fn general_form_near_parallel_measurement() {
             assert!(ee < 1e-13, "segment_segment {ee:e} at {eps:e}");
         }
     }
+}
+
+/// Exact contact counts the charges `CONTACT_GAP` apart: finite, and above what a gap of a
+/// micron gives (the ray's potential, of the finite-part convention, is the smallest: −ln 1e-9).
+fn assert_contact(v: f64) {
+    assert!(v.is_finite() && v > 20.0, "contact energy {v}");
 }

@@ -25,11 +25,12 @@ pub(crate) fn crossc<T: Real>(a: V2<T>, b: V2) -> T {
     a.x * b.y - a.y * b.x
 }
 
-/// `+∞` as a `T` (contact).
-#[inline(always)]
-pub(crate) fn inf<T: Real>() -> T {
-    T::cst(f64::INFINITY)
-}
+/// The closest two charges are taken to be (m): exactly touching charges (a point on a
+/// segment, collinear overlapping segments, a segment on a line) count as this far apart, so
+/// that every energy is finite. The singularity is logarithmic: at this gap the potentials are
+/// about 41 (ln of 10⁹·2L), far above any configuration without contact, and the collision
+/// penalty, not the energy, drives the plan out of contact.
+pub const CONTACT_GAP: f64 = 1e-9;
 
 /// `R − x ≥ 0` for `R = |(x, y)|`, without cancellation: directly while `x ≤ R/2` (relative
 /// error ≤ 4 ulp), as `y²/(R + x)` beyond.
@@ -48,7 +49,8 @@ pub(crate) fn r_minus_x<T: Real>(r: T, x: T, y: T) -> T {
 ///
 /// `S − L = (R_a − u) + (R_b − (L − u))` is evaluated term by term without cancellation
 /// (`R − u = h²/(R + u)` when `u > 0`), so the potential stays accurate to rounding however
-/// close `p` is to the segment. Returns `+∞` when `p` lies on the closed segment (`S = L`).
+/// close `p` is to the segment. A point on the closed segment (`S = L`) counts as [`CONTACT_GAP`]
+/// away.
 #[inline(always)]
 pub(crate) fn pot<T: Real>(ra: T, rb: T, u: T, h: T, l: T) -> T {
     let s = ra + rb;
@@ -61,9 +63,8 @@ pub(crate) fn pot<T: Real>(ra: T, rb: T, u: T, h: T, l: T) -> T {
         let b = r_minus_x(rb, l - u, h);
         a + b
     };
-    if den.val() <= 0.0 {
-        return inf();
-    }
+    // on the segment: `CONTACT_GAP` away from it (S − L ≈ h²/R for a small distance h)
+    let den = if den.val() <= 0.0 { T::cst(CONTACT_GAP * CONTACT_GAP) } else { den };
     // ln((S+L)/(S−L)) = ln(1 + 2L/(S−L)); log1p where the argument is small (far away,
     // V ≈ L/R), the plain logarithm of the ratio elsewhere (cheaper).
     let q = l * 2.0 / den;
@@ -86,9 +87,7 @@ pub(crate) fn pot_c<T: Real>(ra: T, rb: T, u: T, h: T, l: f64) -> T {
         let b = r_minus_x(rb, -(u - l), h);
         a + b
     };
-    if den.val() <= 0.0 {
-        return inf();
-    }
+    let den = if den.val() <= 0.0 { T::cst(CONTACT_GAP * CONTACT_GAP) } else { den };
     let q = T::cst(2.0 * l) / den;
     if q.val() < 1.0 {
         q.ln_1p()

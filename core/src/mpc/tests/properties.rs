@@ -99,3 +99,18 @@ fn random_settings_states_and_obstacles_never_panic_nor_give_non_finite_outputs(
     }
     assert_eq!(checked, 3 * horizons.len());
 }
+
+/// Regression (found by the scenario fuzz): an ego straight behind an obstacle of the same width
+/// in the same lane has exactly collinear sides; braking plans overlapped them on a coarse stage
+/// and the energy was +∞ (cost = energy = inf). Contact now counts the charges 1e-9 m apart.
+#[test]
+fn collinear_contact_gives_a_finite_cost() {
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../networks/highway-2lane/scenario-3.toml");
+    let ov = vec![("ego.state.0".to_string(), -4.0), ("unicycle.r_max".to_string(), 2.0)];
+    let cases = crate::scenario::load_with(&p, &ov).expect("loads");
+    for c in cases.iter().filter(|c| [6, 12, 18].contains(&c.grid_index.unwrap_or(0))) {
+        let mut ctrl = c.controller().expect("controller");
+        let o = ctrl.step(&c.ego_state(), &c.obstacles()).expect("step");
+        assert!(o.cost.is_finite() && o.energy.is_finite(), "{}: {o:?}", c.name);
+    }
+}
