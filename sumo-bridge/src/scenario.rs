@@ -568,5 +568,6 @@ fn default_case(path: &Path) -> Result<Case, ScenarioError> {
         params: vec![],
         file,
         road: Road::default(),
+        profile: None,
     })
 }

@@ -4,6 +4,7 @@
 
 mod hj;
 mod peers;
+mod profile;
 mod road;
 mod run;
 mod study;
@@ -13,6 +14,7 @@ mod terminal;
 use clap::{Parser, Subcommand};
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
+use ecam_core::sim::bound::BoundConfig;
 use ecam_study::ControllerKind;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -127,7 +129,7 @@ enum Cmd {
         #[command(flatten)]
         study: study::StudyArgs,
         /// Random sequences tried after the exhaustive part, per case.
-        #[arg(long, default_value_t = 2000)]
+        #[arg(long, default_value_t = BoundConfig::default().random)]
         random: usize,
         /// Write the JSON here (per case: avoidable, the plan found, sequences tried).
         #[arg(long, value_name = "OUT.json")]
@@ -164,6 +166,12 @@ enum Cmd {
     },
     /// The road ecam derives from a SUMO network: `ecam road FILE.net.xml --plot road.png --toml road.toml`.
     Road(road::RoadArgs),
+    /// Parameter profiles: `ecam profile fit` fits the values the paper does not state (size,
+    /// input limits) to its published case outcomes; `ecam profile check NAME` scores one.
+    Profile {
+        #[command(subcommand)]
+        cmd: profile::ProfileCmd,
+    },
     /// Plot the potential field of a scenario's scene (obstacles and road) at its start.
     Field {
         /// Scenario file (TOML).
@@ -265,6 +273,7 @@ fn main() -> ExitCode {
         } => run::field(&file, &plot, case, t, extent, cells),
         Cmd::Sumo { args } => sumo::exec(&args),
         Cmd::Road(a) => road::run(&a).map_err(anyhow::Error::msg),
+        Cmd::Profile { cmd } => profile::run(&cmd),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

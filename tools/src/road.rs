@@ -104,5 +104,6 @@ fn scene_case(road: Road, net: &Path, centre: ecam_core::geometry::V2) -> Result
         params: vec![],
         file,
         road,
+        profile: None,
     })
 }

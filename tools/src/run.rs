@@ -5,7 +5,7 @@ use crate::terminal::say;
 use anyhow::{bail, Context, Result};
 use ecam_core::model::{ModelKind, VehicleModel};
 use ecam_core::mpc::QpBackend;
-use ecam_core::scenario::{self, Case, Protection};
+use ecam_core::scenario::{self, Case, Profile, Protection};
 use ecam_core::sim::RunResult;
 use ecam_study::output::{check_file, write_json};
 use ecam_study::plan::{check_charge, replay_command, road_file};
@@ -45,6 +45,10 @@ pub struct RunArgs {
     /// Plot the footprints over time and the inputs over time (.svg or .png).
     #[arg(long, value_name = "OUT.svg")]
     pub plot: Option<PathBuf>,
+    /// A parameter profile set on the case: NAME reads networks/profiles/NAME.toml (`paper`:
+    /// fitted to the paper's case outcomes, docs/scenarios.md).
+    #[arg(long, value_name = "NAME")]
+    pub profile: Option<String>,
 }
 
 /// Case `case` of a scenario file.
@@ -104,6 +108,9 @@ pub fn run(a: &RunArgs) -> Result<()> {
     }
     if let Some(q) = a.q {
         c.file.protection_q = check_charge(q)?;
+    }
+    if let Some(name) = &a.profile {
+        Profile::load(&Profile::path("networks".as_ref(), name))?.apply(&mut c);
     }
     let run = c.run().with_context(|| a.file.display().to_string())?;
     let times = SolveTimes::of(run.solve_times());

@@ -5,6 +5,7 @@
 use crate::terminal::say;
 use anyhow::Result;
 use ecam_core::model::ModelKind;
+use ecam_core::scenario::Profile;
 use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::BoundConfig;
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
@@ -54,6 +55,10 @@ pub struct StudyArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// A parameter profile set on every case: NAME reads NETWORKS/profiles/NAME.toml (`paper`:
+    /// the values fitted to the paper's case outcomes, docs/scenarios.md).
+    #[arg(long, value_name = "NAME")]
+    profile: Option<String>,
 }
 
 impl StudyArgs {
@@ -68,6 +73,11 @@ impl StudyArgs {
             jobs: self.jobs.unwrap_or(d.jobs),
             networks: self.networks.clone(),
             progress: !self.quiet,
+            profile: self
+                .profile
+                .as_deref()
+                .map(|name| Profile::load(&Profile::path(&self.networks, name)))
+                .transpose()?,
             ..Plan::default()
         })
     }

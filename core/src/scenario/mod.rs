@@ -25,9 +25,11 @@
 mod check;
 mod cooperative;
 mod paths;
+mod profile;
 
 pub use check::{ranges_table, road_path};
 pub use paths::{parse_override, Axis, Grid};
+pub use profile::Profile;
 
 use crate::limits::{self, FieldError};
 use crate::model::{AnyModel, Bicycle, BicycleParams, ModelKind, Unicycle};
@@ -253,6 +255,8 @@ pub struct Case {
     pub params: Vec<(String, f64)>,
     pub file: ScenarioFile,
     pub road: Road,
+    /// The parameter profile set on the case ([`Profile::apply`]), if any.
+    pub profile: Option<String>,
 }
 
 impl Case {
@@ -416,6 +420,7 @@ fn cases_of(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) ->
             params: vec![],
             file: base,
             road,
+            profile: None,
         }]);
     };
     grid.validate().map_err(|e| {
@@ -442,6 +447,7 @@ fn cases_of(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) ->
             params: combo,
             file,
             road: road.clone(),
+            profile: None,
         });
     }
     Ok(cases)

@@ -44,6 +44,7 @@ pub mod plan;
 pub mod plot;
 pub mod policies;
 pub mod pool;
+pub mod profile;
 pub mod report;
 pub mod stats;
 pub mod sweep;

@@ -5,7 +5,7 @@ use crate::error::StudyError;
 use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
-use ecam_core::scenario::{self, Case, Protection};
+use ecam_core::scenario::{self, Case, Profile, Protection};
 use std::collections::BTreeSet;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -78,6 +78,8 @@ pub struct Plan {
     pub overrides: Vec<(String, f64)>,
     /// QP backend overriding the files' (`--qp`).
     pub qp: Option<QpBackend>,
+    /// A parameter profile set on every case (`--profile paper`).
+    pub profile: Option<Profile>,
 }
 
 impl Default for Plan {
@@ -94,6 +96,7 @@ impl Default for Plan {
             progress: false,
             overrides: vec![],
             qp: None,
+            profile: None,
         }
     }
 }
@@ -153,8 +156,11 @@ impl Plan {
     /// overrides and the QP backend applied.
     pub fn cases(&self) -> Result<Vec<(u32, Case)>, StudyError> {
         let mut cases = load_cases(&self.networks, &self.scenarios, &self.overrides)?;
-        if let Some(qp) = self.qp {
-            for (_, c) in cases.iter_mut() {
+        for (_, c) in cases.iter_mut() {
+            if let Some(p) = &self.profile {
+                p.apply(c);
+            }
+            if let Some(qp) = self.qp {
                 c.file.mpc.qp = qp;
             }
         }
@@ -235,6 +241,9 @@ pub fn replay_command(case: &Case) -> String {
     }
     if case.file.mpc.qp != QpBackend::default() {
         s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
+    }
+    if let Some(p) = &case.profile {
+        s += &format!(" --profile {p}");
     }
     s
 }

@@ -1,0 +1,63 @@
+//! Parameter profiles: the values the paper does not state (the vehicles' size, the ego's
+//! input limits), set on every case of a study. `networks/profiles/<name>.toml`; the `paper`
+//! profile is fitted to the paper's published case outcomes (`ecam profile fit`,
+//! docs/scenarios.md).
+
+use super::{Case, ScenarioError};
+use crate::limits::read_text;
+use crate::model::Unicycle;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A profile: one footprint for the ego and every obstacle, and the unicycle's input limits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Length and width (m) of the ego and of every obstacle.
+    pub length: f64,
+    pub width: f64,
+    /// The unicycle's yaw-rate and acceleration limits.
+    pub unicycle: Unicycle,
+}
+
+impl Profile {
+    /// The profile file of `name` in the networks folder.
+    pub fn path(networks: &Path, name: &str) -> PathBuf {
+        networks.join("profiles").join(format!("{name}.toml"))
+    }
+
+    /// Read and check a profile file.
+    pub fn load(path: &Path) -> Result<Profile, ScenarioError> {
+        let ps = path.display().to_string();
+        let text = read_text(path).map_err(|source| ScenarioError::Io { path: ps.clone(), source })?;
+        let p: Profile = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+            path: ps.clone(),
+            msg: e.to_string(),
+        })?;
+        let mut probe = crate::scene::EgoBody::default();
+        (probe.length, probe.width) = (p.length, p.width);
+        let invalid = |e: crate::limits::FieldError| ScenarioError::Invalid {
+            path: ps.clone(),
+            field: e.field,
+            value: e.value,
+            why: e.why,
+        };
+        probe.validate().map_err(invalid)?;
+        p.unicycle.validate().map_err(invalid)?;
+        Ok(p)
+    }
+
+    /// Set the profile's values on a case.
+    pub fn apply(&self, case: &mut Case) {
+        let f = &mut case.file;
+        (f.ego.length, f.ego.width) = (self.length, self.width);
+        for o in f.obstacles.iter_mut() {
+            (o.length, o.width) = (self.length, self.width);
+        }
+        f.unicycle = self.unicycle.clone();
+        case.profile = Some(self.name.clone());
+    }
+}
