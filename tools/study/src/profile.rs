@@ -173,12 +173,15 @@ pub struct Fit {
     pub as_good: usize,
 }
 
+/// A profile, how many paper cases it matches, and which.
+type Scored<'a> = (usize, &'a Profile, Vec<(PaperCase, bool)>);
+
 /// The grid's profile matching most paper cases, the nearest to the defaults on a tie.
 pub fn fit(networks: &Path, grid: &FitGrid, jobs: usize, progress: bool) -> Result<Fit, StudyError> {
     let profiles = grid.profiles();
     let bar = pool::progress_bar(progress, profiles.len(), "profiles");
     let scores = pool::par_map(jobs, &profiles, &bar, |p| check(networks, Some(p)))?;
-    let mut scored: Vec<(usize, &Profile, Vec<(PaperCase, bool)>)> = vec![];
+    let mut scored: Vec<Scored> = vec![];
     for (p, s) in profiles.iter().zip(scores) {
         let s = s?;
         scored.push((s.iter().filter(|(_, ok)| *ok).count(), p, s));
