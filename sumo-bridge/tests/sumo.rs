@@ -175,8 +175,9 @@ fn case_ii_one_ego_alone_hits_the_stopped_car_as_standalone() {
     assert_eq!(r["standalone"]["success"][0], false);
 }
 
+/// The paper's Case IV in SUMO: two cooperating egos avoid what one cannot (met since the
+/// controller's sub-stepped escape check; before it they touched at t = 0.61 s).
 #[test]
-#[ignore = "the cooperative Case IV still ends in ego-ego contact at t = 0.61 s in SUMO, as the standalone cooperative run does at 0.60 s (docs/cooperative.md; the ignored test in core/src/mpc/coop.rs)"]
 fn case_iv_two_cooperating_egos_avoid_the_collision() {
     let r = experiment(
         "networks/highway-2lane/sumo-case-iv.toml",

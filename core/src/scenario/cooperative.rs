@@ -66,11 +66,10 @@ mod tests {
         crate::scenario::load(&path).expect("scenario loads").remove(0)
     }
 
-    /// The paper's Case IV claim. Not met (see docs/cooperative.md): with Case II's settings
-    /// the two egos clear obstacle one but touch each other at t = 0.60 s. The assertion is
-    /// kept as the target; the measured outcome is pinned by the test below.
+    /// The paper's Case IV claim: one controlled ego collides, two cooperating egos do not
+    /// (met since the sub-stepped escape check of every plan; before it, the two egos touched
+    /// at t = 0.60 s).
     #[test]
-    #[ignore = "Case IV not avoided: ego-ego contact at t = 0.60 s (docs/cooperative.md)"]
     fn case_iv_cooperation_avoids_the_collision_of_case_ii() {
         let single = load("networks/highway-2lane/case-ii.toml").run().expect("case II runs");
         assert!(!single.outcome.is_success(), "Case II with one controlled ego should collide");
