@@ -168,17 +168,13 @@ fn step_once(case: &Case, text: &str) {
 
 #[test]
 fn mutated_scenario_files_never_panic_and_accepted_ones_step_finitely() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../networks");
-    let mut seeds: Vec<(PathBuf, String)> = vec![];
-    for net in std::fs::read_dir(&root).expect("networks/").flatten() {
-        for f in std::fs::read_dir(net.path()).into_iter().flatten().flatten() {
-            let (p, name) = (f.path(), f.file_name().to_string_lossy().into_owned());
-            if name.ends_with(".toml") && name != "road.toml" && !name.starts_with("sumo-") {
-                seeds.push((p.clone(), std::fs::read_to_string(&p).expect("scenario file")));
-            }
-        }
-    }
-    seeds.sort();
+    let seeds: Vec<(PathBuf, String)> = super::tests::shipped_scenario_files()
+        .into_iter()
+        .map(|p| {
+            let text = std::fs::read_to_string(&p).expect("scenario file");
+            (p, text)
+        })
+        .collect();
     assert!(!seeds.is_empty());
     // longer or other runs: ECAM_FUZZ_SECS=600 ECAM_FUZZ_SEED=7 cargo test --release -p ecam-core fuzz
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u64>().ok());

@@ -142,21 +142,32 @@ fn err(r: Result<Vec<Case>, ScenarioError>) -> String {
     }
 }
 
-#[test]
-fn every_shipped_scenario_file_loads() {
-    let mut n = 0;
-    for net in std::fs::read_dir(repo().join("networks")).expect("networks/") {
-        let net = net.expect("entry").path();
-        for f in std::fs::read_dir(&net).into_iter().flatten() {
-            let f = f.expect("entry").path();
-            let name = f.file_name().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+/// Every scenario file shipped in `networks/<road>/` (not the roads, SUMO experiments or
+/// `networks/profiles/`), sorted.
+pub(super) fn shipped_scenario_files() -> Vec<PathBuf> {
+    let mut out = vec![];
+    for net in std::fs::read_dir(repo().join("networks")).expect("networks/").flatten() {
+        if net.file_name() == "profiles" {
+            continue;
+        }
+        for f in std::fs::read_dir(net.path()).into_iter().flatten().flatten() {
+            let name = f.file_name().to_string_lossy().into_owned();
             if name.ends_with(".toml") && name != "road.toml" && !name.starts_with("sumo-") {
-                load(&f).unwrap_or_else(|e| panic!("{e}"));
-                n += 1;
+                out.push(f.path());
             }
         }
     }
-    assert!(n >= 20, "only {n} scenario files found");
+    out.sort();
+    out
+}
+
+#[test]
+fn every_shipped_scenario_file_loads() {
+    let files = shipped_scenario_files();
+    for f in &files {
+        load(f).unwrap_or_else(|e| panic!("{e}"));
+    }
+    assert!(files.len() >= 20, "only {} scenario files found", files.len());
 }
 
 #[test]
