@@ -10,7 +10,7 @@
 
 use ecam_fmu::ffi::*;
 use ecam_fmu::FmuKind;
-use ecam_ga::rng::Rng;
+use ecam_core::rng::Rng;
 use std::ffi::CString;
 use std::path::Path;
 use std::time::{Duration, Instant};

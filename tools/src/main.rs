@@ -272,7 +272,7 @@ fn main() -> ExitCode {
             cells,
         } => run::field(&file, &plot, case, t, extent, cells),
         Cmd::Sumo { args } => sumo::exec(&args),
-        Cmd::Road(a) => road::run(&a).map_err(anyhow::Error::msg),
+        Cmd::Road(a) => road::run(&a),
         Cmd::Profile { cmd } => profile::run(&cmd),
     };
     match r {

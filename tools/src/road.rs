@@ -2,6 +2,7 @@
 //! SUMO network (`ecam_core::scene::sumo_net`), shown as its potential field with the boundaries
 //! and written as a `road.toml` (docs/sumo-own-network.md).
 
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use ecam_core::geometry::v2;
 use ecam_core::scenario::{Case, ScenarioFile};
@@ -27,17 +28,17 @@ pub struct RoadArgs {
     pub window: Option<Vec<f64>>,
 }
 
-pub fn run(a: &RoadArgs) -> Result<(), String> {
-    let net = Net::from_file(&a.net).map_err(|e| e.to_string())?;
+pub fn run(a: &RoadArgs) -> Result<()> {
+    let net = Net::from_file(&a.net)?;
     let window = match &a.window {
         None => None,
         Some(w) if w.iter().all(|v| v.is_finite()) && w[2] > 0.0 => Some(RoadWindow {
             points: vec![v2(w[0], w[1])],
             radius: w[2],
         }),
-        Some(w) => return Err(format!("--window {w:?}: must be X,Y,R with R > 0")),
+        Some(w) => bail!("--window {w:?}: must be X,Y,R with R > 0"),
     };
-    let road = net.road(&a.vclass, window.as_ref()).map_err(|e| e.to_string())?;
+    let road = net.road(&a.vclass, window.as_ref())?;
     let points: usize = road
         .boundaries
         .iter()
@@ -58,13 +59,13 @@ pub fn run(a: &RoadArgs) -> Result<(), String> {
         a.vclass
     );
     if let Some(t) = &a.toml {
-        let text = road_toml(&road, &a.net).map_err(|e| format!("{}: {e}", t.display()))?;
-        ecam_study::output::check_file("--toml", t, std::slice::from_ref(&a.net)).map_err(|e| e.to_string())?;
-        ecam_core::output::write_atomic(t, text).map_err(|e| format!("{}: {e}", t.display()))?;
+        let text = road_toml(&road, &a.net).with_context(|| t.display().to_string())?;
+        ecam_study::output::check_file("--toml", t, std::slice::from_ref(&a.net))?;
+        ecam_core::output::write_atomic(t, text).with_context(|| t.display().to_string())?;
         println!("wrote {}", t.display());
     }
     if let Some(p) = &a.plot {
-        ecam_study::output::check_file("--plot", p, std::slice::from_ref(&a.net)).map_err(|e| e.to_string())?;
+        ecam_study::output::check_file("--plot", p, std::slice::from_ref(&a.net))?;
         let (lo, hi) = match &window {
             Some(w) => (w.points[0] - v2(w.radius, w.radius), w.points[0] + v2(w.radius, w.radius)),
             None => net.bounds(),
@@ -72,7 +73,7 @@ pub fn run(a: &RoadArgs) -> Result<(), String> {
         let pad = 5.0;
         let extent = [lo.x - pad, hi.x + pad, lo.y - pad, hi.y + pad];
         let case = scene_case(road, &a.net, v2(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y)))?;
-        ecam_study::plot::plot_field(p, &case, &[], Some(extent), 400).map_err(|e| format!("{}: {e}", p.display()))?;
+        ecam_study::plot::plot_field(p, &case, &[], Some(extent), 400).with_context(|| p.display().to_string())?;
         println!("wrote {}", p.display());
     }
     Ok(())
@@ -88,15 +89,14 @@ fn road_toml(road: &Road, net: &Path) -> Result<String, toml::ser::Error> {
 }
 
 /// A case holding only the road (the plot draws a case's scene).
-fn scene_case(road: Road, net: &Path, centre: ecam_core::geometry::V2) -> Result<Case, String> {
-    let text = format!(
-        "name = \"{}\"\nroad = \"{}\"\n[ego]\nstate = [{}, {}, 0.0, 0.0]\n",
-        road.name,
-        net.display(),
-        centre.x,
-        centre.y
-    );
-    let file: ScenarioFile = toml::from_str(&text).map_err(|e| e.to_string())?;
+fn scene_case(road: Road, net: &Path, centre: ecam_core::geometry::V2) -> Result<Case> {
+    let mut ego = toml::Table::new();
+    ego.insert("state".into(), toml::Value::try_from([centre.x, centre.y, 0.0, 0.0])?);
+    let mut t = toml::Table::new();
+    t.insert("name".into(), road.name.clone().into());
+    t.insert("road".into(), net.display().to_string().into());
+    t.insert("ego".into(), ego.into());
+    let file: ScenarioFile = t.try_into()?;
     Ok(Case {
         name: road.name.clone(),
         source: net.to_path_buf(),

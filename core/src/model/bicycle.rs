@@ -28,7 +28,8 @@ pub struct BicycleParams {
     pub cr: f64,
     /// Speed floor used in the slip angles α = …/u (m/s): below it the tyre forces are those at
     /// `u_floor`, which keeps the model finite as u → 0 and the explicit Euler step of the MPC
-    /// (T = 0.05 s) stable. Above it the model is exactly DB1–DB8.
+    /// (T = 0.05 s) stable (the controller refuses a period T ≥ [`VehicleModel::euler_dt_max`],
+    /// 0.083 s at the defaults). Above it the model is exactly DB1–DB8.
     pub u_floor: f64,
     /// Limits of the total longitudinal tyre force F_xT (N).
     pub fx_min: f64,
@@ -145,11 +146,60 @@ impl VehicleModel for Bicycle {
     fn braking_input(&self) -> [f64; NU] {
         [self.params.fx_min, 0.0]
     }
+    /// The lateral speed and yaw rate decay with the eigenvalues λ of their 2×2 block of ∂f/∂z
+    /// (straight driving, v = r = 0); Euler's step is stable when |1 + Tλ| < 1, i.e.
+    /// T < −2 Re λ / |λ|². The fastest decay is at standstill (the slip angles taken at
+    /// `u_floor`, no u·r coupling): at the defaults T < 0.083 s. Checked at speeds 0–100 m/s (the states' range); eigenvalues
+    /// with Re λ ≥ 0 (a continuous instability, not the step's) are left out.
+    fn euler_dt_max(&self) -> f64 {
+        let (mut a, mut b) = ([0.0; 36], [0.0; 12]);
+        let mut t_max = f64::INFINITY;
+        for i in 0..=200 {
+            let z = [0.0, 0.0, 0.0, 0.5 * i as f64, 0.0, 0.0];
+            self.jacobians(&z, &[0.0; NU], &mut a, &mut b);
+            let (p, q, r, s) = (a[4 * 6 + 4], a[4 * 6 + 5], a[5 * 6 + 4], a[5 * 6 + 5]);
+            let (half_tr, det) = (0.5 * (p + s), p * s - q * r);
+            let disc = half_tr * half_tr - det;
+            let eigen: Vec<(f64, f64)> = if disc >= 0.0 {
+                vec![(half_tr + disc.sqrt(), 0.0), (half_tr - disc.sqrt(), 0.0)]
+            } else {
+                vec![(half_tr, (-disc).sqrt())]
+            };
+            for (re, im) in eigen {
+                if re < 0.0 {
+                    t_max = t_max.min(-2.0 * re / (re * re + im * im));
+                }
+            }
+        }
+        t_max
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn euler_is_stable_below_euler_dt_max_and_diverges_above() {
+        let m = Bicycle::default();
+        let t_max = m.euler_dt_max();
+        assert!((t_max - 0.083).abs() < 1e-3, "{t_max}");
+        // a lateral disturbance at standstill (the binding speed): Euler at 0.95 T_max
+        // decays, at 1.05 T_max it grows
+        let lateral = |t: f64| {
+            let mut z = [0.0, 0.0, 0.0, 0.0, 0.5, 0.2];
+            let mut next = [0.0; 6];
+            for _ in 0..400 {
+                m.euler_step(&z, &[0.0, 0.0], t, &mut next);
+                z = next;
+                z[3] = 0.0; // hold the speed
+            }
+            z[4].hypot(z[5])
+        };
+        assert!(lateral(0.95 * t_max) < 1e-3, "{}", lateral(0.95 * t_max));
+        assert!(lateral(1.05 * t_max) > 1.0, "{}", lateral(1.05 * t_max));
+        assert_eq!(crate::model::Unicycle::default().euler_dt_max(), f64::INFINITY);
+    }
 
     #[test]
     fn jacobians_match_finite_differences() {

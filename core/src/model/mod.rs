@@ -42,6 +42,11 @@ pub trait VehicleModel: std::fmt::Debug + Send + Sync {
     }
     /// Full-braking, straight-ahead input: the fallback when no plan is usable.
     fn braking_input(&self) -> [f64; NU];
+    /// The longest period T for which the explicit Euler step of the MPC's prediction
+    /// ([`VehicleModel::euler_step`]) is stable (s); `∞` when no state decays (the unicycle).
+    fn euler_dt_max(&self) -> f64 {
+        f64::INFINITY
+    }
 
     /// One explicit Euler step of length `t` as in the paper's MPC constraint
     /// z_{k+1} = z_k + f(z_k, u_k)·T, with the speed kept non-negative (braking stops the car,
@@ -213,6 +218,9 @@ impl VehicleModel for AnyModel {
     }
     fn input_bounds(&self) -> ([f64; NU], [f64; NU]) {
         self.inner().input_bounds()
+    }
+    fn euler_dt_max(&self) -> f64 {
+        self.inner().euler_dt_max()
     }
     #[inline]
     fn f(&self, z: &[f64], u: &[f64; NU], dz: &mut [f64]) {

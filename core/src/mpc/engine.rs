@@ -93,6 +93,18 @@ pub(crate) struct Engine {
 impl Engine {
     pub fn new(model: AnyModel, settings: MpcSettings, body: EgoBody, road: Road, n_egos: usize) -> Result<Self, MpcError> {
         settings.validate()?;
+        let dt_max = model.euler_dt_max();
+        if settings.dt >= dt_max {
+            return Err(MpcError::Settings(crate::limits::FieldError {
+                field: "mpc.dt".into(),
+                value: settings.dt.to_string(),
+                why: format!(
+                    "must be below {dt_max:.4} s for the {} model: its explicit Euler prediction is unstable \
+                     beyond (lower `mpc.dt`, or raise `bicycle.u_floor`)",
+                    model.kind()
+                ),
+            }));
+        }
         if n_egos == 0 {
             return Err(MpcError::Memory {
                 why: "a controller needs at least one ego".into(),

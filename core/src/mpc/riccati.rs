@@ -672,13 +672,7 @@ mod tests {
     use super::super::boxqp::{BoxQp, BoxQpStatus};
     use super::*;
 
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((self.0 >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
-        }
-    }
+    use crate::rng::Rng;
 
     /// A random LQ problem, and its condensed dense form (H, g) for the box-QP.
     fn random_problem(rng: &mut Rng, n: usize, nx: usize, nu: usize, pose: usize) -> (BoxLq, Vec<f64>, Vec<f64>) {
@@ -686,24 +680,24 @@ mod tests {
         for k in 0..n {
             for r in 0..nx {
                 for c in 0..nx {
-                    lq.a[k * nx * nx + r * nx + c] = if r == c { 1.0 } else { 0.0 } + 0.05 * rng.next();
+                    lq.a[k * nx * nx + r * nx + c] = if r == c { 1.0 } else { 0.0 } + 0.05 * rng.range(-1.0, 1.0);
                 }
                 for c in 0..nu {
-                    lq.b[k * nx * nu + r * nu + c] = 0.5 * rng.next();
+                    lq.b[k * nx * nu + r * nu + c] = 0.5 * rng.range(-1.0, 1.0);
                 }
             }
             for c in 0..nu {
-                lq.r_diag[k * nu + c] = 1e-3 + 0.01 * rng.next().abs();
-                lq.r_vec[k * nu + c] = 0.01 * rng.next();
-                lq.lo[k * nu + c] = -0.3 - 0.7 * rng.next().abs();
-                lq.hi[k * nu + c] = 0.3 + 0.7 * rng.next().abs();
+                lq.r_diag[k * nu + c] = 1e-3 + 0.01 * rng.range(-1.0, 1.0).abs();
+                lq.r_vec[k * nu + c] = 0.01 * rng.range(-1.0, 1.0);
+                lq.lo[k * nu + c] = -0.3 - 0.7 * rng.range(-1.0, 1.0).abs();
+                lq.hi[k * nu + c] = 0.3 + 0.7 * rng.range(-1.0, 1.0).abs();
             }
         }
         // Q_k = MᵀM on the first `pose` state components (like the MPC's pose Hessians)
         for k in 1..=n {
             let mut m = vec![0.0; pose * pose];
             for v in m.iter_mut() {
-                *v = rng.next();
+                *v = rng.range(-1.0, 1.0);
             }
             for r in 0..pose {
                 for c in 0..pose {
@@ -713,7 +707,7 @@ mod tests {
                     }
                     lq.q_mat[k * nx * nx + r * nx + c] = s;
                 }
-                lq.q_vec[k * nx + r] = 3.0 * rng.next();
+                lq.q_vec[k * nx + r] = 3.0 * rng.range(-1.0, 1.0);
             }
         }
         // condensed: S (nx × nv) sensitivities of e_k to d
@@ -761,7 +755,7 @@ mod tests {
 
     #[test]
     fn matches_the_dense_condensed_box_qp() {
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         let mut worst_iters = 0;
         for trial in 0..60 {
             let (n, nx, nu, pose) = [(5, 4, 2, 3), (20, 4, 2, 3), (20, 6, 2, 3), (12, 12, 4, 6)][trial % 4];
@@ -805,7 +799,7 @@ mod tests {
 
     #[test]
     fn condensed_diagonal_by_the_backward_recursion() {
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         for &(n, nx, nu) in &[(6, 4, 2), (15, 6, 2)] {
             let (mut lq, h, _) = random_problem(&mut rng, n, nx, nu, 3);
             let nv = n * nu;
@@ -818,7 +812,7 @@ mod tests {
     #[test]
     fn iterations_do_not_grow_with_the_horizon() {
         // random stage data over longer and longer horizons, with most bounds active
-        let mut rng = Rng(3);
+        let mut rng = Rng::new(3);
         let mut iters = vec![];
         for n in [10, 20, 40, 80, 160] {
             let (mut lq, _, _) = random_problem(&mut rng, n, 4, 2, 3);

@@ -6,22 +6,11 @@
 use super::*;
 use std::time::{Duration, Instant};
 
-/// xorshift64*: a fixed-seed generator (no `rand`).
-struct Rng(u64);
+use crate::rng::Rng;
 
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-    fn pick<'a>(&mut self, xs: &[&'a str]) -> &'a str {
-        xs[self.below(xs.len())]
-    }
+/// One of `xs`, uniformly.
+fn pick<'a>(rng: &mut Rng, xs: &[&'a str]) -> &'a str {
+    xs[rng.below(xs.len())]
 }
 
 /// Byte spans of the numbers in `text`.
@@ -90,7 +79,7 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
                 let new = match rng.below(4) {
                     0 => format!("{:?}", old * 10.0),
                     1 => format!("{:?}", -old),
-                    _ => rng.pick(&VALUES).to_string(),
+                    _ => pick(rng, &VALUES).to_string(),
                 };
                 format!("{}{new}{}", &t[..a], &t[b..])
             }
@@ -110,7 +99,7 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
                 l.insert(k, lines.get(k).copied().unwrap_or(""));
                 l.join("\n")
             }
-            5 => format!("{t}\n{}\n", rng.pick(&LINES)),
+            5 => format!("{t}\n{}\n", pick(rng, &LINES)),
             6 => {
                 let mut bytes = t.into_bytes();
                 if !bytes.is_empty() {
@@ -178,7 +167,7 @@ fn mutated_scenario_files_never_panic_and_accepted_ones_step_finitely() {
     assert!(!seeds.is_empty());
     // longer or other runs: ECAM_FUZZ_SECS=600 ECAM_FUZZ_SEED=7 cargo test --release -p ecam-core fuzz
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u64>().ok());
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15 ^ env("ECAM_FUZZ_SEED").unwrap_or(0));
+    let mut rng = Rng::new(env("ECAM_FUZZ_SEED").unwrap_or(0));
     let secs = env("ECAM_FUZZ_SECS").unwrap_or(4);
     let (t0, budget) = (Instant::now(), Duration::from_secs(secs));
     let (mut tried, mut accepted) = (0, 0);
@@ -193,7 +182,7 @@ fn mutated_scenario_files_never_panic_and_accepted_ones_step_finitely() {
             Ok(Ok(cases)) => cases,
         };
         accepted += 1;
-        if let Some(case) = cases.get(rng.below(cases.len())) {
+        if let Some(case) = cases.get(rng.below(cases.len().max(1))) {
             step_once(case, &mutant);
         }
     }

@@ -7,29 +7,16 @@ use crate::model::{Bicycle, Unicycle, NU};
 use crate::scene::tests::highway_2lane;
 use crate::scene::{EgoBody, Obstacle};
 
-/// splitmix64, fixed seed: the same cases on every run.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e3779b97f4a7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-}
+use crate::rng::Rng;
 
 #[test]
 fn random_settings_states_and_obstacles_never_panic_nor_give_non_finite_outputs() {
-    let mut rng = Rng(0x1234_5678);
+    let mut rng = Rng::new(0x1234_5678);
     let backends = [QpBackend::Auto, QpBackend::Boxqp, QpBackend::Riccati, QpBackend::Clarabel];
     let mut horizons = vec![1, 2, 3, 400];
     // log-uniform in 1..=400 for the rest
-    horizons.extend((0..28).map(|_| (400f64.powf(rng.next())).round().clamp(1.0, 400.0) as usize));
-    let mut checked = 0;
+    horizons.extend((0..28).map(|_| (400f64.powf(rng.uniform())).round().clamp(1.0, 400.0) as usize));
+    let (mut checked, mut rejected) = (0, 0);
     for (i, &n) in horizons.iter().enumerate() {
         let qp = backends[i % backends.len()];
         // the dense backends form an N³ condensed QP: keep their long horizons few (debug build)
@@ -46,15 +33,23 @@ fn random_settings_states_and_obstacles_never_panic_nor_give_non_finite_outputs(
         let settings = MpcSettings::builder()
             .horizon(n)
             .dt(rng.range(0.01, 0.2))
-            .max_iter(1 + (rng.next() * 4.0) as usize)
+            .max_iter(1 + (rng.uniform() * 4.0) as usize)
             .penalty_weight(10f64.powf(rng.range(0.0, 4.0)))
-            .multi_start(rng.next() < 0.7)
+            .multi_start(rng.uniform() < 0.7)
             .q_driver(rng.range(0.0, 10.0))
             .qp(qp)
             .build()
             .expect("valid settings");
-        let mut c = Controller::new(model.clone(), settings, EgoBody::default(), highway_2lane()).expect("controller");
-        let obstacles: Vec<Obstacle> = (0..(rng.next() * 4.0) as usize)
+        let built = Controller::new(model.clone(), settings.clone(), EgoBody::default(), highway_2lane());
+        if settings.dt >= model.euler_dt_max() {
+            // a period the model's Euler prediction cannot take is refused, naming the field
+            let e = built.expect_err("an unstable period must be refused").to_string();
+            assert!(e.contains("`mpc.dt`") && e.contains("Euler"), "{e}");
+            rejected += 1;
+            continue;
+        }
+        let mut c = built.expect("controller");
+        let obstacles: Vec<Obstacle> = (0..(rng.uniform() * 4.0) as usize)
             .map(|_| Obstacle {
                 state: [
                     rng.range(-10.0, 60.0),
@@ -97,7 +92,8 @@ fn random_settings_states_and_obstacles_never_panic_nor_give_non_finite_outputs(
             checked += 1;
         }
     }
-    assert_eq!(checked, 3 * horizons.len());
+    assert_eq!(checked + 3 * rejected, 3 * horizons.len());
+    assert!(rejected < horizons.len() / 2, "{rejected} of {} cases rejected", horizons.len());
 }
 
 /// Regression (found by the scenario fuzz): an ego straight behind an obstacle of the same width
