@@ -8,9 +8,9 @@
 //! with 2^31 - 1 sub-steps hung fmi2DoStep), a call after fmi2Error finds the instance
 //! Terminated, and every output after a successful step is finite.
 
+use ecam_core::rng::Rng;
 use ecam_fmu::ffi::*;
 use ecam_fmu::FmuKind;
-use ecam_core::rng::Rng;
 use std::ffi::CString;
 use std::path::Path;
 use std::time::{Duration, Instant};

@@ -14,7 +14,7 @@ pub struct Contact {
 impl Contact {
     /// The contact of `a` and `b`, None when they do not overlap.
     pub fn between(a: &[V2], b: &[V2]) -> Option<Contact> {
-        overlaps(a, b).then(|| Contact::of_region(clip_convex(a, b)))
+        (!circles_apart(a, b) && overlaps(a, b)).then(|| Contact::of_region(clip_convex(a, b)))
     }
 
     /// A contact whose region is already known (e.g. the off-road part of a footprint).
@@ -29,6 +29,18 @@ impl Contact {
         let r = &self.region;
         !r.is_empty() && (area(&clip_convex(r, zone)).abs() > 0.0 || (r.len() >= 3 && overlaps(r, zone)))
     }
+}
+
+/// Whether the circles around the vertex centroids of `a` and `b` through their farthest
+/// vertices are apart: then the polygons are too (a cheap test before the separating axes).
+fn circles_apart(a: &[V2], b: &[V2]) -> bool {
+    let circle = |p: &[V2]| {
+        let [x, y] = centroid(p);
+        let r2 = p.iter().map(|v| (v.x - x).powi(2) + (v.y - y).powi(2)).fold(0.0, f64::max);
+        (x, y, r2.sqrt())
+    };
+    let ((xa, ya, ra), (xb, yb, rb)) = (circle(a), circle(b));
+    (xa - xb).hypot(ya - yb) > ra + rb
 }
 
 /// Vertex centroid of a polygon (the origin for an empty one).

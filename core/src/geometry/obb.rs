@@ -103,8 +103,28 @@ pub fn penetration<T: Real>(a: &[V2<T>], b: &[V2<T>]) -> T {
 }
 
 /// Whether two convex polygons overlap (share interior points): separating-axis test.
+/// The same axes and sums as [`penetration`] (so `overlaps(a, b) == (penetration(a, b) > 0)`
+/// exactly), stopping at the first separating axis.
 pub fn overlaps(a: &[V2], b: &[V2]) -> bool {
-    penetration(a, b) > 0.0
+    let mut any_axis = false;
+    for poly in [a, b] {
+        let n = poly.len();
+        for i in 0..n {
+            let e = poly[(i + 1) % n] - poly[i];
+            let len = e.norm();
+            if len <= 1e-12 {
+                continue;
+            }
+            any_axis = true;
+            let axis = e.perp().scale(1.0 / len);
+            let (alo, ahi) = project(a, axis);
+            let (blo, bhi) = project(b, axis);
+            if ahi.min(bhi) - alo.max(blo) <= 0.0 {
+                return false;
+            }
+        }
+    }
+    any_axis
 }
 
 /// Intersection of two convex polygons (Sutherland–Hodgman; both counter-clockwise).

@@ -50,15 +50,41 @@ pub(crate) struct Scenery<'a> {
     pub step: f64,
 }
 
-/// Buffers of the locator (reused between calls).
+/// Buffers of the locator (reused between calls), and the obstacles' sub-stepped motion, the
+/// same for every plan of one control step: computed once, as far as a rollout needs it.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Locator {
     z: Vec<f64>,
+    /// the obstacles at the last sub-step of `track`
     obs: Vec<Obstacle>,
-    corners: Vec<[V2; 4]>,
+    /// per sub-step j (from t = 0), the obstacles' corners and velocities (Ẋ, Ẏ)
+    track: Vec<([V2; 4], [f64; 2])>,
 }
 
 impl Locator {
+    /// Forget the obstacles' motion: the next rollout starts from `Scenery::obstacles`. Call it
+    /// when the obstacles or the periods change (at each control step).
+    pub fn forget(&mut self) {
+        self.track.clear();
+    }
+
+    /// The obstacles' corners and velocities at sub-step `j` of `h` s (computed on first use).
+    fn obstacles_at(&mut self, s: &Scenery, j: usize, h: f64) -> &[([V2; 4], [f64; 2])] {
+        let m = s.obstacles.len();
+        if self.track.is_empty() {
+            self.obs.clear();
+            self.obs.extend_from_slice(s.obstacles);
+            self.track.extend(self.obs.iter().map(snapshot));
+        }
+        while self.track.len() < (j + 1) * m {
+            for o in self.obs.iter_mut() {
+                o.advance(h, 1);
+            }
+            self.track.extend(self.obs.iter().map(snapshot));
+        }
+        &self.track[j * m..(j + 1) * m]
+    }
+
     /// The first contact of each of the K egos (initial states `x0`, `nx` each) under the
     /// stacked plan `plan` (ego e's input k at `e·N + k`) over its N periods; None for an ego
     /// without contact on the horizon. The rollout stops once every ego has its contact.
@@ -70,10 +96,8 @@ impl Locator {
         let h = s.dt / sub as f64;
         self.z.clear();
         self.z.extend_from_slice(x0);
-        self.obs.clear();
-        self.obs.extend_from_slice(s.obstacles);
         out.fill(None);
-        if self.check(s, 0.0, plan, n, out) {
+        if self.check(s, 0, h, plan, n, out) {
             return;
         }
         for k in 0..n {
@@ -83,60 +107,58 @@ impl Locator {
                         s.model.rk4(&mut self.z[e * nx..(e + 1) * nx], &plan[e * n + k], h, 1);
                     }
                 }
-                for o in self.obs.iter_mut() {
-                    o.advance(h, 1);
-                }
-                let t = (k * sub + i + 1) as f64 * h;
-                if self.check(s, t, &plan[k..], n, out) {
+                if self.check(s, k * sub + i + 1, h, &plan[k..], n, out) {
                     return;
                 }
             }
         }
     }
 
-    /// Record the contacts at time t of the egos without one yet; true when all have one.
-    /// `u` holds the inputs in force (ego e's at `e·N`), for the relative speed.
-    fn check(&mut self, s: &Scenery, t: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
+    /// Record the contacts at sub-step j (time j·h) of the egos without one yet; true when all
+    /// have one. `u` holds the inputs in force (ego e's at `e·N`), for the relative speed.
+    #[allow(clippy::too_many_arguments)]
+    fn check(&mut self, s: &Scenery, j: usize, h: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
         let nx = s.model.nx();
         let ne = out.len();
-        self.corners.clear();
-        self.corners.extend(self.obs.iter().map(|o| o.corners()));
+        let t = j as f64 * h;
+        let z = std::mem::take(&mut self.z);
+        let obstacles = self.obstacles_at(s, j, h);
         for e in 0..ne {
             if out[e].is_some() {
                 continue;
             }
-            let ze = &self.z[e * nx..(e + 1) * nx];
+            let ze = &z[e * nx..(e + 1) * nx];
             let pose = Pose::new(ze[0], ze[1], ze[2]);
-            let ego_v = velocity(s.model, ze, &u[e * n]);
-            if let Some(c) = ego_contact(s.body, pose, self.corners.iter().copied(), s.road) {
+            let ego_v = || velocity(s.model, ze, &u[e * n]);
+            if let Some(c) = ego_contact(s.body, pose, obstacles.iter().map(|o| o.0), s.road) {
                 let (with, other_v) = match c.with {
-                    Touched::Obstacle(i) => {
-                        let o = &self.obs[i];
-                        (
-                            ContactWith::Obstacle { index: i },
-                            [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()],
-                        )
-                    }
+                    Touched::Obstacle(i) => (ContactWith::Obstacle { index: i }, obstacles[i].1),
                     Touched::Road(i) => (ContactWith::Road { index: i }, [0.0, 0.0]),
                 };
-                out[e] = Some(predicted(s.body, pose, t, with, &c.contact, c.driver_zone, ego_v, other_v));
+                out[e] = Some(predicted(s.body, pose, t, with, &c.contact, c.driver_zone, ego_v(), other_v));
                 continue;
             }
             // the other egos
             let ego = s.body.obb(pose).corners();
             for f in (0..ne).filter(|&f| f != e) {
-                let zf = &self.z[f * nx..(f + 1) * nx];
+                let zf = &z[f * nx..(f + 1) * nx];
                 let other = s.body.obb(Pose::new(zf[0], zf[1], zf[2])).corners();
                 if let Some(c) = Contact::between(&ego, &other) {
                     let dz = c.touches(&s.body.driver_zone(pose));
                     let other_v = velocity(s.model, zf, &u[f * n]);
-                    out[e] = Some(predicted(s.body, pose, t, ContactWith::Ego { index: f }, &c, dz, ego_v, other_v));
+                    out[e] = Some(predicted(s.body, pose, t, ContactWith::Ego { index: f }, &c, dz, ego_v(), other_v));
                     break;
                 }
             }
         }
+        self.z = z;
         out.iter().all(|c| c.is_some())
     }
+}
+
+/// An obstacle's corners and world velocity.
+fn snapshot(o: &Obstacle) -> ([V2; 4], [f64; 2]) {
+    (o.corners(), [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()])
 }
 
 /// World velocity (Ẋ, Ẏ) of a vehicle of `model` in state `z` under `u`.

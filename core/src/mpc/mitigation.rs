@@ -89,6 +89,28 @@ pub(crate) fn escape_plans(model: &AnyModel, x0: &[f64], n: usize, dt: f64, out:
 }
 
 impl Engine {
+    /// Of the escape plans `tied` for ego `e` (equal by the mitigation's measures), the one the
+    /// MPC prefers: collision-free on the coarse stages first, then by merit, then the first.
+    /// Evaluated only when there is a choice.
+    fn preferred(&mut self, e: usize, cands: &[[f64; NU]], tied: impl Iterator<Item = usize>) -> Option<usize> {
+        let tied: Vec<usize> = tied.collect();
+        if tied.len() <= 1 {
+            return tied.first().copied();
+        }
+        let n = self.settings.horizon;
+        let mut best: Option<(bool, f64, usize)> = None;
+        for ci in tied {
+            self.ws.u_try.copy_from_slice(&self.plan);
+            self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
+            let v = self.value_of(Which::Try);
+            let key = (v.max_pen > 0.0, v.merit, ci);
+            if best.is_none_or(|b| key.partial_cmp(&b) == Some(std::cmp::Ordering::Less)) {
+                best = Some(key);
+            }
+        }
+        best.map(|b| b.2)
+    }
+
     /// The mitigation decision of a step (module docs), after the SQP: sets each ego's mode and
     /// predicted contact, and replaces the plan of an ego in mitigation mode by its choice;
     /// returns the new plan's value when a plan was replaced.
@@ -102,9 +124,10 @@ impl Engine {
         }
         let protect = self.settings.charges.q_driver > 0.0;
         let mut loc = std::mem::take(&mut self.ws.locator);
+        loc.forget();
         let mut cands = std::mem::take(&mut self.ws.candidates);
         let mut contacts = vec![None; ne];
-        let mut order: Vec<(bool, f64, usize)> = vec![];
+        let mut firsts: Vec<Option<PredictedContact>> = vec![];
         let mut replaced = vec![false; ne];
         {
             let scenery = Scenery {
@@ -122,16 +145,6 @@ impl Engine {
                 continue;
             };
             escape_plans(&self.model, &self.ws.x0[e * nx..(e + 1) * nx], n, self.settings.dt, &mut cands);
-            // the escape plans in the order of the MPC's own preference: collision-free on the
-            // coarse stages first, then by merit
-            order.clear();
-            for (ci, cand) in cands.chunks(n).enumerate() {
-                self.ws.u_try.copy_from_slice(&self.plan);
-                self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(cand);
-                let v = self.value_of(Which::Try);
-                order.push((v.max_pen > 0.0, v.merit, ci));
-            }
-            order.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
             let scenery = Scenery {
                 model: &self.model,
                 body: &self.scene.body,
@@ -140,26 +153,20 @@ impl Engine {
                 dt: self.settings.dt,
                 step: m.contact_step,
             };
-            let mut best: Option<(usize, PredictedContact)> = None;
-            let mut latest = own.t;
-            let mut latest_ci = None;
-            let mut escape = None;
-            for &(_, _, ci) in &order {
+            // each escape plan's first contact (the other egos keep their plans)
+            firsts.clear();
+            for cand in cands.chunks(n) {
                 self.ws.u_try.copy_from_slice(&self.plan);
-                self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
+                self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(cand);
                 loc.first_contacts(&scenery, &self.ws.x0, &self.ws.u_try, &mut contacts);
-                let Some(c) = contacts[e] else {
-                    escape = Some(ci);
-                    break;
-                };
-                if c.t > latest {
-                    latest = c.t;
-                    latest_ci = Some(ci);
-                }
-                if best.is_none_or(|(_, b)| less(cost(&c, protect, m.zone_margin), cost(&b, protect, m.zone_margin))) {
-                    best = Some((ci, c));
-                }
+                firsts.push(contacts[e]);
             }
+            let escape = self.preferred(e, &cands, (0..firsts.len()).filter(|&ci| firsts[ci].is_none()));
+            let hits = || firsts.iter().enumerate().filter_map(|(ci, c)| c.map(|c| (ci, c)));
+            let latest = hits().map(|(_, c)| c.t).fold(own.t, f64::max);
+            let best_cost = hits()
+                .map(|(_, c)| cost(&c, protect, m.zone_margin))
+                .reduce(|a, b| if less(b, a) { b } else { a });
             if let Some(ci) = escape {
                 // the collision is avoidable: take the escape when the MPC's plan does not
                 if m.escape {
@@ -172,7 +179,9 @@ impl Engine {
             if latest > m.trigger + 1e-9 {
                 // not imminent: postpone the contact when an escape plan does by more than
                 // `delay` (the receding horizon re-plans before it comes)
-                if let Some(ci) = latest_ci.filter(|_| m.escape && latest >= own.t + m.postpone) {
+                let postpones = m.escape && latest > own.t && latest >= own.t + m.postpone;
+                let later = || hits().filter(|(_, c)| c.t == latest).map(|(ci, _)| ci);
+                if let Some(ci) = if postpones { self.preferred(e, &cands, later()) } else { None } {
                     self.plan[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
                     self.contact[e] = None;
                     replaced[e] = true;
@@ -184,10 +193,11 @@ impl Engine {
             }
             self.mode[e] = Mode::Mitigate;
             let keeps_margin = protect && !own.driver_zone && own.zone_distance >= m.zone_margin;
-            if let Some((ci, c)) = best {
-                if !keeps_margin && less(cost(&c, protect, m.zone_margin), cost(&own, protect, m.zone_margin)) {
+            if let Some(bc) = best_cost.filter(|&bc| !keeps_margin && less(bc, cost(&own, protect, m.zone_margin))) {
+                let cheapest = || hits().filter(|(_, c)| cost(c, protect, m.zone_margin) == bc).map(|(ci, _)| ci);
+                if let Some(ci) = self.preferred(e, &cands, cheapest()) {
                     self.plan[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
-                    self.contact[e] = Some(c);
+                    self.contact[e] = firsts[ci];
                     replaced[e] = true;
                 }
             }

@@ -27,10 +27,10 @@ pub struct EgoContact {
 /// road; None when it touches nothing.
 pub fn ego_contact(body: &EgoBody, pose: Pose, obstacles: impl IntoIterator<Item = [V2; 4]>, road: &Road) -> Option<EgoContact> {
     let ego = body.obb(pose).corners();
-    let zone = body.driver_zone(pose);
+    let zone = || body.driver_zone(pose);
     for (i, oc) in obstacles.into_iter().enumerate() {
         if let Some(c) = Contact::between(&ego, &oc) {
-            let driver_zone = c.touches(&zone);
+            let driver_zone = c.touches(&zone());
             return Some(EgoContact {
                 with: Touched::Obstacle(i),
                 contact: c,
@@ -45,7 +45,7 @@ pub fn ego_contact(body: &EgoBody, pose: Pose, obstacles: impl IntoIterator<Item
     let c = Contact::of_region(regions.swap_remove(0));
     Some(EgoContact {
         with: Touched::Road(road_index_of(road, &ego).unwrap_or(0)),
-        driver_zone: c.touches(&zone),
+        driver_zone: c.touches(&zone()),
         contact: c,
     })
 }
