@@ -89,6 +89,18 @@ pub(crate) fn escape_plans(model: &AnyModel, x0: &[f64], n: usize, dt: f64, out:
 }
 
 impl Engine {
+    /// What the sub-stepped rollouts of this step see.
+    fn scenery(&self) -> Scenery<'_> {
+        Scenery {
+            model: &self.model,
+            body: &self.scene.body,
+            road: &self.scene.road,
+            obstacles: &self.ws.obstacles,
+            dt: self.settings.dt,
+            step: self.settings.mitigation.contact_step,
+        }
+    }
+
     /// Of the escape plans `tied` for ego `e` (equal by the mitigation's measures), the one the
     /// MPC prefers: collision-free on the coarse stages first, then by merit, then the first.
     /// Evaluated only when there is a choice.
@@ -129,36 +141,19 @@ impl Engine {
         let mut contacts = vec![None; ne];
         let mut firsts: Vec<Option<PredictedContact>> = vec![];
         let mut replaced = vec![false; ne];
-        {
-            let scenery = Scenery {
-                model: &self.model,
-                body: &self.scene.body,
-                road: &self.scene.road,
-                obstacles: &self.ws.obstacles,
-                dt: self.settings.dt,
-                step: m.contact_step,
-            };
-            loc.first_contacts(&scenery, &self.ws.x0, &self.plan, &mut self.contact);
-        }
+        loc.first_contacts(&self.scenery(), &self.ws.x0, &self.plan, &mut contacts);
+        self.contact.copy_from_slice(&contacts);
         for e in 0..ne {
             let Some(own) = self.contact[e] else {
                 continue;
             };
             escape_plans(&self.model, &self.ws.x0[e * nx..(e + 1) * nx], n, self.settings.dt, &mut cands);
-            let scenery = Scenery {
-                model: &self.model,
-                body: &self.scene.body,
-                road: &self.scene.road,
-                obstacles: &self.ws.obstacles,
-                dt: self.settings.dt,
-                step: m.contact_step,
-            };
             // each escape plan's first contact (the other egos keep their plans)
             firsts.clear();
             for cand in cands.chunks(n) {
                 self.ws.u_try.copy_from_slice(&self.plan);
                 self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(cand);
-                loc.first_contacts(&scenery, &self.ws.x0, &self.ws.u_try, &mut contacts);
+                loc.first_contacts(&self.scenery(), &self.ws.x0, &self.ws.u_try, &mut contacts);
                 firsts.push(contacts[e]);
             }
             let escape = self.preferred(e, &cands, (0..firsts.len()).filter(|&ci| firsts[ci].is_none()));
