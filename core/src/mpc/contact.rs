@@ -59,13 +59,43 @@ pub(crate) struct Locator {
     obs: Vec<Obstacle>,
     /// per sub-step j (from t = 0), the obstacles' corners and velocities (Ẋ, Ẏ)
     track: Vec<([V2; 4], [f64; 2])>,
+    /// this step's rollouts (the first `used`), for plans that share their first periods
+    memo: Vec<Rollout>,
+    used: usize,
+}
+
+/// A rollout of this step: its plan; at the start of each period it reached (after that
+/// instant's check found no contact for some ego), the egos' states and the contacts found so
+/// far; and its result.
+#[derive(Clone, Debug, Default)]
+struct Rollout {
+    plan: Vec<[f64; NU]>,
+    z: Vec<f64>,
+    found: Vec<Option<PredictedContact>>,
+    periods: usize,
+    out: Vec<Option<PredictedContact>>,
+}
+
+impl Rollout {
+    fn snapshot(&mut self, z: &[f64], out: &[Option<PredictedContact>]) {
+        self.z.extend_from_slice(z);
+        self.found.extend_from_slice(out);
+        self.periods += 1;
+    }
+}
+
+/// How many first periods the stacked plans `a` and `b` (`ne` egos of `n` periods) share.
+fn shared_periods(a: &[[f64; NU]], b: &[[f64; NU]], n: usize, ne: usize) -> usize {
+    (0..n).take_while(|&k| (0..ne).all(|e| a[e * n + k] == b[e * n + k])).count()
 }
 
 impl Locator {
-    /// Forget the obstacles' motion: the next rollout starts from `Scenery::obstacles`. Call it
-    /// when the obstacles or the periods change (at each control step).
+    /// Forget the obstacles' motion and the rollouts: the next rollout starts from
+    /// `Scenery::obstacles`. Call it when the obstacles, the states or the periods change (at
+    /// each control step).
     pub fn forget(&mut self) {
         self.track.clear();
+        self.used = 0;
     }
 
     /// The obstacles' corners and velocities at sub-step `j` of `h` s (computed on first use).
@@ -87,20 +117,70 @@ impl Locator {
 
     /// The first contact of each of the K egos (initial states `x0`, `nx` each) under the
     /// stacked plan `plan` (ego e's input k at `e·N + k`) over its N periods; None for an ego
-    /// without contact on the horizon. The rollout stops once every ego has its contact.
+    /// without contact on the horizon. The rollout stops once every ego has its contact. A plan
+    /// that shares its first periods with an earlier rollout of this step (since
+    /// [`Locator::forget`]) starts where that one was at the end of them: the same states, the
+    /// same result, fewer sub-steps.
     pub fn first_contacts(&mut self, s: &Scenery, x0: &[f64], plan: &[[f64; NU]], out: &mut [Option<PredictedContact>]) {
         let nx = s.model.nx();
         let ne = x0.len() / nx;
         let n = plan.len() / ne;
         let sub = ((s.dt / s.step).round() as usize).max(1);
         let h = s.dt / sub as f64;
-        self.z.clear();
-        self.z.extend_from_slice(x0);
-        out.fill(None);
-        if self.check(s, 0, h, plan, n, out) {
-            return;
+        // the earlier rollout sharing the most periods, and where this one starts
+        let (from, shared) = self.memo[..self.used]
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (i, shared_periods(&r.plan, plan, n, ne)))
+            .max_by_key(|&(i, k)| (k, std::cmp::Reverse(i)))
+            .filter(|&(_, k)| k > 0)
+            .unzip();
+        if self.memo.len() == self.used {
+            self.memo.push(Rollout::default());
         }
-        for k in 0..n {
+        let mut r = std::mem::take(&mut self.memo[self.used]);
+        r.plan.clear();
+        r.plan.extend_from_slice(plan);
+        r.z.clear();
+        r.found.clear();
+        r.periods = 0;
+        let start = match (from, shared) {
+            (Some(i), Some(k)) => {
+                let p = &self.memo[i];
+                if p.periods <= k {
+                    // it ended within the shared periods: so does this one
+                    out.copy_from_slice(&p.out);
+                    r.out.clear();
+                    r.out.extend_from_slice(out);
+                    r.periods = p.periods;
+                    r.z.extend_from_slice(&p.z);
+                    r.found.extend_from_slice(&p.found);
+                    self.keep(r);
+                    return;
+                }
+                r.z.extend_from_slice(&p.z[..(k + 1) * ne * nx]);
+                r.found.extend_from_slice(&p.found[..(k + 1) * ne]);
+                r.periods = k + 1;
+                self.z.clear();
+                self.z.extend_from_slice(&p.z[k * ne * nx..(k + 1) * ne * nx]);
+                out.copy_from_slice(&p.found[k * ne..(k + 1) * ne]);
+                k
+            }
+            _ => {
+                self.z.clear();
+                self.z.extend_from_slice(x0);
+                out.fill(None);
+                if self.check(s, 0, h, plan, n, out) {
+                    r.out.clear();
+                    r.out.extend_from_slice(out);
+                    self.keep(r);
+                    return;
+                }
+                r.snapshot(&self.z, out);
+                0
+            }
+        };
+        'periods: for k in start..n {
             for i in 0..sub {
                 for e in 0..ne {
                     if out[e].is_none() {
@@ -108,10 +188,20 @@ impl Locator {
                     }
                 }
                 if self.check(s, k * sub + i + 1, h, &plan[k..], n, out) {
-                    return;
+                    break 'periods;
                 }
             }
+            r.snapshot(&self.z, out);
         }
+        r.out.clear();
+        r.out.extend_from_slice(out);
+        self.keep(r);
+    }
+
+    /// Remember rollout `r` for the rest of this step.
+    fn keep(&mut self, r: Rollout) {
+        self.memo[self.used] = r;
+        self.used += 1;
     }
 
     /// Record the contacts at sub-step j (time j·h) of the egos without one yet; true when all

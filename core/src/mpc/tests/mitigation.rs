@@ -111,3 +111,45 @@ fn case_i_turns_right_and_brakes_then_left_and_is_hit_off_the_driver_zone() {
     let last = r.samples.last().expect("steps");
     assert!(last.u[0] > 0.0, "then left: {:?}", last.u);
 }
+
+/// The locator's rollouts of one step share their common first periods: every escape plan
+/// (and one of them twice) gets the contact a fresh locator finds, on a case where some plans
+/// are hit and some escape.
+#[test]
+fn shared_rollouts_give_the_contacts_of_fresh_ones() {
+    for (rel, index) in [
+        ("networks/intersection/scenario-5.toml", 10),
+        ("networks/highway-2lane/case-ii.toml", 0),
+    ] {
+        let c = case(rel, index);
+        let (model, body) = (c.model(), c.body());
+        let x0 = c.ego_state();
+        let obstacles = c.obstacles();
+        let s = c.mpc_settings();
+        let scenery = Scenery {
+            model: &model,
+            body: &body,
+            road: &c.road,
+            obstacles: &obstacles,
+            dt: s.dt,
+            step: s.mitigation.contact_step,
+        };
+        let mut plans = vec![];
+        super::super::mitigation::escape_plans(&model, &x0, s.horizon, s.dt, &mut plans);
+        plans.extend_from_slice(&plans[3 * s.horizon..4 * s.horizon].to_vec());
+        let mut shared = Locator::default();
+        let (mut hit, mut free) = (0, 0);
+        for plan in plans.chunks(s.horizon) {
+            let (mut a, mut b) = ([None], [None]);
+            shared.first_contacts(&scenery, &x0, plan, &mut a);
+            Locator::default().first_contacts(&scenery, &x0, plan, &mut b);
+            assert_eq!(a, b, "{rel} #{index}");
+            if a[0].is_some() {
+                hit += 1;
+            } else {
+                free += 1;
+            }
+        }
+        assert!(hit > 0, "{rel} #{index}: {hit} hit, {free} free");
+    }
+}
