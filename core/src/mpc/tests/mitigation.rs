@@ -136,7 +136,7 @@ fn shared_rollouts_give_the_contacts_of_fresh_ones() {
         };
         let mut plans = vec![];
         super::super::mitigation::escape_plans(&model, &x0, s.horizon, s.dt, &mut plans);
-        plans.extend_from_slice(&plans[3 * s.horizon..4 * s.horizon].to_vec());
+        plans.extend_from_within(3 * s.horizon..4 * s.horizon);
         let mut shared = Locator::default();
         let (mut hit, mut free) = (0, 0);
         for plan in plans.chunks(s.horizon) {
