@@ -112,13 +112,8 @@ mod tests {
     #[test]
     fn round_trip() {
         // a deterministic sweep of poses, headings over several turns, lengths 3..16 m
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = ecam_core::rng::Rng::new(1);
+        let mut next = || rng.uniform();
         for _ in 0..10_000 {
             let p = EcamPose {
                 x: -500.0 + 1000.0 * next(),

@@ -217,11 +217,8 @@ mod tests {
 
     #[test]
     fn matches_brute_force_on_random_problems() {
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rng = crate::rng::Rng::new(12345);
+        let mut rnd = || rng.range(-1.0, 1.0);
         let n = 6;
         let mut qp = BoxQp::new(n);
         for _ in 0..50 {

@@ -227,11 +227,8 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
         }
     }
     // 3. random sequences, bang-bang-biased (extremes are likelier in emergency manoeuvres)
-    let mut state = cfg.seed;
-    let mut rnd = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((state >> 11) as f64) / ((1u64 << 53) as f64)
-    };
+    let mut rng = crate::rng::Rng::new(cfg.seed);
+    let mut rnd = || rng.uniform();
     let per_phase = ((cfg.random_phase / dt).round() as usize).max(1);
     let periods = (case.sim.t_max / dt).ceil() as usize;
     for _ in 0..cfg.random {
