@@ -123,7 +123,7 @@ impl Controllers {
                     out.push(EgoCommand {
                         index: e.index,
                         u: *u,
-                        solve_time: r.solve_time,
+                        solve_time: r.solve.solve_time,
                         cooperative: true,
                     });
                     done.push(e.index);
@@ -136,7 +136,7 @@ impl Controllers {
             out.push(EgoCommand {
                 index: e.index,
                 u: r.u[0],
-                solve_time: r.solve_time,
+                solve_time: r.solve.solve_time,
                 cooperative: false,
             });
         }

@@ -129,15 +129,8 @@ impl Controller {
         let (u, next_state) = self.inner.engine.first_move(0);
         StepOutput {
             u,
-            status: s.status,
-            iterations: s.iterations,
-            qp_iterations: s.qp_iterations,
-            cost: s.value.merit,
-            energy: s.value.energy,
-            energy_next: s.value.energy1,
-            predicted_collision: s.value.max_pen > 0.0,
+            solve: s.report(),
             next_state,
-            solve_time: s.solve_time,
             mode: self.inner.engine.mode[0],
             contact: self.inner.engine.contact[0],
         }
@@ -207,15 +200,8 @@ impl CoopController {
         let (u, next_states) = (0..self.engine.n_egos).map(|e| self.engine.first_move(e)).unzip();
         CoopStepOutput {
             u,
-            status: s.status,
-            iterations: s.iterations,
-            qp_iterations: s.qp_iterations,
-            cost: s.value.merit,
-            energy: s.value.energy,
-            energy_next: s.value.energy1,
-            predicted_collision: s.value.max_pen > 0.0,
+            solve: s.report(),
             next_states,
-            solve_time: s.solve_time,
             modes: self.engine.mode.clone(),
             contacts: self.engine.contact.clone(),
         }

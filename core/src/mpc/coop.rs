@@ -23,7 +23,7 @@
 //! full weight). With K = 1 the controller is the single-ego one, step for step. See
 //! `docs/cooperative.md` for the formulation, timings and the Case IV outcome.
 
-use super::{Mode, PredictedContact, SolveStatus};
+use super::{Mode, PredictedContact, SolveReport};
 use crate::ad::{Dual3, Real};
 use crate::charge;
 use crate::geometry::obb::penetration;
@@ -50,24 +50,11 @@ pub enum PairHessian {
 pub struct CoopStepOutput {
     /// First input of each ego's plan, to apply now.
     pub u: Vec<[f64; NU]>,
-    pub status: SolveStatus,
-    pub iterations: usize,
-    /// QP-solver iterations summed over the SQP iterations.
-    #[serde(default)]
-    pub qp_iterations: usize,
-    /// Merit of the plan: total energy + ρ·penalties + regularisation.
-    pub cost: f64,
-    /// Total potential energy of the system summed over the horizon (ego–ego terms included).
-    pub energy: f64,
-    /// Total potential energy at the first predicted stage.
-    pub energy_next: f64,
-    /// Whether the plan still has an overlap (ego–obstacle, ego–road or ego–ego) somewhere on
-    /// the horizon.
-    pub predicted_collision: bool,
+    /// How the joint solve went (in the JSON its fields stand beside `u`).
+    #[serde(flatten)]
+    pub solve: SolveReport,
     /// Predicted next state z_1 of each ego.
     pub next_states: Vec<Vec<f64>>,
-    /// Wall-clock solve time (s).
-    pub solve_time: f64,
     /// Avoidance or mitigation, per ego.
     #[serde(default)]
     pub modes: Vec<Mode>,

@@ -9,7 +9,8 @@
 use super::qp::QpSeam;
 use super::workspace::Workspace;
 use super::{
-    check_obstacles, check_state, ControllerMemory, Mode, MpcError, MpcSettings, PairHessian, PredictedContact, QpBackend, SolveStatus,
+    check_obstacles, check_state, ControllerMemory, Mode, MpcError, MpcSettings, PairHessian, PredictedContact, QpBackend, SolveReport,
+    SolveStatus,
 };
 use crate::geometry::v2;
 use crate::model::{AnyModel, VehicleModel, NU};
@@ -61,6 +62,22 @@ pub(crate) struct StepSummary {
     pub qp_iterations: usize,
     pub value: PlanValue,
     pub solve_time: f64,
+}
+
+impl StepSummary {
+    /// The report the step outputs carry.
+    pub fn report(&self) -> SolveReport {
+        SolveReport {
+            status: self.status,
+            iterations: self.iterations,
+            qp_iterations: self.qp_iterations,
+            cost: self.value.merit,
+            energy: self.value.energy,
+            energy_next: self.value.energy1,
+            predicted_collision: self.value.max_pen > 0.0,
+            solve_time: self.solve_time,
+        }
+    }
 }
 
 /// The SQP controller of K egos sharing one optimisation.

@@ -101,11 +101,10 @@ pub enum MpcError {
     },
 }
 
-/// The outcome of one control step.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct StepOutput {
-    /// First input of the plan, to apply now.
-    pub u: [f64; NU],
+/// How the solve of a control step went, the same for one ego and for K (the system's
+/// figures for K egos, ego–ego terms included).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveReport {
     pub status: SolveStatus,
     /// SQP iterations.
     pub iterations: usize,
@@ -119,13 +118,23 @@ pub struct StepOutput {
     pub energy: f64,
     /// Energy at the first predicted state E(z_1).
     pub energy_next: f64,
-    /// Whether the returned plan still overlaps an obstacle or leaves the road somewhere on
-    /// the horizon (an unavoidable collision as far as the optimiser could tell).
+    /// Whether the returned plan still overlaps an obstacle, another ego or leaves the road
+    /// somewhere on the horizon (an unavoidable collision as far as the optimiser could tell).
     pub predicted_collision: bool,
-    /// Predicted next state z_1.
-    pub next_state: Vec<f64>,
     /// Wall-clock solve time (s).
     pub solve_time: f64,
+}
+
+/// The outcome of one control step.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StepOutput {
+    /// First input of the plan, to apply now.
+    pub u: [f64; NU],
+    /// How the solve went (in the JSON its fields stand beside `u`).
+    #[serde(flatten)]
+    pub solve: SolveReport,
+    /// Predicted next state z_1.
+    pub next_state: Vec<f64>,
     /// Avoidance, or mitigation (the collision is unavoidable; see `mitigation`).
     #[serde(default)]
     pub mode: Mode,

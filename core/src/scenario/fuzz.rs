@@ -144,14 +144,14 @@ fn step_once(case: &Case, text: &str) {
         .u
         .iter()
         .chain(&out.next_state)
-        .chain([&out.cost, &out.energy, &out.energy_next]);
+        .chain([&out.solve.cost, &out.solve.energy, &out.solve.energy_next]);
     assert!(
         finite.clone().all(|v| v.is_finite()),
         "non-finite output {:?} / cost {} energy {} {}\n{text}",
         out.u,
-        out.cost,
-        out.energy,
-        out.energy_next
+        out.solve.cost,
+        out.solve.energy,
+        out.solve.energy_next
     );
 }
 

@@ -65,12 +65,12 @@ impl Policy for CoopController {
         let o = self.step(egos, obstacles)?;
         Ok(Decision {
             u: o.u,
-            solve_time: o.solve_time,
+            solve_time: o.solve.solve_time,
             solver: Some(SolverReport {
-                energy_next: o.energy_next,
-                status: o.status,
-                iterations: o.iterations,
-                predicted_collision: o.predicted_collision,
+                energy_next: o.solve.energy_next,
+                status: o.solve.status,
+                iterations: o.solve.iterations,
+                predicted_collision: o.solve.predicted_collision,
             }),
             modes: o.modes,
             contacts: o.contacts,

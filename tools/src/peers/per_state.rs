@@ -73,7 +73,7 @@ fn ecam_solve(snap: &Controller, x0: &[f64], obs: &[Obstacle], reps: usize) -> R
     for _ in 0..reps.max(1) {
         let mut c = snap.clone();
         let out = c.step(x0, obs)?;
-        times.push(out.solve_time);
+        times.push(out.solve.solve_time);
         if first.is_none() {
             first = Some((out, c));
         }
@@ -122,7 +122,7 @@ pub(super) fn per_state(a: &PeersArgs, peer: &mut Peer, model: ModelKind, record
             let mut c = Controller::new(snap.model().clone(), st, snap.scene().body.clone(), snap.road().clone())?;
             c.restore_memory(&snap.memory())?;
             let o = c.step(x0, obs)?;
-            (judge.evaluate_plan(x0, obs, c.plan())?.merit, o.iterations)
+            (judge.evaluate_plan(x0, obs, c.plan())?.merit, o.solve.iterations)
         };
         let r = StateRecord {
             model: model.to_string(),
@@ -130,8 +130,8 @@ pub(super) fn per_state(a: &PeersArgs, peer: &mut Peer, model: ModelKind, record
             case: *idx,
             t: *t,
             ecam_time,
-            ecam_status: out.status,
-            ecam_iterations: out.iterations,
+            ecam_status: out.solve.status,
+            ecam_iterations: out.solve.iterations,
             ecam_cost,
             ipopt_time: ip.solve_time,
             ipopt_status: ip.status.clone(),

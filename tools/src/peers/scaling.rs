@@ -86,9 +86,9 @@ fn scaling_ecam(ctrl: &Controller, x0: &[f64], obs: &[Obstacle], reps: usize) ->
     for _ in 0..reps.max(1) {
         let mut c = ctrl.clone();
         let o = c.solve_from(x0, obs, &warm)?;
-        times.push(o.solve_time);
+        times.push(o.solve.solve_time);
         plan = c.plan().to_vec();
-        iterations = [o.iterations, o.qp_iterations];
+        iterations = [o.solve.iterations, o.solve.qp_iterations];
     }
     let mut judge = ctrl.clone();
     let cost = judge.evaluate_plan(x0, obs, &plan)?.merit;

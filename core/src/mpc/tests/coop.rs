@@ -187,10 +187,10 @@ fn one_ego_gives_the_single_ego_controllers_step_exactly() {
             // one engine: the K = 1 view is the single-ego controller to the last bit
             assert_eq!(a.u, b.u[0], "{:?} step {step}", model.kind());
             assert_eq!(a.next_state, b.next_states[0]);
-            assert_eq!(a.cost.to_bits(), b.cost.to_bits());
-            assert_eq!(a.qp_iterations, b.qp_iterations);
-            assert_eq!(a.status, b.status);
-            assert_eq!(a.predicted_collision, b.predicted_collision);
+            assert_eq!(a.solve.cost.to_bits(), b.solve.cost.to_bits());
+            assert_eq!(a.solve.qp_iterations, b.solve.qp_iterations);
+            assert_eq!(a.solve.status, b.solve.status);
+            assert_eq!(a.solve.predicted_collision, b.solve.predicted_collision);
             x = a.next_state;
         }
     }
@@ -212,7 +212,7 @@ fn two_and_three_ego_steps_are_finite_bounded_and_descend() {
         .expect("controller");
         let (lo, hi) = model.input_bounds();
         let out = c.step(&x0, &obs).expect("step");
-        assert!(!out.status.is_fallback(), "{:?}", out.status);
+        assert!(!out.solve.status.is_fallback(), "{:?}", out.solve.status);
         assert_eq!(out.u.len(), k);
         for u in &out.u {
             for j in 0..NU {
@@ -232,8 +232,8 @@ fn two_and_three_ego_steps_are_finite_bounded_and_descend() {
         hold.load_scene(&obs);
         hold.plan.fill(model.neutral_input(&x0[0]));
         let v0 = hold.value_of(Which::Plan);
-        assert!(out.cost <= v0.merit + 1e-9, "K = {k}: {} > {}", out.cost, v0.merit);
-        assert!(out.cost.is_finite() && out.energy.is_finite());
+        assert!(out.solve.cost <= v0.merit + 1e-9, "K = {k}: {} > {}", out.solve.cost, v0.merit);
+        assert!(out.solve.cost.is_finite() && out.solve.energy.is_finite());
         let out2 = c.step(&out.next_states, &obs).expect("step 2");
         assert!(out2.u.iter().flatten().all(|v| v.is_finite()));
         assert!(c.step(&x0[..1], &obs).is_err(), "wrong number of egos is an error");

@@ -87,7 +87,7 @@ fn steps_are_finite_bounded_and_descend() {
         let obs = case_ii_obstacles();
         let (lo, hi) = model.input_bounds();
         let out = c.step(&x0, &obs).expect("step");
-        assert!(!out.status.is_fallback(), "{:?}", out.status);
+        assert!(!out.solve.status.is_fallback(), "{:?}", out.solve.status);
         for j in 0..NU {
             assert!(out.u[j].is_finite() && out.u[j] >= lo[j] && out.u[j] <= hi[j]);
         }
@@ -96,7 +96,7 @@ fn steps_are_finite_bounded_and_descend() {
         let neutral = model.neutral_input(&x0);
         hold.plan.fill(neutral);
         let v0 = hold.value_of(Which::Plan);
-        assert!(out.cost <= v0.merit + 1e-9, "{} > {}", out.cost, v0.merit);
+        assert!(out.solve.cost <= v0.merit + 1e-9, "{} > {}", out.solve.cost, v0.merit);
         // warm-started second step
         let out2 = c.step(&out.next_state, &obs).expect("step 2");
         assert!(out2.u.iter().all(|v| v.is_finite()));
@@ -205,7 +205,7 @@ fn a_collision_free_plan_stays_collision_free() {
     let mut x = model.state_from_unicycle([0.0, 5.4, 0.0, 20.0]);
     for _ in 0..10 {
         let out = c.step(&x, &obs).expect("step");
-        assert!(!out.predicted_collision, "{out:?}");
+        assert!(!out.solve.predicted_collision, "{out:?}");
         x = out.next_state;
     }
 }
@@ -285,7 +285,7 @@ fn memory_round_trip_reproduces_the_run_exactly() {
     b.restore_memory(&saved).expect("restore");
     let o2b = b.step(&o1.next_state, &obs).expect("step");
     assert_eq!(o2.u, o2b.u);
-    assert_eq!(o2.cost, o2b.cost);
+    assert_eq!(o2.solve.cost, o2b.solve.cost);
     let bad = ControllerMemory {
         plan: vec![[0.0; NU]; 3],
         ..saved
@@ -307,16 +307,21 @@ fn evaluate_plan_initial_plan_and_solve_from_agree_with_step() {
         let out = d.step(&x0, &obs).expect("step");
         // the merit of the step's plan, re-evaluated from outside, is the step's cost
         let m = c.evaluate_plan(&x0, &obs, d.plan()).expect("evaluate");
-        assert!((m.merit - out.cost).abs() <= 1e-12 * out.cost.abs(), "{} vs {}", m.merit, out.cost);
-        assert!((m.energy - out.energy).abs() <= 1e-12 * out.energy.abs());
+        assert!(
+            (m.merit - out.solve.cost).abs() <= 1e-12 * out.solve.cost.abs(),
+            "{} vs {}",
+            m.merit,
+            out.solve.cost
+        );
+        assert!((m.energy - out.solve.energy).abs() <= 1e-12 * out.solve.energy.abs());
         // the step started from `warm` (the best multi-start plan of this cold start): its
         // result is no worse, and solve_from from the same plan reaches a plan at least as good
         let mw = c.evaluate_plan(&x0, &obs, &warm).expect("evaluate").merit;
-        assert!(out.cost <= mw + 1e-9 * mw.abs(), "{} vs warm {}", out.cost, mw);
+        assert!(out.solve.cost <= mw + 1e-9 * mw.abs(), "{} vs warm {}", out.solve.cost, mw);
         let mut e = c.clone();
         let o2 = e.solve_from(&x0, &obs, &warm).expect("solve_from");
-        assert!(o2.cost <= mw + 1e-9 * mw.abs());
-        assert!(o2.cost.is_finite() && !o2.status.is_fallback());
+        assert!(o2.solve.cost <= mw + 1e-9 * mw.abs());
+        assert!(o2.solve.cost.is_finite() && !o2.solve.status.is_fallback());
         // a wrong plan length is an error naming the lengths
         let err = c.evaluate_plan(&x0, &obs, &warm[1..]).unwrap_err().to_string();
         assert!(err.contains("11") && err.contains("12"), "{err}");

@@ -76,10 +76,10 @@ fn random_settings_states_and_obstacles_never_panic_nor_give_non_finite_outputs(
                 .unwrap_or_else(|e| panic!("case {i} (N = {n}, {qp:?}) step {step}: {e}"));
             let finite = out.u.iter().all(|v| v.is_finite())
                 && out.next_state.iter().all(|v| v.is_finite())
-                && out.cost.is_finite()
-                && out.energy.is_finite()
-                && out.energy_next.is_finite()
-                && out.solve_time.is_finite();
+                && out.solve.cost.is_finite()
+                && out.solve.energy.is_finite()
+                && out.solve.energy_next.is_finite()
+                && out.solve.solve_time.is_finite();
             assert!(finite, "case {i} (N = {n}, {qp:?}) step {step}: non-finite output {out:?}");
             for j in 0..NU {
                 assert!(
@@ -107,6 +107,6 @@ fn collinear_contact_gives_a_finite_cost() {
     for c in cases.iter().filter(|c| [6, 12, 18].contains(&c.grid_index.unwrap_or(0))) {
         let mut ctrl = c.controller().expect("controller");
         let o = ctrl.step(&c.ego_state(), &c.obstacles()).expect("step");
-        assert!(o.cost.is_finite() && o.energy.is_finite(), "{}: {o:?}", c.name);
+        assert!(o.solve.cost.is_finite() && o.solve.energy.is_finite(), "{}: {o:?}", c.name);
     }
 }

@@ -114,21 +114,21 @@ impl ControllerModel {
                 }
             }
         }
-        v.reals[l.energy] = p.energy;
-        v.reals[l.energy_next] = p.energy_next;
-        v.reals[l.cost] = p.cost;
-        v.ints[l.status] = p.status.code();
-        v.ints[l.iterations] = p.iterations as i32;
-        v.reals[l.solve_time] = p.solve_time;
-        v.bools[l.predicted_collision] = p.predicted_collision;
+        v.reals[l.energy] = p.solve.energy;
+        v.reals[l.energy_next] = p.solve.energy_next;
+        v.reals[l.cost] = p.solve.cost;
+        v.ints[l.status] = p.solve.status.code();
+        v.ints[l.iterations] = p.solve.iterations as i32;
+        v.reals[l.solve_time] = p.solve.solve_time;
+        v.bools[l.predicted_collision] = p.solve.predicted_collision;
         Ok(verbose.then(|| {
             format!(
                 "MPC step: status {:?}, {} iterations, energy {:.6e}, u = {:?}, {:.3} ms",
-                p.status,
-                p.iterations,
-                p.energy,
+                p.solve.status,
+                p.solve.iterations,
+                p.solve.energy,
                 p.u,
-                1e3 * p.solve_time
+                1e3 * p.solve.solve_time
             )
         }))
     }
