@@ -12,6 +12,20 @@ fn case(rel: &str, index: usize) -> Case {
     scenario::load(&p).expect("scenario loads").remove(index)
 }
 
+/// `f` on the locator's view of case `c` at t = 0 and the ego's initial state.
+fn with_scenery<R>(c: &Case, f: impl FnOnce(&Scenery, &[f64]) -> R) -> R {
+    let (model, body, obstacles, s) = (c.model(), c.body(), c.obstacles(), c.mpc_settings());
+    let scenery = Scenery {
+        model: &model,
+        body: &body,
+        road: &c.road,
+        obstacles: &obstacles,
+        dt: s.dt,
+        step: s.mitigation.contact_step,
+    };
+    f(&scenery, &c.ego_state())
+}
+
 fn driver_hit(c: &Case) -> (bool, f64) {
     match c.run().expect("runs").outcome {
         Outcome::Collision { driver_zone, t, .. } => (driver_zone, t),
@@ -48,22 +62,12 @@ fn mitigation_moves_an_unavoidable_contact_off_the_driver_zone() {
 #[test]
 fn predicted_first_contact_is_the_closed_loops() {
     let c = case("networks/intersection/scenario-5.toml", 10);
-    let (model, body) = (c.model(), c.body());
-    let x0 = c.ego_state();
-    let obstacles = c.obstacles();
-    let s = c.mpc_settings();
-    let plan = vec![model.braking_input(); s.horizon];
-    let scenery = Scenery {
-        model: &model,
-        body: &body,
-        road: &c.road,
-        obstacles: &obstacles,
-        dt: s.dt,
-        step: s.mitigation.contact_step,
-    };
-    let mut out = [None];
-    Locator::default().first_contacts(&scenery, &x0, &plan, &mut out);
-    let p = out[0].expect("braking straight on is hit");
+    let p = with_scenery(&c, |scenery, x0| {
+        let plan = vec![scenery.model.braking_input(); c.mpc_settings().horizon];
+        let mut out = [None];
+        Locator::default().first_contacts(scenery, x0, &plan, &mut out);
+        out[0].expect("braking straight on is hit")
+    });
 
     struct Brake([f64; 2]);
     impl crate::sim::Policy for Brake {
@@ -78,7 +82,15 @@ fn predicted_first_contact_is_the_closed_loops() {
         }
     }
     let keep = |_: f64, _: usize| None;
-    let run = crate::sim::run(&mut Brake(model.braking_input()), &c.plant(), &x0, &obstacles, &keep, &c.file.sim).expect("runs");
+    let run = crate::sim::run(
+        &mut Brake(c.model().braking_input()),
+        &c.plant(),
+        &c.ego_state(),
+        &c.obstacles(),
+        &keep,
+        &c.file.sim,
+    )
+    .expect("runs");
     let Outcome::Collision {
         t, driver_zone, contact, ..
     } = run.outcome
@@ -122,34 +134,26 @@ fn shared_rollouts_give_the_contacts_of_fresh_ones() {
         ("networks/highway-2lane/case-ii.toml", 0),
     ] {
         let c = case(rel, index);
-        let (model, body) = (c.model(), c.body());
-        let x0 = c.ego_state();
-        let obstacles = c.obstacles();
         let s = c.mpc_settings();
-        let scenery = Scenery {
-            model: &model,
-            body: &body,
-            road: &c.road,
-            obstacles: &obstacles,
-            dt: s.dt,
-            step: s.mitigation.contact_step,
-        };
-        let mut plans = vec![];
-        super::super::mitigation::escape_plans(&model, &x0, s.horizon, s.dt, &mut plans);
-        plans.extend_from_within(3 * s.horizon..4 * s.horizon);
-        let mut shared = Locator::default();
-        let (mut hit, mut free) = (0, 0);
-        for plan in plans.chunks(s.horizon) {
-            let (mut a, mut b) = ([None], [None]);
-            shared.first_contacts(&scenery, &x0, plan, &mut a);
-            Locator::default().first_contacts(&scenery, &x0, plan, &mut b);
-            assert_eq!(a, b, "{rel} #{index}");
-            if a[0].is_some() {
-                hit += 1;
-            } else {
-                free += 1;
+        let (hit, free) = with_scenery(&c, |scenery, x0| {
+            let mut plans = vec![];
+            super::super::mitigation::escape_plans(scenery.model, x0, s.horizon, s.dt, &mut plans);
+            plans.extend_from_within(3 * s.horizon..4 * s.horizon);
+            let mut shared = Locator::default();
+            let (mut hit, mut free) = (0, 0);
+            for plan in plans.chunks(s.horizon) {
+                let (mut a, mut b) = ([None], [None]);
+                shared.first_contacts(scenery, x0, plan, &mut a);
+                Locator::default().first_contacts(scenery, x0, plan, &mut b);
+                assert_eq!(a, b, "{rel} #{index}");
+                if a[0].is_some() {
+                    hit += 1;
+                } else {
+                    free += 1;
+                }
             }
-        }
+            (hit, free)
+        });
         assert!(hit > 0, "{rel} #{index}: {hit} hit, {free} free");
     }
 }
