@@ -87,9 +87,17 @@ enum Cmd {
         /// GA: population size (even, >= 4).
         #[arg(long, default_value_t = 16)]
         ga_pop: usize,
-        /// GA: random seed (each case's seed is derived from it and the case).
+        /// Random seed: of --sample's draws (case i of a scenario is the same for a seed, whatever
+        /// --jobs), and of the GA (each case's seed is derived from it and the case).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Monte Carlo: N cases per scenario drawn uniformly from the ranges of the scenario
+        /// files' [sample] tables (Table 1's, docs/scenarios.md), instead of their grids; the JSON
+        /// and the report (monte-carlo.md) give every rate with its 95 % Wilson interval, per
+        /// scenario and overall, beside the grid study's (run too). No offline bound, no
+        /// --baseline; APF+MPC or HJ.
+        #[arg(long, value_name = "N")]
+        sample: Option<usize>,
         /// The HJ value-function cache (`ecam hj build --out`).
         #[arg(long, default_value = ecam_hj::set::DEFAULT_CACHE)]
         hj_cache: PathBuf,
@@ -207,6 +215,7 @@ fn main() -> ExitCode {
             ga_evals,
             ga_pop,
             seed,
+            sample,
             hj_cache,
             baseline,
         } => study.plan(&model, &protection).and_then(|p| {
@@ -217,6 +226,7 @@ fn main() -> ExitCode {
                     q_on: q,
                     overrides: set,
                     qp,
+                    sample: sample.map(|n| ecam_study::Sampling { n, seed }),
                     ..p
                 },
                 ga: ecam_study::ga::GaSettings {

@@ -31,6 +31,13 @@ pub struct RunArgs {
     /// Which case of a grid file (0-based).
     #[arg(long, default_value_t = 0)]
     pub case: usize,
+    /// Case I of the Monte Carlo sample of --seed instead (`ecam campaign --sample`: drawn from
+    /// the file's [sample] ranges).
+    #[arg(long, value_name = "I", conflicts_with = "case")]
+    pub sample_case: Option<usize>,
+    /// The seed of --sample-case.
+    #[arg(long, default_value_t = 0, requires = "sample_case")]
+    pub seed: u64,
     /// QP backend of the SQP: auto (default: boxqp up to 64 condensed variables, i.e. N ≤ 32,
     /// riccati above), riccati (interior point on the stage-wise QP, O(N)), boxqp (dense
     /// active set on the condensed QP, O(N³)) or clarabel (condensed).
@@ -91,7 +98,10 @@ struct RunJson<'a> {
 
 /// `ecam run`.
 pub fn run(a: &RunArgs) -> Result<()> {
-    let mut c = pick(&a.file, a.case)?;
+    let mut c = match a.sample_case {
+        None => pick(&a.file, a.case)?,
+        Some(i) => ecam_study::sample::sampled_case(&a.file, a.seed, i)?,
+    };
     check_outputs(&c, a.json.as_deref(), a.plot.as_deref())?;
     if let Some(m) = a.model {
         c = c.with_model(m);
@@ -129,7 +139,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
             protection: c.file.protection.to_string(),
             state_names: model.state_names(),
             input_names: model.input_names(),
-            replay: replay_command(&c),
+            replay: replay_command(&c, a.sample_case.map(|_| a.seed)),
             solve_time: times,
             run: &run,
         };

@@ -12,7 +12,8 @@ use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
 use ecam_study::campaign::{BoundSummary, CampaignJson};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::output::{check_dir, check_file, write_json};
-use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, SWEEP_MAIN};
+use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
+use ecam_study::monte_carlo;
 use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -102,6 +103,9 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if ga {
         a.ga.config()?;
     }
+    if plan.sample.is_some() && (ga || !a.baselines.is_empty()) {
+        anyhow::bail!("--sample: runs APF+MPC or HJ on sampled cases, without --controller ga or --baseline");
+    }
     // baselines are read and checked against the plan's cases before anything runs
     let baselines = a.baselines.iter().map(|p| Baseline::load(p)).collect::<Result<Vec<_>, _>>()?;
     let keys = plan_keys(plan)?;
@@ -110,10 +114,17 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     }
     let mut inputs = plan.input_files()?;
     inputs.extend(a.baselines.iter().cloned());
-    let main = if ga { GA_MAIN } else { CAMPAIGN_MAIN };
+    let main = match (ga, plan.sample.is_some()) {
+        (true, _) => GA_MAIN,
+        (false, true) => MONTE_CARLO_MAIN,
+        (false, false) => CAMPAIGN_MAIN,
+    };
     check_outputs(a.json.as_deref(), a.report.as_deref().map(|d| (d, main)), &inputs)?;
     if ga {
         return ga_campaign(plan, a);
+    }
+    if plan.sample.is_some() {
+        return sampled_campaign(plan, a);
     }
     let mut out = ecam_study::campaign(plan)?;
     if !a.no_bound {
@@ -129,6 +140,31 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     }
     if let Some(d) = &a.report {
         let p = report::write_report(d, &out, &command_line(), &plan.networks, &baselines)?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `ecam campaign --sample N`: the sampled cases and the grid's, their rates with Wilson
+/// intervals printed, the JSON and the report written.
+fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
+    let (mc, wall) = monte_carlo::run(plan)?;
+    for l in mc.summary_lines() {
+        say!("{l}");
+    }
+    say!(
+        "{} sampled runs ({} per scenario, seed {}) and the grid's, in {wall:.1} s wall time ({} jobs)",
+        mc.cases.len(),
+        mc.sample.n,
+        mc.sample.seed,
+        plan.jobs
+    );
+    if let Some(j) = &a.json {
+        write_json(j, &mc)?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(d) = &a.report {
+        let p = report::write_monte_carlo_report(d, &mc, &command_line())?;
         say!("wrote {}", p.display());
     }
     Ok(())

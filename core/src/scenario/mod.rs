@@ -20,14 +20,18 @@
 //! field = "ego.state.3"
 //! unit = "mph"
 //! values = [45, 80]
+//! [sample]                       # optional: ranges for a Monte Carlo study, read by
+//!                                # ecam-study (`ecam campaign --sample N`), not here
 //! ```
 
 mod check;
 mod cooperative;
 mod paths;
+mod template;
 
 pub use check::{ranges_table, road_path};
 pub use paths::{parse_override, Axis, Grid};
+pub use template::Template;
 
 use crate::limits::{self, FieldError};
 use crate::model::{AnyModel, Bicycle, BicycleParams, ModelKind, Unicycle};
@@ -378,46 +382,16 @@ pub fn load_str_with(text: &str, path: &Path, overrides: &[(String, f64)]) -> Re
 }
 
 /// Every case of the file `table` at `path` with `overrides`.
-fn cases_of(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
+fn cases_of(table: toml::Table, path: &Path, overrides: &[(String, f64)]) -> Result<Vec<Case>, ScenarioError> {
     let ps = path.display().to_string();
-    let parse = |e: toml::de::Error| ScenarioError::Parse {
-        path: ps.clone(),
-        msg: e.to_string(),
+    let t = Template::new(table, path, overrides)?;
+    let Some(grid) = t.grid.clone() else {
+        return Ok(vec![t.case(None, vec![], |_| Ok(()))?]);
     };
-    for o in overrides {
-        paths::set_or_insert(&mut table, &o.0, o.1).map_err(|why| ScenarioError::Set {
-            set: format!("{}={}", o.0, limits::num(o.1)),
-            path: ps.clone(),
-            why,
-        })?;
-    }
-    let grid: Option<Grid> = match table.remove("grid") {
-        None => None,
-        Some(v) => Some(v.try_into().map_err(|e: toml::de::Error| ScenarioError::Parse {
-            path: ps.clone(),
-            msg: format!("in [grid]: {e}"),
-        })?),
-    };
-    // the base file on its own first (unknown fields with their names)
-    let base: ScenarioFile = toml::Value::Table(table.clone()).try_into().map_err(parse)?;
-    let road_path = road_path(path, &base.road).map_err(|why| ScenarioError::Invalid {
+    let grid: Grid = grid.try_into().map_err(|e: toml::de::Error| ScenarioError::Parse {
         path: ps.clone(),
-        field: "road".into(),
-        value: format!("{:?}", base.road),
-        why,
+        msg: format!("in [grid]: {e}"),
     })?;
-    let road = Road::from_file(&road_path).map_err(|source| ScenarioError::Road { path: ps.clone(), source })?;
-    let Some(grid) = grid else {
-        base.validate().map_err(|e| ScenarioError::invalid(&ps, e))?;
-        return Ok(vec![Case {
-            name: base.name.clone(),
-            source: path.to_path_buf(),
-            grid_index: None,
-            params: vec![],
-            file: base,
-            road,
-        }]);
-    };
     grid.validate().map_err(|e| {
         ScenarioError::invalid(
             &ps,
@@ -430,19 +404,9 @@ fn cases_of(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) ->
     let combos = grid.expand();
     let mut cases = Vec::with_capacity(combos.len());
     for (ci, combo) in combos.into_iter().enumerate() {
-        let mut t = table.clone();
-        grid.apply(&combo, &mut t).map_err(|e| ScenarioError::invalid(&ps, e))?;
-        let mut file: ScenarioFile = toml::Value::Table(t).try_into().map_err(parse)?;
-        file.validate().map_err(|e| ScenarioError::invalid(&ps, e))?;
-        file.grid = Some(grid.clone());
-        cases.push(Case {
-            name: format!("{} #{ci}", file.name),
-            source: path.to_path_buf(),
-            grid_index: Some(ci),
-            params: combo,
-            file,
-            road: road.clone(),
-        });
+        let mut case = t.case(Some(ci), combo.clone(), |table| grid.apply(&combo, table))?;
+        case.file.grid = Some(grid.clone());
+        cases.push(case);
     }
     Ok(cases)
 }

@@ -9,6 +9,7 @@ use crate::error::StudyError;
 use crate::plan::{Job, Plan};
 use crate::policies::Policies;
 use crate::pool;
+use crate::sample::SampledJobs;
 use crate::stats::{percent, SolveTimes};
 use ecam_core::sim::{Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
@@ -130,7 +131,8 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
         steps: run.samples.len(),
         params: case.params.clone(),
         replay: policies.replay(job),
-        solve_times_s: run.solve_times(),
+        // a sampled record keeps no per-step solve times (a million cases would carry 10^8)
+        solve_times_s: if job.sample_seed.is_some() { vec![] } else { run.solve_times() },
         run: (index == 0).then_some(run),
     })
 }
@@ -200,14 +202,54 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
     }
 }
 
+/// The runs of a plan, in its order: its grids' cases, or (with `sample`) cases drawn one at a
+/// time.
+#[derive(Clone, Debug)]
+pub enum JobList {
+    Grid(Vec<Job>),
+    Sampled(SampledJobs),
+}
+
+impl JobList {
+    pub fn of(plan: &Plan) -> Result<JobList, StudyError> {
+        Ok(match plan.sample {
+            None => JobList::Grid(plan.jobs()?),
+            Some(_) => JobList::Sampled(SampledJobs::new(plan)?),
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            JobList::Grid(j) => j.len(),
+            JobList::Sampled(s) => s.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Run `i` of the plan (0 ≤ i < len).
+    pub fn job(&self, i: usize) -> Result<Job, StudyError> {
+        match self {
+            JobList::Grid(j) => j
+                .get(i)
+                .cloned()
+                .ok_or_else(|| StudyError::invalid(format!("job {i}"), format!("the plan has {} runs", j.len()))),
+            JobList::Sampled(s) => s.job(i),
+        }
+    }
+}
+
 /// Run the plan (APF+MPC or HJ) in parallel and aggregate; without the bound (see
 /// [`crate::bound::bound`]).
 pub fn campaign(plan: &Plan) -> Result<CampaignJson, StudyError> {
-    let jobs = plan.jobs()?;
+    let jobs = JobList::of(plan)?;
     let policies = Policies::load(plan)?;
     let bar = pool::progress_bar(plan.progress, jobs.len(), "cases");
     let t0 = Instant::now();
-    let records = pool::par_map(plan.jobs, &jobs, &bar, |job| run_case(&policies, job))?;
+    let index: Vec<usize> = (0..jobs.len()).collect();
+    let records = pool::par_map(plan.jobs, &index, &bar, |&i| run_case(&policies, &jobs.job(i)?))?;
     let wall = t0.elapsed().as_secs_f64();
     Ok(aggregate(plan, records.into_iter().collect::<Result<_, _>>()?, wall))
 }

@@ -188,6 +188,7 @@ pub fn jobs(plan: &Plan) -> Result<Vec<Job>, StudyError> {
             base.iter().map(move |(id, c)| Job {
                 scenario: *id,
                 case: c.clone().with_model(m),
+                sample_seed: None,
             })
         })
         .collect())

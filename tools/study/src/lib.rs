@@ -8,6 +8,8 @@
 //! * [`policies`]: the controllers, loaded once per campaign (APF+MPC, HJ reachability);
 //! * [`campaign`]: one run → one [`CaseRecord`] ([`campaign::run_case`]), any set of records →
 //!   the campaign JSON ([`campaign::aggregate`]), and both in parallel ([`campaign::campaign`]);
+//! * [`sample`], [`monte_carlo`]: Monte Carlo cases drawn from the scenarios' `[sample]`
+//!   ranges, and their rates with 95 % Wilson intervals beside the grid's;
 //! * [`bound`]: the offline upper bound (how many cases are avoidable at all);
 //! * [`baseline`], [`ga`]: the baselines beside APF+MPC (HJ and GA+APF campaign JSONs, and the
 //!   GA+APF runner);
@@ -44,10 +46,12 @@ pub mod plan;
 pub mod plot;
 pub mod policies;
 pub mod pool;
+pub mod monte_carlo;
 pub mod report;
+pub mod sample;
 pub mod stats;
 pub mod sweep;
 
 pub use campaign::{aggregate, campaign, run_case, CampaignJson, CaseRecord};
 pub use error::StudyError;
-pub use plan::{ControllerKind, Job, Plan};
+pub use plan::{ControllerKind, Job, Plan, Sampling};

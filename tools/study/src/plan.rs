@@ -78,6 +78,9 @@ pub struct Plan {
     pub overrides: Vec<(String, f64)>,
     /// QP backend overriding the files' (`--qp`).
     pub qp: Option<QpBackend>,
+    /// Monte Carlo: cases drawn from the scenarios' `[sample]` ranges instead of their grids
+    /// (`--sample N --seed S`; [`crate::sample`]).
+    pub sample: Option<Sampling>,
 }
 
 impl Default for Plan {
@@ -94,7 +97,31 @@ impl Default for Plan {
             progress: false,
             overrides: vec![],
             qp: None,
+            sample: None,
         }
+    }
+}
+
+/// The most cases per scenario a sampled campaign may ask for.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Monte Carlo: how many cases per scenario, drawn from which seed ([`crate::sample`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Sampling {
+    pub n: usize,
+    pub seed: u64,
+}
+
+impl Sampling {
+    /// `n` between 1 and [`MAX_SAMPLES`]; the error names `--sample`.
+    pub fn check(&self) -> Result<(), StudyError> {
+        if self.n == 0 || self.n > MAX_SAMPLES {
+            return Err(StudyError::invalid(
+                format!("--sample {}", self.n),
+                format!("must be between 1 and {MAX_SAMPLES} cases per scenario"),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -104,6 +131,8 @@ impl Default for Plan {
 pub struct Job {
     pub scenario: u32,
     pub case: Case,
+    /// The seed of a sampled case (its grid index is then its index in the sample).
+    pub sample_seed: Option<u64>,
 }
 
 /// The error for a list with a repeated or no entry: `--scenarios 1,1` would count scenario 1
@@ -146,6 +175,9 @@ impl Plan {
         if let Some(q) = self.q_on {
             check_charge(q)?;
         }
+        if let Some(s) = self.sample {
+            s.check()?;
+        }
         Ok(())
     }
 
@@ -173,7 +205,11 @@ impl Plan {
                     if let Some(q) = self.q_on {
                         case.file.protection_q = q;
                     }
-                    jobs.push(Job { scenario: *id, case });
+                    jobs.push(Job {
+                        scenario: *id,
+                        case,
+                        sample_seed: None,
+                    });
                 }
             }
         }
@@ -221,12 +257,15 @@ pub fn load_cases(networks: &Path, ids: &[u32], overrides: &[(String, f64)]) -> 
     Ok(out)
 }
 
-/// The `ecam run` command that replays a case alone (its grid index, model, protection, and
-/// the charge and QP backend when they are not the defaults).
-pub fn replay_command(case: &Case) -> String {
+/// The `ecam run` command that replays a case alone (its grid index, or its index in the
+/// sample of seed `sample_seed`, model, protection, and the charge and QP backend when they are
+/// not the defaults).
+pub fn replay_command(case: &Case, sample_seed: Option<u64>) -> String {
     let mut s = format!("ecam run {}", case.source.display());
-    if let Some(i) = case.grid_index {
-        s += &format!(" --case {i}");
+    match (case.grid_index, sample_seed) {
+        (Some(i), Some(seed)) => s += &format!(" --sample-case {i} --seed {seed}"),
+        (Some(i), None) => s += &format!(" --case {i}"),
+        (None, _) => {}
     }
     s += &format!(" --model {} --protection {}", case.file.model, case.file.protection);
     let q = case.file.protection_q;

@@ -16,6 +16,20 @@ pub fn percent(k: usize, n: usize) -> f64 {
     100.0 * k as f64 / n.max(1) as f64
 }
 
+/// The 95 % Wilson score interval of `k` successes in `n` trials, in percent ([0, 100] when
+/// `n` is 0: no information).
+pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 100.0];
+    }
+    const Z: f64 = 1.959_963_984_540_054; // the 97.5 % quantile of the normal distribution
+    let (n, p) = (n as f64, k as f64 / n as f64);
+    let z2 = Z * Z;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = Z * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
+    [100.0 * (centre - half).max(0.0), 100.0 * (centre + half).min(1.0)]
+}
+
 /// The mean of `n` values given as an iterator (0 when `n` is 0).
 pub fn mean(values: impl Iterator<Item = f64>, n: usize) -> f64 {
     values.sum::<f64>() / n.max(1) as f64
@@ -73,5 +87,18 @@ mod tests {
         let s = SolveTimes::of([0.003, 0.001, 0.002]).expect("steps");
         assert_eq!((s.steps, s.median_ms, s.max_ms), (3, 2.0, 3.0));
         assert_eq!(SolveTimes::of([]), None);
+    }
+
+    /// Wilson's interval against the closed form evaluated independently: 78 of 192 is
+    /// 40.62 % in [33.93, 47.69] %.
+    #[test]
+    fn wilson_intervals() {
+        let [lo, hi] = wilson95(78, 192);
+        assert!((lo - 33.9279).abs() < 1e-3 && (hi - 47.6899).abs() < 1e-3, "{lo} {hi}");
+        let [lo, hi] = wilson95(0, 10);
+        assert!(lo == 0.0 && (hi - 27.7533).abs() < 1e-3, "{hi}");
+        let [lo, hi] = wilson95(10, 10);
+        assert!((lo - 72.2467).abs() < 1e-3 && (hi - 100.0).abs() < 1e-9, "{lo} {hi}");
+        assert_eq!(wilson95(0, 0), [0.0, 100.0]);
     }
 }

@@ -1,13 +1,16 @@
 //! The study's Markdown reports with their figures: the campaign report (our Tables 1 and 2
 //! beside the paper's, bar charts, baselines, the offline bound, one trajectory plot per
-//! scenario, every case with its replay command), the GA+APF report and the charge sweep's.
+//! scenario, every case with its replay command), the GA+APF report, the charge sweep's and
+//! the Monte Carlo study's.
 //! Each is written whole ([`crate::output::write_dir`]).
 
 mod baselines;
 mod ga;
+mod monte_carlo;
 mod tables;
 
 pub use ga::{table3, write_ga_report, GA_MAIN};
+pub use monte_carlo::{monte_carlo_markdown, write_monte_carlo_report, MONTE_CARLO_MAIN};
 
 use crate::baseline::{campaign_keys, Baseline};
 use crate::campaign::{CampaignJson, CaseRecord};
