@@ -5,10 +5,10 @@ use crate::campaign::{self, ScenarioSummary};
 use crate::error::StudyError;
 use crate::plan::{check_charge, Plan};
 use ecam_core::scenario::Protection;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The campaign's totals at one charge.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SweepRow {
     pub q: f64,
     pub cases: usize,
@@ -20,7 +20,7 @@ pub struct SweepRow {
 }
 
 /// The sweep JSON (`ecam sweep --json`).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SweepJson {
     pub model: String,
     pub sweep: Vec<SweepRow>,
@@ -49,7 +49,11 @@ pub fn plan_at(plan: &Plan, q: f64) -> Plan {
 
 /// The campaign at charge `q`.
 pub fn row(plan: &Plan, q: f64) -> Result<SweepRow, StudyError> {
-    let out = campaign::campaign(&plan_at(plan, q))?;
+    row_of(q, campaign::campaign(&plan_at(plan, q))?)
+}
+
+/// The row of charge `q` from the campaign of [`plan_at`] (run here or elsewhere).
+pub fn row_of(q: f64, out: campaign::CampaignJson) -> Result<SweepRow, StudyError> {
     let r = out
         .runs
         .into_iter()

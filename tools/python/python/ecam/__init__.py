@@ -1,0 +1,260 @@
+"""ecam from Python: emergency collision avoidance and mitigation by APF+MPC.
+
+A thin layer over the Rust crates ``ecam-core`` and ``ecam-study`` (the native module
+``ecam._ecam``): every behaviour is theirs, errors are :class:`EcamError` with the messages of
+the ``ecam`` command line, and solves and runs release the GIL, so Python threads run them in
+parallel. Arrays are numpy arrays. See docs/python.md.
+
+>>> import ecam
+>>> case = ecam.Scenario.load("networks/highway-2lane/case-ii.toml").cases()[0]
+>>> ctrl = ecam.Controller(model="unicycle", settings={"horizon": 20}, road=case.road)
+>>> out = ctrl.step(case.ego_state, case.obstacles)
+>>> out.u, out.status, out.mode          # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _ecam
+from ._ecam import Body, Case, EcamError, Model, Obstacle, Road, Runner, check_collision, overlaps
+
+__all__ = [
+    "Body", "Case", "Controller", "EcamError", "Model", "Obstacle", "Plan", "Result", "Road",
+    "Runner", "Scenario", "Settings", "StepResult", "bound", "campaign", "check_collision",
+    "overlaps", "run", "sampled_case",
+]
+
+
+class Settings:
+    """MPC settings (every field of a scenario file's ``[mpc]`` table, e.g. ``horizon``,
+    ``dt``, ``charges = {"q_driver": 3.0}``), checked by ``MpcSettings::validate``; fields not
+    given keep their defaults."""
+
+    def __init__(self, fields: Optional[Mapping[str, Any]] = None, **more: Any) -> None:
+        given = dict(fields or {}, **more)
+        self._json = _ecam.settings_json(json.dumps(given))
+
+    @classmethod
+    def of(cls, settings: Union["Settings", Mapping[str, Any], None]) -> "Settings":
+        """``settings`` as Settings (a dict is checked; None: the defaults)."""
+        if isinstance(settings, Settings):
+            return settings
+        return cls(settings or {})
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Every field, defaults filled in."""
+        return json.loads(self._json)
+
+    def __getitem__(self, name: str) -> Any:
+        return self.to_dict()[name]
+
+    def __repr__(self) -> str:
+        return f"Settings({self.to_dict()!r})"
+
+
+@dataclass
+class StepResult:
+    """One control step. With K egos, ``u`` is (K, 2), ``plan`` (K, N, 2), ``predicted_states``
+    (K, N + 1, nx), ``next_state`` (K, nx), ``mode`` and ``contact`` are lists; with one ego they
+    drop the first axis."""
+
+    u: np.ndarray
+    status: str
+    plan: np.ndarray
+    predicted_states: np.ndarray
+    next_state: np.ndarray
+    cost: float
+    energy: float
+    energy_next: float
+    solve_time: float
+    iterations: int
+    qp_iterations: int
+    predicted_collision: bool
+    #: "avoid" or "mitigate" (the collision is unavoidable: the plan was chosen by its contact)
+    mode: Union[str, List[str]]
+    #: the plan's predicted first contact: t (s from now), with, point (body frame), relative
+    #: speed, driver_zone, zone_distance; None without a predicted collision
+    contact: Union[Optional[dict], List[Optional[dict]]]
+    raw: dict = field(repr=False)
+
+
+def _obstacles(obstacles: Union[Iterable[Obstacle], np.ndarray, None]) -> List[Obstacle]:
+    """Obstacle objects, or rows [X, Y, ψ, u] or [X, Y, ψ, u, r, a] (4.5 m × 1.8 m cars)."""
+    if obstacles is None:
+        return []
+    out = []
+    for o in obstacles:
+        if isinstance(o, Obstacle):
+            out.append(o)
+        else:
+            row = [float(v) for v in o]
+            if len(row) not in (4, 6):
+                raise EcamError(f"obstacle row {row}: expected [X, Y, psi, u] or [X, Y, psi, u, r, a]")
+            out.append(Obstacle(row[:4], row[4:6] if len(row) == 6 else [0.0, 0.0]))
+    return out
+
+
+class Controller:
+    """The MPC (paper: APF+MPC) for ``egos`` egos: one (``ecam_core::mpc::Controller``) or
+    K ≥ 2 planned jointly (``CoopController``, the ego–ego energy included).
+
+    ``model``: "unicycle", "bicycle" or a :class:`Model`; ``settings``: a dict or
+    :class:`Settings`; ``road``: a :class:`Road` (None: no road); ``body``: the egos' :class:`Body`.
+    """
+
+    def __init__(self, model: Union[str, Model] = "unicycle", settings: Union[Settings, Mapping[str, Any], None] = None,
+                 road: Optional[Road] = None, body: Optional[Body] = None, egos: int = 1) -> None:
+        self.model = model if isinstance(model, Model) else Model(model)
+        self.settings = Settings.of(settings)
+        self._c = _ecam.Controller(self.model, self.settings._json, road, body, egos)
+        self.egos = egos
+
+    def step(self, ego_state: Union[Sequence[float], np.ndarray, Sequence[Sequence[float]]],
+             obstacles: Union[Iterable[Obstacle], np.ndarray, None] = ()) -> StepResult:
+        """One step from the ego state (K states for K egos) among ``obstacles``; bad input
+        raises :class:`EcamError`, not converging is a ``status`` (never NaN)."""
+        states = np.atleast_2d(np.asarray(ego_state, dtype=float))
+        raw_json, plans, predicted = self._c.step_json([list(s) for s in states], _obstacles(obstacles))
+        raw = json.loads(raw_json)
+        one = self.egos == 1
+        pick = (lambda v: v[0]) if one else (lambda v: v)
+        u = np.asarray([raw["u"]] if one else raw["u"], dtype=float)
+        nxt = np.asarray([raw["next_state"]] if one else raw["next_states"], dtype=float)
+        return StepResult(
+            u=pick(u), status=_snake(raw["status"]), plan=pick(np.asarray(plans, dtype=float)),
+            predicted_states=pick(np.asarray(predicted, dtype=float)), next_state=pick(nxt),
+            cost=raw["cost"], energy=raw["energy"], energy_next=raw["energy_next"],
+            solve_time=raw["solve_time"], iterations=raw["iterations"], qp_iterations=raw.get("qp_iterations", 0),
+            predicted_collision=raw["predicted_collision"],
+            mode=_snake(raw["mode"]) if one else [_snake(m) for m in raw.get("modes", [])],
+            contact=raw.get("contact") if one else raw.get("contacts", []), raw=raw)
+
+    def reset(self) -> None:
+        """Forget the warm start (a new emergency)."""
+        self._c.reset()
+
+
+def _snake(name: str) -> str:
+    """"IterationLimit" -> "iteration_limit" (serde's variant names as Python strings)."""
+    return "".join("_" + c.lower() if c.isupper() else c for c in name).lstrip("_")
+
+
+class Scenario:
+    """A scenario file (one case or a grid of cases), with numeric overrides."""
+
+    def __init__(self, path: Union[str, os.PathLike], overrides: Optional[Mapping[str, float]] = None) -> None:
+        self.path = os.fspath(path)
+        self.overrides: Dict[str, float] = dict(overrides or {})
+        self._cases = _ecam.load_cases(self.path, list(self.overrides.items()))
+
+    @classmethod
+    def load(cls, path: Union[str, os.PathLike]) -> "Scenario":
+        """Read and check the file (errors name the file, the field and the value)."""
+        return cls(path)
+
+    def cases(self) -> List[Case]:
+        """Every case: one, or each of the grid's."""
+        return list(self._cases)
+
+    def with_(self, **fields: float) -> "Scenario":
+        """The file with numeric fields overridden, as ``--set``: dotted paths given as keywords
+        with ``__`` for the dots (``mpc__horizon=30``) or as a dict (``**{"ego.state.3": 20}``)."""
+        more = {k.replace("__", "."): float(v) for k, v in fields.items()}
+        return Scenario(self.path, {**self.overrides, **more})
+
+    def __len__(self) -> int:
+        return len(self._cases)
+
+    def __repr__(self) -> str:
+        return f"Scenario({self.path!r}, {len(self._cases)} case(s))"
+
+
+def sampled_case(path: Union[str, os.PathLike], seed: int, index: int) -> Case:
+    """Case ``index`` of the Monte Carlo sample of ``seed`` of a scenario file (drawn from its
+    ``[sample]`` ranges; ``ecam run FILE --sample-case I --seed S``)."""
+    return _ecam.sampled_case(os.fspath(path), seed, index)
+
+
+class Result:
+    """A closed-loop run: ``outcome`` (dict: result "success" / "collision" / "stopped", with
+    its time, what was hit, the driver zone), ``summary`` (the CLI's line), and the trajectory:
+    ``t`` (steps), ``states`` (steps, nx), ``inputs`` (steps, 2), ``obstacles`` (steps, M, 4),
+    ``solve_times`` (steps)."""
+
+    def __init__(self, doc: dict, text: str) -> None:
+        self._doc, self._text = doc, text
+        run = doc["run"]
+        self.outcome: dict = run["outcome"]
+        self.strict: dict = run["strict"]
+        self.summary: str = doc["summary"]
+        self.replay: str = doc["replay"]
+        samples = run["samples"]
+        self.t = np.asarray([s["t"] for s in samples], dtype=float)
+        self.states = np.asarray([s["ego"] for s in samples], dtype=float)
+        self.inputs = np.asarray([s["u"] for s in samples], dtype=float)
+        self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
+        self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
+        self.final_state = np.asarray(run["final_ego"], dtype=float)
+
+    @property
+    def success(self) -> bool:
+        return self.outcome["result"] == "success"
+
+    def to_json(self) -> str:
+        """The ``ecam run --json`` document."""
+        return self._text
+
+    def __repr__(self) -> str:
+        return f"Result({self.summary!r})"
+
+
+def run(case: Case) -> Result:
+    """Run ``case`` closed-loop with the MPC (GIL released)."""
+    text = case.run_json()
+    return Result(json.loads(text), text)
+
+
+def bound(case: Case, random: int = 2000) -> dict:
+    """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found."""
+    return json.loads(case.bound_json(random))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a campaign runs (``ecam campaign``'s flags); picklable, so that workers rebuild it."""
+
+    networks: str = "networks"
+    scenarios: Optional[Tuple[int, ...]] = None
+    models: Optional[Tuple[str, ...]] = None
+    protections: Optional[Tuple[str, ...]] = None
+    controller: str = "mpc"
+    q: Optional[float] = None
+    jobs: Optional[int] = None
+    overrides: Tuple[Tuple[str, float], ...] = ()
+    qp: Optional[str] = None
+    sample: Optional[int] = None
+    seed: int = 0
+    hj_cache: Optional[str] = None
+    progress: bool = False
+
+    def native(self) -> "_ecam.Plan":
+        """The checked plan of ecam-study."""
+        lists = {k: (list(v) if v is not None else None) for k, v in
+                 (("scenarios", self.scenarios), ("models", self.models), ("protections", self.protections))}
+        return _ecam.Plan(self.networks, lists["scenarios"], lists["models"], lists["protections"], self.controller,
+                          self.q, self.jobs, list(self.overrides), self.qp, self.sample, self.seed, self.hj_cache,
+                          self.progress)
+
+
+def campaign(plan: Optional[Plan] = None, **flags: Any) -> dict:
+    """The campaign of ``plan`` (or of ``Plan(**flags)``) run here, in parallel: the campaign
+    JSON as a dict, or with ``sample=N`` the Monte Carlo JSON (rates with Wilson intervals beside
+    the grid's). Large studies: ``python -m ecam.distributed``."""
+    p = plan if plan is not None else Plan(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in flags.items()})
+    return json.loads(_ecam.campaign(p.native()))

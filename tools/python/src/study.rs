@@ -1,0 +1,307 @@
+//! The study from Python: a plan, its runs one at a time (what a distributed runner hands to its
+//! workers), and the campaign, Monte Carlo and sweep documents made from their records, written
+//! as the CLI writes them.
+
+use crate::{err, json};
+use ecam_core::mpc::QpBackend;
+use ecam_core::scenario::Protection;
+use ecam_study::campaign::{aggregate, run_case, CampaignJson, CaseRecord, JobList};
+use ecam_study::monte_carlo::{monte_carlo, MonteCarloJson};
+use ecam_study::output::{check_dir, check_file, write_json};
+use ecam_study::policies::Policies;
+use ecam_study::report::{self, CAMPAIGN_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
+use ecam_study::sweep::{self, SweepJson, SweepRow};
+use ecam_study::{ControllerKind, Sampling};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+/// What a campaign runs (`ecam_study::Plan`), checked when made.
+#[pyclass(module = "ecam._ecam", from_py_object)]
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub inner: ecam_study::Plan,
+}
+
+#[pymethods]
+impl Plan {
+    #[new]
+    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        networks: PathBuf,
+        scenarios: Option<Vec<u32>>,
+        models: Option<Vec<String>>,
+        protections: Option<Vec<String>>,
+        controller: &str,
+        q: Option<f64>,
+        jobs: Option<usize>,
+        overrides: Vec<(String, f64)>,
+        qp: Option<&str>,
+        sample: Option<usize>,
+        seed: u64,
+        hj_cache: Option<PathBuf>,
+        progress: bool,
+    ) -> PyResult<Plan> {
+        let d = ecam_study::Plan::default();
+        let models = match models {
+            None => d.models.clone(),
+            Some(v) => v.iter().map(|m| crate::controller::model_kind(m)).collect::<PyResult<_>>()?,
+        };
+        let protections = match protections {
+            None => d.protections.clone(),
+            Some(v) => v
+                .iter()
+                .map(|p| p.parse::<Protection>().map_err(|e| err(format!("--protection: {e}"))))
+                .collect::<PyResult<_>>()?,
+        };
+        let qp = match qp {
+            None => None,
+            Some(s) => Some(s.parse::<QpBackend>().map_err(|e| err(format!("--qp {s}: {e}")))?),
+        };
+        let inner = ecam_study::Plan {
+            controller: controller.parse::<ControllerKind>().map_err(err)?,
+            hj_cache: hj_cache.unwrap_or(d.hj_cache.clone()),
+            networks,
+            models,
+            protections,
+            scenarios: scenarios.unwrap_or(d.scenarios.clone()),
+            q_on: q,
+            jobs: jobs.unwrap_or(d.jobs),
+            progress,
+            overrides,
+            qp,
+            sample: sample.map(|n| Sampling { n, seed }),
+        };
+        inner.validate().map_err(err)?;
+        Ok(Plan { inner })
+    }
+
+    /// The same plan without sampling: the scenarios' grids.
+    fn grid(&self) -> Plan {
+        Plan {
+            inner: ecam_study::Plan {
+                sample: None,
+                ..self.inner.clone()
+            },
+        }
+    }
+
+    /// The plan of the charge sweep at `q` (the first model, protection on).
+    fn at_charge(&self, q: f64) -> PyResult<Plan> {
+        sweep::check_charges(&[q]).map_err(err)?;
+        Ok(Plan {
+            inner: sweep::plan_at(&self.inner, q),
+        })
+    }
+
+    #[getter]
+    fn sampled(&self) -> bool {
+        self.inner.sample.is_some()
+    }
+
+    /// Every file the plan reads (no output may overwrite one).
+    fn input_files(&self) -> PyResult<Vec<PathBuf>> {
+        self.inner.input_files().map_err(err)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("{:?}", self.inner)
+    }
+}
+
+/// The runs of a plan, one at a time: run `i` gives one JSON Lines record (`CaseRecord`).
+#[pyclass(module = "ecam._ecam")]
+#[derive(Debug)]
+pub struct Runner {
+    jobs: JobList,
+    policies: Policies,
+}
+
+#[pymethods]
+impl Runner {
+    #[new]
+    fn new(plan: &Plan) -> PyResult<Runner> {
+        Ok(Runner {
+            jobs: JobList::of(&plan.inner).map_err(err)?,
+            policies: Policies::load(&plan.inner).map_err(err)?,
+        })
+    }
+    fn __len__(&self) -> usize {
+        self.jobs.len()
+    }
+    /// Run `i` closed-loop (GIL released): its record as one line of JSON.
+    fn run(&self, py: Python<'_>, i: usize) -> PyResult<String> {
+        let r = py.detach(|| self.jobs.job(i).and_then(|j| run_case(&self.policies, &j))).map_err(err)?;
+        json(&r)
+    }
+}
+
+fn records(lines: &[String]) -> PyResult<Vec<CaseRecord>> {
+    lines
+        .iter()
+        .enumerate()
+        .map(|(i, l)| serde_json::from_str(l).map_err(|e| err(format!("record {i}: not a campaign record: {e}"))))
+        .collect()
+}
+
+/// Check the outputs before anything runs (as the CLI does): `json` writable and not an input,
+/// `report` a new or empty directory or an earlier report of that kind ("campaign",
+/// "monte-carlo", "sweep").
+#[pyfunction]
+#[pyo3(signature = (plan, kind, json = None, report = None))]
+fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<PathBuf>) -> PyResult<()> {
+    let inputs = plan.inner.input_files().map_err(err)?;
+    if let Some(j) = json {
+        check_file("--json", &j, &inputs).map_err(err)?;
+    }
+    if let Some(d) = report {
+        let main = match kind {
+            "campaign" => CAMPAIGN_MAIN,
+            "monte-carlo" => MONTE_CARLO_MAIN,
+            "sweep" => SWEEP_MAIN,
+            o => return Err(err(format!("report kind {o:?}: expected campaign, monte-carlo or sweep"))),
+        };
+        check_dir("--report", &d, main, &inputs).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order.
+#[pyfunction]
+fn campaign_json(plan: &Plan, lines: Vec<String>, wall_time_s: f64) -> PyResult<String> {
+    json(&aggregate(&plan.inner, records(&lines)?, wall_time_s))
+}
+
+/// Write a grid campaign from its records as `ecam campaign` does (the JSON, and the report,
+/// whose trajectory plots re-run case 0 of each scenario here: a record carries no trajectory).
+#[pyfunction]
+#[pyo3(signature = (plan, lines, wall_time_s, json = None, report = None, command = ""))]
+fn write_campaign(
+    py: Python<'_>,
+    plan: &Plan,
+    lines: Vec<String>,
+    wall_time_s: f64,
+    json: Option<PathBuf>,
+    report: Option<PathBuf>,
+    command: &str,
+) -> PyResult<String> {
+    let mut c: CampaignJson = aggregate(&plan.inner, records(&lines)?, wall_time_s);
+    py.detach(|| -> Result<(), ecam_study::StudyError> {
+        if let Some(j) = &json {
+            write_json(j, &c)?;
+        }
+        if let Some(d) = &report {
+            let jobs = JobList::of(&plan.inner)?;
+            let policies = Policies::load(&plan.inner)?;
+            for i in 0..jobs.len() {
+                let job = jobs.job(i)?;
+                if job.case.grid_index.unwrap_or(0) != 0 {
+                    continue;
+                }
+                let run = run_case(&policies, &job)?;
+                if let Some(r) = c.cases.iter_mut().find(|r| (r.scenario, r.case, &r.model, &r.protection) == (run.scenario, run.case, &run.model, &run.protection)) {
+                    r.run = run.run;
+                }
+            }
+            report::write_report(d, &c, command, &plan.inner.networks, &[])?;
+        }
+        Ok(())
+    })
+    .map_err(err)?;
+    crate::json(&summary(&c))
+}
+
+/// What `ecam campaign` prints of a campaign, as data.
+fn summary(c: &CampaignJson) -> serde_json::Value {
+    serde_json::json!({
+        "runs": c.runs,
+        "wall_time_s": c.wall_time_s,
+        "solve_time": c.solve_time,
+    })
+}
+
+/// The Monte Carlo JSON of a sampled plan's records and its grid's, in any order; written to
+/// `json` and `report` (monte-carlo.md) when given, exactly as `ecam campaign --sample` writes
+/// them. Returns the summary lines it prints.
+#[pyfunction]
+#[pyo3(signature = (plan, sampled, grid, json = None, report = None, command = ""))]
+fn write_monte_carlo(
+    plan: &Plan,
+    sampled: Vec<String>,
+    grid: Vec<String>,
+    json: Option<PathBuf>,
+    report: Option<PathBuf>,
+    command: &str,
+) -> PyResult<Vec<String>> {
+    let sample = plan.inner.sample.ok_or_else(|| err("--sample: the plan samples no cases"))?;
+    let grid_plan = ecam_study::Plan {
+        sample: None,
+        ..plan.inner.clone()
+    };
+    let g = aggregate(&grid_plan, records(&grid)?, 0.0);
+    let mc: MonteCarloJson = monte_carlo(aggregate(&plan.inner, records(&sampled)?, 0.0), &g, sample);
+    if let Some(j) = &json {
+        write_json(j, &mc).map_err(err)?;
+    }
+    if let Some(d) = &report {
+        report::write_monte_carlo_report(d, &mc, command).map_err(err)?;
+    }
+    Ok(mc.summary_lines())
+}
+
+/// The sweep row of charge `q` from the records of `plan.at_charge(q)`, as JSON.
+#[pyfunction]
+fn sweep_row(plan: &Plan, q: f64, lines: Vec<String>) -> PyResult<String> {
+    let p = sweep::plan_at(&plan.inner, q);
+    let row: SweepRow = sweep::row_of(q, aggregate(&p, records(&lines)?, 0.0)).map_err(err)?;
+    json(&row)
+}
+
+/// Write the sweep (`ecam sweep --json`, `--report`) of rows made by `sweep_row`.
+#[pyfunction]
+#[pyo3(signature = (plan, rows, json = None, report = None, command = ""))]
+fn write_sweep(plan: &Plan, rows: Vec<String>, json: Option<PathBuf>, report: Option<PathBuf>, command: &str) -> PyResult<()> {
+    let doc = SweepJson {
+        model: plan.inner.models[0].to_string(),
+        sweep: rows
+            .iter()
+            .map(|r| serde_json::from_str(r).map_err(|e| err(format!("sweep row: {e}"))))
+            .collect::<PyResult<_>>()?,
+    };
+    if let Some(j) = &json {
+        write_json(j, &doc).map_err(err)?;
+    }
+    if let Some(d) = &report {
+        report::write_sweep_report(d, &doc, command).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The whole campaign here, in parallel (GIL released): the campaign JSON, or with `sample` the
+/// Monte Carlo JSON (its grid run too).
+#[pyfunction]
+fn campaign(py: Python<'_>, plan: &Plan) -> PyResult<String> {
+    let p = plan.inner.clone();
+    if p.sample.is_some() {
+        let (mc, _) = py.detach(|| ecam_study::monte_carlo::run(&p)).map_err(err)?;
+        return json(&mc);
+    }
+    json(&py.detach(|| ecam_study::campaign(&p)).map_err(err)?)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Plan>()?;
+    m.add_class::<Runner>()?;
+    for f in [
+        wrap_pyfunction!(check_outputs, m)?,
+        wrap_pyfunction!(campaign_json, m)?,
+        wrap_pyfunction!(write_campaign, m)?,
+        wrap_pyfunction!(write_monte_carlo, m)?,
+        wrap_pyfunction!(sweep_row, m)?,
+        wrap_pyfunction!(write_sweep, m)?,
+        wrap_pyfunction!(campaign, m)?,
+    ] {
+        m.add_function(f)?;
+    }
+    Ok(())
+}
