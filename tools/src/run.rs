@@ -8,7 +8,8 @@ use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Protection};
 use ecam_core::sim::RunResult;
 use ecam_study::output::{check_file, write_json};
-use ecam_study::plan::{check_charge, replay_command, road_file};
+use ecam_study::plan::{check_charge, road_file};
+use ecam_study::run_doc::RunJson;
 use ecam_study::plot;
 use ecam_study::stats::SolveTimes;
 use serde::Serialize;
@@ -78,24 +79,6 @@ fn check_outputs(case: &Case, json: Option<&Path>, plot_out: Option<&Path>) -> R
     Ok(())
 }
 
-#[derive(Serialize)]
-struct RunJson<'a> {
-    case: &'a str,
-    source: String,
-    grid_index: Option<usize>,
-    params: &'a [(String, f64)],
-    model: String,
-    protection: String,
-    state_names: &'a [&'a str],
-    input_names: &'a [&'a str],
-    replay: String,
-    /// Per-step solve times; absent when the run ended at t = 0 without a control step.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    solve_time: Option<SolveTimes>,
-    #[serde(flatten)]
-    run: &'a RunResult,
-}
-
 /// `ecam run`.
 pub fn run(a: &RunArgs) -> Result<()> {
     let mut c = match a.sample_case {
@@ -129,20 +112,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         }
     );
     if let Some(j) = &a.json {
-        let model = c.model();
-        let out = RunJson {
-            case: &c.name,
-            source: c.source.display().to_string(),
-            grid_index: c.grid_index,
-            params: &c.params,
-            model: c.file.model.to_string(),
-            protection: c.file.protection.to_string(),
-            state_names: model.state_names(),
-            input_names: model.input_names(),
-            replay: replay_command(&c, a.sample_case.map(|_| a.seed)),
-            solve_time: times,
-            run: &run,
-        };
+        let out = RunJson::of(&c, &run, a.sample_case.map(|_| a.seed));
         write_json(j, &out)?;
         say!("wrote {}", j.display());
     }

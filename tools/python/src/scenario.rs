@@ -7,7 +7,7 @@ use ecam_core::scene::sumo_net::{Net, RoadWindow};
 use ecam_core::scene::Road as CoreRoad;
 use ecam_core::sim::bound::{search, BoundCase, BoundConfig};
 use ecam_study::plan::replay_command;
-use ecam_study::stats::SolveTimes;
+use ecam_study::run_doc::RunJson;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -133,6 +133,22 @@ impl Case {
     fn dt(&self) -> f64 {
         self.inner.file.mpc.dt
     }
+    /// The closed loop's plant sub-steps per period (RK4; `[sim] substeps`).
+    #[getter]
+    fn substeps(&self) -> usize {
+        self.inner.file.sim.substeps.max(1)
+    }
+    /// The file's obstacles' inputs and later input changes: [(t, [r, a]), ...] per obstacle,
+    /// the first at t = 0.
+    #[getter]
+    fn schedules(&self) -> Vec<Vec<(f64, [f64; 2])>> {
+        self.inner
+            .file
+            .obstacles
+            .iter()
+            .map(|o| std::iter::once((0.0, o.inputs)).chain(o.schedule.iter().map(|e| (e.t, e.inputs))).collect())
+            .collect()
+    }
     /// The same case with another model, protection mode or driver charge.
     #[pyo3(signature = (model = None, protection = None, q = None))]
     fn with_(&self, model: Option<&str>, protection: Option<&str>, q: Option<f64>) -> PyResult<Case> {
@@ -152,26 +168,12 @@ impl Case {
     fn replay(&self) -> String {
         replay_command(&self.inner, None)
     }
-    /// Run the closed loop with the MPC (GIL released): the `ecam run --json` document.
-    fn run_json(&self, py: Python<'_>) -> PyResult<String> {
-        let c = self.inner.clone();
-        let run = py.detach(|| c.run()).map_err(|e| err(format!("{}: {e}", self.inner.source.display())))?;
-        let model = c.model();
-        let doc = serde_json::json!({
-            "case": c.name,
-            "source": c.source.display().to_string(),
-            "grid_index": c.grid_index,
-            "params": c.params,
-            "model": c.file.model.to_string(),
-            "protection": c.file.protection.to_string(),
-            "state_names": ecam_core::model::VehicleModel::state_names(&model),
-            "input_names": ecam_core::model::VehicleModel::input_names(&model),
-            "replay": replay_command(&c, None),
-            "solve_time": SolveTimes::of(run.solve_times()),
-            "summary": run.outcome.summary(),
-            "run": run,
-        });
-        json(&doc)
+    /// Run the closed loop with the MPC (GIL released): the `ecam run --json` document and the
+    /// outcome's one-line summary (what `ecam run` prints).
+    fn run_json(&self, py: Python<'_>) -> PyResult<(String, String)> {
+        let c = &self.inner;
+        let run = py.detach(|| c.run()).map_err(|e| err(format!("{}: {e}", c.source.display())))?;
+        Ok((json(&RunJson::of(c, &run, None))?, run.outcome.summary()))
     }
     /// The offline upper bound of this case (`ecam bound`): whether any collision-free open-loop
     /// input sequence exists, searched with `random` random sequences after the exhaustive part.

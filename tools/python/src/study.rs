@@ -278,15 +278,39 @@ fn write_sweep(plan: &Plan, rows: Vec<String>, json: Option<PathBuf>, report: Op
 }
 
 /// The whole campaign here, in parallel (GIL released): the campaign JSON, or with `sample` the
-/// Monte Carlo JSON (its grid run too).
+/// Monte Carlo JSON (its grid run too), written to `json` and `report` as `ecam campaign`
+/// (`--no-bound`) writes them; returns the JSON.
 #[pyfunction]
-fn campaign(py: Python<'_>, plan: &Plan) -> PyResult<String> {
+#[pyo3(signature = (plan, json = None, report = None, command = ""))]
+fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<PathBuf>, command: &str) -> PyResult<String> {
     let p = plan.inner.clone();
-    if p.sample.is_some() {
-        let (mc, _) = py.detach(|| ecam_study::monte_carlo::run(&p)).map_err(err)?;
-        return json(&mc);
+    let kind = if p.sample.is_some() { "monte-carlo" } else { "campaign" };
+    check_outputs(plan, kind, json.clone(), report.clone())?;
+    let doc = py.detach(|| -> Result<Result<MonteCarloJson, CampaignJson>, ecam_study::StudyError> {
+        if p.sample.is_some() {
+            let (mc, _) = ecam_study::monte_carlo::run(&p)?;
+            if let Some(j) = &json {
+                write_json(j, &mc)?;
+            }
+            if let Some(d) = &report {
+                report::write_monte_carlo_report(d, &mc, command)?;
+            }
+            return Ok(Ok(mc));
+        }
+        let c = ecam_study::campaign(&p)?;
+        if let Some(j) = &json {
+            write_json(j, &c)?;
+        }
+        if let Some(d) = &report {
+            report::write_report(d, &c, command, &p.networks, &[])?;
+        }
+        Ok(Err(c))
+    })
+    .map_err(err)?;
+    match doc {
+        Ok(mc) => crate::json(&mc),
+        Err(c) => crate::json(&c),
     }
-    json(&py.detach(|| ecam_study::campaign(&p)).map_err(err)?)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -10,6 +10,7 @@
 //!   the campaign JSON ([`campaign::aggregate`]), and both in parallel ([`campaign::campaign`]);
 //! * [`sample`], [`monte_carlo`]: Monte Carlo cases drawn from the scenarios' `[sample]`
 //!   ranges, and their rates with 95 % Wilson intervals beside the grid's;
+//! * [`run_doc`]: the document of one closed-loop run (`ecam run --json`);
 //! * [`bound`]: the offline upper bound (how many cases are avoidable at all);
 //! * [`baseline`], [`ga`]: the baselines beside APF+MPC (HJ and GA+APF campaign JSONs, and the
 //!   GA+APF runner);
@@ -48,6 +49,7 @@ pub mod policies;
 pub mod pool;
 pub mod monte_carlo;
 pub mod report;
+pub mod run_doc;
 pub mod sample;
 pub mod stats;
 pub mod sweep;

@@ -23,11 +23,15 @@ pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
         return [0.0, 100.0];
     }
     const Z: f64 = 1.959_963_984_540_054; // the 97.5 % quantile of the normal distribution
-    let (n, p) = (n as f64, k as f64 / n as f64);
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
     let z2 = Z * Z;
     let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
     let half = Z * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
-    [100.0 * (centre - half).max(0.0), 100.0 * (centre + half).min(1.0)]
+    // at k = 0 (k = n) the lower (upper) end is exactly 0 (1): centre ∓ half cancel only up to rounding
+    let lo = if k == 0.0 { 0.0 } else { (centre - half).max(0.0) };
+    let hi = if p == 1.0 { 1.0 } else { (centre + half).min(1.0) };
+    [100.0 * lo, 100.0 * hi]
 }
 
 /// The mean of `n` values given as an iterator (0 when `n` is 0).
@@ -100,5 +104,7 @@ mod tests {
         let [lo, hi] = wilson95(10, 10);
         assert!((lo - 72.2467).abs() < 1e-3 && (hi - 100.0).abs() < 1e-9, "{lo} {hi}");
         assert_eq!(wilson95(0, 0), [0.0, 100.0]);
+        assert_eq!(wilson95(0, 192)[0], 0.0);
+        assert_eq!(wilson95(192, 192)[1], 100.0);
     }
 }

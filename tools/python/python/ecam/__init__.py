@@ -187,20 +187,20 @@ class Result:
     ``t`` (steps), ``states`` (steps, nx), ``inputs`` (steps, 2), ``obstacles`` (steps, M, 4),
     ``solve_times`` (steps)."""
 
-    def __init__(self, doc: dict, text: str) -> None:
-        self._doc, self._text = doc, text
-        run = doc["run"]
-        self.outcome: dict = run["outcome"]
-        self.strict: dict = run["strict"]
-        self.summary: str = doc["summary"]
+    def __init__(self, text: str, summary: str) -> None:
+        self._text = text
+        doc = json.loads(text)
+        self.outcome: dict = doc["outcome"]
+        self.strict: dict = doc["strict"]
+        self.summary: str = summary
         self.replay: str = doc["replay"]
-        samples = run["samples"]
+        samples = doc["samples"]
         self.t = np.asarray([s["t"] for s in samples], dtype=float)
         self.states = np.asarray([s["ego"] for s in samples], dtype=float)
         self.inputs = np.asarray([s["u"] for s in samples], dtype=float)
         self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
         self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
-        self.final_state = np.asarray(run["final_ego"], dtype=float)
+        self.final_state = np.asarray(doc["final_ego"], dtype=float)
 
     @property
     def success(self) -> bool:
@@ -216,8 +216,7 @@ class Result:
 
 def run(case: Case) -> Result:
     """Run ``case`` closed-loop with the MPC (GIL released)."""
-    text = case.run_json()
-    return Result(json.loads(text), text)
+    return Result(*case.run_json())
 
 
 def bound(case: Case, random: int = 2000) -> dict:
@@ -252,9 +251,11 @@ class Plan:
                           self.progress)
 
 
-def campaign(plan: Optional[Plan] = None, **flags: Any) -> dict:
-    """The campaign of ``plan`` (or of ``Plan(**flags)``) run here, in parallel: the campaign
-    JSON as a dict, or with ``sample=N`` the Monte Carlo JSON (rates with Wilson intervals beside
-    the grid's). Large studies: ``python -m ecam.distributed``."""
+def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, report: Optional[str] = None,
+             **flags: Any) -> dict:
+    """The campaign of ``plan`` (or of ``Plan(**flags)``) run here, in parallel (GIL released):
+    the campaign JSON as a dict, or with ``sample=N`` the Monte Carlo JSON (rates with Wilson
+    intervals beside the grid's); written to ``json_path`` and ``report`` as ``ecam campaign
+    --no-bound`` writes them. Larger studies: ``python -m ecam.distributed``."""
     p = plan if plan is not None else Plan(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in flags.items()})
-    return json.loads(_ecam.campaign(p.native()))
+    return json.loads(_ecam.campaign(p.native(), json_path, report, "ecam.campaign"))

@@ -1,0 +1,176 @@
+"""The Python package ``ecam`` (tools/python): scenarios, the controller for one and two egos,
+closed-loop runs equal to ``ecam run``'s, errors with the CLI's messages, and the GIL released
+during solves and runs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ecam = pytest.importorskip("ecam")
+
+ROOT = Path(__file__).resolve().parents[2]
+CASE_II = ROOT / "networks" / "highway-2lane" / "case-ii.toml"
+SCENARIO_3 = ROOT / "networks" / "highway-2lane" / "scenario-3.toml"
+
+
+@pytest.fixture(scope="module")
+def ecam_cli() -> str:
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "ecam-cli", "--bin", "ecam"], cwd=ROOT, check=True)
+    return str(ROOT / "target" / "release" / "ecam")
+
+
+def cli_error(cli: str, *args: str) -> str:
+    """The message of ``ecam ARGS`` failing (its stderr without ``error: ``)."""
+    r = subprocess.run([cli, *args], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode != 0, r.stdout
+    return r.stderr.strip().removeprefix("error: ")
+
+
+def controller_of(case, **kw):
+    return ecam.Controller(model=case.model, settings=json.loads(case.settings_json()), road=case.road,
+                           body=case.body, **kw)
+
+
+def test_scenario_cases_and_overrides():
+    s = ecam.Scenario.load(SCENARIO_3)
+    cases = s.cases()
+    assert len(s) == len(cases) == 24
+    assert [c.index for c in cases] == list(range(24))
+    assert dict(cases[3].params)["ego.state.3"] == pytest.approx(20.1168)
+    longer = s.with_(mpc__horizon=30)
+    assert json.loads(longer.cases()[0].settings_json())["horizon"] == 30
+    assert json.loads(cases[0].settings_json())["horizon"] == 20
+    off = cases[0].with_(protection="off", model="bicycle")
+    assert off.protection == "off" and off.model.kind == "bicycle" and len(off.ego_state) == 6
+    assert ecam.Road.from_toml(CASE_II.parent / "road.toml").to_toml() == cases[0].road.to_toml()
+
+
+def without_times(doc):
+    """A run document without its measured solve times (the rest is deterministic)."""
+    if isinstance(doc, dict):
+        return {k: without_times(v) for k, v in doc.items() if k not in ("solve_time", "solve_times")}
+    if isinstance(doc, list):
+        return [without_times(v) for v in doc]
+    return doc
+
+
+def test_run_equals_the_cli(ecam_cli, tmp_path):
+    case = ecam.Scenario.load(SCENARIO_3).cases()[5]
+    r = ecam.run(case)
+    out = tmp_path / "run.json"
+    cli = subprocess.run([ecam_cli, "run", str(SCENARIO_3), "--case", "5", "--json", str(out)], cwd=ROOT,
+                         check=True, capture_output=True, text=True)
+    doc = json.loads(out.read_text())
+    assert without_times(json.loads(r.to_json())) == without_times(doc)
+    assert r.summary in cli.stdout
+    steps = doc["samples"]
+    assert r.states.shape == (len(steps), 4) and r.inputs.shape == (len(steps), 2)
+    np.testing.assert_array_equal(r.states, [s["ego"] for s in steps])
+    np.testing.assert_array_equal(r.inputs, [s["u"] for s in steps])
+    assert r.success == (doc["outcome"]["result"] == "success")
+
+
+def test_one_ego_controller_step_is_the_closed_loops_first_step():
+    case = ecam.Scenario.load(CASE_II).cases()[0]
+    out = controller_of(case).step(case.ego_state, case.obstacles)
+    n = json.loads(case.settings_json())["horizon"]
+    assert out.u.shape == (2,) and out.plan.shape == (n, 2) and out.predicted_states.shape == (n + 1, 4)
+    np.testing.assert_array_equal(out.u, out.plan[0])
+    np.testing.assert_array_equal(out.predicted_states[0], case.ego_state)
+    assert out.mode in ("avoid", "mitigate") and isinstance(out.status, str)
+    assert np.isfinite([out.cost, out.energy, out.energy_next, out.solve_time]).all() and out.solve_time > 0
+    assert out.contact is None or {"t", "driver_zone"} <= set(out.contact)
+    np.testing.assert_array_equal(out.u, ecam.run(case).inputs[0])
+
+
+def test_two_egos_controller():
+    case = ecam.Scenario.load(CASE_II).cases()[0]
+    ctrl = controller_of(case, egos=2)
+    follower = [case.ego_state[0] - 30.0, case.ego_state[1], 0.0, 25.0]
+    out = ctrl.step([case.ego_state, follower], case.obstacles)
+    n = json.loads(case.settings_json())["horizon"]
+    assert out.u.shape == (2, 2) and out.plan.shape == (2, n, 2) and out.predicted_states.shape == (2, n + 1, 4)
+    assert out.next_state.shape == (2, 4)
+    assert len(out.mode) == 2 and set(out.mode) <= {"avoid", "mitigate"} and len(out.contact) == 2
+    np.testing.assert_array_equal(out.u, out.plan[:, 0])
+    with pytest.raises(ecam.EcamError, match="1 ego states given|ego"):
+        ctrl.step([case.ego_state], case.obstacles)
+
+
+def test_bad_input_raises_the_clis_messages(ecam_cli, tmp_path):
+    missing = ROOT / "networks" / "no-such-file.toml"
+    with pytest.raises(ecam.EcamError) as e:
+        ecam.Scenario.load(missing)
+    assert str(e.value) == cli_error(ecam_cli, "run", str(missing))
+    bad = tmp_path / "case.toml"
+    bad.write_text(CASE_II.read_text().replace("horizon = 20", "horizon = 0"))
+    (tmp_path / "road.toml").write_text((CASE_II.parent / "road.toml").read_text())
+    with pytest.raises(ecam.EcamError) as e:
+        ecam.Scenario.load(bad)
+    assert str(e.value) == cli_error(ecam_cli, "run", str(bad))
+    assert "horizon" in str(e.value) and str(bad) in str(e.value)
+    with pytest.raises(ecam.EcamError, match="horizon"):
+        ecam.Settings(horizon=0)
+    with pytest.raises(ecam.EcamError, match="settings"):
+        ecam.Controller(settings={"no_such_field": 1})
+    with pytest.raises(ecam.EcamError, match="model"):
+        ecam.Controller(model="tricycle")
+    with pytest.raises(ecam.EcamError, match="egos = 0"):
+        ecam.Controller(egos=0)
+    with pytest.raises(ecam.EcamError, match="expected"):
+        ecam.Controller().step([0, 0, 0, 20], [[1, 2, 3]])
+    with pytest.raises(ecam.EcamError, match="protection"):
+        ecam.Scenario.load(CASE_II).cases()[0].with_(protection="maybe")
+    with pytest.raises(ecam.EcamError, match="sample"):
+        ecam.Plan(networks=str(ROOT / "networks"), sample=0).native()
+
+
+def test_solves_release_the_gil():
+    """While one thread is inside a solve or a run, another runs Python: with the switch
+    interval longer than the call, a held GIL would let the other thread run no bytecode at all
+    between the two reads of its counter. Two threads solving at once get what one gets alone."""
+    case = ecam.Scenario.load(SCENARIO_3).cases()[0]
+    ctrl = controller_of(case)
+    counter, go, stop = [0], threading.Event(), threading.Event()
+
+    def spin():
+        go.wait()
+        while not stop.is_set():
+            counter[0] += 1
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(2.0)
+    spinner = threading.Thread(target=spin)
+    spinner.start()
+    try:
+        go.set()
+        before = counter[0]
+        case.run_json()
+        during_run = counter[0] - before
+        before = counter[0]
+        ctrl.step(case.ego_state, case.obstacles)
+        during_step = counter[0] - before
+    finally:
+        stop.set()
+        spinner.join()
+        sys.setswitchinterval(old)
+    assert during_run > 0 and during_step > 0, (during_run, during_step)
+
+    cases = ecam.Scenario.load(SCENARIO_3).cases()[:6]
+    alone = [ecam.run(c).to_json() for c in cases]
+    together: dict = {}
+    threads = [threading.Thread(target=lambda k: together.update({k: ecam.run(cases[k]).to_json()}), args=(k,))
+               for k in range(len(cases))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    same = [without_times(json.loads(together[k])) == without_times(json.loads(a)) for k, a in enumerate(alone)]
+    assert all(same), same
