@@ -61,6 +61,13 @@ impl Obstacle {
     fn advance(&mut self, dt: f64, substeps: usize) {
         self.inner.advance(dt, substeps.max(1));
     }
+    /// A copy to advance on its own (inputs kept as they are, checked or not).
+    fn copy(&self) -> Obstacle {
+        self.clone()
+    }
+    fn __copy__(&self) -> Obstacle {
+        self.clone()
+    }
     /// The four corners of its footprint, [[x, y], ...].
     fn corners(&self) -> Vec<[f64; 2]> {
         self.inner.corners().iter().map(|c| [c.x, c.y]).collect()

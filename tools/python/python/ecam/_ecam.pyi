@@ -27,6 +27,9 @@ class Obstacle:
     def width(self) -> float: ...
     def advance(self, dt: float, substeps: int = 1) -> None:
         """Advance by ``dt`` s under the held inputs (the motion the MPC predicts)."""
+    def copy(self) -> Obstacle:
+        """A copy to advance on its own."""
+    def __copy__(self) -> Obstacle: ...
     def corners(self) -> List[List[float]]:
         """The four corners of its footprint."""
 
