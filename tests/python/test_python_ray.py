@@ -1,0 +1,126 @@
+"""The Monte Carlo study on a Ray cluster (head plus one worker node, on the loopback address
+127.0.0.2, started and always stopped here): 2000 sampled cases, one worker process killed
+midway, and the Monte Carlo JSON byte-identical to the local run's; then ``--resume`` on the
+finished JSON Lines file runs nothing and writes the same JSON again."""
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+ecam = pytest.importorskip("ecam")
+pytest.importorskip("ray")
+
+ROOT = Path(__file__).resolve().parents[2]
+# Ray maps 127.0.0.1 to the machine's outward address; any other 127/8 address stays loopback
+IP = "127.0.0.2"
+RAY = str(Path(sys.executable).with_name("ray"))
+# 250 per scenario x 8 scenarios, unicycle, protection on: 2000 sampled runs (+ the 192 grid runs)
+FLAGS = ["--sample", "250", "--seed", "11", "--model", "unicycle", "--protection", "on"]
+PLAN = ecam.Plan(networks=str(ROOT / "networks"), models=("unicycle",), protections=("on",), sample=250, seed=11)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind((IP, 0))
+        return s.getsockname()[1]
+
+
+def ray_status_nodes(address: str) -> int:
+    r = subprocess.run([RAY, "status", "--address", address], capture_output=True, text=True, timeout=60)
+    return r.stdout.count(" node_") if r.returncode == 0 else 0
+
+
+def wait_for(what: str, test, timeout: float) -> None:
+    t0 = time.monotonic()
+    while not test():
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.5)
+
+
+def session_pids(sid: int, pattern: str):
+    """The processes of session ``sid`` (a ``ray start`` and all it started: Ray's worker
+    processes have process groups of their own) whose command line matches ``pattern``."""
+    r = subprocess.run(["pgrep", "-s", str(sid), "-f", pattern], capture_output=True, text=True)
+    return [int(p) for p in r.stdout.split()]
+
+
+def stop(procs) -> None:
+    """End the cluster's processes: each `ray start --block` and its children, by session."""
+    for p in procs:
+        try:
+            os.killpg(p.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    for p in procs:
+        try:
+            p.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=20)
+    for p in procs:  # children left behind by a killed parent
+        for pid in session_pids(p.pid, "."):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def test_monte_carlo_on_ray_equals_the_local_run_despite_a_lost_worker(tmp_path):
+    local = tmp_path / "local.json"
+    ecam.campaign(PLAN, json_path=str(local))
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    port, client = free_port(), free_port()
+    address = f"{IP}:{port}"
+    common = ["--node-ip-address", IP, "--num-cpus", "1", "--disable-usage-stats", "--block"]
+    procs, driver, temp = [], None, tempfile.mkdtemp(prefix="ray-", dir="/tmp")
+    try:
+        log = open(tmp_path / "ray-start.log", "w")
+        start = dict(stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=env)
+        # a short temp dir: Ray's socket paths must fit in 107 characters
+        procs.append(subprocess.Popen([RAY, "start", "--head", "--port", str(port), "--include-dashboard", "false",
+                                       "--dashboard-host", IP, "--ray-client-server-port", str(client),
+                                       "--temp-dir", temp] + common, **start))
+        wait_for("the head node", lambda: ray_status_nodes(address) >= 1 or procs[0].poll() is not None, 90)
+        assert procs[0].poll() is None, (tmp_path / "ray-start.log").read_text()
+        procs.append(subprocess.Popen([RAY, "start", "--address", address, "--temp-dir", temp] + common, **start))
+        wait_for("the worker node", lambda: ray_status_nodes(address) >= 2, 90)
+        jsonl, ray_json = tmp_path / "runs.jsonl", tmp_path / "ray.json"
+        cmd = [sys.executable, "-m", "ecam.distributed", "campaign", "--address", address, "--networks",
+               str(ROOT / "networks"), "--jsonl", str(jsonl), "--json", str(ray_json), "--batch", "8", "--quiet"] + FLAGS
+        driver = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        # midway, a worker process of the worker node dies (SIGKILL): Ray re-runs its task
+        lines = lambda: sum(1 for _ in open(jsonl)) if jsonl.exists() else 0  # noqa: E731
+        wait_for("a third of the runs", lambda: lines() > 700 or driver.poll() is not None, 240)
+        victims = session_pids(procs[1].pid, "ray::run_study_units")
+        assert victims, "no worker process of the worker node was running a task"
+        os.kill(victims[0], signal.SIGKILL)
+        at_kill = lines()
+        out, _ = driver.communicate(timeout=300)
+        assert driver.returncode == 0, out
+        assert at_kill < 2193, f"the kill came after the end ({at_kill} lines)"
+        assert ray_json.read_bytes() == local.read_bytes()
+        records = [ln for ln in jsonl.read_text().splitlines()[1:]]
+        assert len(records) == 2000 + 192 and len(set(r.split(',"record"')[0] for r in records)) == 2192
+        # --resume with every run done: nothing runs, the same JSON
+        again = tmp_path / "again.json"
+        r = subprocess.run(cmd[:cmd.index("--json") + 1] + [str(again)] + cmd[cmd.index("--json") + 2:] + ["--resume"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert again.read_bytes() == local.read_bytes()
+    finally:
+        if driver is not None and driver.poll() is None:
+            driver.kill()
+            driver.wait(timeout=20)
+        stop(procs)
+        shutil.rmtree(temp, ignore_errors=True)
+    for p in procs:
+        assert not session_pids(p.pid, "."), "a Ray process outlived the test"
