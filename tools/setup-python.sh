@@ -27,8 +27,10 @@ if [ "$want" != "$have" ]; then
     rm -f "$stamp"
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
     # fail here, not later, if the pinned packages do not import
-    "$venv/bin/python" -c 'import sumo, sumolib, libsumo, traci, fmpy, libcosimpy, numpy, pytest, casadi, jax, hj_reachability, ziglang' \
+    "$venv/bin/python" -c 'import sumo, sumolib, libsumo, traci, fmpy, libcosimpy, numpy, pytest, casadi, jax, hj_reachability, ziglang, ray' \
         || { echo "setup-python: installed packages do not import" >&2; exit 1; }
+    "$venv/bin/maturin" --version >/dev/null \
+        || { echo "setup-python: maturin (the Python package's build) does not run" >&2; exit 1; }
     "$venv/bin/cargo-zigbuild" --version >/dev/null \
         || { echo "setup-python: cargo-zigbuild (the FMU's glibc 2.17 build) does not run" >&2; exit 1; }
     echo "$want" > "$stamp"
