@@ -167,13 +167,14 @@ def execute(units: List[Unit], remote: Callable, args: tuple, stream: Stream, ba
     return time.monotonic() - t0
 
 
-def connect(address: str, quiet: bool) -> int:
-    """Join the Ray cluster at ``address`` ("local": start one here); how many CPUs it has."""
+def connect(address: str, quiet: bool, num_cpus: Optional[int] = None) -> int:
+    """Join the Ray cluster at ``address`` ("local": start one here, of ``num_cpus`` CPUs or
+    all); how many CPUs it has."""
     import ray
 
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if address == "local":
-        ray.init(include_dashboard=False, log_to_driver=not quiet)
+        ray.init(include_dashboard=False, log_to_driver=not quiet, num_cpus=num_cpus)
     else:
         ray.init(address=address, log_to_driver=not quiet)
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
@@ -205,7 +206,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     units = [(f"grid:{i}", (("grid",), i)) for i in range(grid)] + [(f"sample:{i}", (("sample",), i)) for i in range(sampled)]
     header = {"study": kind, "plan": repr(plan)}
     stream = Stream(a.jsonl, header, a.resume)
-    cpus = connect(a.address, a.quiet)
+    cpus = connect(a.address, a.quiet, a.num_cpus)
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
     lines = lambda prefix: [json.dumps(v) for k, v in stream.done.items() if k.startswith(prefix)]  # noqa: E731
@@ -232,7 +233,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
         n = len(ecam.Runner(native.at_charge(q)))
         units += [(f"q={q!r}:{i}", (("charge", q), i)) for i in range(n)]
     stream = Stream(a.jsonl, {"study": "sweep", "plan": repr(plan), "charges": a.charges}, a.resume)
-    cpus = connect(a.address, a.quiet)
+    cpus = connect(a.address, a.quiet, a.num_cpus)
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
     rows = []
@@ -322,7 +323,7 @@ def cmd_sumo(a: argparse.Namespace) -> int:
     exe = os.path.abspath(a.ecam_sumo)
     stream = Stream(a.jsonl, {"study": "sumo", "networks": os.path.abspath(a.networks), "background": a.background,
                               "warmup": a.warmup}, a.resume)
-    cpus = connect(a.address, a.quiet)
+    cpus = connect(a.address, a.quiet, a.num_cpus)
     remote = ray.remote(max_retries=5)(run_sumo_units)
     wall = execute(units, remote, (exe, a.background, a.warmup), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
@@ -346,6 +347,7 @@ def parser() -> argparse.ArgumentParser:
 
     def common(s: argparse.ArgumentParser, study: bool = True) -> None:
         s.add_argument("--address", required=True, help='the Ray cluster ("auto", "HOST:PORT"; "local" starts one here)')
+        s.add_argument("--num-cpus", type=int, default=None, help='with --address local: the CPUs of that cluster (default: all)')
         s.add_argument("--jsonl", required=True, help="stream the records to this JSON Lines file")
         s.add_argument("--resume", action="store_true", help="go on with --jsonl: skip the runs it holds")
         s.add_argument("--batch", type=int, default=16, help="runs per Ray task (default 16)")
