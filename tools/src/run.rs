@@ -3,16 +3,14 @@
 
 use crate::terminal::say;
 use anyhow::{bail, Context, Result};
-use ecam_core::model::{ModelKind, VehicleModel};
+use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Protection};
-use ecam_core::sim::RunResult;
 use ecam_study::output::{check_file, write_json};
 use ecam_study::plan::{check_charge, road_file};
-use ecam_study::run_doc::RunJson;
 use ecam_study::plot;
+use ecam_study::run_doc::RunJson;
 use ecam_study::stats::SolveTimes;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// The longest time `ecam field --t` advances the obstacles by (s).

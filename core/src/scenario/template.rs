@@ -63,11 +63,11 @@ impl Template {
     /// Read the file at `path` (see [`Template::new`]).
     pub fn load(path: &Path, overrides: &[(String, f64)]) -> Result<Template, ScenarioError> {
         let ps = path.display().to_string();
-        let text = limits::read_text(path).map_err(|source| ScenarioError::Io {
-            path: ps.clone(),
-            source,
+        let text = limits::read_text(path).map_err(|source| ScenarioError::Io { path: ps.clone(), source })?;
+        let table: toml::Table = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+            path: ps,
+            msg: e.to_string(),
         })?;
-        let table: toml::Table = toml::from_str(&text).map_err(|e| ScenarioError::Parse { path: ps, msg: e.to_string() })?;
         Template::new(table, path, overrides)
     }
 
@@ -82,10 +82,12 @@ impl Template {
         let ps = self.path.display().to_string();
         let mut t = self.table.clone();
         edit(&mut t).map_err(|e| ScenarioError::invalid(&ps, e))?;
-        let file: ScenarioFile = toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| ScenarioError::Parse {
-            path: ps.clone(),
-            msg: e.to_string(),
-        })?;
+        let file: ScenarioFile = toml::Value::Table(t)
+            .try_into()
+            .map_err(|e: toml::de::Error| ScenarioError::Parse {
+                path: ps.clone(),
+                msg: e.to_string(),
+            })?;
         file.validate().map_err(|e| ScenarioError::invalid(&ps, e))?;
         Ok(Case {
             name: match index {

@@ -74,7 +74,10 @@ impl Obstacle {
     }
     fn __repr__(&self) -> String {
         let o = &self.inner;
-        format!("Obstacle(state={:?}, inputs={:?}, length={}, width={})", o.state, o.inputs, o.length, o.width)
+        format!(
+            "Obstacle(state={:?}, inputs={:?}, length={}, width={})",
+            o.state, o.inputs, o.length, o.width
+        )
     }
 }
 
@@ -161,7 +164,12 @@ impl Model {
     #[pyo3(signature = (state, u, t, substeps = 1))]
     fn rk4(&self, state: Vec<f64>, u: [f64; NU], t: f64, substeps: usize) -> PyResult<Vec<f64>> {
         if state.len() != self.inner.nx() {
-            return Err(err(format!("state has {} components, the {} model needs {}", state.len(), self.kind(), self.inner.nx())));
+            return Err(err(format!(
+                "state has {} components, the {} model needs {}",
+                state.len(),
+                self.kind(),
+                self.inner.nx()
+            )));
         }
         let mut z = state;
         self.inner.rk4(&mut z, &u, t, substeps.max(1));
@@ -241,9 +249,15 @@ impl Controller {
             return Err(err("egos = 0: the controller needs at least one ego"));
         }
         let (single, coop) = if egos == 1 {
-            (Some(ecam_core::mpc::Controller::new(model.clone(), settings, body, road).map_err(err)?), None)
+            (
+                Some(ecam_core::mpc::Controller::new(model.clone(), settings, body, road).map_err(err)?),
+                None,
+            )
         } else {
-            (None, Some(CoopController::new(model.clone(), settings, body, road, egos).map_err(err)?))
+            (
+                None,
+                Some(CoopController::new(model.clone(), settings, body, road, egos).map_err(err)?),
+            )
         };
         Ok(Controller { single, coop, model })
     }
@@ -253,7 +267,12 @@ impl Controller {
     /// horizon, per ego) and its predicted states (per ego, z_0 … z_N). The GIL is released
     /// during the solve.
     #[allow(clippy::type_complexity)]
-    fn step_json(&mut self, py: Python<'_>, states: Vec<Vec<f64>>, obstacles: Vec<Obstacle>) -> PyResult<(String, Vec<Vec<[f64; NU]>>, Vec<Vec<Vec<f64>>>)> {
+    fn step_json(
+        &mut self,
+        py: Python<'_>,
+        states: Vec<Vec<f64>>,
+        obstacles: Vec<Obstacle>,
+    ) -> PyResult<(String, Vec<Vec<[f64; NU]>>, Vec<Vec<Vec<f64>>>)> {
         let obs: Vec<CoreObstacle> = obstacles.into_iter().map(|o| o.inner).collect();
         if let Some(c) = self.single.as_mut() {
             if states.len() != 1 {

@@ -11,7 +11,12 @@ use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-create_exception!(_ecam, EcamError, PyValueError, "An ecam error: bad input (named with its field and value) or a failed run, with the CLI's message.");
+create_exception!(
+    _ecam,
+    EcamError,
+    PyValueError,
+    "An ecam error: bad input (named with its field and value) or a failed run, with the CLI's message."
+);
 
 /// An error of the libraries as `EcamError`, with their message.
 pub(crate) fn err(e: impl std::fmt::Display) -> PyErr {

@@ -146,7 +146,11 @@ impl Case {
             .file
             .obstacles
             .iter()
-            .map(|o| std::iter::once((0.0, o.inputs)).chain(o.schedule.iter().map(|e| (e.t, e.inputs))).collect())
+            .map(|o| {
+                std::iter::once((0.0, o.inputs))
+                    .chain(o.schedule.iter().map(|e| (e.t, e.inputs)))
+                    .collect()
+            })
             .collect()
     }
     /// The same case with another model, protection mode or driver charge.

@@ -131,7 +131,9 @@ impl Runner {
     }
     /// Run `i` closed-loop (GIL released): its record as one line of JSON.
     fn run(&self, py: Python<'_>, i: usize) -> PyResult<String> {
-        let r = py.detach(|| self.jobs.job(i).and_then(|j| run_case(&self.policies, &j))).map_err(err)?;
+        let r = py
+            .detach(|| self.jobs.job(i).and_then(|j| run_case(&self.policies, &j)))
+            .map_err(err)?;
         json(&r)
     }
 }
@@ -199,7 +201,11 @@ fn write_campaign(
                     continue;
                 }
                 let run = run_case(&policies, &job)?;
-                if let Some(r) = c.cases.iter_mut().find(|r| (r.scenario, r.case, &r.model, &r.protection) == (run.scenario, run.case, &run.model, &run.protection)) {
+                if let Some(r) = c
+                    .cases
+                    .iter_mut()
+                    .find(|r| (r.scenario, r.case, &r.model, &r.protection) == (run.scenario, run.case, &run.model, &run.protection))
+                {
                     r.run = run.run;
                 }
             }
@@ -286,27 +292,28 @@ fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<P
     let p = plan.inner.clone();
     let kind = if p.sample.is_some() { "monte-carlo" } else { "campaign" };
     check_outputs(plan, kind, json.clone(), report.clone())?;
-    let doc = py.detach(|| -> Result<Result<MonteCarloJson, CampaignJson>, ecam_study::StudyError> {
-        if p.sample.is_some() {
-            let (mc, _) = ecam_study::monte_carlo::run(&p)?;
+    let doc = py
+        .detach(|| -> Result<Result<MonteCarloJson, CampaignJson>, ecam_study::StudyError> {
+            if p.sample.is_some() {
+                let (mc, _) = ecam_study::monte_carlo::run(&p)?;
+                if let Some(j) = &json {
+                    write_json(j, &mc)?;
+                }
+                if let Some(d) = &report {
+                    report::write_monte_carlo_report(d, &mc, command)?;
+                }
+                return Ok(Ok(mc));
+            }
+            let c = ecam_study::campaign(&p)?;
             if let Some(j) = &json {
-                write_json(j, &mc)?;
+                write_json(j, &c)?;
             }
             if let Some(d) = &report {
-                report::write_monte_carlo_report(d, &mc, command)?;
+                report::write_report(d, &c, command, &p.networks, &[])?;
             }
-            return Ok(Ok(mc));
-        }
-        let c = ecam_study::campaign(&p)?;
-        if let Some(j) = &json {
-            write_json(j, &c)?;
-        }
-        if let Some(d) = &report {
-            report::write_report(d, &c, command, &p.networks, &[])?;
-        }
-        Ok(Err(c))
-    })
-    .map_err(err)?;
+            Ok(Err(c))
+        })
+        .map_err(err)?;
     match doc {
         Ok(mc) => crate::json(&mc),
         Err(c) => crate::json(&c),

@@ -105,7 +105,12 @@ fn check_range(t: &Template, field: String, r: [f64; 2]) -> Result<(), StudyErro
     if r.iter().all(|v| v.is_finite()) && r[0] <= r[1] {
         Ok(())
     } else {
-        Err(invalid(t, field, format!("[{}, {}]", num(r[0]), num(r[1])), "must be [lo, hi], finite, with lo <= hi"))
+        Err(invalid(
+            t,
+            field,
+            format!("[{}, {}]", num(r[0]), num(r[1])),
+            "must be [lo, hi], finite, with lo <= hi",
+        ))
     }
 }
 
@@ -120,7 +125,12 @@ impl ScenarioSampler {
     pub fn of_file(path: &Path, id: u32, overrides: &[(String, f64)]) -> Result<ScenarioSampler, StudyError> {
         let template = Template::load(path, overrides)?;
         let Some(raw) = template.sample.clone() else {
-            return Err(invalid(&template, "sample".into(), "(none)".into(), "the file has no [sample] table of ranges to draw from"));
+            return Err(invalid(
+                &template,
+                "sample".into(),
+                "(none)".into(),
+                "the file has no [sample] table of ranges to draw from",
+            ));
         };
         let table: SampleTable = raw.try_into().map_err(|e: toml::de::Error| {
             StudyError::Scenario(ScenarioError::Parse {
@@ -129,7 +139,12 @@ impl ScenarioSampler {
             })
         })?;
         if table.axis.is_empty() && table.arc.is_empty() {
-            return Err(invalid(&template, "sample".into(), "{}".into(), "needs at least one [[sample.axis]] or [[sample.arc]]"));
+            return Err(invalid(
+                &template,
+                "sample".into(),
+                "{}".into(),
+                "needs at least one [[sample.axis]] or [[sample.arc]]",
+            ));
         }
         for (i, a) in table.axis.iter().enumerate() {
             check_range(&template, format!("sample.axis[{i}].range"), a.range)?;
@@ -148,7 +163,12 @@ impl ScenarioSampler {
                 ));
             }
             if !(a.centre.iter().chain([&a.heading]).all(|v| v.is_finite())) {
-                return Err(invalid(&template, format!("sample.arc[{i}]"), format!("{:?}", a.centre), "centre and heading must be finite"));
+                return Err(invalid(
+                    &template,
+                    format!("sample.arc[{i}]"),
+                    format!("{:?}", a.centre),
+                    "centre and heading must be finite",
+                ));
             }
         }
         let ends = Grid {
@@ -182,11 +202,16 @@ impl ScenarioSampler {
                 ..x
             }));
         }
-        check.validate().map_err(|e| invalid(&s.template, format!("sample.{}", e.field), e.value, e.why))?;
+        check
+            .validate()
+            .map_err(|e| invalid(&s.template, format!("sample.{}", e.field), e.value, e.why))?;
         for (end, which) in [(0, "low"), (1, "high")] {
             let poses: Vec<[f64; 3]> = s.arcs.iter().map(|a| a.pose(a.s[end], a.lateral[end])).collect();
             s.make(0, &ends[end], &poses, vec![]).map_err(|e| {
-                StudyError::invalid(format!("{} [sample] (every range at its {which} end)", s.template.path.display()), e.to_string())
+                StudyError::invalid(
+                    format!("{} [sample] (every range at its {which} end)", s.template.path.display()),
+                    e.to_string(),
+                )
             })?;
         }
         Ok(s)
@@ -219,7 +244,11 @@ impl ScenarioSampler {
     /// lateral offset, drawn in that order from the case's own stream.
     pub fn case(&self, seed: u64, index: usize) -> Result<Case, StudyError> {
         let mut rng = Rng::new(stream(seed, self.scenario, index));
-        let [lo, hi] = self.ends.expand().try_into().map_err(|_| StudyError::invalid("[sample]", "ranges need two ends"))?;
+        let [lo, hi] = self
+            .ends
+            .expand()
+            .try_into()
+            .map_err(|_| StudyError::invalid("[sample]", "ranges need two ends"))?;
         let combo: Vec<(String, f64)> = lo.iter().zip(&hi).map(|((f, a), (_, b))| (f.clone(), rng.range(*a, *b))).collect();
         let mut params = combo.clone();
         let mut poses = vec![];
@@ -289,7 +318,11 @@ impl SampledJobs {
             .sample
             .ok_or_else(|| StudyError::invalid("--sample", "the plan samples no cases"))?;
         sampling.check()?;
-        let scenarios = plan.scenarios.iter().map(|&id| ScenarioSampler::load(plan, id)).collect::<Result<_, _>>()?;
+        let scenarios = plan
+            .scenarios
+            .iter()
+            .map(|&id| ScenarioSampler::load(plan, id))
+            .collect::<Result<_, _>>()?;
         let configs = plan
             .models
             .iter()
@@ -364,15 +397,25 @@ mod tests {
                 let c = s.case(7, i).expect("case");
                 assert_eq!(c.grid_index, Some(i));
                 // every drawn state lies within the grid's extremes for that state
-                for (k, v) in [c.file.ego.state.to_vec(), c.file.obstacles.iter().flat_map(|o| o.state).collect()].concat().iter().enumerate() {
+                for (k, v) in [c.file.ego.state.to_vec(), c.file.obstacles.iter().flat_map(|o| o.state).collect()]
+                    .concat()
+                    .iter()
+                    .enumerate()
+                {
                     let of = |g: &Case| [g.file.ego.state.to_vec(), g.file.obstacles.iter().flat_map(|o| o.state).collect()].concat()[k];
                     let lo = cases.iter().map(of).fold(f64::INFINITY, f64::min);
                     let hi = cases.iter().map(of).fold(f64::NEG_INFINITY, f64::max);
-                    assert!(*v >= lo - 1e-6 && *v <= hi + 1e-6, "scenario {} case {i} state {k}: {v} not in [{lo}, {hi}]", s.scenario);
+                    assert!(
+                        *v >= lo - 1e-6 && *v <= hi + 1e-6,
+                        "scenario {} case {i} state {k}: {v} not in [{lo}, {hi}]",
+                        s.scenario
+                    );
                 }
                 assert_eq!(s.case(7, i).expect("again").file, c.file, "same seed, same case");
             }
-            let differ = (0..50).filter(|&i| s.case(8, i).expect("seed 8").file != s.case(7, i).expect("seed 7").file).count();
+            let differ = (0..50)
+                .filter(|&i| s.case(8, i).expect("seed 8").file != s.case(7, i).expect("seed 7").file)
+                .count();
             assert_eq!(differ, 50);
         }
         // scenario 7: the obstacle is on the ego lane's arc (radius 41.8 ± 1 about (0, 43.6))
@@ -385,16 +428,25 @@ mod tests {
         }
         // the job order: model, protection, scenario, index; job i is case i % n
         let j = jobs.job(2 * 8 * 50 + 3 * 50 + 9).expect("job");
-        assert_eq!((j.scenario, j.case.grid_index, j.case.file.model, j.case.file.protection), (4, Some(9), ModelKind::Bicycle, Protection::On));
+        assert_eq!(
+            (j.scenario, j.case.grid_index, j.case.file.model, j.case.file.protection),
+            (4, Some(9), ModelKind::Bicycle, Protection::On)
+        );
         assert!(jobs.job(jobs.len()).is_err());
         // the replay draws the same case from the file alone
         let again = sampled_case(&j.case.source, 7, 9).expect("replay");
-        assert_eq!(again.file, j.case.clone().with_model(ModelKind::Unicycle).with_protection(Protection::On).file);
+        assert_eq!(
+            again.file,
+            j.case.clone().with_model(ModelKind::Unicycle).with_protection(Protection::On).file
+        );
     }
 
     #[test]
     fn bad_sample_tables_and_counts_are_named() {
-        assert!(SampledJobs::new(&plan(vec![1], 0, 0)).unwrap_err().to_string().contains("--sample 0"));
+        assert!(SampledJobs::new(&plan(vec![1], 0, 0))
+            .unwrap_err()
+            .to_string()
+            .contains("--sample 0"));
         let dir = std::env::temp_dir().join(format!("ecam-sample-{}", std::process::id()));
         let net = dir.join("highway-3lane");
         std::fs::create_dir_all(&net).expect("dir");
@@ -414,7 +466,10 @@ mod tests {
             }
         };
         let e = try_with("");
-        assert!(e.contains("scenario-1.toml") && e.contains("`sample`") && e.contains("no [sample] table"), "{e}");
+        assert!(
+            e.contains("scenario-1.toml") && e.contains("`sample`") && e.contains("no [sample] table"),
+            "{e}"
+        );
         let e = try_with("[sample]\n[[sample.axis]]\nfield = \"ego.state.3\"\nrange = [80.0, 45.0]\n");
         assert!(e.contains("`sample.axis[0].range` = [80, 45]"), "{e}");
         let e = try_with("[sample]\n[[sample.axis]]\nfield = \"ego.stat.3\"\nrange = [10.0, 20.0]\n");
@@ -422,8 +477,12 @@ mod tests {
         let e = try_with("[sample]\n[[sample.axis]]\nfield = \"ego.state.3\"\nunit = \"kph\"\nrange = [10.0, 20.0]\n");
         assert!(e.contains("sample.axis[0].unit"), "{e}");
         let e = try_with("[sample]\n[[sample.axis]]\nfield = \"ego.state.3\"\nunit = \"mph\"\nrange = [10.0, 300.0]\n");
-        assert!(e.contains("high end") && e.contains("ego.state") && e.contains("134.1"), "a speed out of range is refused: {e}");
-        let e = try_with("[sample]\n[[sample.arc]]\nobstacle = 3\ncentre = [0.0, 0.0]\nradius = 40.0\ns = [1.0, 2.0]\nlateral = [0.0, 0.0]\n");
+        assert!(
+            e.contains("high end") && e.contains("ego.state") && e.contains("134.1"),
+            "a speed out of range is refused: {e}"
+        );
+        let e =
+            try_with("[sample]\n[[sample.arc]]\nobstacle = 3\ncentre = [0.0, 0.0]\nradius = 40.0\ns = [1.0, 2.0]\nlateral = [0.0, 0.0]\n");
         assert!(e.contains("sample.arc[0]") && e.contains("obstacle 3"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
