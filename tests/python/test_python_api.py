@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -133,9 +134,11 @@ def test_bad_input_raises_the_clis_messages(ecam_cli, tmp_path):
 
 
 def test_solves_release_the_gil():
-    """While one thread is inside a solve or a run, another runs Python: with the switch
-    interval longer than the call, a held GIL would let the other thread run no bytecode at all
-    between the two reads of its counter. Two threads solving at once get what one gets alone."""
+    """While one thread is inside a solve or a run, another runs Python. The other thread
+    counts (and yields the GIL at once); with the switch interval longer than the whole check,
+    a held GIL would let it run no bytecode at all between two reads of its counter around a
+    call, so a count that grows across the calls shows the GIL released. Then threads solving at
+    once get what one gets alone."""
     case = ecam.Scenario.load(SCENARIO_3).cases()[0]
     ctrl = controller_of(case)
     counter, go, stop = [0], threading.Event(), threading.Event()
@@ -144,19 +147,28 @@ def test_solves_release_the_gil():
         go.wait()
         while not stop.is_set():
             counter[0] += 1
+            time.sleep(0)  # hand the GIL back: the main thread never waits for a forced switch
+
+    def counted_during(call, times: int) -> int:
+        grown = 0
+        for _ in range(times):
+            before = counter[0]
+            call()
+            grown += counter[0] - before
+        return grown
+
+    def cold_step():
+        ctrl.reset()
+        ctrl.step(case.ego_state, case.obstacles)
 
     old = sys.getswitchinterval()
-    sys.setswitchinterval(2.0)
+    sys.setswitchinterval(5.0)
     spinner = threading.Thread(target=spin)
     spinner.start()
     try:
         go.set()
-        before = counter[0]
-        case.run_json()
-        during_run = counter[0] - before
-        before = counter[0]
-        ctrl.step(case.ego_state, case.obstacles)
-        during_step = counter[0] - before
+        during_run = counted_during(case.run_json, 3)
+        during_step = counted_during(cold_step, 20)
     finally:
         stop.set()
         spinner.join()
