@@ -5,6 +5,7 @@
 use crate::terminal::say;
 use anyhow::Result;
 use ecam_core::model::ModelKind;
+use ecam_core::scenario::Profile;
 use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::BoundConfig;
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
@@ -55,6 +56,10 @@ pub struct StudyArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// A parameter profile set on every case: NAME reads NETWORKS/profiles/NAME.toml (`paper`:
+    /// the values fitted to the paper's case outcomes, docs/scenarios.md).
+    #[arg(long, value_name = "NAME")]
+    profile: Option<String>,
 }
 
 impl StudyArgs {
@@ -69,6 +74,11 @@ impl StudyArgs {
             jobs: self.jobs.unwrap_or(d.jobs),
             networks: self.networks.clone(),
             progress: !self.quiet,
+            profile: self
+                .profile
+                .as_deref()
+                .map(|name| Profile::load(&Profile::path(&self.networks, name)))
+                .transpose()?,
             ..Plan::default()
         })
     }
@@ -128,7 +138,7 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     }
     let mut out = ecam_study::campaign(plan)?;
     if !a.no_bound {
-        out.bound = bound::bound(plan)?;
+        out.bound = bound::bound(plan, &out.cases)?;
     }
     print_campaign(&out);
     for l in summary_lines(&baselines) {
@@ -178,12 +188,14 @@ fn print_campaign(out: &CampaignJson) {
             .map(|s| format!("{}:{}/{}", s.id, s.successes, s.cases))
             .collect();
         say!(
-            "{} model, protection {}: success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
+            "{} model, protection {}: success {}/{} = {:.2} % (strict rule: {}/{}), driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
             r.model,
             r.protection,
             r.successes,
             r.cases,
             r.success_rate,
+            r.strict_successes,
+            r.cases,
             r.driver_collisions,
             r.cases,
             r.driver_collision_rate,
@@ -192,12 +204,14 @@ fn print_campaign(out: &CampaignJson) {
     }
     for b in &out.bound {
         say!(
-            "{} model: {}/{} cases avoidable at all (offline search, {:.1} s); the MPC (protection on) solved {} of them",
+            "{} model: {}/{} cases avoidable at all (offline search seeded with the runs, {:.1} s); the MPC (protection on) solved {} of them; {} of the {} others protectable",
             b.model,
             b.avoidable.len(),
             b.cases,
             b.search_time_s,
-            solved(out, b, "on", None).avoidable
+            solved(out, b, "on", None).avoidable,
+            b.protectable.len(),
+            b.cases - b.avoidable.len()
         );
     }
     say!(
@@ -281,11 +295,16 @@ pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&P
         random,
         ..BoundConfig::default()
     };
-    let (results, secs) = bound::search(plan, model, &cfg)?;
+    // seeds are the controller's inputs, which only a campaign in the same process has
+    let (results, secs) = bound::search(plan, model, &cfg, &bound::Seeds::new())?;
     let summary = BoundSummary::of(model, &results, secs);
     let doc = BoundJson::new(plan, model, cfg, results);
     for s in &doc.scenarios {
-        let mut line = format!("scenario {}: {}/{} avoidable", s.id, s.avoidable, s.cases);
+        let protectable = summary.protectable.iter().filter(|(id, _)| *id == s.id).count();
+        let mut line = format!(
+            "scenario {}: {}/{} avoidable, {protectable} of the others protectable",
+            s.id, s.avoidable, s.cases
+        );
         for r in campaign
             .iter()
             .flat_map(|c| c.runs.iter().filter(|r| r.model == summary.model).map(move |r| (c, r)))
@@ -307,10 +326,12 @@ pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&P
         say!("{line}");
     }
     say!(
-        "all: {}/{} cases avoidable ({:.2} %), search took {secs:.1} s",
+        "all: {}/{} cases avoidable ({:.2} %), {} of the {} others protectable (a first contact off the driver zone); search took {secs:.1} s",
         doc.avoidable,
         doc.cases,
-        100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64
+        100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64,
+        summary.protectable.len(),
+        doc.cases - doc.avoidable
     );
     if let Some(j) = json {
         write_json(j, &doc)?;

@@ -27,10 +27,12 @@
 mod check;
 mod cooperative;
 mod paths;
+mod profile;
 mod template;
 
 pub use check::{ranges_table, road_path};
 pub use paths::{parse_override, Axis, Grid};
+pub use profile::Profile;
 pub use template::Template;
 
 use crate::limits::{self, FieldError};
@@ -257,6 +259,8 @@ pub struct Case {
     pub params: Vec<(String, f64)>,
     pub file: ScenarioFile,
     pub road: Road,
+    /// The parameter profile set on the case ([`Profile::apply`]), if any.
+    pub profile: Option<String>,
 }
 
 impl Case {

@@ -99,6 +99,7 @@ impl Template {
             params,
             file,
             road: self.road.clone(),
+            profile: None,
         })
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::{err, json};
 use ecam_core::mpc::QpBackend;
-use ecam_core::scenario::Protection;
+use ecam_core::scenario::{Profile, Protection};
 use ecam_study::campaign::{aggregate, run_case, CampaignJson, CaseRecord, JobList};
 use ecam_study::monte_carlo::{monte_carlo, MonteCarloJson};
 use ecam_study::output::{check_dir, check_file, write_json};
@@ -25,7 +25,7 @@ pub struct Plan {
 #[pymethods]
 impl Plan {
     #[new]
-    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false))]
+    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false, profile = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         networks: PathBuf,
@@ -41,6 +41,7 @@ impl Plan {
         seed: u64,
         hj_cache: Option<PathBuf>,
         progress: bool,
+        profile: Option<&str>,
     ) -> PyResult<Plan> {
         let d = ecam_study::Plan::default();
         let models = match models {
@@ -58,6 +59,10 @@ impl Plan {
             None => None,
             Some(s) => Some(s.parse::<QpBackend>().map_err(|e| err(format!("--qp {s}: {e}")))?),
         };
+        let profile = match profile {
+            None => None,
+            Some(name) => Some(Profile::load(&Profile::path(&networks, name)).map_err(err)?),
+        };
         let inner = ecam_study::Plan {
             controller: controller.parse::<ControllerKind>().map_err(err)?,
             hj_cache: hj_cache.unwrap_or(d.hj_cache.clone()),
@@ -71,6 +76,7 @@ impl Plan {
             overrides,
             qp,
             sample: sample.map(|n| Sampling { n, seed }),
+            profile,
         };
         inner.validate().map_err(err)?;
         Ok(Plan { inner })

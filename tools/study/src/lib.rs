@@ -27,7 +27,7 @@
 //! # fn main() -> Result<(), ecam_study::StudyError> {
 //! let plan = Plan { scenarios: vec![1, 2], ..Plan::default() };
 //! let mut c = campaign::campaign(&plan)?; // every run, in parallel
-//! c.bound = bound::bound(&plan)?; // optional
+//! c.bound = bound::bound(&plan, &c.cases)?; // optional, seeded with the runs' inputs
 //! report::write_report("out/r".as_ref(), &c, "my study", &plan.networks, &[])?;
 //! # Ok(())
 //! # }
@@ -48,6 +48,7 @@ pub mod plan;
 pub mod plot;
 pub mod policies;
 pub mod pool;
+pub mod profile;
 pub mod report;
 pub mod run_doc;
 pub mod sample;

@@ -5,7 +5,7 @@ use crate::error::StudyError;
 use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
-use ecam_core::scenario::{self, Case, Protection};
+use ecam_core::scenario::{self, Case, Profile, Protection};
 use std::collections::BTreeSet;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -81,6 +81,8 @@ pub struct Plan {
     /// Monte Carlo: cases drawn from the scenarios' `[sample]` ranges instead of their grids
     /// (`--sample N --seed S`; [`crate::sample`]).
     pub sample: Option<Sampling>,
+    /// A parameter profile set on every case (`--profile paper`).
+    pub profile: Option<Profile>,
 }
 
 impl Default for Plan {
@@ -98,6 +100,7 @@ impl Default for Plan {
             overrides: vec![],
             qp: None,
             sample: None,
+            profile: None,
         }
     }
 }
@@ -185,8 +188,11 @@ impl Plan {
     /// overrides and the QP backend applied.
     pub fn cases(&self) -> Result<Vec<(u32, Case)>, StudyError> {
         let mut cases = load_cases(&self.networks, &self.scenarios, &self.overrides)?;
-        if let Some(qp) = self.qp {
-            for (_, c) in cases.iter_mut() {
+        for (_, c) in cases.iter_mut() {
+            if let Some(p) = &self.profile {
+                p.apply(c);
+            }
+            if let Some(qp) = self.qp {
                 c.file.mpc.qp = qp;
             }
         }
@@ -274,6 +280,9 @@ pub fn replay_command(case: &Case, sample_seed: Option<u64>) -> String {
     }
     if case.file.mpc.qp != QpBackend::default() {
         s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
+    }
+    if let Some(p) = &case.profile {
+        s += &format!(" --profile {p}");
     }
     s
 }

@@ -241,6 +241,8 @@ class Plan:
     seed: int = 0
     hj_cache: Optional[str] = None
     progress: bool = False
+    #: a parameter profile set on every case (``--profile NAME``: networks/profiles/NAME.toml)
+    profile: Optional[str] = None
 
     def native(self) -> "_ecam.Plan":
         """The checked plan of ecam-study."""
@@ -248,7 +250,7 @@ class Plan:
                  (("scenarios", self.scenarios), ("models", self.models), ("protections", self.protections))}
         return _ecam.Plan(self.networks, lists["scenarios"], lists["models"], lists["protections"], self.controller,
                           self.q, self.jobs, list(self.overrides), self.qp, self.sample, self.seed, self.hj_cache,
-                          self.progress)
+                          self.progress, self.profile)
 
 
 def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, report: Optional[str] = None,

@@ -187,7 +187,7 @@ def plan_of(a: argparse.Namespace, **more) -> ecam.Plan:
                      protections=both(getattr(a, "protection", "on"), ("on", "off")),
                      controller=getattr(a, "controller", "mpc"), q=getattr(a, "q", None),
                      overrides=tuple(a.set), qp=a.qp, sample=getattr(a, "sample", None), seed=getattr(a, "seed", 0),
-                     hj_cache=getattr(a, "hj_cache", None), **more)
+                     hj_cache=getattr(a, "hj_cache", None), profile=a.profile, **more)
 
 
 def study_remote():
@@ -359,6 +359,7 @@ def parser() -> argparse.ArgumentParser:
             s.add_argument("--scenarios", type=lambda v: [int(x) for x in v.split(",")], default=None)
             s.add_argument("--set", action="append", default=[], type=_override, metavar="FIELD=VALUE")
             s.add_argument("--qp", default=None)
+            s.add_argument("--profile", default=None, metavar="NAME", help="a parameter profile (networks/profiles/NAME.toml)")
             s.add_argument("--report", default=None, help="write the Markdown report into this directory")
 
     c = sub.add_parser("campaign", help="ecam campaign (with --sample N: the Monte Carlo study)")
