@@ -78,6 +78,13 @@ def test_run_equals_the_cli(ecam_cli, tmp_path):
     assert r.success == (doc["outcome"]["result"] == "success")
 
 
+def test_bound():
+    case = ecam.Scenario.load(CASE_II).cases()[0]
+    b = ecam.bound(case, random=20)
+    assert b["tried"] > 20 and b["avoidable"] == (b["plan"] is not None)
+    assert (b["protectable"] is None) == b["avoidable"]
+
+
 def test_one_ego_controller_step_is_the_closed_loops_first_step():
     case = ecam.Scenario.load(CASE_II).cases()[0]
     out = controller_of(case).step(case.ego_state, case.obstacles)

@@ -5,7 +5,7 @@ use crate::{err, json};
 use ecam_core::scenario::{self, Case as CoreCase, Protection};
 use ecam_core::scene::sumo_net::{Net, RoadWindow};
 use ecam_core::scene::Road as CoreRoad;
-use ecam_core::sim::bound::{search, BoundCase, BoundConfig};
+use ecam_core::sim::bound::BoundConfig;
 use ecam_study::plan::replay_command;
 use ecam_study::run_doc::RunJson;
 use pyo3::prelude::*;
@@ -188,17 +188,7 @@ impl Case {
             random,
             ..BoundConfig::default()
         };
-        let r = py.detach(|| {
-            let (plant, ego0, obstacles, schedule) = (c.plant(), c.ego_state(), c.obstacles(), c.schedule());
-            let case = BoundCase {
-                plant: &plant,
-                sim: &c.file.sim,
-                ego0: &ego0,
-                obstacles: &obstacles,
-                schedule: &schedule,
-            };
-            search(case, &[], &cfg)
-        });
+        let r = py.detach(|| ecam_study::bound::search_one(&c, &[], &cfg));
         json(&r)
     }
     fn __repr__(&self) -> String {

@@ -7,6 +7,7 @@ use crate::error::StudyError;
 use crate::plan::Plan;
 use crate::pool;
 use ecam_core::model::ModelKind;
+use ecam_core::scenario::Case;
 use ecam_core::sim::bound::{search as search_case, BoundCase, BoundConfig, BoundResult};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -44,23 +45,28 @@ pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -
     let t0 = Instant::now();
     let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
         let c = c.clone().with_model(model);
-        let (plant, ego0, obstacles, schedule) = (c.plant(), c.ego_state(), c.obstacles(), c.schedule());
-        let case = BoundCase {
-            plant: &plant,
-            sim: &c.file.sim,
-            ego0: &ego0,
-            obstacles: &obstacles,
-            schedule: &schedule,
-        };
         let index = c.grid_index.unwrap_or(0);
         let seeds = seeds.get(&(*id, index)).map(Vec::as_slice).unwrap_or(&[]);
         BoundRecord {
             scenario: *id,
             case: index,
-            result: search_case(case, seeds, cfg),
+            result: search_one(&c, seeds, cfg),
         }
     })?;
     Ok((found, t0.elapsed().as_secs_f64()))
+}
+
+/// The offline bound of one case (`ecam bound`): `seeds` are input sequences tried first.
+pub fn search_one(c: &Case, seeds: &[Vec<[f64; 2]>], cfg: &BoundConfig) -> BoundResult {
+    let (plant, ego0, obstacles, schedule) = (c.plant(), c.ego_state(), c.obstacles(), c.schedule());
+    let case = BoundCase {
+        plant: &plant,
+        sim: &c.file.sim,
+        ego0: &ego0,
+        obstacles: &obstacles,
+        schedule: &schedule,
+    };
+    search_case(case, seeds, cfg)
 }
 
 impl BoundSummary {
