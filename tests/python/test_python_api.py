@@ -78,6 +78,15 @@ def test_run_equals_the_cli(ecam_cli, tmp_path):
     assert r.success == (doc["outcome"]["result"] == "success")
 
 
+def test_road_from_a_sumo_net():
+    net = CASE_II.parent / "highway-2lane.net.xml"
+    whole = ecam.Road.from_net(net)
+    near = ecam.Road.from_net(net, points=[[0.0, 3.6]], radius=30.0)
+    assert len(whole) > 0 and 0 < len(near) <= len(whole)
+    with pytest.raises(ecam.EcamError, match="no-such.net.xml"):
+        ecam.Road.from_net(CASE_II.parent / "no-such.net.xml")
+
+
 def test_bound():
     case = ecam.Scenario.load(CASE_II).cases()[0]
     b = ecam.bound(case, random=20)
