@@ -3,15 +3,14 @@
 
 use crate::terminal::say;
 use anyhow::{bail, Context, Result};
-use ecam_core::model::{ModelKind, VehicleModel};
+use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Profile, Protection};
-use ecam_core::sim::RunResult;
 use ecam_study::output::{check_file, write_json};
-use ecam_study::plan::{check_charge, replay_command, road_file};
+use ecam_study::plan::{check_charge, road_file};
 use ecam_study::plot;
+use ecam_study::run_doc::RunJson;
 use ecam_study::stats::SolveTimes;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// The longest time `ecam field --t` advances the obstacles by (s).
@@ -31,6 +30,13 @@ pub struct RunArgs {
     /// Which case of a grid file (0-based).
     #[arg(long, default_value_t = 0)]
     pub case: usize,
+    /// Case I of the Monte Carlo sample of --seed instead (`ecam campaign --sample`: drawn from
+    /// the file's [sample] ranges).
+    #[arg(long, value_name = "I", conflicts_with = "case")]
+    pub sample_case: Option<usize>,
+    /// The seed of --sample-case.
+    #[arg(long, default_value_t = 0, requires = "sample_case")]
+    pub seed: u64,
     /// QP backend of the SQP: auto (default: boxqp up to 64 condensed variables, i.e. N ≤ 32,
     /// riccati above), riccati (interior point on the stage-wise QP, O(N)), boxqp (dense
     /// active set on the condensed QP, O(N³)) or clarabel (condensed).
@@ -75,27 +81,12 @@ fn check_outputs(case: &Case, json: Option<&Path>, plot_out: Option<&Path>) -> R
     Ok(())
 }
 
-#[derive(Serialize)]
-struct RunJson<'a> {
-    case: &'a str,
-    source: String,
-    grid_index: Option<usize>,
-    params: &'a [(String, f64)],
-    model: String,
-    protection: String,
-    state_names: &'a [&'a str],
-    input_names: &'a [&'a str],
-    replay: String,
-    /// Per-step solve times; absent when the run ended at t = 0 without a control step.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    solve_time: Option<SolveTimes>,
-    #[serde(flatten)]
-    run: &'a RunResult,
-}
-
 /// `ecam run`.
 pub fn run(a: &RunArgs) -> Result<()> {
-    let mut c = pick(&a.file, a.case)?;
+    let mut c = match a.sample_case {
+        None => pick(&a.file, a.case)?,
+        Some(i) => ecam_study::sample::sampled_case(&a.file, a.seed, i)?,
+    };
     check_outputs(&c, a.json.as_deref(), a.plot.as_deref())?;
     if let Some(m) = a.model {
         c = c.with_model(m);
@@ -126,20 +117,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         }
     );
     if let Some(j) = &a.json {
-        let model = c.model();
-        let out = RunJson {
-            case: &c.name,
-            source: c.source.display().to_string(),
-            grid_index: c.grid_index,
-            params: &c.params,
-            model: c.file.model.to_string(),
-            protection: c.file.protection.to_string(),
-            state_names: model.state_names(),
-            input_names: model.input_names(),
-            replay: replay_command(&c),
-            solve_time: times,
-            run: &run,
-        };
+        let out = RunJson::of(&c, &run, a.sample_case.map(|_| a.seed));
         write_json(j, &out)?;
         say!("wrote {}", j.display());
     }
