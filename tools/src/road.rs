@@ -24,7 +24,7 @@ pub struct RoadArgs {
     #[arg(long, default_value = "passenger")]
     pub vclass: String,
     /// Only the part within R m of X,Y (as the SUMO bridge windows the road around the egos).
-    #[arg(long, value_delimiter = ',', num_args = 3, value_name = "X,Y,R")]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, value_name = "X,Y,R")]
     pub window: Option<Vec<f64>>,
 }
 
@@ -32,7 +32,7 @@ pub fn run(a: &RoadArgs) -> Result<()> {
     let net = Net::from_file(&a.net)?;
     let window = match &a.window {
         None => None,
-        Some(w) if w.iter().all(|v| v.is_finite()) && w[2] > 0.0 => Some(RoadWindow {
+        Some(w) if w.len() == 3 && w.iter().all(|v| v.is_finite()) && w[2] > 0.0 => Some(RoadWindow {
             points: vec![v2(w[0], w[1])],
             radius: w[2],
         }),

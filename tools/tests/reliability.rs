@@ -307,3 +307,18 @@ fn every_output_is_written_atomically() {
     assert!(files.len() > 20, "{files:?}");
     assert!(found.is_empty(), "non-atomic writes:\n{}", found.join("\n"));
 }
+
+/// `ecam road --window X,Y,R` took three separate values, so the form its help shows was
+/// refused ("3 values required ... but 1 was provided"); two numbers are refused by name.
+#[test]
+fn road_window_takes_the_helps_form() {
+    let net = repo().join("networks/highway-2lane/highway-2lane.net.xml");
+    let mut c = ecam();
+    c.arg("road").arg(&net).arg("--window").arg("1,2,30");
+    let o = within(c, QUICK);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("boundaries"), "{}", stdout(&o));
+    let mut c = ecam();
+    c.arg("road").arg(&net).arg("--window").arg("1,2");
+    refused(&within(c, QUICK), &["--window", "X,Y,R"]);
+}
