@@ -185,20 +185,20 @@ fn print_campaign(out: &CampaignJson) {
         let per: Vec<String> = r
             .scenarios
             .iter()
-            .map(|s| format!("{}:{}/{}", s.id, s.successes, s.cases))
+            .map(|s| format!("{}:{}/{}", s.id, s.counts.successes, s.counts.cases))
             .collect();
         say!(
             "{} model, protection {}: success {}/{} = {:.2} % (strict rule: {}/{}), driver-position collisions {}/{} = {:.2} %  [per scenario {}]",
             r.model,
             r.protection,
-            r.successes,
-            r.cases,
-            r.success_rate,
-            r.strict_successes,
-            r.cases,
-            r.driver_collisions,
-            r.cases,
-            r.driver_collision_rate,
+            r.counts.successes,
+            r.counts.cases,
+            r.counts.success_rate,
+            r.counts.strict_successes,
+            r.counts.cases,
+            r.counts.driver_collisions,
+            r.counts.cases,
+            r.counts.driver_collision_rate,
             per.join(" ")
         );
     }

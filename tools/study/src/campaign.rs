@@ -54,10 +54,9 @@ pub struct CaseRecord {
     pub inputs: Vec<[f64; 2]>,
 }
 
-/// A scenario's counts in one run (model, protection) of the campaign.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ScenarioSummary {
-    pub id: u32,
+/// Cases, successes and driver-position collisions of a set of runs, with their rates (%).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
     pub cases: usize,
     pub successes: usize,
     pub driver_collisions: usize,
@@ -70,6 +69,30 @@ pub struct ScenarioSummary {
     pub strict_success_rate: f64,
 }
 
+impl Counts {
+    /// The counts of `cases` runs with these successes, driver collisions and strict successes.
+    pub fn of(cases: usize, successes: usize, driver_collisions: usize, strict_successes: usize) -> Counts {
+        Counts {
+            cases,
+            successes,
+            driver_collisions,
+            success_rate: percent(successes, cases),
+            driver_collision_rate: percent(driver_collisions, cases),
+            strict_successes,
+            strict_success_rate: percent(strict_successes, cases),
+        }
+    }
+}
+
+/// A scenario's counts in one run (model, protection) of the campaign.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScenarioSummary {
+    pub id: u32,
+    /// (in the JSON its fields stand beside `id`)
+    #[serde(flatten)]
+    pub counts: Counts,
+}
+
 /// One model and protection mode over all scenarios.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunSummary {
@@ -77,16 +100,9 @@ pub struct RunSummary {
     pub protection: String,
     pub q_driver: f64,
     pub scenarios: Vec<ScenarioSummary>,
-    pub cases: usize,
-    pub successes: usize,
-    pub driver_collisions: usize,
-    pub success_rate: f64,
-    pub driver_collision_rate: f64,
-    /// By the strict rule (every contact until 3 s counts).
-    #[serde(default)]
-    pub strict_successes: usize,
-    #[serde(default)]
-    pub strict_success_rate: f64,
+    /// All scenarios together (in the JSON its fields stand beside `scenarios`).
+    #[serde(flatten)]
+    pub counts: Counts,
 }
 
 /// The campaign JSON (`ecam campaign --json`).
@@ -200,32 +216,23 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
                     let strict = sel.iter().filter(|c| c.strict_success).count();
                     ScenarioSummary {
                         id,
-                        cases: n,
-                        successes: s,
-                        driver_collisions: d,
-                        success_rate: percent(s, n),
-                        driver_collision_rate: percent(d, n),
-                        strict_successes: strict,
-                        strict_success_rate: percent(strict, n),
+                        counts: Counts::of(n, s, d, strict),
                     }
                 })
                 .collect();
-            let n: usize = scenarios.iter().map(|s| s.cases).sum();
-            let s: usize = scenarios.iter().map(|s| s.successes).sum();
-            let d: usize = scenarios.iter().map(|s| s.driver_collisions).sum();
-            let strict: usize = scenarios.iter().map(|s| s.strict_successes).sum();
+            let sum = |f: fn(&Counts) -> usize| scenarios.iter().map(|s| f(&s.counts)).sum::<usize>();
+            let counts = Counts::of(
+                sum(|c| c.cases),
+                sum(|c| c.successes),
+                sum(|c| c.driver_collisions),
+                sum(|c| c.strict_successes),
+            );
             runs.push(RunSummary {
                 model: ms,
                 protection: ps,
                 q_driver: mine.first().map(|c| c.q_driver).unwrap_or(0.0),
                 scenarios,
-                cases: n,
-                successes: s,
-                driver_collisions: d,
-                success_rate: percent(s, n),
-                driver_collision_rate: percent(d, n),
-                strict_successes: strict,
-                strict_success_rate: percent(strict, n),
+                counts,
             });
         }
     }
@@ -361,8 +368,8 @@ mod tests {
         assert_eq!(text(&a), text(&b));
         let order: Vec<(u32, usize)> = a.cases.iter().map(|c| (c.scenario, c.case)).collect();
         assert_eq!(order, [(2, 0), (1, 0), (1, 1)]);
-        assert_eq!((a.runs[0].successes, a.runs[0].cases), (2, 3));
-        assert_eq!(a.runs[0].scenarios[1].driver_collisions, 1);
+        assert_eq!((a.runs[0].counts.successes, a.runs[0].counts.cases), (2, 3));
+        assert_eq!(a.runs[0].scenarios[1].counts.driver_collisions, 1);
         assert_eq!(a.solve_time.as_ref().map(|s| (s.steps, s.median_ms)), Some((4, 3.0)));
         // the JSON round-trips (the records are what a stream would carry)
         let back: CampaignJson = serde_json::from_str(&text(&a)).expect("parses");

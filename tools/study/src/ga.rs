@@ -224,8 +224,8 @@ pub fn aggregate(plan: &Plan, ga: &GaSettings, cases: Vec<GaCase>, mpc: &Campaig
                     sc.len(),
                     sc.iter().filter(|c| c.success).count(),
                     sc.iter().filter(|c| c.driver_collision).count(),
-                    m.map(|m| m.successes).unwrap_or(0),
-                    m.map(|m| m.driver_collisions).unwrap_or(0),
+                    m.map(|m| m.counts.successes).unwrap_or(0),
+                    m.map(|m| m.counts.driver_collisions).unwrap_or(0),
                 )
             })
             .collect();
@@ -245,10 +245,10 @@ pub fn aggregate(plan: &Plan, ga: &GaSettings, cases: Vec<GaCase>, mpc: &Campaig
             driver_collisions: d,
             success_rate: percent(s, n),
             driver_collision_rate: percent(d, n),
-            mpc_on_successes: on.map(|r| r.successes).unwrap_or(0),
-            mpc_on_driver_collisions: on.map(|r| r.driver_collisions).unwrap_or(0),
-            mpc_on_success_rate: on.map(|r| r.success_rate).unwrap_or(f64::NAN),
-            mpc_on_driver_collision_rate: on.map(|r| r.driver_collision_rate).unwrap_or(f64::NAN),
+            mpc_on_successes: on.map(|r| r.counts.successes).unwrap_or(0),
+            mpc_on_driver_collisions: on.map(|r| r.counts.driver_collisions).unwrap_or(0),
+            mpc_on_success_rate: on.map(|r| r.counts.success_rate).unwrap_or(f64::NAN),
+            mpc_on_driver_collision_rate: on.map(|r| r.counts.driver_collision_rate).unwrap_or(f64::NAN),
             evaluations_mean: mean(sel.iter().map(|c| c.evaluations as f64), n),
             evaluations_min: sel.iter().map(|c| c.evaluations).min().unwrap_or(0),
             evaluations_max: sel.iter().map(|c| c.evaluations).max().unwrap_or(0),

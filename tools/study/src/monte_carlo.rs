@@ -84,7 +84,7 @@ pub struct MonteCarloJson {
 }
 
 fn run_rates(r: &RunSummary) -> Rates {
-    Rates::of(r.cases, r.successes, r.driver_collisions)
+    Rates::of(r.counts.cases, r.counts.successes, r.counts.driver_collisions)
 }
 
 /// The Monte Carlo JSON of a sampled campaign beside the grid campaign of the same plan.
@@ -101,8 +101,10 @@ pub fn monte_carlo(sampled: CampaignJson, grid: &CampaignJson, sample: Sampling)
                     let gs = g.and_then(|g| g.scenarios.iter().find(|x| x.id == s.id));
                     ScenarioRates {
                         id: s.id,
-                        sampled: Rates::of(s.cases, s.successes, s.driver_collisions),
-                        grid: gs.map_or(Rates::of(0, 0, 0), |x| Rates::of(x.cases, x.successes, x.driver_collisions)),
+                        sampled: Rates::of(s.counts.cases, s.counts.successes, s.counts.driver_collisions),
+                        grid: gs.map_or(Rates::of(0, 0, 0), |x| {
+                            Rates::of(x.counts.cases, x.counts.successes, x.counts.driver_collisions)
+                        }),
                     }
                 })
                 .collect();

@@ -61,11 +61,11 @@ pub fn row_of(q: f64, out: campaign::CampaignJson) -> Result<SweepRow, StudyErro
         .ok_or_else(|| StudyError::invalid("--model", "the sweep needs a model"))?;
     Ok(SweepRow {
         q,
-        cases: r.cases,
-        successes: r.successes,
-        driver_collisions: r.driver_collisions,
-        success_rate: r.success_rate,
-        driver_collision_rate: r.driver_collision_rate,
+        cases: r.counts.cases,
+        successes: r.counts.successes,
+        driver_collisions: r.counts.driver_collisions,
+        success_rate: r.counts.success_rate,
+        driver_collision_rate: r.counts.driver_collision_rate,
         scenarios: r.scenarios,
     })
 }

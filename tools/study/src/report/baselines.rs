@@ -47,7 +47,7 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
             let s = run.and_then(|r| r.scenarios.iter().find(|s| s.id == *id));
             md += &format!(
                 "| {id} | {} |",
-                s.map(|s| cell(s.successes, s.driver_collisions, s.cases))
+                s.map(|s| cell(s.counts.successes, s.counts.driver_collisions, s.counts.cases))
                     .unwrap_or_else(|| "—".into())
             );
             for b in &cols {
@@ -61,7 +61,7 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
         }
         md += &format!(
             "| **all** | **{}** |",
-            run.map(|r| cell(r.successes, r.driver_collisions, r.cases))
+            run.map(|r| cell(r.counts.successes, r.counts.driver_collisions, r.counts.cases))
                 .unwrap_or_else(|| "—".into())
         );
         for b in &cols {

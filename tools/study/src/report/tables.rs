@@ -25,7 +25,7 @@ fn cell(r: Option<&RunSummary>, k: usize, rate: fn(&ScenarioSummary) -> (f64, us
     r.and_then(|r| r.scenarios.get(k))
         .map(|s| {
             let (v, n) = rate(s);
-            format!("{} ({n}/{})", pct(v), s.cases)
+            format!("{} ({n}/{})", pct(v), s.counts.cases)
         })
         .unwrap_or_else(|| "—".into())
 }
@@ -42,8 +42,8 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         let Some(any) = on.or(off) else { continue };
         let Some(avg) = paper::averages(model) else { continue };
         let ids: Vec<u32> = any.scenarios.iter().map(|s| s.id).collect();
-        let success: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.success_rate, s.successes);
-        let driver: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.driver_collision_rate, s.driver_collisions);
+        let success: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.success_rate, s.counts.successes);
+        let driver: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.driver_collision_rate, s.counts.driver_collisions);
         md += &format!("## {model} model\n\n### Success rate (Table 1)\n\n");
         md += "| scenario | ours, protection on | ours, protection off | paper, on | paper, off | paper, HJ |\n|---|---|---|---|---|---|\n";
         for (k, id) in ids.iter().enumerate() {
@@ -58,8 +58,8 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         }
         md += &format!(
             "| **all** | **{}** | **{}** | {} | {} | {} |\n\n",
-            total(on, |r| r.success_rate),
-            total(off, |r| r.success_rate),
+            total(on, |r| r.counts.success_rate),
+            total(off, |r| r.counts.success_rate),
             pct(avg.success_on),
             pct(avg.success_off),
             if model == "unicycle" {
@@ -68,7 +68,7 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
                 "—".into()
             }
         );
-        let strict: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.strict_success_rate, s.strict_successes);
+        let strict: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.strict_success_rate, s.counts.strict_successes);
         md += "### Success by the strict rule\n\nThe paper's rule ends a run once no distance decreased for 0.25 s; the strict rule runs every case to 3 s and counts every obstacle and road contact before it.\n\n| scenario | on, paper's rule | on, strict | off, paper's rule | off, strict |\n|---|---|---|---|---|\n";
         for (k, id) in ids.iter().enumerate() {
             md += &format!(
@@ -81,10 +81,10 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         }
         md += &format!(
             "| **all** | **{}** | **{}** | **{}** | **{}** |\n\n",
-            total(on, |r| r.success_rate),
-            total(on, |r| r.strict_success_rate),
-            total(off, |r| r.success_rate),
-            total(off, |r| r.strict_success_rate)
+            total(on, |r| r.counts.success_rate),
+            total(on, |r| r.counts.strict_success_rate),
+            total(off, |r| r.counts.success_rate),
+            total(off, |r| r.counts.strict_success_rate)
         );
         md += "### Collision rate at the driver's position (Table 2)\n\n| scenario | ours, protection on | ours, protection off | paper, on | paper, off |\n|---|---|---|---|---|\n";
         for (k, id) in ids.iter().enumerate() {
@@ -98,8 +98,8 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         }
         md += &format!(
             "| **all** | **{}** | **{}** | {} | {} |\n\n",
-            total(on, |r| r.driver_collision_rate),
-            total(off, |r| r.driver_collision_rate),
+            total(on, |r| r.counts.driver_collision_rate),
+            total(off, |r| r.counts.driver_collision_rate),
             pct(avg.driver_on),
             pct(avg.driver_off)
         );
@@ -112,12 +112,12 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
 }
 
 fn protection_effect(on: &RunSummary, off: &RunSummary) -> String {
-    let reduction = 100.0 * (1.0 - on.driver_collision_rate / off.driver_collision_rate);
+    let reduction = 100.0 * (1.0 - on.counts.driver_collision_rate / off.counts.driver_collision_rate);
     format!(
         "Protection changes the success rate by {:+.2} points and the driver-position collision rate by {:+.2} points ({}); the paper: {} (unicycle).\n\n",
-        on.success_rate - off.success_rate,
-        on.driver_collision_rate - off.driver_collision_rate,
-        if off.driver_collision_rate > 0.0 {
+        on.counts.success_rate - off.counts.success_rate,
+        on.counts.driver_collision_rate - off.counts.driver_collision_rate,
+        if off.counts.driver_collision_rate > 0.0 {
             format!("a {reduction:.0} % reduction")
         } else {
             "no driver-position collisions without protection".into()
@@ -152,7 +152,7 @@ fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummar
         &dir.join(format!("success-{model}.png")),
         &format!("Success rate, {model} model"),
         ids,
-        &ours(|s| s.success_rate),
+        &ours(|s| s.counts.success_rate),
         paper_success,
         "success rate [%]",
     )?;
@@ -160,7 +160,7 @@ fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummar
         &dir.join(format!("driver-{model}.png")),
         &format!("Driver-position collision rate, {model} model"),
         ids,
-        &ours(|s| s.driver_collision_rate),
+        &ours(|s| s.counts.driver_collision_rate),
         paper_driver,
         "collision rate at the driver's position [%]",
     )?;
