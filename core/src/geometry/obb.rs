@@ -75,31 +75,31 @@ fn project<T: Real>(poly: &[V2<T>], axis: V2<T>) -> (T, T) {
     (lo, hi)
 }
 
+/// The overlaps of the projections of `a` and `b` on the edge normals of both (m), in order
+/// (`a`'s edges, then `b`'s; edges shorter than 1e-12 m give no axis).
+fn axis_overlaps<'p, T: Real>(a: &'p [V2<T>], b: &'p [V2<T>]) -> impl Iterator<Item = T> + 'p {
+    [a, b].into_iter().flat_map(move |poly| {
+        let n = poly.len();
+        (0..n).filter_map(move |i| {
+            let e = poly[(i + 1) % n] - poly[i];
+            let len = e.norm();
+            if len.val() <= 1e-12 {
+                return None;
+            }
+            let axis = e.perp().scale(T::one() / len);
+            let (alo, ahi) = project(a, axis);
+            let (blo, bhi) = project(b, axis);
+            Some(ahi.min(bhi) - alo.max(blo))
+        })
+    })
+}
+
 /// Penetration depth of two convex polygons by the separating-axis theorem: the smallest
 /// overlap of their projections over the edge normals of both (m). Zero or negative when
 /// they are separated (then it is minus the largest gap along those axes, a lower bound of the
 /// distance). Differentiable almost everywhere, so usable as a penalty with [`crate::Dual3`].
 pub fn penetration<T: Real>(a: &[V2<T>], b: &[V2<T>]) -> T {
-    let mut best: Option<T> = None;
-    for poly in [a, b] {
-        let n = poly.len();
-        for i in 0..n {
-            let e = poly[(i + 1) % n] - poly[i];
-            let len = e.norm();
-            if len.val() <= 1e-12 {
-                continue;
-            }
-            let axis = e.perp().scale(T::one() / len);
-            let (alo, ahi) = project(a, axis);
-            let (blo, bhi) = project(b, axis);
-            let ov = ahi.min(bhi) - alo.max(blo);
-            best = Some(match best {
-                None => ov,
-                Some(b0) => b0.min(ov),
-            });
-        }
-    }
-    best.unwrap_or_else(T::zero)
+    axis_overlaps(a, b).reduce(|best, ov| best.min(ov)).unwrap_or_else(T::zero)
 }
 
 /// Whether two convex polygons overlap (share interior points): separating-axis test.
@@ -107,22 +107,11 @@ pub fn penetration<T: Real>(a: &[V2<T>], b: &[V2<T>]) -> T {
 /// exactly), stopping at the first separating axis.
 pub fn overlaps(a: &[V2], b: &[V2]) -> bool {
     let mut any_axis = false;
-    for poly in [a, b] {
-        let n = poly.len();
-        for i in 0..n {
-            let e = poly[(i + 1) % n] - poly[i];
-            let len = e.norm();
-            if len <= 1e-12 {
-                continue;
-            }
-            any_axis = true;
-            let axis = e.perp().scale(1.0 / len);
-            let (alo, ahi) = project(a, axis);
-            let (blo, bhi) = project(b, axis);
-            if ahi.min(bhi) - alo.max(blo) <= 0.0 {
-                return false;
-            }
+    for ov in axis_overlaps(a, b) {
+        if ov <= 0.0 {
+            return false;
         }
+        any_axis = true;
     }
     any_axis
 }
