@@ -66,12 +66,19 @@ def stop(procs) -> None:
         except subprocess.TimeoutExpired:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait(timeout=20)
-    for p in procs:  # children left behind by a killed parent
-        for pid in session_pids(p.pid, "."):
+    # children left behind by a killed parent: killed until none is left (a SIGKILLed process
+    # is listed until it is reaped, and a dying raylet may still start one)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        left = [pid for p in procs for pid in session_pids(p.pid, ".")]
+        if not left:
+            return
+        for pid in left:
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+        time.sleep(0.2)
 
 
 def test_monte_carlo_on_ray_equals_the_local_run_despite_a_lost_worker(tmp_path):
