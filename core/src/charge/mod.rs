@@ -17,6 +17,7 @@
 //! | [`segment_line`] | FIEQ (stable form of the paper's explicit result) |
 //! | [`segment_ray`] | FIEQ for a semi-infinite line |
 //! | [`polygon_polygon`] | Σ FFEQ over the 4×4 sides of two rectangles |
+//! | [`polygon_segments`] | Σ FFEQ over a rectangle's 4 sides, per segment of a road polyline |
 //!
 //! Singular contact (a point on a line charge, collinear overlapping segments, a segment lying
 //! on a line or ray) counts the charges [`CONTACT_GAP`] (1e-9 m) apart: a large finite energy,
@@ -26,12 +27,14 @@
 
 mod point;
 mod polygon;
+mod polyline;
 pub mod quad;
 mod segment;
 mod util;
 
 pub use point::{point_line, point_ray, point_segment};
 pub use polygon::polygon_polygon;
+pub use polyline::polygon_segments;
 pub use segment::{segment_line, segment_ray, segment_segment, EPS_FORM_TAN, INTERP_TAU};
 pub use util::CONTACT_GAP;
 

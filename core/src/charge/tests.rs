@@ -565,6 +565,80 @@ fn polygon_polygon_equals_sum_of_sides() {
     }
 }
 
+/// `polygon_segments` returns, per segment, exactly (bitwise, value and gradient) the four
+/// `segment_segment` calls summed in order: on polylines (shared vertices), broken chains,
+/// repeated and zero-length segments, and segments parallel, collinear and crossing the sides.
+#[test]
+fn polygon_segments_equals_the_segment_calls_bitwise() {
+    let mut rng = Rng::new(11);
+    let ego_at = |x: f64, y: f64, psi: f64| {
+        let (x, y, psi) = (Dual3::var(x, 0), Dual3::var(y, 1), Dual3::var(psi, 2));
+        let (s, c) = (psi.sin(), psi.cos());
+        rect(v2(0.0, 0.0), 0.0, 4.5, 1.8).map(|l| V2 {
+            x: x + c * l.x - s * l.y,
+            y: y + s * l.x + c * l.y,
+        })
+    };
+    let mut chains: Vec<Vec<(V2, V2)>> = vec![];
+    for _ in 0..40 {
+        let mut p = point(&mut rng, 15.0);
+        let mut segs = vec![];
+        for _ in 0..8 {
+            let q = p + point(&mut rng, 3.0);
+            segs.push((p, q));
+            p = q;
+        }
+        chains.push(segs);
+    }
+    // a lane edge beside the ego (parallel and nearly so, collinear with a side), a repeated
+    // segment, a zero-length one, a broken chain, a segment through the ego
+    let edge = |y: f64, tilt: f64| (v2(-20.0, y), v2(20.0, y + 40.0 * tilt));
+    for tilt in [0.0, 1e-12, 1e-7, 1e-4, 5e-3, 2e-2] {
+        let (a, b) = edge(0.9, tilt);
+        let m = (a + b) * 0.5;
+        chains.push(vec![(a, m), (m, b), (m, b), (b, b), (a, b), (v2(-1.0, -3.0), v2(1.0, 3.0))]);
+        chains.push(vec![edge(2.5, tilt), edge(-0.9, -tilt)]);
+    }
+    let poses = [(0.0, 0.0, 0.0), (0.3, -0.2, 1e-9), (1.0, 0.5, 0.4), (-2.0, 1.0, -3.1)];
+    let mut checked = 0;
+    for segs in &chains {
+        for &(x, y, psi) in &poses {
+            let ego = ego_at(x, y, psi);
+            let mut got = vec![];
+            polygon_segments(&ego, segs, |j, e: Dual3| got.push((j, e)));
+            assert_eq!(got.len(), segs.len());
+            for (j, e) in got {
+                let (a, b) = segs[j];
+                let mut want = Dual3::cst(0.0);
+                for i in 0..4 {
+                    want += segment_segment(ego[i], ego[(i + 1) % 4], a, b);
+                }
+                assert!(e.v.to_bits() == want.v.to_bits(), "segment {j}: {} vs {}", e.v, want.v);
+                for k in 0..3 {
+                    assert!(
+                        e.g[k].to_bits() == want.g[k].to_bits(),
+                        "segment {j}, d/dx{k}: {} vs {}",
+                        e.g[k],
+                        want.g[k]
+                    );
+                }
+                checked += 1;
+            }
+            // and in plain f64 (the line search's evaluations)
+            let ego = ego.map(|c| v2(c.x.v, c.y.v));
+            polygon_segments(&ego, segs, |j, e: f64| {
+                let (a, b) = segs[j];
+                let mut want = 0.0;
+                for i in 0..4 {
+                    want += segment_segment(ego[i], ego[(i + 1) % 4], a, b);
+                }
+                assert!(e.to_bits() == want.to_bits(), "segment {j} (f64): {e} vs {want}");
+            });
+        }
+    }
+    assert!(checked > 1000);
+}
+
 /// The paper's numerical route (n-point Gauss–Legendre over the ego segment of the inner closed
 /// form) against the closed form, for car sides at 0.5 m and 0.05 m gaps (printed for the docs).
 #[test]

@@ -210,15 +210,10 @@ impl Road {
                         add(es, if q != 0.0 { charge::point_ray(seat, ray, d0) } else { T::zero() });
                     }
                 }
-                Prepared::Polyline { segs, .. } => {
-                    for (a, b) in segs {
-                        let mut es = T::zero();
-                        for i in 0..4 {
-                            es += charge::segment_segment(ego[i], ego[(i + 1) % 4], *a, *b);
-                        }
-                        add(es, if q != 0.0 { charge::point_segment(seat, *a, *b) } else { T::zero() });
-                    }
-                }
+                Prepared::Polyline { segs, .. } => charge::polygon_segments(ego, segs, |j, es| {
+                    let (a, b) = segs[j];
+                    add(es, if q != 0.0 { charge::point_segment(seat, a, b) } else { T::zero() });
+                }),
             }
             let depth = boundary_depth(p, ego);
             maxd = maxd.max(depth.val());

@@ -1,0 +1,146 @@
+//! Rectangle–polyline energy with shared vertex data.
+
+use super::segment::{ss_pair, PairData};
+use super::util::{crossc, dotc, pot, pot_c, subc};
+use crate::ad::Real;
+use crate::geometry::V2;
+
+/// Energy of a unit-density rectangle outline with each segment of a list of road segments, in
+/// order: `each(j, E_j)` with `E_j = Σ_i segment_segment(ego[i], ego[i+1], a_j, b_j)`, the
+/// four ego sides summed in order (multiply by `k·λ₁·λ₂`). Units: m.
+///
+/// Bitwise equal to those calls (the same operations on the same operands), but a vertex
+/// shared by consecutive segments (`segs[j].1 == segs[j + 1].0`, a polyline) shares its four
+/// distances to the ego corners and the four ego sides' potentials at it; and each ego corner's
+/// potential of a segment is shared by the two sides that meet there: per segment of a chain
+/// 4 square roots and 8 logarithms instead of 20 and 16. A zero-length segment gives 0.
+pub fn polygon_segments<T: Real>(ego: &[V2<T>; 4], segs: &[(V2, V2)], mut each: impl FnMut(usize, T)) {
+    let sides = Sides::of(ego);
+    let mut start: Option<(V2, Vertex<T>)> = None;
+    for (j, &(a, b)) in segs.iter().enumerate() {
+        let va = match start.take() {
+            Some((q, v)) if q == a => v,
+            _ => Vertex::of(&sides, a),
+        };
+        let vb = Vertex::of(&sides, b);
+        each(j, sides.segment_energy(&va, &vb, a, b));
+        start = Some((b, vb));
+    }
+}
+
+/// The ego sides: directions, lengths, and which are non-degenerate.
+struct Sides<'a, T> {
+    corners: &'a [V2<T>; 4],
+    e: [V2<T>; 4],
+    l: [T; 4],
+    ok: [bool; 4],
+}
+
+/// One road vertex `Q` against the ego: corner vectors `r_i = P_i − Q`, their lengths, and for
+/// each ego side `i` the signed distance `k_i = (Q − P_i)×ê_i` and the side's potential at `Q`.
+#[derive(Clone, Copy)]
+struct Vertex<T> {
+    r: [V2<T>; 4],
+    d: [T; 4],
+    k: [T; 4],
+    v: [T; 4],
+}
+
+impl<'a, T: Real> Sides<'a, T> {
+    fn of(corners: &'a [V2<T>; 4]) -> Self {
+        let zero = V2 {
+            x: T::zero(),
+            y: T::zero(),
+        };
+        let mut s = Sides {
+            corners,
+            e: [zero; 4],
+            l: [T::zero(); 4],
+            ok: [false; 4],
+        };
+        for i in 0..4 {
+            let d = corners[(i + 1) % 4] - corners[i];
+            let n2 = d.norm2();
+            if n2.val() > 0.0 {
+                let l = n2.sqrt();
+                s.l[i] = l;
+                s.e[i] = d.scale(T::one() / l);
+                s.ok[i] = true;
+            }
+        }
+        s
+    }
+
+    /// `Σ_i` over the four sides of the side's energy with the segment `a → b`.
+    fn segment_energy(&self, va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2) -> T {
+        let dq = b - a;
+        let l2 = dq.norm();
+        let mut es = T::zero();
+        if l2 == 0.0 {
+            return es;
+        }
+        let e2 = dq * (1.0 / l2);
+        // corner i in the field of the segment: x, h, V
+        let mut x = [T::zero(); 4];
+        let mut h = [T::zero(); 4];
+        let mut vp = [T::zero(); 4];
+        for i in 0..4 {
+            x[i] = dotc(va.r[i], e2);
+            h[i] = crossc(va.r[i], e2);
+            vp[i] = pot_c(va.d[i], vb.d[i], x[i], h[i], l2);
+        }
+        for i in 0..4 {
+            if !self.ok[i] {
+                es += T::zero();
+                continue;
+            }
+            let n = (i + 1) % 4;
+            let pd = PairData {
+                p1: self.corners[i],
+                p2: self.corners[n],
+                e1: self.e[i],
+                l1: self.l[i],
+                q1: a,
+                q2: b,
+                e2,
+                l2,
+                d: [va.d[i], vb.d[i], va.d[n], vb.d[n]],
+                x: [x[i], x[n]],
+                h: [h[i], h[n]],
+                k: [va.k[i], vb.k[i]],
+                vp: [vp[i], vp[n]],
+                vq: [va.v[i], vb.v[i]],
+                cr: crossc(self.e[i], e2),
+                dt: dotc(self.e[i], e2),
+            };
+            es += ss_pair(&pd);
+        }
+        es
+    }
+}
+
+impl<T: Real> Vertex<T> {
+    fn of(sides: &Sides<'_, T>, q: V2) -> Self {
+        let zero = V2 {
+            x: T::zero(),
+            y: T::zero(),
+        };
+        let mut v = Vertex {
+            r: [zero; 4],
+            d: [T::zero(); 4],
+            k: [T::zero(); 4],
+            v: [T::zero(); 4],
+        };
+        for i in 0..4 {
+            v.r[i] = subc(sides.corners[i], q);
+            v.d[i] = v.r[i].norm();
+        }
+        for i in 0..4 {
+            if sides.ok[i] {
+                v.k[i] = -v.r[i].cross(sides.e[i]);
+                v.v[i] = pot(v.d[i], v.d[(i + 1) % 4], -v.r[i].dot(sides.e[i]), v.k[i], sides.l[i]);
+            }
+        }
+        v
+    }
+}
