@@ -57,8 +57,19 @@ pub(crate) struct Locator {
     z: Vec<f64>,
     /// the obstacles at the last sub-step of `track`
     obs: Vec<Obstacle>,
-    /// per sub-step j (from t = 0), the obstacles' corners and velocities (Ẋ, Ẏ)
-    track: Vec<([V2; 4], [f64; 2])>,
+    /// per sub-step j (from t = 0), the obstacles' corners, velocities (Ẋ, Ẏ) and how far
+    /// any of their points moved since sub-step j − 1 (m)
+    track: Vec<Snapshot>,
+    /// per ego and obstacle, a lower bound of their distance at the last check of this rollout
+    /// (m; 0 when unknown): a check skips the obstacles still clear by more than
+    /// [`CLEAR_MARGIN`] (the separating-axis test would find no contact)
+    clear: Vec<f64>,
+    /// the egos' corners at the last check of this rollout
+    corners: Vec<[V2; 4]>,
+    /// the sub-step of the last check of this rollout
+    checked: Option<usize>,
+    /// the obstacles a check tests (by index)
+    near: Vec<usize>,
     /// this step's rollouts (the first `used`), for plans that share their first periods
     memo: Vec<Rollout>,
     used: usize,
@@ -98,21 +109,23 @@ impl Locator {
         self.used = 0;
     }
 
-    /// The obstacles' corners and velocities at sub-step `j` of `h` s (computed on first use).
-    fn obstacles_at(&mut self, s: &Scenery, j: usize, h: f64) -> &[([V2; 4], [f64; 2])] {
+    /// Compute the obstacles' corners, velocities and motion up to sub-step `j` of `h` s (on
+    /// first use): they are `track[j·m..(j + 1)·m]`.
+    fn track_to(&mut self, s: &Scenery, j: usize, h: f64) {
         let m = s.obstacles.len();
         if self.track.is_empty() {
             self.obs.clear();
             self.obs.extend_from_slice(s.obstacles);
-            self.track.extend(self.obs.iter().map(snapshot));
+            self.track.extend(self.obs.iter().map(|o| snapshot(o, None)));
         }
         while self.track.len() < (j + 1) * m {
-            for o in self.obs.iter_mut() {
+            let last = self.track.len() - m;
+            for (i, o) in self.obs.iter_mut().enumerate() {
                 o.advance(h, 1);
+                let before = self.track[last + i].corners;
+                self.track.push(snapshot(o, Some(&before)));
             }
-            self.track.extend(self.obs.iter().map(snapshot));
         }
-        &self.track[j * m..(j + 1) * m]
     }
 
     /// The first contact of each of the K egos (initial states `x0`, `nx` each) under the
@@ -139,6 +152,7 @@ impl Locator {
             self.memo.push(Rollout::default());
         }
         let mut r = std::mem::take(&mut self.memo[self.used]);
+        self.checked = None;
         r.plan.clear();
         r.plan.extend_from_slice(plan);
         r.z.clear();
@@ -206,13 +220,24 @@ impl Locator {
 
     /// Record the contacts at sub-step j (time j·h) of the egos without one yet; true when all
     /// have one. `u` holds the inputs in force (ego e's at `e·N`), for the relative speed.
+    ///
+    /// The same contacts as [`ego_contact`] with every obstacle, faster: an obstacle whose
+    /// distance from the ego was at least `d` at the last check, less how far any point of
+    /// either moved since (a rigid motion moves no point farther than its farthest corner), is
+    /// still clear when that exceeds [`CLEAR_MARGIN`], and is not tested.
     #[allow(clippy::too_many_arguments)]
     fn check(&mut self, s: &Scenery, j: usize, h: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
         let nx = s.model.nx();
         let ne = out.len();
+        let m = s.obstacles.len();
         let t = j as f64 * h;
-        let z = std::mem::take(&mut self.z);
-        let obstacles = self.obstacles_at(s, j, h);
+        self.track_to(s, j, h);
+        let obstacles = &self.track[j * m..(j + 1) * m];
+        let consecutive = j > 0 && self.checked == Some(j - 1);
+        self.checked = Some(j);
+        self.clear.resize(ne * m, 0.0);
+        self.corners.resize(ne, [V2 { x: 0.0, y: 0.0 }; 4]);
+        let z = &self.z;
         for e in 0..ne {
             if out[e].is_some() {
                 continue;
@@ -220,16 +245,32 @@ impl Locator {
             let ze = &z[e * nx..(e + 1) * nx];
             let pose = Pose::new(ze[0], ze[1], ze[2]);
             let ego_v = || velocity(s.model, ze, &u[e * n]);
-            if let Some(c) = ego_contact(s.body, pose, obstacles.iter().map(|o| o.0), s.road) {
+            let ego = s.body.obb(pose).corners();
+            let clear = &mut self.clear[e * m..(e + 1) * m];
+            if consecutive {
+                let moved = farthest_move(&self.corners[e], &ego);
+                for (c, o) in clear.iter_mut().zip(obstacles) {
+                    *c -= moved + o.moved;
+                }
+            } else {
+                clear.fill(0.0);
+            }
+            self.corners[e] = ego;
+            self.near.clear();
+            self.near.extend((0..m).filter(|&i| clear[i] <= CLEAR_MARGIN));
+            let near = &self.near;
+            if let Some(c) = ego_contact(s.body, pose, near.iter().map(|&i| obstacles[i].corners), s.road) {
                 let (with, other_v) = match c.with {
-                    Touched::Obstacle(i) => (ContactWith::Obstacle { index: i }, obstacles[i].1),
+                    Touched::Obstacle(k) => (ContactWith::Obstacle { index: near[k] }, obstacles[near[k]].velocity),
                     Touched::Road(i) => (ContactWith::Road { index: i }, [0.0, 0.0]),
                 };
                 out[e] = Some(predicted(s.body, pose, t, with, &c.contact, c.driver_zone, ego_v(), other_v));
                 continue;
             }
+            for &i in near {
+                clear[i] = separation(&ego, &obstacles[i].corners);
+            }
             // the other egos
-            let ego = s.body.obb(pose).corners();
             for f in (0..ne).filter(|&f| f != e) {
                 let zf = &z[f * nx..(f + 1) * nx];
                 let other = s.body.obb(Pose::new(zf[0], zf[1], zf[2])).corners();
@@ -241,14 +282,65 @@ impl Locator {
                 }
             }
         }
-        self.z = z;
         out.iter().all(|c| c.is_some())
     }
 }
 
-/// An obstacle's corners and world velocity.
-fn snapshot(o: &Obstacle) -> ([V2; 4], [f64; 2]) {
-    (o.corners(), [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()])
+/// A skipped obstacle is clear of the ego by more than this (m): far above the rounding of the
+/// separating-axis test at road coordinates (~1e-13 m), so skipping never changes a result.
+pub(crate) const CLEAR_MARGIN: f64 = 1e-6;
+
+/// One obstacle at one sub-step.
+#[derive(Clone, Copy, Debug)]
+struct Snapshot {
+    corners: [V2; 4],
+    /// world velocity (Ẋ, Ẏ)
+    velocity: [f64; 2],
+    /// how far its farthest-moving point moved since the sub-step before (m)
+    moved: f64,
+}
+
+/// How far the farthest-moving point of a rectangle moved from corners `a` to `b`: the
+/// displacement of a rigid motion is affine in the point, so its length is largest at a corner.
+fn farthest_move(a: &[V2; 4], b: &[V2; 4]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (*q - *p).norm2()).fold(0.0, f64::max).sqrt()
+}
+
+/// A lower bound of the distance between two separated rectangles (m): the larger of their
+/// bounding circles' gap and the widest gap of their projections on their four side
+/// directions (any axis's gap is a lower bound; these are the separating axes' candidates).
+fn separation(a: &[V2; 4], b: &[V2; 4]) -> f64 {
+    let circle = |p: &[V2; 4]| ((p[0] + p[2]) * 0.5, 0.5 * (p[2] - p[0]).norm());
+    let ((ca, ra), (cb, rb)) = (circle(a), circle(b));
+    let gap = (ca - cb).norm() - ra - rb;
+    if gap > 0.0 {
+        return gap;
+    }
+    let span = |p: &[V2; 4], axis: V2| {
+        let d = p.map(|v| v.dot(axis));
+        (d[0].min(d[1]).min(d[2].min(d[3])), d[0].max(d[1]).max(d[2].max(d[3])))
+    };
+    let mut best = 0.0f64;
+    for axis in [a[1] - a[0], a[2] - a[1], b[1] - b[0], b[2] - b[1]] {
+        let len = axis.norm();
+        if len <= 1e-12 {
+            continue;
+        }
+        let axis = axis * (1.0 / len);
+        let ((alo, ahi), (blo, bhi)) = (span(a, axis), span(b, axis));
+        best = best.max(blo - ahi).max(alo - bhi);
+    }
+    best
+}
+
+/// An obstacle's corners, world velocity, and motion since its corners were `before`.
+fn snapshot(o: &Obstacle, before: Option<&[V2; 4]>) -> Snapshot {
+    let corners = o.corners();
+    Snapshot {
+        corners,
+        velocity: [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()],
+        moved: before.map_or(0.0, |b| farthest_move(b, &corners)),
+    }
 }
 
 /// World velocity (Ẋ, Ẏ) of a vehicle of `model` in state `z` under `u`.
@@ -283,5 +375,49 @@ fn predicted(
         relative_speed: (v[0] - other_v[0]).hypot(v[1] - other_v[1]),
         driver_zone,
         zone_distance,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Obb, Pose};
+    use crate::rng::Rng;
+
+    /// The skipping bounds hold: `separation` never exceeds the rectangles' distance, and
+    /// `farthest_move` is the largest displacement of any point of a rigidly moved rectangle.
+    #[test]
+    fn separation_and_farthest_move_are_bounds() {
+        let mut rng = Rng::new(5);
+        let mut apart = 0;
+        for _ in 0..2000 {
+            let pose = |rng: &mut Rng| Pose::new(rng.range(-8.0, 8.0), rng.range(-4.0, 4.0), rng.range(-3.2, 3.2));
+            let a = Obb::new(pose(&mut rng), rng.range(0.5, 5.0), rng.range(0.5, 2.0)).corners();
+            let b = Obb::new(pose(&mut rng), rng.range(0.5, 5.0), rng.range(0.5, 2.0)).corners();
+            let d = polygon_distance(&a, &b);
+            let s = separation(&a, &b);
+            assert!(s <= d + 1e-12, "separation {s} > distance {d}");
+            if d > 0.0 {
+                apart += 1;
+            }
+            // a rigid motion of `a`: any point's displacement is at most the farthest corner's
+            let (dx, dy, dpsi) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-0.5, 0.5));
+            let moved_pose = |p: V2| {
+                let c = (a[0] + a[2]) * 0.5;
+                let (sn, cs) = dpsi.sin_cos();
+                let r = p - c;
+                V2 {
+                    x: c.x + dx + cs * r.x - sn * r.y,
+                    y: c.y + dy + sn * r.x + cs * r.y,
+                }
+            };
+            let m = farthest_move(&a, &a.map(moved_pose));
+            for _ in 0..5 {
+                let (u, v) = (rng.range(0.0, 1.0), rng.range(0.0, 1.0));
+                let p = a[0] + (a[1] - a[0]) * u + (a[3] - a[0]) * v;
+                assert!((moved_pose(p) - p).norm() <= m + 1e-12);
+            }
+        }
+        assert!(apart > 500, "{apart}");
     }
 }

@@ -256,10 +256,17 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
                     };
                     let row = (e * nvk + c1) * nv + f * nvk;
                     let c2_start = if e == f { c1 } else { 0 };
-                    for c2 in c2_start..cols {
-                        let s2 = scale[c2 % NU];
-                        let v = (hp[0] * sens[sf + c2] + hp[1] * sens[sf + nvk + c2] + hp[2] * sens[sf + 2 * nvk + c2]) * s2;
-                        h[row + c2] += v;
+                    // one row of the block, element by element (slices: no bounds checks inside)
+                    let span = c2_start..cols;
+                    let (r0, r1, r2) = (
+                        &sens[sf..][span.clone()],
+                        &sens[sf + nvk..][span.clone()],
+                        &sens[sf + 2 * nvk..][span.clone()],
+                    );
+                    let out = &mut h[row..][span];
+                    for (i, hv) in out.iter_mut().enumerate() {
+                        let s2 = scale[(c2_start + i) % NU];
+                        *hv += (hp[0] * r0[i] + hp[1] * r1[i] + hp[2] * r2[i]) * s2;
                     }
                 }
             }

@@ -157,3 +157,66 @@ fn shared_rollouts_give_the_contacts_of_fresh_ones() {
         assert!(hit > 0, "{rel} #{index}: {hit} hit, {free} free");
     }
 }
+
+/// The locator skips the obstacles it knows to be clear (their last distance less how far
+/// either moved since): its first contacts are exactly those of a plain rollout that tests every
+/// obstacle and the road at every sub-step, on cases with one and two obstacles, moving and
+/// still, for every escape plan of both models.
+#[test]
+fn skipping_clear_obstacles_changes_no_contact() {
+    use crate::model::ModelKind;
+    use crate::scene::{ego_contact, Touched};
+    let mut compared = 0;
+    for (rel, index) in [
+        ("networks/highway-2lane/case-ii.toml", 0),
+        ("networks/highway-2lane/scenario-3.toml", 5),
+        ("networks/highway-3lane/scenario-4.toml", 12),
+        ("networks/intersection/scenario-5.toml", 10),
+        ("networks/curved-road/scenario-7.toml", 16),
+    ] {
+        for model in [ModelKind::Unicycle, ModelKind::Bicycle] {
+            let c = case(rel, index).with_model(model);
+            let s = c.mpc_settings();
+            with_scenery(&c, |scenery, x0| {
+                let mut plans = vec![];
+                super::super::mitigation::escape_plans(scenery.model, x0, s.horizon, s.dt, &mut plans);
+                let mut loc = Locator::default();
+                let sub = ((s.dt / s.mitigation.contact_step).round() as usize).max(1);
+                let h = s.dt / sub as f64;
+                for plan in plans.chunks(s.horizon) {
+                    let mut got = [None];
+                    loc.first_contacts(scenery, x0, plan, &mut got);
+                    // the plain rollout: every sub-step, every obstacle
+                    let (mut z, mut obs) = (x0.to_vec(), scenery.obstacles.to_vec());
+                    let hit_at = |z: &[f64], obs: &[crate::scene::Obstacle], j: usize| {
+                        let pose = crate::geometry::Pose::new(z[0], z[1], z[2]);
+                        ego_contact(scenery.body, pose, obs.iter().map(|o| o.corners()), scenery.road)
+                            .map(|hit| (j as f64 * h, hit.with, hit.driver_zone))
+                    };
+                    let mut want = hit_at(&z, &obs, 0);
+                    'steps: for (k, u) in plan.iter().enumerate() {
+                        for i in 0..sub {
+                            if want.is_some() {
+                                break 'steps;
+                            }
+                            scenery.model.rk4(&mut z, u, h, 1);
+                            obs.iter_mut().for_each(|o| o.advance(h, 1));
+                            want = hit_at(&z, &obs, k * sub + i + 1);
+                        }
+                    }
+                    let got = got[0].map(|p| {
+                        let with = match p.with {
+                            super::super::ContactWith::Obstacle { index } => Touched::Obstacle(index),
+                            super::super::ContactWith::Road { index } => Touched::Road(index),
+                            other => panic!("one ego: {other:?}"),
+                        };
+                        (p.t, with, p.driver_zone)
+                    });
+                    assert_eq!(got, want, "{rel} #{index} {model}");
+                    compared += 1;
+                }
+            });
+        }
+    }
+    assert!(compared >= 200, "{compared}");
+}
