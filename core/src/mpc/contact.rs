@@ -6,7 +6,7 @@
 
 use crate::geometry::{polygon_distance, Contact, Pose, V2};
 use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
-use crate::scene::{ego_contact, EgoBody, Obstacle, Road, Touched};
+use crate::scene::{ego_contact_of, EgoBody, Obstacle, Road, Touched};
 use serde::{Deserialize, Serialize};
 
 /// What a predicted contact is with.
@@ -64,6 +64,9 @@ pub(crate) struct Locator {
     /// (m; 0 when unknown): a check skips the obstacles still clear by more than
     /// [`CLEAR_MARGIN`] (the separating-axis test would find no contact)
     clear: Vec<f64>,
+    /// per ego, a lower bound of its distance from the road's off-road regions at the last
+    /// check ([`Road::clearance`], less how far it moved since)
+    road_clear: Vec<f64>,
     /// the egos' corners at the last check of this rollout
     corners: Vec<[V2; 4]>,
     /// the sub-step of the last check of this rollout
@@ -221,10 +224,11 @@ impl Locator {
     /// Record the contacts at sub-step j (time j·h) of the egos without one yet; true when all
     /// have one. `u` holds the inputs in force (ego e's at `e·N`), for the relative speed.
     ///
-    /// The same contacts as [`ego_contact`] with every obstacle, faster: an obstacle whose
-    /// distance from the ego was at least `d` at the last check, less how far any point of
-    /// either moved since (a rigid motion moves no point farther than its farthest corner), is
-    /// still clear when that exceeds [`CLEAR_MARGIN`], and is not tested.
+    /// The same contacts as [`crate::scene::ego_contact`] with every obstacle and the road,
+    /// faster: an obstacle whose distance from the ego was at least `d` at the last check, less
+    /// how far any point of either moved since (a rigid motion moves no point farther than its
+    /// farthest corner), is still clear when that exceeds [`CLEAR_MARGIN`], and is not tested;
+    /// so is the road by its [`Road::clearance`].
     #[allow(clippy::too_many_arguments)]
     fn check(&mut self, s: &Scenery, j: usize, h: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
         let nx = s.model.nx();
@@ -236,6 +240,7 @@ impl Locator {
         let consecutive = j > 0 && self.checked == Some(j - 1);
         self.checked = Some(j);
         self.clear.resize(ne * m, 0.0);
+        self.road_clear.resize(ne, 0.0);
         self.corners.resize(ne, [V2 { x: 0.0, y: 0.0 }; 4]);
         let z = &self.z;
         for e in 0..ne {
@@ -247,19 +252,28 @@ impl Locator {
             let ego_v = || velocity(s.model, ze, &u[e * n]);
             let ego = s.body.obb(pose).corners();
             let clear = &mut self.clear[e * m..(e + 1) * m];
+            let road_clear = &mut self.road_clear[e];
             if consecutive {
                 let moved = farthest_move(&self.corners[e], &ego);
                 for (c, o) in clear.iter_mut().zip(obstacles) {
                     *c -= moved + o.moved;
                 }
+                *road_clear -= moved;
             } else {
                 clear.fill(0.0);
+                *road_clear = 0.0;
             }
             self.corners[e] = ego;
             self.near.clear();
             self.near.extend((0..m).filter(|&i| clear[i] <= CLEAR_MARGIN));
             let near = &self.near;
-            if let Some(c) = ego_contact(s.body, pose, near.iter().map(|&i| obstacles[i].corners), s.road) {
+            let road = (*road_clear <= CLEAR_MARGIN).then_some(s.road);
+            let hit = if near.is_empty() && road.is_none() {
+                None
+            } else {
+                ego_contact_of(s.body, pose, &ego, near.iter().map(|&i| obstacles[i].corners), road)
+            };
+            if let Some(c) = hit {
                 let (with, other_v) = match c.with {
                     Touched::Obstacle(k) => (ContactWith::Obstacle { index: near[k] }, obstacles[near[k]].velocity),
                     Touched::Road(i) => (ContactWith::Road { index: i }, [0.0, 0.0]),
@@ -269,6 +283,9 @@ impl Locator {
             }
             for &i in near {
                 clear[i] = separation(&ego, &obstacles[i].corners);
+            }
+            if road.is_some() {
+                *road_clear = s.road.clearance(&ego);
             }
             // the other egos
             for f in (0..ne).filter(|&f| f != e) {

@@ -26,7 +26,19 @@ pub struct EgoContact {
 /// The ego at `pose` against the obstacles' footprints (first overlapping one) and then the
 /// road; None when it touches nothing.
 pub fn ego_contact(body: &EgoBody, pose: Pose, obstacles: impl IntoIterator<Item = [V2; 4]>, road: &Road) -> Option<EgoContact> {
-    let ego = body.obb(pose).corners();
+    ego_contact_of(body, pose, &body.obb(pose).corners(), obstacles, Some(road))
+}
+
+/// [`ego_contact`] with the ego's corners (`body.obb(pose).corners()`) already known, and the
+/// road left out (`None`) when it is known to be clear.
+pub(crate) fn ego_contact_of(
+    body: &EgoBody,
+    pose: Pose,
+    ego: &[V2; 4],
+    obstacles: impl IntoIterator<Item = [V2; 4]>,
+    road: Option<&Road>,
+) -> Option<EgoContact> {
+    let ego = *ego;
     let zone = || body.driver_zone(pose);
     for (i, oc) in obstacles.into_iter().enumerate() {
         if let Some(c) = Contact::between(&ego, &oc) {
@@ -38,6 +50,7 @@ pub fn ego_contact(body: &EgoBody, pose: Pose, obstacles: impl IntoIterator<Item
             });
         }
     }
+    let road = road?;
     let mut regions = road.offroad_regions(&ego);
     if regions.is_empty() {
         return None;

@@ -19,6 +19,7 @@ pub mod sumo_net;
 pub(crate) use road::simplify;
 
 pub use check::{check_obstacle_inputs, check_pose_speed};
+pub(crate) use contact::ego_contact_of;
 pub use contact::{ego_contact, EgoContact, Touched};
 pub use road::{Boundary, Road, RoadError, Side};
 

@@ -224,6 +224,23 @@ impl Road {
         (e, pen, maxd)
     }
 
+    /// A lower bound of the distance from the ego polygon to every off-road region (m; 0 when
+    /// it is off the road or the bound is unknown): beyond it the polygon can move that far
+    /// without [`Road::offroad_regions`] finding anything. Exact for a line (the distance to its
+    /// half-plane), the widest separating-axis gap for a corner's block; a polyline gives 0
+    /// (its off-road region has no simple distance).
+    pub fn clearance(&self, ego: &[V2; 4]) -> f64 {
+        let mut clear = f64::INFINITY;
+        for p in &self.prepared {
+            let d = match p {
+                Prepared::Line { .. } | Prepared::Corner { .. } => -boundary_depth(p, ego),
+                Prepared::Polyline { .. } => 0.0,
+            };
+            clear = clear.min(d.max(0.0));
+        }
+        clear
+    }
+
     /// The part of the ego polygon that is off the road, per boundary (empty when none):
     /// the contact region of a road departure. A boundary gives a region exactly when its
     /// depth ([`Road::eval`]'s rule, [`boundary_depth`]) is positive: one rule for the MPC's

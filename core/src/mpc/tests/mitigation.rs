@@ -158,15 +158,15 @@ fn shared_rollouts_give_the_contacts_of_fresh_ones() {
     }
 }
 
-/// The locator skips the obstacles it knows to be clear (their last distance less how far
+/// The locator skips the obstacles and the road it knows to be clear (their last distance less how far
 /// either moved since): its first contacts are exactly those of a plain rollout that tests every
 /// obstacle and the road at every sub-step, on cases with one and two obstacles, moving and
 /// still, for every escape plan of both models.
 #[test]
-fn skipping_clear_obstacles_changes_no_contact() {
+fn skipping_what_is_clear_changes_no_contact() {
     use crate::model::ModelKind;
     use crate::scene::{ego_contact, Touched};
-    let mut compared = 0;
+    let (mut compared, mut road, mut obstacle) = (0, 0, 0);
     for (rel, index) in [
         ("networks/highway-2lane/case-ii.toml", 0),
         ("networks/highway-2lane/scenario-3.toml", 5),
@@ -214,9 +214,17 @@ fn skipping_clear_obstacles_changes_no_contact() {
                     });
                     assert_eq!(got, want, "{rel} #{index} {model}");
                     compared += 1;
+                    match want {
+                        Some((_, Touched::Road(_), _)) => road += 1,
+                        Some((_, Touched::Obstacle(_), _)) => obstacle += 1,
+                        None => {}
+                    }
                 }
             });
         }
     }
-    assert!(compared >= 200, "{compared}");
+    assert!(
+        compared >= 200 && road >= 20 && obstacle >= 20,
+        "{compared} plans: {road} hit the road, {obstacle} an obstacle"
+    );
 }
