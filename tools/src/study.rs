@@ -9,7 +9,7 @@ use ecam_core::scenario::Profile;
 use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::BoundConfig;
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
-use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
+use ecam_study::bound::{self, check_same_cases, solved, solved_strict, BoundJson};
 use ecam_study::campaign::{BoundSummary, CampaignJson};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
@@ -212,6 +212,14 @@ fn print_campaign(out: &CampaignJson) {
             solved(out, b, "on", None).avoidable,
             b.protectable.len(),
             b.cases - b.avoidable.len()
+        );
+        say!(
+            "{} model, strict rule (no contact until sim.strict_until): {}/{} cases avoidable ({:.1} s, seeded besides with the paper-rule plans); the MPC (protection on) solved {} of them",
+            b.model,
+            b.strict_avoidable.len(),
+            b.cases,
+            b.strict_search_time_s,
+            solved_strict(out, b, "on", None).avoidable,
         );
     }
     say!(

@@ -31,6 +31,21 @@ pub struct BoundConfig {
     /// Random sequences switch every this many seconds (rounded to control periods).
     pub random_phase: f64,
     pub seed: u64,
+    /// The rule a collision-free sequence must satisfy.
+    #[serde(default)]
+    pub rule: BoundRule,
+}
+
+/// When a sequence counts as collision-free: the closed loop's two rules.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundRule {
+    /// The paper's: no contact until the distances to all obstacles have stopped decreasing
+    /// (`sim.hold`), or until `sim.t_max`.
+    #[default]
+    Paper,
+    /// The strict rule: no obstacle, road or ego contact until `sim.strict_until` (3 s).
+    Strict,
 }
 
 impl Default for BoundConfig {
@@ -41,6 +56,7 @@ impl Default for BoundConfig {
             random: 4000,
             random_phase: 0.05,
             seed: 0x5eed,
+            rule: BoundRule::Paper,
         }
     }
 }
@@ -56,7 +72,7 @@ pub struct FreePlan {
 /// Result of the search.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoundResult {
-    /// A collision-free sequence exists (the paper's termination rule).
+    /// A collision-free sequence exists (by the search's [`BoundRule`]).
     pub avoidable: bool,
     /// The collision-free sequence found.
     pub plan: Option<FreePlan>,
@@ -101,6 +117,7 @@ struct Found {
 
 struct Search<'a> {
     case: BoundCase<'a>,
+    rule: BoundRule,
     found: Found,
 }
 
@@ -114,15 +131,22 @@ impl<'a> Search<'a> {
                 return Some(m);
             }
             m.schedule(self.case.schedule);
-            match m.period(&[u]) {
-                None => {}
-                Some(Event::Settled(_)) => {
-                    self.found.free = Some(FreePlan {
-                        phases: phases.to_vec(),
-                        t_end: m.t,
-                    });
-                    return None;
-                }
+            let strict = self.rule == BoundRule::Strict;
+            let event = m.period(&[u]);
+            let free = match event {
+                Some(Event::Settled(_)) if !strict => true,
+                None | Some(Event::Settled(_)) => strict && (m.t >= self.case.sim.strict_until - 1e-9 || m.at_time_limit()),
+                Some(Event::Collision(_)) => false,
+            };
+            if free {
+                self.found.free = Some(FreePlan {
+                    phases: phases.to_vec(),
+                    t_end: m.t,
+                });
+                return None;
+            }
+            match event {
+                None | Some(Event::Settled(_)) => {}
                 Some(Event::Collision(hits)) => {
                     let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
                     if off_zone && self.found.protecting.is_none() {
@@ -191,6 +215,7 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
     let inputs: Vec<[f64; NU]> = (0..lv * lv).map(|k| [level(0, k % lv), level(1, k / lv)]).collect();
     let mut s = Search {
         case,
+        rule: cfg.rule,
         found: Found::default(),
     };
     let egos = [case.ego0.to_vec()];
@@ -230,7 +255,11 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
     let mut rng = crate::rng::Rng::new(cfg.seed);
     let mut rnd = || rng.uniform();
     let per_phase = ((cfg.random_phase / dt).round() as usize).max(1);
-    let periods = (case.sim.t_max / dt).ceil() as usize;
+    let horizon = match cfg.rule {
+        BoundRule::Paper => case.sim.t_max,
+        BoundRule::Strict => case.sim.strict_until.min(case.sim.t_max),
+    };
+    let periods = (horizon / dt).ceil() as usize;
     for _ in 0..cfg.random {
         if s.found.free.is_some() {
             break;
@@ -330,6 +359,50 @@ mod tests {
         let r = search(BoundCase { obstacles: &on_top, ..c }, &[], &cfg);
         assert!(!r.avoidable);
         assert_eq!(r.protectable, Some(false), "overlapping from the start");
+    }
+
+    /// Heading for the road's edge with a far obstacle behind: the paper's rule ends the run
+    /// once the distances have not decreased for `sim.hold` (before the road is reached), the
+    /// strict rule runs to 3 s, which no sequence survives; on a straight lane both agree.
+    #[test]
+    fn the_strict_rule_counts_the_road_after_the_papers_end() {
+        let plant = plant();
+        let behind = [Obstacle {
+            state: [-80.0, 5.4, 0.0, 0.0],
+            inputs: [0.0, 0.0],
+            length: 4.5,
+            width: 1.8,
+            weight: 1.0,
+        }];
+        let keep = |_: f64, _: usize| None;
+        let sim = SimConfig::default();
+        let cfg = |rule| BoundConfig {
+            random: 100,
+            rule,
+            ..BoundConfig::default()
+        };
+        let c = BoundCase {
+            plant: &plant,
+            sim: &sim,
+            ego0: &[0.0, 5.4, -0.45, 40.0],
+            obstacles: &behind,
+            schedule: &keep,
+        };
+        let paper = search(c, &[], &cfg(BoundRule::Paper));
+        assert!(paper.avoidable, "{paper:?}");
+        assert!(paper.plan.expect("plan").t_end < 1.0);
+        let strict = search(c, &[], &cfg(BoundRule::Strict));
+        assert!(!strict.avoidable, "{strict:?}");
+        let straight = search(
+            BoundCase {
+                ego0: &[0.0, 5.4, 0.0, 40.0],
+                ..c
+            },
+            &[],
+            &cfg(BoundRule::Strict),
+        );
+        assert!(straight.avoidable, "{straight:?}");
+        assert!(straight.plan.expect("plan").t_end >= sim.strict_until - 1e-9);
     }
 
     /// A wall of a car just ahead, across the lane: the collision cannot be avoided, but turning

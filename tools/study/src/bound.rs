@@ -8,7 +8,7 @@ use crate::plan::Plan;
 use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::Case;
-use ecam_core::sim::bound::{search as search_case, BoundCase, BoundConfig, BoundResult};
+use ecam_core::sim::bound::{search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -39,8 +39,20 @@ pub struct BoundRecord {
 
 /// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
 pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -> Result<(Vec<BoundRecord>, f64), StudyError> {
+    search_where(plan, model, cfg, seeds, |_, _| true)
+}
+
+/// [`search`] on the cases (scenario, grid index) that `keep` accepts.
+fn search_where(
+    plan: &Plan,
+    model: ModelKind,
+    cfg: &BoundConfig,
+    seeds: &Seeds,
+    keep: impl Fn(u32, usize) -> bool,
+) -> Result<(Vec<BoundRecord>, f64), StudyError> {
     plan.validate()?;
-    let cases = plan.cases()?;
+    let mut cases = plan.cases()?;
+    cases.retain(|(id, c)| keep(*id, c.grid_index.unwrap_or(0)));
     let bar = pool::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
     let t0 = Instant::now();
     let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
@@ -82,6 +94,8 @@ impl BoundSummary {
                 .collect(),
             cases: cases.len(),
             search_time_s,
+            strict_avoidable: vec![],
+            strict_search_time_s: 0.0,
         }
     }
 
@@ -92,15 +106,47 @@ impl BoundSummary {
 }
 
 /// The bound of every model of the plan (default search budget), the search seeded with the
-/// campaign's own runs (`records`; empty: the search alone).
+/// campaign's own runs (`records`; empty: the search alone); then the strict rule's, seeded
+/// besides with the paper-rule plans found (on the cases that one found avoidable).
 pub fn bound(plan: &Plan, records: &[CaseRecord]) -> Result<Vec<BoundSummary>, StudyError> {
     let cfg = BoundConfig::default();
     let mut out = vec![];
     for &m in &plan.models {
-        let (cases, secs) = search(plan, m, &cfg, &seeds_of(records, m))?;
-        out.push(BoundSummary::of(m, &cases, secs));
+        let mut seeds = seeds_of(records, m);
+        let (cases, secs) = search(plan, m, &cfg, &seeds)?;
+        let mut summary = BoundSummary::of(m, &cases, secs);
+        let dt = plan.cases()?.first().map_or(0.05, |(_, c)| c.plant().dt);
+        for c in &cases {
+            if let Some(p) = &c.result.plan {
+                seeds.entry((c.scenario, c.case)).or_default().push(per_period(p, dt));
+            }
+        }
+        let strict = BoundConfig {
+            rule: BoundRule::Strict,
+            ..cfg.clone()
+        };
+        let avoidable: BTreeSet<(u32, usize)> = summary.avoidable.iter().copied().collect();
+        let (found, secs) = search_where(plan, m, &strict, &seeds, |id, case| avoidable.contains(&(id, case)))?;
+        summary.strict_avoidable = found.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect();
+        summary.strict_search_time_s = secs;
+        out.push(summary);
     }
     Ok(out)
+}
+
+/// A plan's inputs, one per control period of `dt` until its end.
+fn per_period(p: &FreePlan, dt: f64) -> Vec<[f64; 2]> {
+    let periods = (p.t_end / dt).round() as usize;
+    (0..periods.max(1))
+        .map(|k| {
+            let t = k as f64 * dt + 1e-9;
+            p.phases
+                .iter()
+                .rev()
+                .find(|(start, _)| *start <= t)
+                .map_or(p.phases[0].1, |(_, u)| *u)
+        })
+        .collect()
 }
 
 /// A campaign's successes on a model's cases, against the bound.
@@ -114,13 +160,24 @@ pub struct Solved {
     pub missed_by_search: usize,
 }
 
-/// How the campaign's runs of `b.model` with `protection` did, in `scenario` (or all).
+/// How the campaign's runs of `b.model` with `protection` did, in `scenario` (or all), by the
+/// paper's rule (successes against the cases avoidable by it); [`solved_strict`] by the strict.
 pub fn solved(c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>) -> Solved {
-    let avoidable: BTreeSet<&(u32, usize)> = b.avoidable.iter().collect();
+    solved_by(c, b, BoundRule::Paper, protection, scenario)
+}
+
+/// [`solved`] by the strict rule: strict successes against the strictly avoidable cases.
+pub fn solved_strict(c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>) -> Solved {
+    solved_by(c, b, BoundRule::Strict, protection, scenario)
+}
+
+fn solved_by(c: &CampaignJson, b: &BoundSummary, rule: BoundRule, protection: &str, scenario: Option<u32>) -> Solved {
+    let strict = rule == BoundRule::Strict;
+    let avoidable: BTreeSet<&(u32, usize)> = if strict { &b.strict_avoidable } else { &b.avoidable }.iter().collect();
     let wins: Vec<bool> = c
         .cases
         .iter()
-        .filter(|x| x.model == b.model && x.protection == protection && x.success)
+        .filter(|x| x.model == b.model && x.protection == protection && if strict { x.strict_success } else { x.success })
         .filter(|x| scenario.is_none_or(|id| x.scenario == id))
         .map(|x| avoidable.contains(&(x.scenario, x.case)))
         .collect();

@@ -135,6 +135,12 @@ pub struct BoundSummary {
     pub protectable: Vec<(u32, usize)>,
     pub cases: usize,
     pub search_time_s: f64,
+    /// (scenario, case) pairs with a sequence collision-free by the strict rule (no contact
+    /// until `sim.strict_until`), the search seeded with the runs and the paper-rule plans
+    #[serde(default)]
+    pub strict_avoidable: Vec<(u32, usize)>,
+    #[serde(default)]
+    pub strict_search_time_s: f64,
 }
 
 /// "obstacle 0", "road boundary 1" or "ego 1".

@@ -1,7 +1,7 @@
 //! The campaign report's tables: per model, our success and driver-position collision rates
 //! beside the paper's (Tables 1 and 2) with bar charts; the offline bound.
 
-use crate::bound::solved;
+use crate::bound::{solved, solved_strict};
 use crate::campaign::{CampaignJson, RunSummary, ScenarioSummary};
 use crate::error::StudyError;
 use crate::paper;
@@ -203,6 +203,20 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         );
     }
     md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable).\n\n";
+    md += "### The strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
+    for b in &c.bound {
+        let on = solved_strict(c, b, "on", None);
+        md += &format!(
+            "| {} | {}/{} | {} | {}/{} |\n",
+            b.model,
+            b.strict_avoidable.len(),
+            b.cases,
+            on.successes,
+            on.avoidable,
+            b.strict_avoidable.len()
+        );
+    }
+    md += "\n";
     md += "### The mitigation bound: can the driver be protected?\n\nFor every case not found avoidable, the same search looks for a sequence whose first contact stays off the driver zone. A protectable case hit at the driver's position is a mitigation failure.\n\n| model | not avoidable | protectable | driver-position collisions, on | off |\n|---|---|---|---|---|\n";
     for b in &c.bound {
         let drivers = |p: &str| {
