@@ -4,6 +4,7 @@ midway, and the Monte Carlo JSON byte-identical to the local run's; then ``--res
 finished JSON Lines file runs nothing and writes the same JSON again."""
 
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -33,8 +34,14 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+# Ray 2.61 starts every cluster with token authentication: the head, the worker node, the
+# driver and `ray status` share this test's own token (in the environment, so that nothing is
+# written to ~/.ray), whatever the installed Ray's default
+ENV = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32))
+
+
 def ray_status_nodes(address: str) -> int:
-    r = subprocess.run([RAY, "status", "--address", address], capture_output=True, text=True, timeout=60)
+    r = subprocess.run([RAY, "status", "--address", address], capture_output=True, text=True, timeout=60, env=ENV)
     return r.stdout.count(" node_") if r.returncode == 0 else 0
 
 
@@ -84,7 +91,7 @@ def stop(procs) -> None:
 def test_monte_carlo_on_ray_equals_the_local_run_despite_a_lost_worker(tmp_path):
     local = tmp_path / "local.json"
     ecam.campaign(PLAN, json_path=str(local))
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    env = ENV
     port, client = free_port(), free_port()
     address = f"{IP}:{port}"
     common = ["--node-ip-address", IP, "--num-cpus", "1", "--disable-usage-stats", "--block"]
