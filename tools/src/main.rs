@@ -139,6 +139,11 @@ enum Cmd {
         /// Random sequences tried after the exhaustive part, per case.
         #[arg(long, default_value_t = BoundConfig::default().random)]
         random: usize,
+        /// Search by the strict rule (no obstacle, road or ego contact until sim.strict_until,
+        /// 3 s) instead of the paper's (no contact until the distances stop decreasing); with
+        /// --against, compared with the campaign's strict-rule successes.
+        #[arg(long)]
+        strict: bool,
         /// Write the JSON here (per case: avoidable, the plan found, sequences tried).
         #[arg(long, value_name = "OUT.json")]
         json: Option<PathBuf>,
@@ -259,11 +264,12 @@ fn main() -> ExitCode {
             model,
             study,
             random,
+            strict,
             json,
             against,
         } => study
             .plan(&model.to_string(), "on")
-            .and_then(|plan| study::bound(&plan, random, json.as_deref(), against.as_deref())),
+            .and_then(|plan| study::bound(&plan, random, strict, json.as_deref(), against.as_deref())),
         Cmd::Sweep {
             charges,
             model,

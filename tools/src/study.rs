@@ -7,7 +7,7 @@ use anyhow::Result;
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::Profile;
 use ecam_core::scenario::Protection;
-use ecam_core::sim::bound::BoundConfig;
+use ecam_core::sim::bound::{BoundConfig, BoundRule};
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
 use ecam_study::bound::{self, check_same_cases, solved, solved_strict, BoundJson};
 use ecam_study::campaign::{BoundSummary, CampaignJson};
@@ -283,7 +283,7 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
 }
 
 /// `ecam bound`.
-pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&Path>) -> Result<()> {
+pub fn bound(plan: &Plan, random: usize, strict: bool, json: Option<&Path>, against: Option<&Path>) -> Result<()> {
     plan.validate()?;
     let model = plan.models[0];
     // the campaign to compare with is read and checked before the search
@@ -301,11 +301,20 @@ pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&P
     check_outputs(json, None, &inputs)?;
     let cfg = BoundConfig {
         random,
+        rule: if strict { BoundRule::Strict } else { BoundRule::Paper },
         ..BoundConfig::default()
     };
     // seeds are the controller's inputs, which only a campaign in the same process has
     let (results, secs) = bound::search(plan, model, &cfg, &bound::Seeds::new())?;
-    let summary = BoundSummary::of(model, &results, secs);
+    let mut summary = BoundSummary::of(model, &results, secs);
+    summary.strict_avoidable = if strict { summary.avoidable.clone() } else { vec![] };
+    let solved = |c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>| {
+        if strict {
+            solved_strict(c, b, protection, scenario)
+        } else {
+            solved(c, b, protection, scenario)
+        }
+    };
     let doc = BoundJson::new(plan, model, cfg, results);
     for s in &doc.scenarios {
         let protectable = summary.protectable.iter().filter(|(id, _)| *id == s.id).count();
@@ -334,9 +343,10 @@ pub fn bound(plan: &Plan, random: usize, json: Option<&Path>, against: Option<&P
         say!("{line}");
     }
     say!(
-        "all: {}/{} cases avoidable ({:.2} %), {} of the {} others protectable (a first contact off the driver zone); search took {secs:.1} s",
+        "all: {}/{} cases avoidable{} ({:.2} %), {} of the {} others protectable (a first contact off the driver zone); search took {secs:.1} s",
         doc.avoidable,
         doc.cases,
+        if strict { " by the strict rule" } else { "" },
         100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64,
         summary.protectable.len(),
         doc.cases - doc.avoidable

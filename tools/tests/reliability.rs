@@ -265,6 +265,28 @@ fn bound_against_takes_a_campaign_of_the_same_cases_only() {
         "{}",
         stdout(&o)
     );
+    // by the strict rule: no more cases than by the paper's (scenario 8's escapes end on the
+    // road), compared with the strict successes
+    let count = |out: &str| -> usize {
+        let all = out.lines().find(|l| l.starts_with("all: ")).expect("the total line");
+        all["all: ".len()..]
+            .split('/')
+            .next()
+            .and_then(|n| n.parse().ok())
+            .expect("a count")
+    };
+    let paper = count(&stdout(&o));
+    let mut c = ecam();
+    c.args(["bound", "--strict", "--scenarios", "8", "--random", "20", "--quiet", "--against"])
+        .arg(&camp);
+    let o = within(c, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("avoidable by the strict rule") && out.contains("protection on: MPC solved"),
+        "{out}"
+    );
+    assert!(count(&out) <= paper, "strict {} > paper {paper}", count(&out));
 }
 
 /// Every file the tools write goes through the atomic writer: no direct `fs::write`,

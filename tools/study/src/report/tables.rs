@@ -203,7 +203,7 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         );
     }
     md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable).\n\n";
-    md += "### The strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
+    md += "### The bound by the strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
     for b in &c.bound {
         let on = solved_strict(c, b, "on", None);
         md += &format!(
