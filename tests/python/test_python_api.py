@@ -92,6 +92,11 @@ def test_bound():
     b = ecam.bound(case, random=20)
     assert b["tried"] > 20 and b["avoidable"] == (b["plan"] is not None)
     assert (b["protectable"] is None) == b["avoidable"]
+    # by the strict rule a plan found runs to sim.strict_until (3 s) without contact
+    s8 = ecam.Scenario.load(ROOT / "networks" / "two-lane-two-way" / "scenario-8.toml").cases()[0]
+    s = ecam.bound(s8, random=20, strict=True)
+    assert s["avoidable"] and s["plan"]["t_end"] >= 3.0 - 1e-9, s
+    assert ecam.bound(case, random=20, strict=True)["avoidable"] is False
 
 
 def test_one_ego_controller_step_is_the_closed_loops_first_step():

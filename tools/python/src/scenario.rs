@@ -5,7 +5,7 @@ use crate::{err, json};
 use ecam_core::scenario::{self, Case as CoreCase, Protection};
 use ecam_core::scene::sumo_net::{Net, RoadWindow};
 use ecam_core::scene::Road as CoreRoad;
-use ecam_core::sim::bound::BoundConfig;
+use ecam_core::sim::bound::{BoundConfig, BoundRule};
 use ecam_study::plan::replay_command;
 use ecam_study::run_doc::RunJson;
 use pyo3::prelude::*;
@@ -180,12 +180,14 @@ impl Case {
         Ok((json(&RunJson::of(c, &run, None))?, run.outcome.summary()))
     }
     /// The offline upper bound of this case (`ecam bound`): whether any collision-free open-loop
-    /// input sequence exists, searched with `random` random sequences after the exhaustive part.
-    #[pyo3(signature = (random = 2000))]
-    fn bound_json(&self, py: Python<'_>, random: usize) -> PyResult<String> {
+    /// input sequence exists, searched with `random` random sequences after the exhaustive part;
+    /// by the strict rule (no contact until `sim.strict_until`) when `strict`.
+    #[pyo3(signature = (random = 2000, strict = false))]
+    fn bound_json(&self, py: Python<'_>, random: usize, strict: bool) -> PyResult<String> {
         let c = self.inner.clone();
         let cfg = BoundConfig {
             random,
+            rule: if strict { BoundRule::Strict } else { BoundRule::Paper },
             ..BoundConfig::default()
         };
         let r = py.detach(|| ecam_study::bound::search_one(&c, &[], &cfg));

@@ -219,9 +219,10 @@ def run(case: Case) -> Result:
     return Result(*case.run_json())
 
 
-def bound(case: Case, random: int = 2000) -> dict:
-    """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found."""
-    return json.loads(case.bound_json(random))
+def bound(case: Case, random: int = 2000, strict: bool = False) -> dict:
+    """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found;
+    with ``strict``, by the strict rule (no contact until ``sim.strict_until``, 3 s)."""
+    return json.loads(case.bound_json(random, strict))
 
 
 @dataclass(frozen=True)
