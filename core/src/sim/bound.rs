@@ -5,7 +5,8 @@
 //! 1. every combination of `levels` levels per input over the phases between `switches`, as a
 //!    tree (a prefix that already collides prunes its subtree);
 //! 2. the `seeds` (e.g. the controller's own inputs of the closed loop), whole and with every
-//!    prefix continued by each constant input;
+//!    prefix continued by each constant input (by the strict rule also every fifth prefix by
+//!    two phases, [`RECOVERY_PHASE`] of one input then another);
 //! 3. `random` fixed-seed random sequences switching every `random_phase`.
 //!
 //! A collision-free sequence proves the case avoidable; a first contact off the driver zone
@@ -60,6 +61,10 @@ impl Default for BoundConfig {
         }
     }
 }
+
+/// The first phase of the strict rule's recovery continuations of a seed (s, rounded to
+/// control periods).
+pub const RECOVERY_PHASE: f64 = 0.25;
 
 /// An open-loop plan: inputs held from each start time.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -240,7 +245,10 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
         }
     }
     s.tree(&start, 0, &bounds, &inputs, &mut vec![]);
-    // 2. the seeds, whole and as prefixes continued by each constant input
+    // 2. the seeds, whole and as prefixes continued by each constant input; by the strict
+    //    rule also every fifth prefix continued by two phases (a recovery: one input for
+    //    `RECOVERY_PHASE`, then another held)
+    let recovery = ((RECOVERY_PHASE / dt).round() as usize).max(1);
     for seed in seeds {
         s.sequence(&start, seed);
         for j in 0..seed.len() {
@@ -248,6 +256,18 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
                 let mut q = seed[..j].to_vec();
                 q.push(u);
                 s.sequence(&start, &q);
+            }
+        }
+        if cfg.rule == BoundRule::Strict {
+            for j in (0..seed.len()).step_by(recovery) {
+                for &u1 in &inputs {
+                    for &u2 in &inputs {
+                        let mut q = seed[..j].to_vec();
+                        q.extend(std::iter::repeat_n(u1, recovery));
+                        q.push(u2);
+                        s.sequence(&start, &q);
+                    }
+                }
             }
         }
     }
@@ -439,5 +459,18 @@ mod tests {
         let p = r.protecting.expect("the protecting plan");
         assert!(p.t_end > 0.0 && p.t_end < 1.0);
         assert_eq!(r.tried, 9usize.pow(4) + 200);
+        // a seed: tried whole, each prefix continued by each input and, by the strict rule,
+        // every fifth prefix by each pair of inputs (0.25 s of the first)
+        let seed = vec![[0.0, -8.0]; 20];
+        let cfg = |rule| BoundConfig {
+            random: 0,
+            rule,
+            ..BoundConfig::default()
+        };
+        let paper = search(c, std::slice::from_ref(&seed), &cfg(BoundRule::Paper));
+        assert_eq!(paper.tried, 9usize.pow(4) + 1 + 20 * 9);
+        let strict = search(c, std::slice::from_ref(&seed), &cfg(BoundRule::Strict));
+        assert!(!strict.avoidable);
+        assert_eq!(strict.tried, 9usize.pow(4) + 1 + 20 * 9 + 4 * 81);
     }
 }
