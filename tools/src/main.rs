@@ -64,7 +64,8 @@ enum Cmd {
         /// boxqp; clarabel: see `ecam run --help`).
         #[arg(long)]
         qp: Option<QpBackend>,
-        /// Skip the offline upper bound (how many cases are avoidable at all).
+        /// Skip the offline upper bounds (how many cases are avoidable at all, by the paper's
+        /// rule and by the strict rule; how many of the others are protectable).
         #[arg(long)]
         no_bound: bool,
         /// Put a baseline's results beside ours in the report (Tables 1 and 3): the JSON of an
