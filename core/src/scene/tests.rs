@@ -309,3 +309,51 @@ fn a_polyline_says_nothing_beyond_its_ends() {
     assert!(road.on_road(v2(5.0, 0.5)));
     assert!(road.on_road(v2(-1.0, -0.5)) && road.on_road(v2(11.0, -0.5)));
 }
+
+/// `Road::clearance` is what the contact locator relies on: an ego moved by less than it (no
+/// point farther) is still on the road; it is 0 once off the road. Lines and a corner.
+#[test]
+fn clearance_is_a_distance_the_ego_can_move_and_stay_on_the_road() {
+    let mut boundaries = highway_2lane().boundaries;
+    boundaries.push(Boundary::Corner {
+        origin: [40.0, 3.6],
+        dir1: [0.0, -1.0],
+        dir2: [1.0, 0.0],
+    });
+    let road = Road::new("lines and a corner", boundaries).expect("valid road");
+    let body = EgoBody::default();
+    let mut rng = crate::rng::Rng::new(3);
+    let (mut clear, mut off) = (0, 0);
+    for _ in 0..3000 {
+        let pose = Pose::new(rng.range(20.0, 60.0), rng.range(-1.0, 8.2), rng.range(-1.0, 1.0));
+        let ego = body.obb(pose).corners();
+        let c = road.clearance(&ego);
+        if !road.offroad_regions(&ego).is_empty() {
+            assert_eq!(c, 0.0, "off the road at {pose:?}");
+            off += 1;
+            continue;
+        }
+        if c <= 0.0 {
+            continue;
+        }
+        clear += 1;
+        // a rigid motion whose farthest-moving point moves 0.999·c at most
+        for _ in 0..5 {
+            let (dpsi, dir) = (rng.range(-0.3, 0.3), rng.range(-3.2, 3.2));
+            let turned = body.obb(Pose::new(pose.x, pose.y, pose.psi + dpsi)).corners();
+            let spin = ego.iter().zip(&turned).map(|(a, b)| (*b - *a).norm()).fold(0.0, f64::max);
+            if spin >= 0.999 * c {
+                continue;
+            }
+            let shift = 0.999 * c - spin;
+            let moved = body
+                .obb(Pose::new(pose.x + shift * dir.cos(), pose.y + shift * dir.sin(), pose.psi + dpsi))
+                .corners();
+            assert!(
+                road.offroad_regions(&moved).is_empty(),
+                "{pose:?} moved within its clearance {c} left the road"
+            );
+        }
+    }
+    assert!(clear > 500 && off > 200, "{clear} clear, {off} off the road");
+}
