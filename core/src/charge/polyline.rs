@@ -1,4 +1,5 @@
-//! Rectangle–polyline energy with shared vertex data.
+//! Rectangle–polyline energy with shared vertex data; the shared pieces (the ego's sides, a
+//! vertex and a segment against them) serve [`super::polygon_polygon`] too.
 
 use super::segment::{ss_pair, PairData};
 use super::util::{crossc, dotc, pot, pot_c, subc};
@@ -29,17 +30,17 @@ pub fn polygon_segments<T: Real>(ego: &[V2<T>; 4], segs: &[(V2, V2)], mut each: 
 }
 
 /// The ego sides: directions, lengths, and which are non-degenerate.
-struct Sides<'a, T> {
+pub(super) struct Sides<'a, T> {
     corners: &'a [V2<T>; 4],
     e: [V2<T>; 4],
     l: [T; 4],
-    ok: [bool; 4],
+    pub(super) ok: [bool; 4],
 }
 
 /// One road vertex `Q` against the ego: corner vectors `r_i = P_i − Q`, their lengths, and for
 /// each ego side `i` the signed distance `k_i = (Q − P_i)×ê_i` and the side's potential at `Q`.
 #[derive(Clone, Copy)]
-struct Vertex<T> {
+pub(super) struct Vertex<T> {
     r: [V2<T>; 4],
     d: [T; 4],
     k: [T; 4],
@@ -47,7 +48,7 @@ struct Vertex<T> {
 }
 
 impl<'a, T: Real> Sides<'a, T> {
-    fn of(corners: &'a [V2<T>; 4]) -> Self {
+    pub(super) fn of(corners: &'a [V2<T>; 4]) -> Self {
         let zero = V2 {
             x: T::zero(),
             y: T::zero(),
@@ -73,54 +74,85 @@ impl<'a, T: Real> Sides<'a, T> {
 
     /// `Σ_i` over the four sides of the side's energy with the segment `a → b`.
     fn segment_energy(&self, va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2) -> T {
-        let dq = b - a;
-        let l2 = dq.norm();
         let mut es = T::zero();
-        if l2 == 0.0 {
+        let Some(seg) = Segment::of(va, vb, a, b) else {
             return es;
-        }
-        let e2 = dq * (1.0 / l2);
-        // corner i in the field of the segment: x, h, V
-        let mut x = [T::zero(); 4];
-        let mut h = [T::zero(); 4];
-        let mut vp = [T::zero(); 4];
-        for i in 0..4 {
-            x[i] = dotc(va.r[i], e2);
-            h[i] = crossc(va.r[i], e2);
-            vp[i] = pot_c(va.d[i], vb.d[i], x[i], h[i], l2);
-        }
+        };
         for i in 0..4 {
             if !self.ok[i] {
                 es += T::zero();
                 continue;
             }
-            let n = (i + 1) % 4;
-            let pd = PairData {
-                p1: self.corners[i],
-                p2: self.corners[n],
-                e1: self.e[i],
-                l1: self.l[i],
-                q1: a,
-                q2: b,
-                e2,
-                l2,
-                d: [va.d[i], vb.d[i], va.d[n], vb.d[n]],
-                x: [x[i], x[n]],
-                h: [h[i], h[n]],
-                k: [va.k[i], vb.k[i]],
-                vp: [vp[i], vp[n]],
-                vq: [va.v[i], vb.v[i]],
-                cr: crossc(self.e[i], e2),
-                dt: dotc(self.e[i], e2),
-            };
-            es += ss_pair(&pd);
+            es += ss_pair(&self.pair(i, va, vb, &seg));
         }
         es
+    }
+
+    /// The pair data of side `i` (non-degenerate) with the segment `seg` from `va` to `vb`.
+    pub(super) fn pair(&self, i: usize, va: &Vertex<T>, vb: &Vertex<T>, seg: &Segment<T>) -> PairData<T> {
+        let n = (i + 1) % 4;
+        PairData {
+            p1: self.corners[i],
+            p2: self.corners[n],
+            e1: self.e[i],
+            l1: self.l[i],
+            q1: seg.a,
+            q2: seg.b,
+            e2: seg.e,
+            l2: seg.l,
+            d: [va.d[i], vb.d[i], va.d[n], vb.d[n]],
+            x: [seg.x[i], seg.x[n]],
+            h: [seg.h[i], seg.h[n]],
+            k: [va.k[i], vb.k[i]],
+            vp: [seg.vp[i], seg.vp[n]],
+            vq: [va.v[i], vb.v[i]],
+            cr: crossc(self.e[i], seg.e),
+            dt: dotc(self.e[i], seg.e),
+        }
+    }
+}
+
+/// A segment `a → b` against the ego's corners: its direction and length, and for each corner
+/// `x = (P_i − a)·ê`, `h = (P_i − a)×ê` and the segment's potential at the corner.
+pub(super) struct Segment<T> {
+    a: V2,
+    b: V2,
+    e: V2,
+    l: f64,
+    x: [T; 4],
+    h: [T; 4],
+    vp: [T; 4],
+}
+
+impl<T: Real> Segment<T> {
+    /// None for a zero-length segment.
+    pub(super) fn of(va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2) -> Option<Self> {
+        let dq = b - a;
+        let l = dq.norm();
+        if l == 0.0 {
+            return None;
+        }
+        let e = dq * (1.0 / l);
+        let mut s = Segment {
+            a,
+            b,
+            e,
+            l,
+            x: [T::zero(); 4],
+            h: [T::zero(); 4],
+            vp: [T::zero(); 4],
+        };
+        for i in 0..4 {
+            s.x[i] = dotc(va.r[i], e);
+            s.h[i] = crossc(va.r[i], e);
+            s.vp[i] = pot_c(va.d[i], vb.d[i], s.x[i], s.h[i], l);
+        }
+        Some(s)
     }
 }
 
 impl<T: Real> Vertex<T> {
-    fn of(sides: &Sides<'_, T>, q: V2) -> Self {
+    pub(super) fn of(sides: &Sides<'_, T>, q: V2) -> Self {
         let zero = V2 {
             x: T::zero(),
             y: T::zero(),
