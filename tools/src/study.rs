@@ -9,7 +9,7 @@ use ecam_core::scenario::Profile;
 use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::{BoundConfig, BoundRule};
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
-use ecam_study::bound::{self, check_same_cases, solved, solved_strict, BoundJson};
+use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
 use ecam_study::campaign::{BoundSummary, CampaignJson};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
@@ -209,7 +209,7 @@ fn print_campaign(out: &CampaignJson) {
             b.avoidable.len(),
             b.cases,
             b.search_time_s,
-            solved(out, b, "on", None).avoidable,
+            solved(out, b, BoundRule::Paper, "on", None).avoidable,
             b.protectable.len(),
             b.cases - b.avoidable.len()
         );
@@ -219,7 +219,7 @@ fn print_campaign(out: &CampaignJson) {
             b.strict_avoidable.len(),
             b.cases,
             b.strict_search_time_s,
-            solved_strict(out, b, "on", None).avoidable,
+            solved(out, b, BoundRule::Strict, "on", None).avoidable,
         );
     }
     say!(
@@ -299,22 +299,15 @@ pub fn bound(plan: &Plan, random: usize, strict: bool, json: Option<&Path>, agai
     let mut inputs = plan.input_files()?;
     inputs.extend(against.map(Path::to_path_buf));
     check_outputs(json, None, &inputs)?;
+    let rule = if strict { BoundRule::Strict } else { BoundRule::Paper };
     let cfg = BoundConfig {
         random,
-        rule: if strict { BoundRule::Strict } else { BoundRule::Paper },
+        rule,
         ..BoundConfig::default()
     };
     // seeds are the controller's inputs, which only a campaign in the same process has
     let (results, secs) = bound::search(plan, model, &cfg, &bound::Seeds::new())?;
-    let mut summary = BoundSummary::of(model, &results, secs);
-    summary.strict_avoidable = if strict { summary.avoidable.clone() } else { vec![] };
-    let solved = |c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>| {
-        if strict {
-            solved_strict(c, b, protection, scenario)
-        } else {
-            solved(c, b, protection, scenario)
-        }
-    };
+    let summary = BoundSummary::of(model, rule, &results, secs);
     let doc = BoundJson::new(plan, model, cfg, results);
     for s in &doc.scenarios {
         let protectable = summary.protectable.iter().filter(|(id, _)| *id == s.id).count();
@@ -327,7 +320,7 @@ pub fn bound(plan: &Plan, random: usize, strict: bool, json: Option<&Path>, agai
             .flat_map(|c| c.runs.iter().filter(|r| r.model == summary.model).map(move |r| (c, r)))
         {
             let (c, run) = r;
-            let k = solved(c, &summary, &run.protection, Some(s.id));
+            let k = solved(c, &summary, rule, &run.protection, Some(s.id));
             line += &format!(
                 "; protection {}: MPC solved {}/{} of them{}",
                 run.protection,

@@ -5,8 +5,8 @@
 //! 1. every combination of `levels` levels per input over the phases between `switches`, as a
 //!    tree (a prefix that already collides prunes its subtree);
 //! 2. the `seeds` (e.g. the controller's own inputs of the closed loop), whole and with every
-//!    prefix continued by each constant input (by the strict rule also every fifth prefix by
-//!    two phases, [`RECOVERY_PHASE`] of one input then another);
+//!    prefix continued by each constant input (by the strict rule also the prefixes at every
+//!    [`RECOVERY_PHASE`] by two phases, one input for that long, then another);
 //! 3. `random` fixed-seed random sequences switching every `random_phase`.
 //!
 //! A collision-free sequence proves the case avoidable; a first contact off the driver zone
@@ -74,6 +74,23 @@ pub struct FreePlan {
     pub t_end: f64,
 }
 
+impl FreePlan {
+    /// Its inputs, one per control period of `dt` until `t_end` (a seed of another search).
+    pub fn inputs(&self, dt: f64) -> Vec<[f64; NU]> {
+        let periods = ((self.t_end / dt).round() as usize).max(1);
+        (0..periods)
+            .map(|k| {
+                let t = k as f64 * dt + 1e-9;
+                self.phases
+                    .iter()
+                    .rev()
+                    .find(|(start, _)| *start <= t)
+                    .map_or(self.phases[0].1, |(_, u)| *u)
+            })
+            .collect()
+    }
+}
+
 /// Result of the search.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoundResult {
@@ -136,22 +153,7 @@ impl<'a> Search<'a> {
                 return Some(m);
             }
             m.schedule(self.case.schedule);
-            let strict = self.rule == BoundRule::Strict;
-            let event = m.period(&[u]);
-            let free = match event {
-                Some(Event::Settled(_)) if !strict => true,
-                None | Some(Event::Settled(_)) => strict && (m.t >= self.case.sim.strict_until - 1e-9 || m.at_time_limit()),
-                Some(Event::Collision(_)) => false,
-            };
-            if free {
-                self.found.free = Some(FreePlan {
-                    phases: phases.to_vec(),
-                    t_end: m.t,
-                });
-                return None;
-            }
-            match event {
-                None | Some(Event::Settled(_)) => {}
+            match m.period(&[u]) {
                 Some(Event::Collision(hits)) => {
                     let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
                     if off_zone && self.found.protecting.is_none() {
@@ -161,6 +163,19 @@ impl<'a> Search<'a> {
                         });
                     }
                     return None;
+                }
+                settled => {
+                    let free = match self.rule {
+                        BoundRule::Paper => settled.is_some(),
+                        BoundRule::Strict => m.t >= self.case.sim.strict_until - 1e-9 || m.at_time_limit(),
+                    };
+                    if free {
+                        self.found.free = Some(FreePlan {
+                            phases: phases.to_vec(),
+                            t_end: m.t,
+                        });
+                        return None;
+                    }
                 }
             }
             k += 1;

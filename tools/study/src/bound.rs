@@ -39,30 +39,36 @@ pub struct BoundRecord {
 
 /// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
 pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -> Result<(Vec<BoundRecord>, f64), StudyError> {
-    search_where(plan, model, cfg, seeds, |_, _| true)
+    search_cases(plan, model, cfg, seeds, None)
 }
 
-/// [`search`] on the cases (scenario, grid index) that `keep` accepts.
-fn search_where(
+/// [`search`]; with `escapes`, only on the cases that have one there, each seeded besides with
+/// it (per control period of the case).
+fn search_cases(
     plan: &Plan,
     model: ModelKind,
     cfg: &BoundConfig,
     seeds: &Seeds,
-    keep: impl Fn(u32, usize) -> bool,
+    escapes: Option<&BTreeMap<(u32, usize), FreePlan>>,
 ) -> Result<(Vec<BoundRecord>, f64), StudyError> {
     plan.validate()?;
     let mut cases = plan.cases()?;
-    cases.retain(|(id, c)| keep(*id, c.grid_index.unwrap_or(0)));
+    if let Some(e) = escapes {
+        cases.retain(|(id, c)| e.contains_key(&(*id, c.grid_index.unwrap_or(0))));
+    }
     let bar = pool::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
     let t0 = Instant::now();
     let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
         let c = c.clone().with_model(model);
         let index = c.grid_index.unwrap_or(0);
-        let seeds = seeds.get(&(*id, index)).map(Vec::as_slice).unwrap_or(&[]);
+        let mut own = seeds.get(&(*id, index)).cloned().unwrap_or_default();
+        if let Some(p) = escapes.and_then(|e| e.get(&(*id, index))) {
+            own.push(p.inputs(c.plant().dt));
+        }
         BoundRecord {
             scenario: *id,
             case: index,
-            result: search_one(&c, seeds, cfg),
+            result: search_one(&c, &own, cfg),
         }
     })?;
     Ok((found, t0.elapsed().as_secs_f64()))
@@ -82,11 +88,17 @@ pub fn search_one(c: &Case, seeds: &[Vec<[f64; 2]>], cfg: &BoundConfig) -> Bound
 }
 
 impl BoundSummary {
-    /// The summary of a model's search results.
-    pub fn of(model: ModelKind, cases: &[BoundRecord], search_time_s: f64) -> BoundSummary {
+    /// The summary of a model's search results by `rule` (its avoidable cases and time go to
+    /// that rule's fields).
+    pub fn of(model: ModelKind, rule: BoundRule, cases: &[BoundRecord], secs: f64) -> BoundSummary {
+        let avoidable = cases.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect();
+        let (avoidable, strict_avoidable, search_time_s, strict_search_time_s) = match rule {
+            BoundRule::Paper => (avoidable, vec![], secs, 0.0),
+            BoundRule::Strict => (vec![], avoidable, 0.0, secs),
+        };
         BoundSummary {
             model: model.to_string(),
-            avoidable: cases.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect(),
+            avoidable,
             protectable: cases
                 .iter()
                 .filter(|c| c.result.protectable == Some(true))
@@ -94,8 +106,16 @@ impl BoundSummary {
                 .collect(),
             cases: cases.len(),
             search_time_s,
-            strict_avoidable: vec![],
-            strict_search_time_s: 0.0,
+            strict_avoidable,
+            strict_search_time_s,
+        }
+    }
+
+    /// The cases found avoidable by `rule`.
+    pub fn avoidable_by(&self, rule: BoundRule) -> &[(u32, usize)] {
+        match rule {
+            BoundRule::Paper => &self.avoidable,
+            BoundRule::Strict => &self.strict_avoidable,
         }
     }
 
@@ -112,41 +132,23 @@ pub fn bound(plan: &Plan, records: &[CaseRecord]) -> Result<Vec<BoundSummary>, S
     let cfg = BoundConfig::default();
     let mut out = vec![];
     for &m in &plan.models {
-        let mut seeds = seeds_of(records, m);
+        let seeds = seeds_of(records, m);
         let (cases, secs) = search(plan, m, &cfg, &seeds)?;
-        let mut summary = BoundSummary::of(m, &cases, secs);
-        let dt = plan.cases()?.first().map_or(0.05, |(_, c)| c.plant().dt);
-        for c in &cases {
-            if let Some(p) = &c.result.plan {
-                seeds.entry((c.scenario, c.case)).or_default().push(per_period(p, dt));
-            }
-        }
+        let mut summary = BoundSummary::of(m, BoundRule::Paper, &cases, secs);
+        let escapes: BTreeMap<(u32, usize), FreePlan> = cases
+            .into_iter()
+            .filter_map(|c| c.result.plan.map(|p| ((c.scenario, c.case), p)))
+            .collect();
         let strict = BoundConfig {
             rule: BoundRule::Strict,
             ..cfg.clone()
         };
-        let avoidable: BTreeSet<(u32, usize)> = summary.avoidable.iter().copied().collect();
-        let (found, secs) = search_where(plan, m, &strict, &seeds, |id, case| avoidable.contains(&(id, case)))?;
+        let (found, secs) = search_cases(plan, m, &strict, &seeds, Some(&escapes))?;
         summary.strict_avoidable = found.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect();
         summary.strict_search_time_s = secs;
         out.push(summary);
     }
     Ok(out)
-}
-
-/// A plan's inputs, one per control period of `dt` until its end.
-fn per_period(p: &FreePlan, dt: f64) -> Vec<[f64; 2]> {
-    let periods = (p.t_end / dt).round() as usize;
-    (0..periods.max(1))
-        .map(|k| {
-            let t = k as f64 * dt + 1e-9;
-            p.phases
-                .iter()
-                .rev()
-                .find(|(start, _)| *start <= t)
-                .map_or(p.phases[0].1, |(_, u)| *u)
-        })
-        .collect()
 }
 
 /// A campaign's successes on a model's cases, against the bound.
@@ -160,20 +162,11 @@ pub struct Solved {
     pub missed_by_search: usize,
 }
 
-/// How the campaign's runs of `b.model` with `protection` did, in `scenario` (or all), by the
-/// paper's rule (successes against the cases avoidable by it); [`solved_strict`] by the strict.
-pub fn solved(c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>) -> Solved {
-    solved_by(c, b, BoundRule::Paper, protection, scenario)
-}
-
-/// [`solved`] by the strict rule: strict successes against the strictly avoidable cases.
-pub fn solved_strict(c: &CampaignJson, b: &BoundSummary, protection: &str, scenario: Option<u32>) -> Solved {
-    solved_by(c, b, BoundRule::Strict, protection, scenario)
-}
-
-fn solved_by(c: &CampaignJson, b: &BoundSummary, rule: BoundRule, protection: &str, scenario: Option<u32>) -> Solved {
+/// How the campaign's runs of `b.model` with `protection` did, in `scenario` (or all), by
+/// `rule`: its successes (the strict ones by the strict rule) against the cases avoidable by it.
+pub fn solved(c: &CampaignJson, b: &BoundSummary, rule: BoundRule, protection: &str, scenario: Option<u32>) -> Solved {
     let strict = rule == BoundRule::Strict;
-    let avoidable: BTreeSet<&(u32, usize)> = if strict { &b.strict_avoidable } else { &b.avoidable }.iter().collect();
+    let avoidable: BTreeSet<&(u32, usize)> = b.avoidable_by(rule).iter().collect();
     let wins: Vec<bool> = c
         .cases
         .iter()

@@ -1,11 +1,12 @@
 //! The campaign report's tables: per model, our success and driver-position collision rates
 //! beside the paper's (Tables 1 and 2) with bar charts; the offline bound.
 
-use crate::bound::{solved, solved_strict};
+use crate::bound::solved;
 use crate::campaign::{CampaignJson, RunSummary, ScenarioSummary};
 use crate::error::StudyError;
 use crate::paper;
 use crate::plot;
+use ecam_core::sim::bound::BoundRule;
 use std::path::Path;
 
 fn pct(v: f64) -> String {
@@ -182,8 +183,8 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         let mut tot = (0, 0, 0, 0);
         for id in c.scenario_ids() {
             let av = b.avoidable_in(Some(id));
-            let on = solved(c, b, "on", Some(id));
-            let off = solved(c, b, "off", Some(id)).successes;
+            let on = solved(c, b, BoundRule::Paper, "on", Some(id));
+            let off = solved(c, b, BoundRule::Paper, "off", Some(id)).successes;
             let runs = |p: &str| {
                 c.cases
                     .iter()
@@ -205,7 +206,7 @@ pub(super) fn bound(c: &CampaignJson) -> String {
     md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable).\n\n";
     md += "### The bound by the strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
     for b in &c.bound {
-        let on = solved_strict(c, b, "on", None);
+        let on = solved(c, b, BoundRule::Strict, "on", None);
         md += &format!(
             "| {} | {}/{} | {} | {}/{} |\n",
             b.model,
