@@ -64,7 +64,7 @@ impl<T: Real> Obb<T> {
 
 /// Projection interval of a polygon on an axis.
 #[inline]
-fn project<T: Real>(poly: &[V2<T>], axis: V2<T>) -> (T, T) {
+pub(crate) fn project<T: Real>(poly: &[V2<T>], axis: V2<T>) -> (T, T) {
     let mut lo = poly[0].dot(axis);
     let mut hi = lo;
     for p in &poly[1..] {

@@ -4,6 +4,7 @@
 //! ([`crate::scene::ego_contact`]). The coarse stages of the MPC (one per control period, 0.6–1.5
 //! m of travel) cannot say where a contact happens; this can.
 
+use crate::geometry::obb::project;
 use crate::geometry::{polygon_distance, Contact, Pose, V2};
 use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
 use crate::scene::{ego_contact_of, EgoBody, Obstacle, Road, Touched};
@@ -333,10 +334,6 @@ fn separation(a: &[V2; 4], b: &[V2; 4]) -> f64 {
     if gap > 0.0 {
         return gap;
     }
-    let span = |p: &[V2; 4], axis: V2| {
-        let d = p.map(|v| v.dot(axis));
-        (d[0].min(d[1]).min(d[2].min(d[3])), d[0].max(d[1]).max(d[2].max(d[3])))
-    };
     let mut best = 0.0f64;
     for axis in [a[1] - a[0], a[2] - a[1], b[1] - b[0], b[2] - b[1]] {
         let len = axis.norm();
@@ -344,7 +341,7 @@ fn separation(a: &[V2; 4], b: &[V2; 4]) -> f64 {
             continue;
         }
         let axis = axis * (1.0 / len);
-        let ((alo, ahi), (blo, bhi)) = (span(a, axis), span(b, axis));
+        let ((alo, ahi), (blo, bhi)) = (project(a, axis), project(b, axis));
         best = best.max(blo - ahi).max(alo - bhi);
     }
     best
