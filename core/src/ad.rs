@@ -123,7 +123,9 @@ impl Real for f64 {
     }
 }
 
-/// Dual number with a 3-component gradient: `v + g·ε`, ε² = 0.
+/// Dual number with a 3-component gradient: `v + g·ε`, ε² = 0. Its value is computed by the
+/// same `f64` operations as the `f64` evaluation of the same expression, so a `Dual3`
+/// evaluation's value is bitwise the `f64` one (the line search relies on it).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Dual3 {
     pub v: f64,
@@ -193,7 +195,8 @@ impl Div for Dual3 {
     #[inline(always)]
     fn div(self, o: Self) -> Self {
         let inv = 1.0 / o.v;
-        let q = self.v * inv;
+        // the value as f64 divides it (bitwise the same), the gradient by the reciprocal
+        let q = self.v / o.v;
         Dual3 {
             v: q,
             g: [
@@ -260,7 +263,11 @@ impl Div<f64> for Dual3 {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: f64) -> Self {
-        self * (1.0 / o)
+        let inv = 1.0 / o;
+        Dual3 {
+            v: self.v / o,
+            g: [self.g[0] * inv, self.g[1] * inv, self.g[2] * inv],
+        }
     }
 }
 

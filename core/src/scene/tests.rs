@@ -357,3 +357,49 @@ fn clearance_is_a_distance_the_ego_can_move_and_stay_on_the_road() {
     }
     assert!(clear > 500 && off > 200, "{clear} clear, {off} off the road");
 }
+
+/// The line search evaluates a trial plan with `f64` or with `Dual3` and compares the merits:
+/// the two evaluations of a stage must give bitwise the same value, penalty and depth (lines,
+/// a corner and a polyline road; obstacles with and without the driver's charge; clear,
+/// touching and overlapping poses).
+#[test]
+fn dual_and_f64_evaluations_have_bitwise_the_same_value() {
+    let corner = Road::new(
+        "corner",
+        vec![Boundary::Corner {
+            origin: [14.4, 10.8],
+            dir1: [0.0, -1.0],
+            dir2: [1.0, 0.0],
+        }],
+    )
+    .expect("valid corner");
+    let roads = [highway_2lane(), corner, rounded_curb(Side::Right).0];
+    let obs = obstacles();
+    let mut rng = crate::rng::Rng::new(11);
+    let mut compared = 0;
+    for road in roads {
+        for q_driver in [0.0, 3.0] {
+            let scene = Scene {
+                body: EgoBody::default(),
+                charges: ChargeParams {
+                    q_driver,
+                    ..ChargeParams::default()
+                },
+                road: road.clone(),
+            };
+            for _ in 0..300 {
+                let (x, y, p) = (rng.range(0.0, 30.0), rng.range(-3.0, 10.0), rng.range(-3.2, 3.2));
+                let w = [rng.range(0.0, 2.0), 1.0];
+                let f = scene.eval(Pose::new(x, y, p), &obs, &w);
+                let d = scene.eval(Pose::new(Dual3::var(x, 0), Dual3::var(y, 1), Dual3::var(p, 2)), &obs, &w);
+                let pose = (x, y, p);
+                assert_eq!(f.energy.to_bits(), d.energy.v.to_bits(), "energy at {pose:?}");
+                assert_eq!(f.penalty.to_bits(), d.penalty.v.to_bits(), "penalty at {pose:?}");
+                assert_eq!(f.penalty_road.to_bits(), d.penalty_road.v.to_bits(), "road penalty at {pose:?}");
+                assert_eq!(f.max_penetration.to_bits(), d.max_penetration.to_bits(), "depth at {pose:?}");
+                compared += usize::from(f.penalty > 0.0);
+            }
+        }
+    }
+    assert!(compared > 100, "only {compared} overlapping poses");
+}
