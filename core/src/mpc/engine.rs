@@ -460,8 +460,10 @@ impl Engine {
     }
 
     /// Armijo backtracking on the merit along the QP step; never moves a collision-free plan
-    /// into collision. Accepts into `plan`. The full step is evaluated with its gradients (it
-    /// is usually accepted: the next linearisation then needs no second evaluation).
+    /// into collision. Accepts into `plan`. The full step is evaluated with its gradients when
+    /// the last full step was accepted (the next linearisation then needs no second
+    /// evaluation), else by value only like the shorter steps: a `Dual3` evaluation's value is
+    /// bitwise the `f64` one, so this choice changes the cost of a step, never its plan.
     fn line_search(&mut self, cur: PlanValue) -> Option<PlanValue> {
         let mut slope = 0.0;
         for (g, d) in self.ws.grad.iter().zip(&self.ws.d) {
@@ -479,7 +481,7 @@ impl Engine {
                     u[j] = v.clamp(lo[j], hi[j]);
                 }
             }
-            let first = alpha == 1.0;
+            let first = alpha == 1.0 && self.ws.full_step_accepted;
             let v = self.value_of_impl(Which::Try, first);
             let keep_out = cur.max_pen <= 0.0 && v.max_pen > 0.0;
             if !keep_out && v.merit <= cur.merit + 1e-4 * alpha * slope {
@@ -490,10 +492,12 @@ impl Engine {
                     std::mem::swap(&mut self.ws.g_own, &mut self.ws.g_own_try);
                     self.ws.grad_cached = true;
                 }
+                self.ws.full_step_accepted = alpha == 1.0;
                 return Some(v);
             }
             alpha *= 0.5;
         }
+        self.ws.full_step_accepted = false;
         None
     }
 

@@ -27,6 +27,9 @@ pub(crate) struct Workspace {
     pub g_own_try: Vec<[f64; 3]>,
     /// whether `g_own` already holds the gradients at the plan (from the line search)
     pub grad_cached: bool,
+    /// whether the last line search accepted the full step: the next one then evaluates its
+    /// full step with the gradients (likely needed next), else by value only
+    pub full_step_accepted: bool,
     /// each ego's own 3×3 stage-Hessian block (row-major) and its BFGS memory
     pub hk: Vec<[f64; 9]>,
     pub hk_valid: Vec<bool>,
@@ -82,6 +85,7 @@ impl Workspace {
             g_own: vec![[0.0; 3]; ns],
             g_own_try: vec![[0.0; 3]; ns],
             grad_cached: false,
+            full_step_accepted: true,
             hk: vec![[0.0; 9]; ns],
             hk_valid: vec![false; ns],
             pose_prev: vec![[0.0; 3]; ns],
