@@ -143,6 +143,42 @@ impl VehicleModel for Bicycle {
         a[5 * n + 5] = (p.lf * p.cf * dfr - p.lr * p.cr * drr) / p.iz;
         b[5 * NU + 1] = p.lf * p.cf / p.iz;
     }
+    /// The kinematic rows (Ẋ, Ẏ in ψ, u, v), the products u·r and v·r, and the slip angles'
+    /// 1/u (above the speed floor).
+    fn curvature(&self, z: &[f64], _u: &[f64; NU], lam: &[f64], out: &mut [f64]) {
+        let p = &self.params;
+        let (psi, vu, vv, r) = (z[2], z[3], z[4], z[5]);
+        let (s, c) = psi.sin_cos();
+        let (ue, live) = self.ue(vu);
+        let n = 6;
+        out[..36].fill(0.0);
+        let mut set = |i: usize, j: usize, v: f64| {
+            out[i * n + j] += v;
+            if i != j {
+                out[j * n + i] += v;
+            }
+        };
+        // Ẋ = u c − v s, Ẏ = v c + u s
+        set(2, 2, lam[0] * (-vu * c + vv * s) + lam[1] * (-vv * c - vu * s));
+        set(2, 3, -lam[0] * s + lam[1] * c);
+        set(2, 4, -lam[0] * c - lam[1] * s);
+        // u̇ = v r + F/m
+        set(4, 5, lam[3]);
+        // v̇ = −u r + (C_f α_f + C_r α_r)/m, ṙ = (l_f C_f α_f − l_r C_r α_r)/I_z with
+        // α_f = δ − (v + l_f r)/u, α_r = −(v − l_r r)/u
+        set(3, 5, -lam[4]);
+        if live {
+            let (u2, u3) = (ue * ue, ue * ue * ue);
+            // second derivatives of α_f and α_r in (u, u), (u, v), (u, r)
+            let af = [-2.0 * (vv + p.lf * r) / u3, 1.0 / u2, p.lf / u2];
+            let ar = [-2.0 * (vv - p.lr * r) / u3, 1.0 / u2, -p.lr / u2];
+            for (k, j) in [3, 4, 5].into_iter().enumerate() {
+                let fv = (p.cf * af[k] + p.cr * ar[k]) / p.m;
+                let fr = (p.lf * p.cf * af[k] - p.lr * p.cr * ar[k]) / p.iz;
+                set(3, j, lam[4] * fv + lam[5] * fr);
+            }
+        }
+    }
     fn braking_input(&self) -> [f64; NU] {
         [self.params.fx_min, 0.0]
     }
@@ -212,6 +248,7 @@ mod tests {
             ([0.0, 0.0, 0.3, 2.0, 0.1, 0.05], [100.0, 0.1]),
         ] {
             crate::model::tests::check_jacobians(&m, &z, &u);
+            crate::model::tests::check_curvature(&m, &z, &u, &[1.5, -0.7, 2.0, 0.3, -1.1, 0.8]);
         }
     }
 

@@ -32,6 +32,10 @@ pub trait VehicleModel: std::fmt::Debug + Send + Sync {
     fn f(&self, z: &[f64], u: &[f64; NU], dz: &mut [f64]);
     /// Jacobians ∂f/∂z (row-major `nx × nx`, into `a`) and ∂f/∂u (row-major `nx × NU`, into `b`).
     fn jacobians(&self, z: &[f64], u: &[f64; NU], a: &mut [f64], b: &mut [f64]);
+    /// `Σ_i λ_i ∇²_z f_i(z, u)` (row-major `nx × nx`, into `out`): the dynamics' curvature
+    /// weighted by the multipliers `λ` (`nx` of them). Both models are linear in the inputs (∂f/∂u
+    /// depends on neither z nor u), so this is the whole second-order term of λᵀf.
+    fn curvature(&self, z: &[f64], u: &[f64; NU], lam: &[f64], out: &mut [f64]);
     /// Index of the longitudinal speed in the state (3 for both models).
     fn speed_index(&self) -> usize {
         3
@@ -90,6 +94,22 @@ pub trait VehicleModel: std::fmt::Debug + Send + Sync {
             for j in 0..NU {
                 b[s * NU + j] = 0.0;
             }
+        }
+    }
+
+    /// The curvature of [`VehicleModel::euler_step`] weighted by `λ`: `T·Σ_i λ_i ∇²_z f_i`,
+    /// without the speed's row when the step clamps it (that row is then constant).
+    fn euler_curvature(&self, z: &[f64], u: &[f64; NU], t: f64, lam: &[f64], out: &mut [f64]) {
+        let n = self.nx();
+        let mut l = [0.0; NX_MAX];
+        l[..n].copy_from_slice(&lam[..n]);
+        let mut next = [0.0; NX_MAX];
+        if self.euler_step(z, u, t, &mut next[..n]) {
+            l[self.speed_index()] = 0.0;
+        }
+        self.curvature(z, u, &l[..n], out);
+        for v in out[..n * n].iter_mut() {
+            *v *= t;
         }
     }
 
@@ -236,6 +256,9 @@ impl VehicleModel for AnyModel {
             AnyModel::Bicycle(m) => m.jacobians(z, u, a, b),
         }
     }
+    fn curvature(&self, z: &[f64], u: &[f64; NU], lam: &[f64], out: &mut [f64]) {
+        self.inner().curvature(z, u, lam, out)
+    }
     fn neutral_input(&self, z: &[f64]) -> [f64; NU] {
         self.inner().neutral_input(z)
     }
@@ -290,6 +313,36 @@ pub(crate) mod tests {
                 );
             }
         }
+    }
+
+    /// Central finite-difference check of the curvature at (z, u) with multipliers `lam`
+    /// (row j of it is ∂(λᵀ ∂f/∂z)/∂z_j), and of the inputs entering linearly (∂f/∂z does not
+    /// depend on u, ∂f/∂u on neither).
+    pub(crate) fn check_curvature(m: &dyn VehicleModel, z: &[f64], u: &[f64; NU], lam: &[f64]) {
+        let n = m.nx();
+        let mut c = vec![0.0; n * n];
+        m.curvature(z, u, lam, &mut c);
+        let (mut ap, mut am, mut bp, mut bm) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * NU], vec![0.0; n * NU]);
+        for j in 0..n {
+            let h = 1e-6 * (1.0 + z[j].abs());
+            let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
+            zp[j] += h;
+            zm[j] -= h;
+            m.jacobians(&zp, u, &mut ap, &mut bp);
+            m.jacobians(&zm, u, &mut am, &mut bm);
+            assert_eq!(bp, bm, "{m:?}: ∂f/∂u depends on z[{j}]");
+            for l in 0..n {
+                let fd: f64 = (0..n).map(|i| lam[i] * (ap[i * n + l] - am[i * n + l]) / (2.0 * h)).sum();
+                let an = c[j * n + l];
+                assert!(
+                    (fd - an).abs() <= 1e-5 * (1.0 + an.abs()),
+                    "{m:?}: curvature[{j}][{l}] analytic {an} vs fd {fd}"
+                );
+            }
+        }
+        m.jacobians(z, u, &mut ap, &mut bp);
+        m.jacobians(z, &[u[0] * 0.5 + 1.0, -u[1] + 0.1], &mut am, &mut bm);
+        assert_eq!((ap, bp), (am, bm), "{m:?}: the Jacobians depend on the input");
     }
 
     #[test]

@@ -62,6 +62,16 @@ impl VehicleModel for Unicycle {
         b[2 * NU] = 1.0;
         b[3 * NU + 1] = 1.0;
     }
+    /// Ẋ = u cos ψ and Ẏ = u sin ψ are the only nonlinear rows.
+    fn curvature(&self, z: &[f64], _u: &[f64; NU], lam: &[f64], out: &mut [f64]) {
+        let (s, c) = z[2].sin_cos();
+        out[..16].fill(0.0);
+        // ∂²/∂ψ², ∂²/∂ψ∂u
+        out[2 * 4 + 2] = -z[3] * (lam[0] * c + lam[1] * s);
+        let pu = -lam[0] * s + lam[1] * c;
+        out[2 * 4 + 3] = pu;
+        out[3 * 4 + 2] = pu;
+    }
     fn braking_input(&self) -> [f64; NU] {
         [0.0, self.a_min]
     }
@@ -80,6 +90,7 @@ mod tests {
             ([0.0, 0.0, -1.2, 0.0], [0.0, 0.0]),
         ] {
             crate::model::tests::check_jacobians(&m, &z, &u);
+            crate::model::tests::check_curvature(&m, &z, &u, &[1.5, -0.7, 2.0, 0.3]);
         }
     }
 }

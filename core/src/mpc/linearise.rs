@@ -4,7 +4,7 @@
 
 use super::coop::pair_grad;
 use super::engine::Engine;
-use super::hessian::{bfgs_update, seed};
+use super::hessian::{bfgs_update, psd_clip, seed};
 use super::problem::stage_grad;
 use super::qp::QpData;
 use super::PairHessian;
@@ -17,6 +17,9 @@ impl Engine {
         self.jacobians();
         self.stage_derivatives()?;
         self.adjoint_gradient();
+        if self.settings.dynamics_curvature {
+            self.dynamics_curvature();
+        }
         let ws = &mut self.ws;
         let data = QpData {
             n_egos: self.n_egos,
@@ -27,6 +30,7 @@ impl Engine {
             b: &ws.b,
             hk: &ws.hq,
             hp: &ws.hpq,
+            hx: self.settings.dynamics_curvature.then_some(&ws.hx[..]),
             gz: &ws.gz,
             plan: &self.plan,
             scale: self.scale,
@@ -158,6 +162,7 @@ impl Engine {
             lam_next[..3].copy_from_slice(&ws.gz[e * (n + 1) + n]);
             for k in (0..n).rev() {
                 let ab = e * n + k;
+                ws.lam[ab * nx..(ab + 1) * nx].copy_from_slice(&lam_next[..nx]);
                 let a = &ws.a[ab * nx * nx..(ab + 1) * nx * nx];
                 let b = &ws.b[ab * nx * NU..(ab + 1) * nx * NU];
                 for j in 0..NU {
@@ -184,6 +189,35 @@ impl Engine {
             let s = self.scale[j];
             let uu = (self.plan[i / NU][j] - self.center[j]) / s;
             *g = *g * s + 2.0 * w * uu;
+        }
+    }
+
+    /// Each ego's dynamics curvature at stages 1..n−1 (the state z_k's through its step k,
+    /// weighted by that step's adjoint λ_{k+1}), clipped positive semidefinite, into `hx`: the
+    /// positive part of the second-order term that Gauss–Newton leaves out of the Hessian of
+    /// the Lagrangian (the inputs enter the dynamics linearly, so the state blocks hold all
+    /// of it). Clipping the stage's whole block (energy + dynamics) instead was measured
+    /// worse: more SQP iterations on Case II's bicycle closed loop (158 vs 124).
+    fn dynamics_curvature(&mut self) {
+        let (nx, n, dt) = (self.model.nx(), self.settings.horizon, self.settings.dt);
+        let ws = &mut self.ws;
+        let mut m = [0.0; NX_MAX * NX_MAX];
+        for e in 0..self.n_egos {
+            for k in 0..=n {
+                let hx = &mut ws.hx[(e * (n + 1) + k) * nx * nx..][..nx * nx];
+                if k == 0 || k == n {
+                    hx.fill(0.0);
+                    continue;
+                }
+                let zk = &ws.z[(e * (n + 1) + k) * nx..][..nx];
+                let ab = e * n + k;
+                self.model
+                    .euler_curvature(zk, &self.plan[ab], dt, &ws.lam[ab * nx..(ab + 1) * nx], &mut m);
+                match nx {
+                    4 => psd_clip::<4>(&m[..16], hx),
+                    _ => psd_clip::<6>(&m[..36], hx),
+                }
+            }
         }
     }
 

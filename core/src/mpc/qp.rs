@@ -1,8 +1,10 @@
 //! The QP seam: the one place where the SQP subproblem's form and solver are chosen.
 //!
 //! The subproblem is min ½ dᵀH̃d + g̃ᵀd over the scaled input step d, lo ≤ d ≤ hi, with
-//! H̃ = D (Σ_k S_kᵀ H_k S_k) D + 2w I + μ I (S_k the pose sensitivities to the inputs, H_k the
-//! stacked stage-Hessian blocks, D the input scaling). Two forms:
+//! H̃ = D (Σ_k S_kᵀ H_k S_k + Σ_k X_kᵀ M_k X_k) D + 2w I + μ I (S_k the pose sensitivities to
+//! the inputs, H_k the stacked stage-Hessian blocks, X_k the full state sensitivities and M_k
+//! the dynamics' curvature at stage k when `MpcSettings::dynamics_curvature` is on, D the input
+//! scaling). Two forms:
 //! - **condensed** (dense H̃, O(N³) to form): solved by the active-set box QP or Clarabel;
 //! - **stage-wise** (states kept, dynamics as stage equations): the Riccati interior point, O(N).
 //!
@@ -26,6 +28,8 @@ pub(crate) struct QpData<'a> {
     /// the egos' own 3×3 stage blocks and the pairs' 6×6 blocks
     pub hk: &'a [[f64; 9]],
     pub hp: &'a [[f64; 36]],
+    /// each ego's nx × nx dynamics curvature at each stage (`e·(N+1) + k`), when it counts
+    pub hx: Option<&'a [f64]>,
     /// merit gradient w.r.t. each ego's pose at each stage
     pub gz: &'a [[f64; 3]],
     /// the current plan, ego-major
@@ -231,6 +235,14 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
         }
         std::mem::swap(sens, sens_next);
         let cols = (k + 1) * NU;
+        if let Some(hx) = q.hx {
+            // the state's own curvature block: S_{k+1}ᵀ M S_{k+1} on each ego's diagonal block
+            for e in 0..ne {
+                let m = &hx[(e * (n + 1) + k + 1) * nx * nx..][..nx * nx];
+                let se = &sens[e * nx * nvk..][..nx * nvk];
+                add_state_block(m, se, nx, nvk, cols, scale, &mut h[e * nvk * nv + e * nvk..], nv);
+            }
+        }
         for e in 0..ne {
             for f in e..ne {
                 let Some(hb) = q.pose_block(e, f, k + 1) else {
@@ -285,6 +297,29 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
     }
 }
 
+/// `h[c1, c2] += s_{c1}·s_{c2}·(Sᵀ M S)[c1, c2]` for `c1 ≤ c2 < cols`: a state block `M`
+/// (nx × nx) seen through the sensitivities `S` (nx rows of `nvk`), with the input scaling `s`,
+/// into the upper triangle of the block starting at `h[0]` (row stride `nv`).
+#[allow(clippy::too_many_arguments)]
+fn add_state_block(m: &[f64], sens: &[f64], nx: usize, nvk: usize, cols: usize, scale: [f64; NU], h: &mut [f64], nv: usize) {
+    if m.iter().all(|&v| v == 0.0) {
+        return;
+    }
+    let mut t = [0.0; MAX_NX];
+    for c1 in 0..cols {
+        let s1 = scale[c1 % NU];
+        for (i, ti) in t[..nx].iter_mut().enumerate() {
+            *ti = (0..nx).map(|j| m[i * nx + j] * sens[j * nvk + c1]).sum::<f64>() * s1;
+        }
+        let out = &mut h[c1 * nv..][c1..cols];
+        for (o, hv) in out.iter_mut().enumerate() {
+            let c2 = c1 + o;
+            let v: f64 = (0..nx).map(|i| t[i] * sens[i * nvk + c2]).sum();
+            *hv += v * scale[c2 % NU];
+        }
+    }
+}
+
 /// The QP before condensing, for the Riccati backend: the egos' states stacked (K·nx per
 /// stage), their inputs too (K·2, stage-major), block-diagonal dynamics, the stage Hessians
 /// with the pairs' cross blocks.
@@ -307,6 +342,16 @@ fn stage_wise(q: &QpData, lq: &mut BoxLq) {
                         if e != f {
                             qm[(f * nx + c) * nxs + e * nx + r] = hb[r * 3 + c];
                         }
+                    }
+                }
+            }
+        }
+        if let Some(hx) = q.hx {
+            for e in 0..ne {
+                let m = &hx[(e * (n + 1) + k) * nx * nx..][..nx * nx];
+                for r in 0..nx {
+                    for c in 0..nx {
+                        qm[(e * nx + r) * nxs + e * nx + c] += m[r * nx + c];
                     }
                 }
             }

@@ -80,6 +80,12 @@ pub struct MpcSettings {
     /// Try a few extra initial plans (straight, brake, full left, full right, and their
     /// combinations) on the first step and whenever a collision is newly predicted.
     pub multi_start: bool,
+    /// Add the dynamics' curvature to the QP's Hessian: at each stage, the multiplier-weighted
+    /// second derivatives of the prediction step (`VehicleModel::curvature`), clipped positive
+    /// semidefinite. Without it the Hessian is the stage energies' curvature seen through the
+    /// linearised dynamics (Gauss–Newton), which misses the bending of the predicted path
+    /// under a large change of heading (the bicycle model's).
+    pub dynamics_curvature: bool,
     /// QP backend.
     pub qp: QpBackend,
     /// Line densities, point charge and weights (eq. PEEQ).
@@ -137,6 +143,7 @@ impl Default for MpcSettings {
             input_weight: 1e-4,
             freeze_after_contact: false,
             multi_start: true,
+            dynamics_curvature: true,
             qp: QpBackend::Auto,
             charges: ChargeParams::default(),
             mitigation: MitigationSettings::default(),
@@ -211,6 +218,7 @@ impl MpcSettingsBuilder {
     setter!(input_weight, f64);
     setter!(mitigation, MitigationSettings);
     setter!(multi_start, bool);
+    setter!(dynamics_curvature, bool);
     setter!(freeze_after_contact, bool);
     setter!(qp, QpBackend);
     setter!(charges, ChargeParams);

@@ -50,6 +50,10 @@ pub(crate) struct Workspace {
     pub hit: Vec<usize>,
     pub hit_try: Vec<usize>,
     pub frozen: Vec<(f64, f64)>,
+    /// the adjoint λ_{k+1} = ∂merit/∂z_{k+1} of each ego's step k (nx each, ego-major)
+    pub lam: Vec<f64>,
+    /// each ego's dynamics curvature at stage k (nx × nx, `settings.dynamics_curvature`)
+    pub hx: Vec<f64>,
     /// the stage blocks as the QP sees them (weighted by how often a stage counts)
     pub hq: Vec<[f64; 9]>,
     pub hpq: Vec<[f64; 36]>,
@@ -101,6 +105,8 @@ impl Workspace {
             hit: vec![n + 1; n_egos + n_pairs],
             hit_try: vec![n + 1; n_egos + n_pairs],
             frozen: vec![(0.0, 0.0); n_egos + n_pairs],
+            lam: vec![0.0; n_egos * n * nx],
+            hx: vec![0.0; ns * nx * nx],
             hq: vec![[0.0; 9]; ns],
             hpq: vec![[0.0; 36]; np],
             u_try: vec![[0.0; NU]; n_egos * n],

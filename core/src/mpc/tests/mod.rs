@@ -327,3 +327,35 @@ fn evaluate_plan_initial_plan_and_solve_from_agree_with_step() {
         assert!(err.contains("11") && err.contains("12"), "{err}");
     }
 }
+
+/// The bicycle's SQP with the dynamics' curvature (`MpcSettings::dynamics_curvature`) against
+/// Gauss–Newton on the same closed loops (scenario 7, the curved road: the plans turn the
+/// heading by far more than the unicycle's, and the predicted path bends): fewer SQP
+/// iterations and fewer steps that end at the iteration limit. (Measured on all of scenario
+/// 7: docs/performance.md.)
+#[test]
+fn the_dynamics_curvature_speeds_up_the_bicycle_sqp_on_a_curve() {
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../networks/curved-road/scenario-7.toml");
+    let cases = crate::scenario::load(&p).expect("scenario 7 loads");
+    let mut totals = vec![];
+    for on in [false, true] {
+        let (mut iters, mut limits) = (0, 0);
+        for i in [8, 16] {
+            let c = cases[i].clone().with_model(crate::model::ModelKind::Bicycle);
+            let mut s = c.mpc_settings();
+            s.dynamics_curvature = on;
+            let mut ctrl = Controller::new(c.model(), s, c.body(), c.road.clone()).expect("controller");
+            let run = c.run_policy(&mut ctrl).expect("runs");
+            for r in run.samples.iter().filter_map(|sm| sm.solver.as_ref()) {
+                iters += r.iterations;
+                limits += usize::from(r.status == SolveStatus::IterationLimit);
+            }
+        }
+        totals.push((iters, limits));
+    }
+    let ((i0, l0), (i1, l1)) = (totals[0], totals[1]);
+    assert!(
+        (i1 as f64) < 0.8 * i0 as f64 && 2 * l1 <= l0,
+        "(SQP iterations, steps at the limit) without / with the curvature: {totals:?}"
+    );
+}
