@@ -78,6 +78,73 @@ where
     }
 }
 
+/// The indices of the rows of an n×n block (row-major) with a nonzero entry, into `act`;
+/// returns how many.
+pub(crate) fn active_rows(m: &[f64], n: usize, act: &mut [usize]) -> usize {
+    let mut na = 0;
+    for i in 0..n {
+        if m[i * n..(i + 1) * n].iter().any(|&v| v != 0.0) {
+            act[na] = i;
+            na += 1;
+        }
+    }
+    na
+}
+
+/// [`psd_clip`] of a symmetric n×n block (n ≤ 6) that is zero outside its active rows and
+/// columns: the clip of the compact active block, scattered back (zero elsewhere).
+pub(crate) fn psd_clip_sparse(m: &[f64], n: usize, out: &mut [f64]) {
+    let mut act = [0; 6];
+    let na = active_rows(m, n, &mut act);
+    out[..n * n].fill(0.0);
+    let mut c = [0.0; 36];
+    for (r, &i) in act[..na].iter().enumerate() {
+        for (k, &j) in act[..na].iter().enumerate() {
+            c[r * na + k] = m[i * n + j];
+        }
+    }
+    let mut o = [0.0; 36];
+    match na {
+        0 => return,
+        1 => o[0] = c[0].max(0.0),
+        2 => psd_clip_2(&c[..4], &mut o),
+        3 => psd_clip::<3>(&c[..9], &mut o),
+        4 => psd_clip::<4>(&c[..16], &mut o),
+        5 => psd_clip::<5>(&c[..25], &mut o),
+        _ => psd_clip::<6>(&c[..36], &mut o),
+    }
+    for (r, &i) in act[..na].iter().enumerate() {
+        for (k, &j) in act[..na].iter().enumerate() {
+            out[i * n + j] = o[r * na + k];
+        }
+    }
+}
+
+/// [`psd_clip`] of a 2×2 block in closed form: eigenvalues `m ± r` of the symmetrised block
+/// (`m` the mean of the diagonal, `r = √(((a − c)/2)² + b²)`), the eigenvector of the larger
+/// `(b, λ₁ − a)` or `(λ₁ − c, b)` (the longer of the two), the smaller raised to the floor.
+fn psd_clip_2(h: &[f64], out: &mut [f64]) {
+    let (a, b, c) = (h[0], 0.5 * (h[1] + h[2]), h[3]);
+    let (mean, half) = (0.5 * (a + c), 0.5 * (a - c));
+    let r = half.hypot(b);
+    let (l1, l2) = (mean + r, mean - r);
+    let floor = 1e-8 * l1.abs().max(l2.abs());
+    if l2 >= floor {
+        out[..4].copy_from_slice(&[a, b, b, c]);
+        return;
+    }
+    let (d1, d2) = (l1.max(floor), floor);
+    // unit eigenvector of l1
+    let (p, q) = if half >= 0.0 { (l1 - c, b) } else { (b, l1 - a) };
+    let n = p.hypot(q);
+    let (x, y) = if n > 0.0 { (p / n, q / n) } else { (1.0, 0.0) };
+    // d1·v vᵀ + d2·w wᵀ with w = (−y, x)
+    out[0] = d1 * x * x + d2 * y * y;
+    out[1] = (d1 - d2) * x * y;
+    out[2] = out[1];
+    out[3] = d1 * y * y + d2 * x * x;
+}
+
 /// The finite-difference seed of a D×D block: column c is (∇m(x + h_c e_c) − ∇m(x))/h_c with
 /// h_c = 1e-6·min(1 + |x_c|, 10), clipped PSD into `out`. None when a gradient is not finite.
 pub(crate) fn seed<const D: usize>(x: &[f64; D], g: &[f64; D], grad: impl Fn(&[f64; D]) -> [f64; D], out: &mut [f64]) -> Option<()>
@@ -132,6 +199,54 @@ mod tests {
             }
         }
         assert!((0.0..1e-6).contains(&q), "quadratic form {q}");
+    }
+
+    #[test]
+    fn the_closed_form_2x2_clip_is_the_eigen_clip() {
+        let mut rng = crate::rng::Rng::new(5);
+        for _ in 0..2000 {
+            let (a, b, c) = (rng.range(-3.0, 3.0), rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
+            let h = [a, b, b, c];
+            let (mut closed, mut eigen) = ([0.0; 4], [0.0; 4]);
+            psd_clip_2(&h, &mut closed);
+            psd_clip::<2>(&h, &mut eigen);
+            for (x, y) in closed.iter().zip(&eigen) {
+                assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{h:?}: {closed:?} vs {eigen:?}");
+            }
+        }
+        // diagonal, zero and already semidefinite blocks
+        for h in [[-1.0, 0.0, 0.0, 2.0], [0.0; 4], [2.0, 1.0, 1.0, 2.0], [0.0, 1.0, 1.0, 0.0]] {
+            let (mut closed, mut eigen) = ([0.0; 4], [0.0; 4]);
+            psd_clip_2(&h, &mut closed);
+            psd_clip::<2>(&h, &mut eigen);
+            for (x, y) in closed.iter().zip(&eigen) {
+                assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{h:?}: {closed:?} vs {eigen:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_sparse_clip_is_the_full_clip() {
+        // a 6×6 block zero outside rows/columns 2..6 (the bicycle's curvature)
+        let mut rng = crate::rng::Rng::new(6);
+        for _ in 0..200 {
+            let mut m = [0.0; 36];
+            for i in 2..6 {
+                for j in i..6 {
+                    let v = rng.range(-2.0, 2.0);
+                    m[i * 6 + j] = v;
+                    m[j * 6 + i] = v;
+                }
+            }
+            let (mut sparse, mut full) = ([0.0; 36], [0.0; 36]);
+            psd_clip_sparse(&m, 6, &mut sparse);
+            psd_clip::<6>(&m, &mut full);
+            // the full clip lifts the zero eigenvalues of the inactive rows to its floor
+            let lmax = full.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            for (x, y) in sparse.iter().zip(&full) {
+                assert!((x - y).abs() <= 1e-7 * lmax, "{sparse:?} vs {full:?}");
+            }
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use super::coop::pair_grad;
 use super::engine::Engine;
-use super::hessian::{bfgs_update, psd_clip, seed};
+use super::hessian::{bfgs_update, psd_clip_sparse, seed};
 use super::problem::stage_grad;
 use super::qp::QpData;
 use super::PairHessian;
@@ -213,10 +213,7 @@ impl Engine {
                 let ab = e * n + k;
                 self.model
                     .euler_curvature(zk, &self.plan[ab], dt, &ws.lam[ab * nx..(ab + 1) * nx], &mut m);
-                match nx {
-                    4 => psd_clip::<4>(&m[..16], hx),
-                    _ => psd_clip::<6>(&m[..36], hx),
-                }
+                psd_clip_sparse(&m[..nx * nx], nx, hx);
             }
         }
     }

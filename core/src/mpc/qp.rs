@@ -12,6 +12,7 @@
 //! Σ_k S_ekᵀ H_k[e, f] S_fk, and the stage-wise QP has K·n_x states and K·2 inputs per stage.
 
 use super::boxqp::{BoxQp, BoxQpStatus};
+use super::hessian::active_rows;
 use super::riccati::{BoxLq, BoxLqStatus, MAX_NU, MAX_NX};
 use super::{clarabel_qp, MpcError, QpBackend};
 use crate::model::NU;
@@ -90,6 +91,8 @@ pub(crate) enum QpSeam {
         /// `e·nx·nvk + i·nvk + c`
         sens: Vec<f64>,
         sens_next: Vec<f64>,
+        /// scratch of the dynamics' curvature through the sensitivities (nx rows of nvk)
+        curv: Vec<f64>,
         boxqp: BoxQp,
     },
     Staged {
@@ -125,6 +128,7 @@ impl QpSeam {
                 h: vec![0.0; nv * nv],
                 sens: vec![0.0; n_egos * nx * nvk],
                 sens_next: vec![0.0; n_egos * nx * nvk],
+                curv: vec![0.0; nx * nvk],
                 boxqp: BoxQp::new(nv),
             },
         })
@@ -150,7 +154,9 @@ impl QpSeam {
     /// Build the subproblem from the linearisation (the gradient g̃ is the engine's).
     pub fn assemble(&mut self, q: &QpData) {
         match self {
-            QpSeam::Condensed { h, sens, sens_next, .. } => condense(q, h, sens, sens_next),
+            QpSeam::Condensed {
+                h, sens, sens_next, curv, ..
+            } => condense(q, h, sens, sens_next, curv),
             QpSeam::Staged { lq, .. } => stage_wise(q, lq),
         }
     }
@@ -206,7 +212,7 @@ impl QpSeam {
 
 /// The condensed Hessian: block (e, f) = Σ_k P_ekᵀ H_k[e, f] P_fk (scaled columns), with the
 /// damping and the regularisation on the diagonal.
-fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<f64>) {
+fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<f64>, curv: &mut [f64]) {
     let (nx, n, ne) = (q.nx, q.n, q.n_egos);
     let nvk = n * NU;
     let nv = ne * nvk;
@@ -240,7 +246,7 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
             for e in 0..ne {
                 let m = &hx[(e * (n + 1) + k + 1) * nx * nx..][..nx * nx];
                 let se = &sens[e * nx * nvk..][..nx * nvk];
-                add_state_block(m, se, nx, nvk, cols, scale, &mut h[e * nvk * nv + e * nvk..], nv);
+                add_state_block(m, se, nx, nvk, cols, scale, &mut h[e * nvk * nv + e * nvk..], nv, curv);
             }
         }
         for e in 0..ne {
@@ -299,23 +305,45 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
 
 /// `h[c1, c2] += s_{c1}·s_{c2}·(Sᵀ M S)[c1, c2]` for `c1 ≤ c2 < cols`: a state block `M`
 /// (nx × nx) seen through the sensitivities `S` (nx rows of `nvk`), with the input scaling `s`,
-/// into the upper triangle of the block starting at `h[0]` (row stride `nv`).
+/// into the upper triangle of the block starting at `h[0]` (row stride `nv`). Only the states
+/// the curvature involves count (ψ and u; v and r too for the bicycle); `tmp` holds
+/// `T = M S` scaled by column (nx rows of `nvk`).
 #[allow(clippy::too_many_arguments)]
-fn add_state_block(m: &[f64], sens: &[f64], nx: usize, nvk: usize, cols: usize, scale: [f64; NU], h: &mut [f64], nv: usize) {
-    if m.iter().all(|&v| v == 0.0) {
-        return;
+fn add_state_block(
+    m: &[f64],
+    sens: &[f64],
+    nx: usize,
+    nvk: usize,
+    cols: usize,
+    scale: [f64; NU],
+    h: &mut [f64],
+    nv: usize,
+    tmp: &mut [f64],
+) {
+    let mut act = [0; MAX_NX];
+    let na = active_rows(m, nx, &mut act);
+    let act = &act[..na];
+    for (r, &i) in act.iter().enumerate() {
+        let t = &mut tmp[r * nvk..][..cols];
+        t.fill(0.0);
+        for &j in act {
+            let mij = m[i * nx + j];
+            for (tc, sc) in t.iter_mut().zip(&sens[j * nvk..][..cols]) {
+                *tc += mij * sc;
+            }
+        }
+        for (c, tc) in t.iter_mut().enumerate() {
+            *tc *= scale[c % NU];
+        }
     }
-    let mut t = [0.0; MAX_NX];
     for c1 in 0..cols {
         let s1 = scale[c1 % NU];
-        for (i, ti) in t[..nx].iter_mut().enumerate() {
-            *ti = (0..nx).map(|j| m[i * nx + j] * sens[j * nvk + c1]).sum::<f64>() * s1;
-        }
         let out = &mut h[c1 * nv..][c1..cols];
-        for (o, hv) in out.iter_mut().enumerate() {
-            let c2 = c1 + o;
-            let v: f64 = (0..nx).map(|i| t[i] * sens[i * nvk + c2]).sum();
-            *hv += v * scale[c2 % NU];
+        for (r, &i) in act.iter().enumerate() {
+            let w = sens[i * nvk + c1] * s1;
+            for (o, tc) in out.iter_mut().zip(&tmp[r * nvk..][c1..cols]) {
+                *o += w * tc;
+            }
         }
     }
 }

@@ -89,9 +89,9 @@ fn penalty_is_zero_when_clear_and_positive_in_collision() {
     assert!((off.max_penetration - (6.8 + 0.9 - 7.2)).abs() < 1e-9, "{off:?}");
 }
 
-#[test]
-fn corner_blocks_are_off_road_and_repel() {
-    let road = Road::new(
+/// A corner block: off-road east of X = 14.4 and south of Y = 10.8.
+fn corner_road() -> Road {
+    Road::new(
         "corner",
         vec![Boundary::Corner {
             origin: [14.4, 10.8],
@@ -99,7 +99,12 @@ fn corner_blocks_are_off_road_and_repel() {
             dir2: [1.0, 0.0],
         }],
     )
-    .expect("valid corner");
+    .expect("valid corner")
+}
+
+#[test]
+fn corner_blocks_are_off_road_and_repel() {
+    let road = corner_road();
     assert!(!road.on_road(v2(16.0, 9.0)));
     assert!(road.on_road(v2(12.0, 9.0)));
     assert!(road.on_road(v2(16.0, 12.0)));
@@ -364,16 +369,7 @@ fn clearance_is_a_distance_the_ego_can_move_and_stay_on_the_road() {
 /// touching and overlapping poses).
 #[test]
 fn dual_and_f64_evaluations_have_bitwise_the_same_value() {
-    let corner = Road::new(
-        "corner",
-        vec![Boundary::Corner {
-            origin: [14.4, 10.8],
-            dir1: [0.0, -1.0],
-            dir2: [1.0, 0.0],
-        }],
-    )
-    .expect("valid corner");
-    let roads = [highway_2lane(), corner, rounded_curb(Side::Right).0];
+    let roads = [highway_2lane(), corner_road(), rounded_curb(Side::Right).0];
     let obs = obstacles();
     let mut rng = crate::rng::Rng::new(11);
     let mut compared = 0;

@@ -131,6 +131,7 @@ fn controller_params() -> Vec<Param<ControllerConfig>> {
         param!(Cfg, "freeze_after_contact", Flag, None, ANY, "the stages after the first predicted contact repeat the contact stage's merit", settings.freeze_after_contact),
         param!(Cfg, "input_weight", Real, Some("1"), CORE, "regularisation weight on the range-scaled inputs", settings.input_weight),
         param!(Cfg, "multi_start", Flag, None, ANY, "try extra initial plans on the first step and when a collision is newly predicted", settings.multi_start),
+        param!(Cfg, "dynamics_curvature", Flag, None, ANY, "add the dynamics' second derivatives (adjoint-weighted, clipped positive semidefinite per stage) to the SQP's Hessian; false = Gauss-Newton", settings.dynamics_curvature),
         param!(Cfg, "qp", Qp, None, ANY, "QP backend: auto (dense box QP up to 64 condensed variables, Riccati above), boxqp, clarabel or riccati", settings.qp),
         param!(Cfg, "protection", Flag, None, ANY, "driver protection: the driver's point charge is Q when true, 0 when false", protection),
         param!(Cfg, "Q", Real, Some("C"), CORE, "driver's point charge Q when protection is on (the paper: 3 C)", settings.charges.q_driver),
