@@ -93,7 +93,7 @@ pub(crate) enum QpSeam {
         sens_next: Vec<f64>,
         /// scratch of the dynamics' curvature through the sensitivities (nx rows of nvk)
         curv: Vec<f64>,
-        boxqp: BoxQp,
+        boxqp: Box<BoxQp>,
     },
     Staged {
         lq: Box<BoxLq>,
@@ -129,7 +129,7 @@ impl QpSeam {
                 sens: vec![0.0; n_egos * nx * nvk],
                 sens_next: vec![0.0; n_egos * nx * nvk],
                 curv: vec![0.0; nx * nvk],
-                boxqp: BoxQp::new(nv),
+                boxqp: Box::new(BoxQp::new(nv)),
             },
         })
     }
