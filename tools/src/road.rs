@@ -24,7 +24,7 @@ pub struct RoadArgs {
     #[arg(long, default_value = "passenger")]
     pub vclass: String,
     /// Only the part within R m of X,Y (as the SUMO bridge windows the road around the egos).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, value_name = "X,Y,R")]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_name = "X,Y,R")]
     pub window: Option<Vec<f64>>,
 }
 

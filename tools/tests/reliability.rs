@@ -340,6 +340,12 @@ fn road_window_takes_the_helps_form() {
     let o = within(c, QUICK);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("boundaries"), "{}", stdout(&o));
+    // a negative first coordinate is a value, not a flag
+    let mut c = ecam();
+    c.arg("road").arg(&net).arg("--window").arg("-5,2,30");
+    let o = within(c, QUICK);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("boundaries"), "{}", stdout(&o));
     let mut c = ecam();
     c.arg("road").arg(&net).arg("--window").arg("1,2");
     refused(&within(c, QUICK), &["--window", "X,Y,R"]);
