@@ -106,7 +106,8 @@ pub(crate) fn psd_clip_sparse(m: &[f64], n: usize, out: &mut [f64]) {
     let mut o = [0.0; 36];
     match na {
         0 => return,
-        1 => o[0] = c[0].max(0.0),
+        // psd_clip's floor: 1e-8 of the largest magnitude
+        1 => o[0] = c[0].max(1e-8 * c[0].abs()),
         2 => psd_clip_2(&c[..4], &mut o),
         3 => psd_clip::<3>(&c[..9], &mut o),
         4 => psd_clip::<4>(&c[..16], &mut o),
