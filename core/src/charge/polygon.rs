@@ -15,11 +15,12 @@ use crate::geometry::V2;
 /// square roots and 32 logarithms instead of 96 and 64.
 pub fn polygon_polygon<T: Real>(ego: &[V2<T>; 4], other: &[V2; 4]) -> T {
     let sides = Sides::of(ego);
-    let vertices = other.map(|q| Vertex::of(&sides, q));
-    let segments: [Option<Segment<T>>; 4] = std::array::from_fn(|j| {
-        let jn = (j + 1) % 4;
-        Segment::of(&vertices[j], &vertices[jn], other[j], other[jn])
-    });
+    // array literals of inlined constructors, built in place: moving these arrays (2.5 and
+    // 1.8 kB for `Dual3`) or zeroing them first costs more than some of their arithmetic
+    let vx = |j: usize| Vertex::of(&sides, other[j]);
+    let vertices = [vx(0), vx(1), vx(2), vx(3)];
+    let sg = |j: usize| Segment::of(&vertices[j], &vertices[(j + 1) % 4], other[j], other[(j + 1) % 4]);
+    let segments = [sg(0), sg(1), sg(2), sg(3)];
     let mut acc = T::zero();
     for i in 0..4 {
         if !sides.ok[i] {

@@ -17,15 +17,23 @@ use crate::geometry::V2;
 /// 4 square roots and 8 logarithms instead of 20 and 16. A zero-length segment gives 0.
 pub fn polygon_segments<T: Real>(ego: &[V2<T>; 4], segs: &[(V2, V2)], mut each: impl FnMut(usize, T)) {
     let sides = Sides::of(ego);
-    let mut start: Option<(V2, Vertex<T>)> = None;
+    // two vertex buffers, filled in place (a `Vertex<Dual3>` is 640 bytes: moving it costs
+    // more than some of its arithmetic); `prev` is the end of the last segment
+    let mut buf = [Vertex::zero(), Vertex::zero()];
+    let mut prev: Option<(V2, usize)> = None;
+    let mut seg = Segment::zero();
     for (j, &(a, b)) in segs.iter().enumerate() {
-        let va = match start.take() {
-            Some((q, v)) if q == a => v,
-            _ => Vertex::of(&sides, a),
+        let ia = match prev {
+            Some((q, i)) if q == a => i,
+            _ => {
+                buf[0].set(&sides, a);
+                0
+            }
         };
-        let vb = Vertex::of(&sides, b);
-        each(j, sides.segment_energy(&va, &vb, a, b));
-        start = Some((b, vb));
+        let ib = 1 - ia;
+        buf[ib].set(&sides, b);
+        each(j, sides.segment_energy(&buf[ia], &buf[ib], a, b, &mut seg));
+        prev = Some((b, ib));
     }
 }
 
@@ -73,17 +81,18 @@ impl<'a, T: Real> Sides<'a, T> {
     }
 
     /// `Σ_i` over the four sides of the side's energy with the segment `a → b`.
-    fn segment_energy(&self, va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2) -> T {
+    /// `seg` is scratch.
+    fn segment_energy(&self, va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2, seg: &mut Segment<T>) -> T {
         let mut es = T::zero();
-        let Some(seg) = Segment::of(va, vb, a, b) else {
+        if !seg.set(va, vb, a, b) {
             return es;
-        };
+        }
         for i in 0..4 {
             if !self.ok[i] {
                 es += T::zero();
                 continue;
             }
-            es += ss_pair(&self.pair(i, va, vb, &seg));
+            es += ss_pair(&self.pair(i, va, vb, seg));
         }
         es
     }
@@ -126,53 +135,80 @@ pub(super) struct Segment<T> {
 
 impl<T: Real> Segment<T> {
     /// None for a zero-length segment.
+    #[inline(always)]
     pub(super) fn of(va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2) -> Option<Self> {
-        let dq = b - a;
-        let l = dq.norm();
-        if l == 0.0 {
-            return None;
-        }
-        let e = dq * (1.0 / l);
-        let mut s = Segment {
-            a,
-            b,
-            e,
-            l,
+        let mut s = Segment::zero();
+        s.set(va, vb, a, b).then_some(s)
+    }
+
+    pub(super) fn zero() -> Self {
+        let o = V2 { x: 0.0, y: 0.0 };
+        Segment {
+            a: o,
+            b: o,
+            e: o,
+            l: 0.0,
             x: [T::zero(); 4],
             h: [T::zero(); 4],
             vp: [T::zero(); 4],
-        };
-        for i in 0..4 {
-            s.x[i] = dotc(va.r[i], e);
-            s.h[i] = crossc(va.r[i], e);
-            s.vp[i] = pot_c(va.d[i], vb.d[i], s.x[i], s.h[i], l);
         }
-        Some(s)
+    }
+
+    /// Fill in place for the segment `a → b` (`va`, `vb` its vertices); false (and `self`
+    /// unusable) for a zero-length segment.
+    #[inline(always)]
+    pub(super) fn set(&mut self, va: &Vertex<T>, vb: &Vertex<T>, a: V2, b: V2) -> bool {
+        let dq = b - a;
+        let l = dq.norm();
+        if l == 0.0 {
+            return false;
+        }
+        let e = dq * (1.0 / l);
+        (self.a, self.b, self.e, self.l) = (a, b, e, l);
+        for i in 0..4 {
+            self.x[i] = dotc(va.r[i], e);
+            self.h[i] = crossc(va.r[i], e);
+            self.vp[i] = pot_c(va.d[i], vb.d[i], self.x[i], self.h[i], l);
+        }
+        true
     }
 }
 
 impl<T: Real> Vertex<T> {
+    #[inline(always)]
     pub(super) fn of(sides: &Sides<'_, T>, q: V2) -> Self {
+        let mut v = Vertex::zero();
+        v.set(sides, q);
+        v
+    }
+
+    pub(super) fn zero() -> Self {
         let zero = V2 {
             x: T::zero(),
             y: T::zero(),
         };
-        let mut v = Vertex {
+        Vertex {
             r: [zero; 4],
             d: [T::zero(); 4],
             k: [T::zero(); 4],
             v: [T::zero(); 4],
-        };
+        }
+    }
+
+    /// Fill in place for the road vertex `q`.
+    #[inline(always)]
+    pub(super) fn set(&mut self, sides: &Sides<'_, T>, q: V2) {
         for i in 0..4 {
-            v.r[i] = subc(sides.corners[i], q);
-            v.d[i] = v.r[i].norm();
+            self.r[i] = subc(sides.corners[i], q);
+            self.d[i] = self.r[i].norm();
         }
         for i in 0..4 {
             if sides.ok[i] {
-                v.k[i] = -v.r[i].cross(sides.e[i]);
-                v.v[i] = pot(v.d[i], v.d[(i + 1) % 4], -v.r[i].dot(sides.e[i]), v.k[i], sides.l[i]);
+                self.k[i] = -self.r[i].cross(sides.e[i]);
+                self.v[i] = pot(self.d[i], self.d[(i + 1) % 4], -self.r[i].dot(sides.e[i]), self.k[i], sides.l[i]);
+            } else {
+                (self.k[i], self.v[i]) = (T::zero(), T::zero());
             }
         }
-        v
     }
 }
