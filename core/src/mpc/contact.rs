@@ -58,8 +58,7 @@ pub(crate) struct Locator {
     z: Vec<f64>,
     /// the obstacles at the last sub-step of `track`
     obs: Vec<Obstacle>,
-    /// per sub-step j (from t = 0), the obstacles' corners, velocities (Ẋ, Ẏ) and how far
-    /// any of their points moved since sub-step j − 1 (m)
+    /// per sub-step j (from t = 0), the obstacles' corners, velocities (Ẋ, Ẏ) and frames
     track: Vec<Snapshot>,
     /// per ego and obstacle, a lower bound of their distance at the last check of this rollout
     /// (m; 0 when unknown): a check skips the obstacles still clear by more than
@@ -120,14 +119,12 @@ impl Locator {
         if self.track.is_empty() {
             self.obs.clear();
             self.obs.extend_from_slice(s.obstacles);
-            self.track.extend(self.obs.iter().map(|o| snapshot(o, None)));
+            self.track.extend(self.obs.iter().map(snapshot));
         }
         while self.track.len() < (j + 1) * m {
-            let last = self.track.len() - m;
-            for (i, o) in self.obs.iter_mut().enumerate() {
+            for o in self.obs.iter_mut() {
                 o.advance(h, 1);
-                let before = self.track[last + i].corners;
-                self.track.push(snapshot(o, Some(&before)));
+                self.track.push(snapshot(o));
             }
         }
     }
@@ -227,9 +224,10 @@ impl Locator {
     ///
     /// The same contacts as [`crate::scene::ego_contact`] with every obstacle and the road,
     /// faster: an obstacle whose distance from the ego was at least `d` at the last check, less
-    /// how far any point of either moved since (a rigid motion moves no point farther than its
+    /// how far any point of the ego moved since relative to the obstacle ([`relative_move`]: in
+    /// the obstacle's frame the ego's motion is rigid and moves no point farther than its
     /// farthest corner), is still clear when that exceeds [`CLEAR_MARGIN`], and is not tested;
-    /// so is the road by its [`Road::clearance`].
+    /// so is the road by its [`Road::clearance`] less how far the ego moved.
     #[allow(clippy::too_many_arguments)]
     fn check(&mut self, s: &Scenery, j: usize, h: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
         let nx = s.model.nx();
@@ -255,11 +253,11 @@ impl Locator {
             let clear = &mut self.clear[e * m..(e + 1) * m];
             let road_clear = &mut self.road_clear[e];
             if consecutive {
-                let moved = farthest_move(&self.corners[e], &ego);
-                for (c, o) in clear.iter_mut().zip(obstacles) {
-                    *c -= moved + o.moved;
+                let before = &self.track[(j - 1) * m..j * m];
+                for ((c, o), b) in clear.iter_mut().zip(obstacles).zip(before) {
+                    *c -= relative_move(&self.corners[e], &ego, b, o);
                 }
-                *road_clear -= moved;
+                *road_clear -= farthest_move(&self.corners[e], &ego);
             } else {
                 clear.fill(0.0);
                 *road_clear = 0.0;
@@ -314,8 +312,10 @@ struct Snapshot {
     corners: [V2; 4],
     /// world velocity (Ẋ, Ẏ)
     velocity: [f64; 2],
-    /// how far its farthest-moving point moved since the sub-step before (m)
-    moved: f64,
+    /// its frame: the centre and the unit direction of its first side (of its second when the
+    /// first has no length)
+    centre: V2,
+    dir: V2,
 }
 
 /// How far the farthest-moving point of a rectangle moved from corners `a` to `b`: the
@@ -347,14 +347,40 @@ fn separation(a: &[V2; 4], b: &[V2; 4]) -> f64 {
     best
 }
 
-/// An obstacle's corners, world velocity, and motion since its corners were `before`.
-fn snapshot(o: &Obstacle, before: Option<&[V2; 4]>) -> Snapshot {
-    let corners = o.corners();
-    Snapshot {
-        corners,
-        velocity: [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()],
-        moved: before.map_or(0.0, |b| farthest_move(b, &corners)),
+/// An obstacle's corners, world velocity and frame.
+fn snapshot(o: &Obstacle) -> Snapshot {
+    Snapshot::new(o.corners(), [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()])
+}
+
+impl Snapshot {
+    fn new(corners: [V2; 4], velocity: [f64; 2]) -> Self {
+        let c = corners;
+        let side = if (c[1] - c[0]).norm() > 1e-9 { c[1] - c[0] } else { c[2] - c[1] };
+        let len = side.norm();
+        Snapshot {
+            corners,
+            velocity,
+            centre: (c[0] + c[2]) * 0.5,
+            dir: if len > 0.0 { side * (1.0 / len) } else { V2 { x: 1.0, y: 0.0 } },
+        }
     }
+}
+
+/// How far the farthest-moving point of the ego (corners `a` then `b`) moved relative to an
+/// obstacle (`p` then `q`): the ego's motion seen in the obstacle's frame, a rigid motion, so
+/// its largest displacement is at a corner, and their distance shrank by at most that. Two cars
+/// driving side by side move little relative to each other however fast they drive.
+fn relative_move(a: &[V2; 4], b: &[V2; 4], p: &Snapshot, q: &Snapshot) -> f64 {
+    // the obstacle's rotation from p to q, undone: y ↦ R(−Δψ)(y − q.centre) + p.centre
+    let (c, s) = (p.dir.dot(q.dir), p.dir.cross(q.dir));
+    let back = |y: V2| {
+        let d = y - q.centre;
+        V2 {
+            x: p.centre.x + c * d.x + s * d.y,
+            y: p.centre.y - s * d.x + c * d.y,
+        }
+    };
+    a.iter().zip(b).map(|(&u, &v)| (back(v) - u).norm2()).fold(0.0, f64::max).sqrt()
 }
 
 /// World velocity (Ẋ, Ẏ) of a vehicle of `model` in state `z` under `u`.
@@ -397,6 +423,37 @@ mod tests {
     use super::*;
     use crate::geometry::{Obb, Pose};
     use crate::rng::Rng;
+
+    /// Two rectangles that both move rigidly get closer by at most the ego's `relative_move`,
+    /// and a common translation (cars side by side at the same speed) is no relative move.
+    #[test]
+    fn relative_move_bounds_how_much_closer_two_moving_rectangles_get() {
+        let mut rng = Rng::new(11);
+        let mut closer = 0;
+        for _ in 0..2000 {
+            let pose = |rng: &mut Rng| Pose::new(rng.range(-8.0, 8.0), rng.range(-4.0, 4.0), rng.range(-3.2, 3.2));
+            let (pa, pb) = (pose(&mut rng), pose(&mut rng));
+            let (la, wa, lb, wb) = (rng.range(0.5, 5.0), rng.range(0.5, 2.0), rng.range(0.5, 5.0), rng.range(0.0, 2.0));
+            let mut step =
+                |p: Pose, rng: &mut Rng| Pose::new(p.x + rng.range(-1.0, 1.0), p.y + rng.range(-1.0, 1.0), p.psi + rng.range(-0.5, 0.5));
+            let (qa, qb) = (step(pa, &mut rng), step(pb, &mut rng));
+            let rect = |p: Pose, l: f64, w: f64| Obb::new(p, l, w).corners();
+            let (a, b) = (rect(pa, la, wa), rect(qa, la, wa));
+            let (p, q) = (Snapshot::new(rect(pb, lb, wb), [0.0; 2]), Snapshot::new(rect(qb, lb, wb), [0.0; 2]));
+            let m = relative_move(&a, &b, &p, &q);
+            let (before, after) = (polygon_distance(&a, &p.corners), polygon_distance(&b, &q.corners));
+            assert!(after >= before - m - 1e-9, "distance {before} -> {after}, relative move {m}");
+            if after < before {
+                closer += 1;
+            }
+            // the same translation for both
+            let (dx, dy) = (rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
+            let shift = |p: Pose| Pose::new(p.x + dx, p.y + dy, p.psi);
+            let q = Snapshot::new(rect(shift(pb), lb, wb), [0.0; 2]);
+            assert!(relative_move(&a, &rect(shift(pa), la, wa), &p, &q) < 1e-9);
+        }
+        assert!(closer > 500, "{closer}");
+    }
 
     /// The skipping bounds hold: `separation` never exceeds the rectangles' distance, and
     /// `farthest_move` is the largest displacement of any point of a rigidly moved rectangle.
