@@ -434,7 +434,7 @@ mod tests {
             let pose = |rng: &mut Rng| Pose::new(rng.range(-8.0, 8.0), rng.range(-4.0, 4.0), rng.range(-3.2, 3.2));
             let (pa, pb) = (pose(&mut rng), pose(&mut rng));
             let (la, wa, lb, wb) = (rng.range(0.5, 5.0), rng.range(0.5, 2.0), rng.range(0.5, 5.0), rng.range(0.0, 2.0));
-            let mut step =
+            let step =
                 |p: Pose, rng: &mut Rng| Pose::new(p.x + rng.range(-1.0, 1.0), p.y + rng.range(-1.0, 1.0), p.psi + rng.range(-0.5, 0.5));
             let (qa, qb) = (step(pa, &mut rng), step(pb, &mut rng));
             let rect = |p: Pose, l: f64, w: f64| Obb::new(p, l, w).corners();
