@@ -569,5 +569,6 @@ fn default_case(path: &Path) -> Result<Case, ScenarioError> {
         file,
         road: Road::default(),
         profile: None,
+        overrides: vec![],
     })
 }

@@ -105,5 +105,6 @@ fn scene_case(road: Road, net: &Path, centre: ecam_core::geometry::V2) -> Result
         file,
         road,
         profile: None,
+        overrides: vec![],
     })
 }

@@ -55,11 +55,16 @@ pub struct RunArgs {
     /// fitted to the paper's case outcomes, docs/scenarios.md).
     #[arg(long, value_name = "NAME")]
     pub profile: Option<String>,
+    /// Override a numeric scenario field, e.g. --set mpc.horizon=30 (repeatable; dotted paths
+    /// as in scenario grids; applied to the file before its grid or sample, as `ecam campaign
+    /// --set` does, so a campaign's replay command reproduces its run).
+    #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
+    pub set: Vec<(String, f64)>,
 }
 
-/// Case `case` of a scenario file.
-fn pick(file: &Path, case: usize) -> Result<Case> {
-    let mut cases = scenario::load(file)?;
+/// Case `case` of a scenario file, with the overrides `set`.
+fn pick(file: &Path, case: usize, set: &[(String, f64)]) -> Result<Case> {
+    let mut cases = scenario::load_with(file, set)?;
     let n = cases.len();
     if case >= n {
         bail!("{}: --case {case} out of range: the file has {n} case(s)", file.display());
@@ -84,8 +89,8 @@ fn check_outputs(case: &Case, json: Option<&Path>, plot_out: Option<&Path>) -> R
 /// `ecam run`.
 pub fn run(a: &RunArgs) -> Result<()> {
     let mut c = match a.sample_case {
-        None => pick(&a.file, a.case)?,
-        Some(i) => ecam_study::sample::sampled_case(&a.file, a.seed, i)?,
+        None => pick(&a.file, a.case, &a.set)?,
+        Some(i) => ecam_study::sample::sampled_case(&a.file, a.seed, i, &a.set)?,
     };
     check_outputs(&c, a.json.as_deref(), a.plot.as_deref())?;
     if let Some(m) = a.model {
@@ -149,7 +154,7 @@ pub fn field(file: &Path, out: &Path, case: usize, t: f64, extent: Option<[f64; 
     if !(10..=4000).contains(&cells) {
         bail!("--cells {cells}: must be in 10..=4000");
     }
-    let c = pick(file, case)?;
+    let c = pick(file, case, &[])?;
     check_outputs(&c, None, Some(out))?;
     let mut obs = c.obstacles();
     if t > 0.0 {

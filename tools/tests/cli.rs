@@ -223,3 +223,54 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("base-other.json") && err.contains("controller"), "{err}");
 }
+
+/// A campaign run with `--set` records a replay command that reproduces the run: `ecam run`
+/// takes the same `--set` (scenario 2 case 3 is a success at N = 20 and a road contact at
+/// N = 14, so a replay that dropped the override would not match).
+#[test]
+fn campaign_replay_commands_carry_the_set_overrides() {
+    let json = tmp("set-campaign.json");
+    let out = ecam()
+        .args([
+            "campaign",
+            "--model",
+            "unicycle",
+            "--protection",
+            "on",
+            "--scenarios",
+            "2",
+            "--no-bound",
+            "--quiet",
+        ])
+        .args(["--set", "mpc.horizon=14", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("valid");
+    let case = v["cases"]
+        .as_array()
+        .expect("cases")
+        .iter()
+        .find(|c| c["case"] == 3)
+        .expect("case 3")
+        .clone();
+    let replay = case["replay"].as_str().expect("replay");
+    assert!(replay.ends_with("--set mpc.horizon=14"), "{replay}");
+    let run = |args: &[&str]| {
+        let doc = tmp("set-replay.json");
+        let out = ecam().args(args).arg("--json").arg(&doc).output().expect("runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&doc).expect("json")).expect("valid");
+        d
+    };
+    let args: Vec<&str> = replay.split(' ').skip(1).collect();
+    let again = run(&args);
+    assert_eq!(again["replay"].as_str(), Some(replay));
+    assert_eq!(again["outcome"]["result"], "collision");
+    assert_eq!(again["outcome"]["t"], case["t_end"]);
+    assert_eq!(case["success"], false);
+    // without the override the same case is a success
+    let without = run(&args[..args.len() - 2]);
+    assert_eq!(without["outcome"]["result"], "success");
+}

@@ -261,6 +261,9 @@ pub struct Case {
     pub road: Road,
     /// The parameter profile set on the case ([`Profile::apply`]), if any.
     pub profile: Option<String>,
+    /// The numeric overrides the case was loaded with (`--set FIELD=VALUE`, [`load_with`]), in
+    /// order: part of what replays it.
+    pub overrides: Vec<(String, f64)>,
 }
 
 impl Case {

@@ -21,6 +21,8 @@ pub struct Template {
     pub sample: Option<toml::Value>,
     /// The base file (without its grid), checked.
     pub base: ScenarioFile,
+    /// The overrides applied (`--set`), kept for the cases' replay.
+    pub overrides: Vec<(String, f64)>,
 }
 
 impl Template {
@@ -57,6 +59,7 @@ impl Template {
             grid,
             sample,
             base,
+            overrides: overrides.to_vec(),
         })
     }
 
@@ -100,6 +103,7 @@ impl Template {
             file,
             road: self.road.clone(),
             profile: None,
+            overrides: self.overrides.clone(),
         })
     }
 }

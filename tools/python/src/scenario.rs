@@ -214,7 +214,7 @@ fn load_cases(path: PathBuf, overrides: Vec<(String, f64)>) -> PyResult<Vec<Case
 #[pyfunction]
 fn sampled_case(path: PathBuf, seed: u64, index: usize) -> PyResult<Case> {
     Ok(Case {
-        inner: ecam_study::sample::sampled_case(&path, seed, index).map_err(err)?,
+        inner: ecam_study::sample::sampled_case(&path, seed, index, &[]).map_err(err)?,
     })
 }
 

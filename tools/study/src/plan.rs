@@ -264,8 +264,8 @@ pub fn load_cases(networks: &Path, ids: &[u32], overrides: &[(String, f64)]) -> 
 }
 
 /// The `ecam run` command that replays a case alone (its grid index, or its index in the
-/// sample of seed `sample_seed`, model, protection, and the charge and QP backend when they are
-/// not the defaults).
+/// sample of seed `sample_seed`, model, protection, the charge and QP backend when they are
+/// not the defaults, the overrides it was loaded with, and its profile).
 pub fn replay_command(case: &Case, sample_seed: Option<u64>) -> String {
     let mut s = format!("ecam run {}", case.source.display());
     match (case.grid_index, sample_seed) {
@@ -280,6 +280,9 @@ pub fn replay_command(case: &Case, sample_seed: Option<u64>) -> String {
     }
     if case.file.mpc.qp != QpBackend::default() {
         s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
+    }
+    for (field, v) in &case.overrides {
+        s += &format!(" --set {field}={}", ecam_core::limits::num(*v));
     }
     if let Some(p) = &case.profile {
         s += &format!(" --profile {p}");

@@ -272,11 +272,11 @@ impl ScenarioSampler {
 /// Case `index` of the sample of seed `seed` of the scenario file at `path` (`ecam run FILE
 /// --sample-case I --seed S`, the replay of a sampled run): a file of the paper's scenarios
 /// (`SCENARIOS`, by its folder and name) draws from its scenario's streams, any other file
-/// from those of scenario 0.
-pub fn sampled_case(path: &Path, seed: u64, index: usize) -> Result<Case, StudyError> {
+/// from those of scenario 0. `overrides` as the campaign's `--set`.
+pub fn sampled_case(path: &Path, seed: u64, index: usize, overrides: &[(String, f64)]) -> Result<Case, StudyError> {
     let tail: PathBuf = path.iter().rev().take(2).collect::<Vec<_>>().into_iter().rev().collect();
     let id = SCENARIOS.iter().find(|(_, rel)| Path::new(rel) == tail).map_or(0, |(id, _)| *id);
-    ScenarioSampler::of_file(path, id, &[])?.case(seed, index)
+    ScenarioSampler::of_file(path, id, overrides)?.case(seed, index)
 }
 
 /// The three axes that put obstacle `k` at `pose`.
@@ -434,7 +434,7 @@ mod tests {
         );
         assert!(jobs.job(jobs.len()).is_err());
         // the replay draws the same case from the file alone
-        let again = sampled_case(&j.case.source, 7, 9).expect("replay");
+        let again = sampled_case(&j.case.source, 7, 9, &[]).expect("replay");
         assert_eq!(
             again.file,
             j.case.clone().with_model(ModelKind::Unicycle).with_protection(Protection::On).file
