@@ -424,6 +424,11 @@ mod tests {
     use crate::geometry::{Obb, Pose};
     use crate::rng::Rng;
 
+    /// A pose anywhere near the origin, heading any way.
+    fn pose(rng: &mut Rng) -> Pose {
+        Pose::new(rng.range(-8.0, 8.0), rng.range(-4.0, 4.0), rng.range(-3.2, 3.2))
+    }
+
     /// Two rectangles that both move rigidly get closer by at most the ego's `relative_move`,
     /// and a common translation (cars side by side at the same speed) is no relative move.
     #[test]
@@ -431,7 +436,6 @@ mod tests {
         let mut rng = Rng::new(11);
         let mut closer = 0;
         for _ in 0..2000 {
-            let pose = |rng: &mut Rng| Pose::new(rng.range(-8.0, 8.0), rng.range(-4.0, 4.0), rng.range(-3.2, 3.2));
             let (pa, pb) = (pose(&mut rng), pose(&mut rng));
             let (la, wa, lb, wb) = (rng.range(0.5, 5.0), rng.range(0.5, 2.0), rng.range(0.5, 5.0), rng.range(0.0, 2.0));
             let step =
@@ -462,7 +466,6 @@ mod tests {
         let mut rng = Rng::new(5);
         let mut apart = 0;
         for _ in 0..2000 {
-            let pose = |rng: &mut Rng| Pose::new(rng.range(-8.0, 8.0), rng.range(-4.0, 4.0), rng.range(-3.2, 3.2));
             let a = Obb::new(pose(&mut rng), rng.range(0.5, 5.0), rng.range(0.5, 2.0)).corners();
             let b = Obb::new(pose(&mut rng), rng.range(0.5, 5.0), rng.range(0.5, 2.0)).corners();
             let d = polygon_distance(&a, &b);
