@@ -3,6 +3,7 @@
 midway, and the Monte Carlo JSON byte-identical to the local run's; then ``--resume`` on the
 finished JSON Lines file runs nothing and writes the same JSON again."""
 
+import json
 import os
 import secrets
 import shutil
@@ -138,3 +139,27 @@ def test_monte_carlo_on_ray_equals_the_local_run_despite_a_lost_worker(tmp_path)
         shutil.rmtree(temp, ignore_errors=True)
     for p in procs:
         assert not session_pids(p.pid, "."), "a Ray process outlived the test"
+
+
+def test_the_driver_keeps_records_as_one_line_json_text_and_resumes_them(tmp_path):
+    """The driver's stream holds each record as JSON text (not parsed), writes it on one line
+    even when the worker's text spans several, and ``--resume`` reads the same values back."""
+    from ecam.distributed import Stream
+
+    path = str(tmp_path / "runs.jsonl")
+    header = {"study": "test"}
+    s = Stream(path, header, resume=False)
+    pretty = '{\n  "success": true,\n  "note": "a\\nb",\n  "t_end": 0.30500000000000005\n}'
+    s.add([("grid:0", '{"success":false,"t_end":1e-05}'), ("grid:1", pretty)])
+    s.close()
+    assert all(isinstance(v, str) for v in s.done.values())
+    lines = open(path).read().splitlines()
+    assert len(lines) == 3, lines
+    again = Stream(path, header, resume=True)
+    again.close()
+    assert set(again.done) == {"grid:0", "grid:1"}
+    for k in again.done:
+        assert json.loads(again.done[k]) == json.loads(s.done[k])
+    assert json.loads(again.done["grid:1"])["note"] == "a\nb"
+    with pytest.raises(ecam.EcamError):
+        Stream(path, header, resume=False)

@@ -78,10 +78,15 @@ def run_sumo_units(ecam_sumo: str, background: float, warmup: float, units: Sequ
 class Stream:
     """The JSON Lines file of a run: a header line naming the study, then one line per finished
     unit {"key": ..., "record": ...}. Opening it with ``resume`` reads the finished units (a torn
-    last line, from a crash while writing, is dropped); without it the file must not exist."""
+    last line, from a crash while writing, is dropped); without it the file must not exist.
+
+    ``done`` maps each finished unit's key to its record as JSON text, as the worker returned it:
+    the aggregation (native code) reads text, and text takes about a quarter of the memory of
+    the parsed record (the grid campaign's records: 0.9 kB against 3.3 kB)."""
 
     def __init__(self, path: str, header: dict, resume: bool) -> None:
-        self.path, self.done = path, {}
+        self.path = path
+        self.done: Dict[str, str] = {}
         if os.path.exists(path) and not resume:
             raise ecam.EcamError(f"--jsonl {path}: exists (pass --resume to go on with it, or remove it)")
         if resume and os.path.exists(path):
@@ -102,7 +107,7 @@ class Stream:
                 raise ecam.EcamError(
                     f"--jsonl {path}: written by another study ({good[0].get('header') if good else 'empty'}), not {header}")
             for g in good[1:]:
-                self.done[g["key"]] = g["record"]
+                self.done[g["key"]] = json.dumps(g["record"], separators=(",", ":"))
             with open(path, "r+b") as f:
                 f.truncate(keep)
         self.file = open(path, "a")
@@ -110,15 +115,22 @@ class Stream:
             self._write([{"header": header}])
 
     def _write(self, rows: Iterable[dict]) -> None:
-        self.file.write("".join(json.dumps(r, separators=(",", ":")) + "\n" for r in rows))
+        self._write_text("".join(json.dumps(r, separators=(",", ":")) + "\n" for r in rows))
+
+    def _write_text(self, text: str) -> None:
+        self.file.write(text)
         self.file.flush()
         os.fsync(self.file.fileno())
 
     def add(self, results: Sequence[Tuple[str, str]]) -> None:
-        rows = [{"key": k, "record": json.loads(r)} for k, r in results]
-        self._write(rows)
-        for row in rows:
-            self.done[row["key"]] = row["record"]
+        """Append the (key, record JSON) of finished units (each checked to be JSON, and put on one
+        line)."""
+        results = [(k, r if "\n" not in r else json.dumps(json.loads(r), separators=(",", ":"))) for k, r in results]
+        for _, r in results:
+            json.loads(r)
+        self._write_text("".join('{"key":' + json.dumps(k) + ',"record":' + r.strip() + "}\n" for k, r in results))
+        for k, r in results:
+            self.done[k] = r
 
     def close(self) -> None:
         self.file.close()
@@ -209,7 +221,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     cpus = connect(a.address, a.quiet, a.num_cpus)
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
-    lines = lambda prefix: [json.dumps(v) for k, v in stream.done.items() if k.startswith(prefix)]  # noqa: E731
+    lines = lambda prefix: [v for k, v in stream.done.items() if k.startswith(prefix)]  # noqa: E731
     command = "python -m ecam.distributed " + " ".join(sys.argv[1:])
     if plan.sample:
         for line in ecam._ecam.write_monte_carlo(native, lines("sample:"), lines("grid:"), a.json, a.report, command):
@@ -238,7 +250,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     stream.close()
     rows = []
     for q in a.charges:
-        recs = [json.dumps(v) for k, v in stream.done.items() if k.startswith(f"q={q!r}:")]
+        recs = [v for k, v in stream.done.items() if k.startswith(f"q={q!r}:")]
         row = ecam._ecam.sweep_row(native, q, recs)
         r = json.loads(row)
         print(f"Q = {q} C: success {r['success_rate']:.2f} % ({r['successes']}/{r['cases']}), driver-position "
@@ -277,13 +289,14 @@ def sumo_units(networks: str) -> List[Unit]:
     return sorted(units, key=lambda u: u[1][0])
 
 
-def sumo_summary(units: List[Unit], done: Dict[str, dict], background: float, warmup: float) -> dict:
-    """The JSON of ``ecam sumo campaign`` from the runs' reports (the same counts, per ego of
-    ecam: success in SUMO, at the standalone run's end, inconclusive, standalone success)."""
+def sumo_summary(units: List[Unit], done: Dict[str, str], background: float, warmup: float) -> dict:
+    """The JSON of ``ecam sumo campaign`` from the runs' reports (``done``: key → record JSON; the
+    same counts, per ego of ecam: success in SUMO, at the standalone run's end, inconclusive,
+    standalone success)."""
     rows, tot = [], dict(egos=0, sumo_success=0, sumo_inconclusive=0, sumo_success_at_standalone_end=0,
                          standalone_success=0, errors=0)
     for key, (path, case, _) in units:
-        rec = done[key]
+        rec = json.loads(done[key])
         if "error" in rec:
             tot["errors"] += 1
             rows.append({"experiment": path, "case": case, "error": rec["error"]})
