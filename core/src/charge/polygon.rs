@@ -1,7 +1,6 @@
 //! Rectangle–rectangle energy with shared corner data.
 
 use super::polyline::{Segment, Sides, Vertex};
-use super::segment::ss_pair;
 use crate::ad::Real;
 use crate::geometry::V2;
 
@@ -28,7 +27,7 @@ pub fn polygon_polygon<T: Real>(ego: &[V2<T>; 4], other: &[V2; 4]) -> T {
         }
         for (j, seg) in segments.iter().enumerate() {
             if let Some(seg) = seg {
-                acc += ss_pair(&sides.pair(i, &vertices[j], &vertices[(j + 1) % 4], seg));
+                acc += sides.pair_energy(i, &vertices[j], &vertices[(j + 1) % 4], seg);
             }
         }
     }

@@ -1,7 +1,7 @@
 //! Rectangle–polyline energy with shared vertex data; the shared pieces (the ego's sides, a
 //! vertex and a segment against them) serve [`super::polygon_polygon`] too.
 
-use super::segment::{ss_pair, PairData};
+use super::segment::{general, general_form, ss_near_parallel, PairData};
 use super::util::{crossc, dotc, pot, pot_c, subc};
 use crate::ad::Real;
 use crate::geometry::V2;
@@ -92,9 +92,29 @@ impl<'a, T: Real> Sides<'a, T> {
                 es += T::zero();
                 continue;
             }
-            es += ss_pair(&self.pair(i, va, vb, seg));
+            es += self.pair_energy(i, va, vb, seg);
         }
         es
+    }
+
+    /// The energy of side `i` (non-degenerate) with the segment `seg` from `va` to `vb`, as
+    /// [`super::segment_segment`] computes it: the general form from the shared data in place,
+    /// the pair data ([`Sides::pair`]) gathered only for a near-parallel pair (copying its 24
+    /// numbers, 768 bytes for `Dual3`, for every pair cost 9 % of an MPC step).
+    #[inline(always)]
+    pub(super) fn pair_energy(&self, i: usize, va: &Vertex<T>, vb: &Vertex<T>, seg: &Segment<T>) -> T {
+        let n = (i + 1) % 4;
+        let (cr, dt) = (crossc(self.e[i], seg.e), dotc(self.e[i], seg.e));
+        if general_form(cr, dt) {
+            return general(
+                [seg.h[i], seg.h[n]],
+                [seg.vp[i], seg.vp[n]],
+                [va.k[i], vb.k[i]],
+                [va.v[i], vb.v[i]],
+                cr,
+            );
+        }
+        ss_near_parallel(&self.pair(i, va, vb, seg))
     }
 
     /// The pair data of side `i` (non-degenerate) with the segment `seg` from `va` to `vb`.

@@ -128,25 +128,28 @@ pub(crate) struct CornerPair<T> {
     pub y: T,
 }
 
-/// Segment–segment energy from precomputed pair data: general form, or the near-parallel
-/// routes of [`route`].
+/// Whether a pair of directions `ê₁ × ê₂ = cr`, `ê₁ · ê₂ = dt` takes the general form (not the
+/// near-parallel ones).
 #[inline(always)]
-pub(crate) fn ss_pair<T: Real>(pd: &PairData<T>) -> T {
-    let (cr, dt) = (pd.cr, pd.dt);
-    if cr.val().abs() >= EPS_FORM_TAN * dt.val().abs() {
-        return general_from(pd);
-    }
-    ss_near_parallel(pd)
+pub(crate) fn general_form<T: Real>(cr: T, dt: T) -> bool {
+    cr.val().abs() >= EPS_FORM_TAN * dt.val().abs()
 }
 
-/// The general Grover-type form from pair data.
+/// The general Grover-type form: `h`, `vp` of the ego side's ends against the other segment,
+/// `k`, `vq` of the other segment's ends against the ego side, `cr = ê₁ × ê₂`.
+#[inline(always)]
+pub(crate) fn general<T: Real>(h: [T; 2], vp: [T; 2], k: [T; 2], vq: [T; 2], cr: T) -> T {
+    (hv(h[1], vp[1]) - hv(h[0], vp[0]) - hv(k[1], vq[1]) + hv(k[0], vq[0])) / cr
+}
+
+/// The general form from pair data.
 #[inline(always)]
 fn general_from<T: Real>(pd: &PairData<T>) -> T {
-    (hv(pd.h[1], pd.vp[1]) - hv(pd.h[0], pd.vp[0]) - hv(pd.k[1], pd.vq[1]) + hv(pd.k[0], pd.vq[0])) / pd.cr
+    general(pd.h, pd.vp, pd.k, pd.vq, pd.cr)
 }
 
 #[inline(never)]
-fn ss_near_parallel<T: Real>(pd: &PairData<T>) -> T {
+pub(crate) fn ss_near_parallel<T: Real>(pd: &PairData<T>) -> T {
     let l2 = pd.l2;
     let [d11, d12, d21, d22] = pd.d;
     let [x1, x2] = pd.x;
