@@ -265,6 +265,20 @@ impl VehicleModel for AnyModel {
     fn braking_input(&self) -> [f64; NU] {
         self.inner().braking_input()
     }
+    // the integrators run per model, so that each is compiled for its own state size (the
+    // same operations: bitwise the same results, without a dispatch per derivative)
+    fn euler_step(&self, z: &[f64], u: &[f64; NU], t: f64, out: &mut [f64]) -> bool {
+        match self {
+            AnyModel::Unicycle(m) => m.euler_step(z, u, t, out),
+            AnyModel::Bicycle(m) => m.euler_step(z, u, t, out),
+        }
+    }
+    fn rk4(&self, z: &mut [f64], u: &[f64; NU], t: f64, substeps: usize) {
+        match self {
+            AnyModel::Unicycle(m) => m.rk4(z, u, t, substeps),
+            AnyModel::Bicycle(m) => m.rk4(z, u, t, substeps),
+        }
+    }
 }
 
 #[cfg(test)]
