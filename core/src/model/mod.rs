@@ -279,6 +279,18 @@ impl VehicleModel for AnyModel {
             AnyModel::Bicycle(m) => m.rk4(z, u, t, substeps),
         }
     }
+    fn euler_jacobians(&self, z: &[f64], u: &[f64; NU], t: f64, a: &mut [f64], b: &mut [f64]) {
+        match self {
+            AnyModel::Unicycle(m) => m.euler_jacobians(z, u, t, a, b),
+            AnyModel::Bicycle(m) => m.euler_jacobians(z, u, t, a, b),
+        }
+    }
+    fn euler_curvature(&self, z: &[f64], u: &[f64; NU], t: f64, lam: &[f64], out: &mut [f64]) {
+        match self {
+            AnyModel::Unicycle(m) => m.euler_curvature(z, u, t, lam, out),
+            AnyModel::Bicycle(m) => m.euler_curvature(z, u, t, lam, out),
+        }
+    }
 }
 
 #[cfg(test)]
