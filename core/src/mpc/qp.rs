@@ -282,9 +282,21 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
                         &sens[sf + 2 * nvk..][span.clone()],
                     );
                     let out = &mut h[row..][span];
-                    for (i, hv) in out.iter_mut().enumerate() {
-                        let s2 = scale[(c2_start + i) % NU];
-                        *hv += (hp[0] * r0[i] + hp[1] * r1[i] + hp[2] * r2[i]) * s2;
+                    let term = |i: usize, s2: f64| (hp[0] * r0[i] + hp[1] * r1[i] + hp[2] * r2[i]) * s2;
+                    // the columns alternate between the two inputs' scales: an odd first column
+                    // alone, then pairs (the same operations per element, in a form that
+                    // vectorises)
+                    let first = c2_start % NU;
+                    if first == 1 {
+                        out[0] += term(0, scale[1]);
+                    }
+                    const { assert!(NU == 2) };
+                    debug_assert_eq!((out.len() - first) % NU, 0, "a row ends with a whole stage");
+                    let pairs = out[first..].chunks_exact_mut(NU);
+                    for (p, pair) in pairs.enumerate() {
+                        let i = first + p * NU;
+                        pair[0] += term(i, scale[0]);
+                        pair[1] += term(i + 1, scale[1]);
                     }
                 }
             }
