@@ -227,12 +227,14 @@ fn condense(q: &QpData, h: &mut [f64], sens: &mut Vec<f64>, sens_next: &mut Vec<
             let b = &q.b[ab * nx * NU..(ab + 1) * nx * NU];
             let so = e * nx * nvk;
             for i in 0..nx {
-                for c in 0..k * NU {
-                    let mut s = 0.0;
-                    for l in 0..nx {
-                        s += a[i * nx + l] * sens[so + l * nvk + c];
+                // row i of A_k S_k, summed over l in order for every column at once
+                let out = &mut sens_next[so + i * nvk..][..k * NU];
+                out.fill(0.0);
+                for l in 0..nx {
+                    let ail = a[i * nx + l];
+                    for (o, s) in out.iter_mut().zip(&sens[so + l * nvk..][..k * NU]) {
+                        *o += ail * s;
                     }
-                    sens_next[so + i * nvk + c] = s;
                 }
                 for j in 0..NU {
                     sens_next[so + i * nvk + k * NU + j] = b[i * NU + j];
