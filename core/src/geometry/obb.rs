@@ -75,31 +75,104 @@ pub(crate) fn project<T: Real>(poly: &[V2<T>], axis: V2<T>) -> (T, T) {
     (lo, hi)
 }
 
+/// The unit normal of edge `i` of `poly` (None for an edge shorter than 1e-12 m).
+#[inline]
+fn edge_normal<T: Real>(poly: &[V2<T>], i: usize) -> Option<V2<T>> {
+    let e = poly[(i + 1) % poly.len()] - poly[i];
+    let len = e.norm();
+    if len.val() <= 1e-12 {
+        return None;
+    }
+    Some(e.perp().scale(T::one() / len))
+}
+
+/// The overlap of the projections of `a` and `b` on `axis` (m).
+#[inline]
+fn overlap_on<T: Real>(a: &[V2<T>], b: &[V2<T>], axis: V2<T>) -> T {
+    let (alo, ahi) = project(a, axis);
+    let (blo, bhi) = project(b, axis);
+    ahi.min(bhi) - alo.max(blo)
+}
+
+/// The axes of the separating-axis test of polygons of `na` and `nb` vertices: the edge
+/// normals of the first, then of the second, as (polygon, edge).
+fn axes(na: usize, nb: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..na).map(|i| (0, i)).chain((0..nb).map(|i| (1, i)))
+}
+
 /// The overlaps of the projections of `a` and `b` on the edge normals of both (m), in order
 /// (`a`'s edges, then `b`'s; edges shorter than 1e-12 m give no axis).
-fn axis_overlaps<'p, T: Real>(a: &'p [V2<T>], b: &'p [V2<T>]) -> impl Iterator<Item = T> + 'p {
-    [a, b].into_iter().flat_map(move |poly| {
-        let n = poly.len();
-        (0..n).filter_map(move |i| {
-            let e = poly[(i + 1) % n] - poly[i];
+fn axis_overlaps<'p>(a: &'p [V2], b: &'p [V2]) -> impl Iterator<Item = f64> + 'p {
+    axes(a.len(), b.len()).filter_map(move |(k, i)| edge_normal([a, b][k], i).map(|axis| overlap_on(a, b, axis)))
+}
+
+/// The separating-axis test of two convex polygons, by value: the smallest overlap of their
+/// projections over the edge normals of both (m; zero or negative when they are separated,
+/// then minus the largest gap along those axes, a lower bound of the distance) and the first
+/// axis that has it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sat {
+    pub depth: f64,
+    /// (polygon: 0 for `a`, 1 for `b`; edge)
+    axis: (usize, usize),
+}
+
+impl Sat {
+    /// The test of `a` and `b` (None when neither has an edge of 1e-12 m). The values are
+    /// those of the polygons' `f64` parts, with the same operations as [`Sat::depth_of`].
+    pub fn of<A: Real, B: Real>(a: &[V2<A>], b: &[V2<B>]) -> Option<Sat> {
+        let mut best: Option<Sat> = None;
+        for (k, i) in axes(a.len(), b.len()) {
+            let e = if k == 0 { edge_val(a, i) } else { edge_val(b, i) };
             let len = e.norm();
-            if len.val() <= 1e-12 {
-                return None;
+            if len <= 1e-12 {
+                continue;
             }
-            let axis = e.perp().scale(T::one() / len);
-            let (alo, ahi) = project(a, axis);
-            let (blo, bhi) = project(b, axis);
-            Some(ahi.min(bhi) - alo.max(blo))
-        })
-    })
+            let axis = e.perp().scale(1.0 / len);
+            let (alo, ahi) = project_val(a, axis);
+            let (blo, bhi) = project_val(b, axis);
+            let ov = Real::min(ahi, bhi) - Real::max(alo, blo);
+            if best.is_none_or(|b| ov < b.depth) {
+                best = Some(Sat { depth: ov, axis: (k, i) });
+            }
+        }
+        best
+    }
+
+    /// The depth with its derivatives (`T`): the overlap on the test's axis, which is the
+    /// smallest.
+    pub fn depth_of<T: Real>(&self, a: &[V2<T>], b: &[V2<T>]) -> T {
+        let (k, i) = self.axis;
+        edge_normal([a, b][k], i).map_or_else(T::zero, |axis| overlap_on(a, b, axis))
+    }
+}
+
+/// Edge `i` of `poly` by value.
+#[inline]
+fn edge_val<T: Real>(poly: &[V2<T>], i: usize) -> V2 {
+    poly[(i + 1) % poly.len()].val() - poly[i].val()
+}
+
+/// [`project`] of the `f64` parts of `poly`, with the same operations.
+#[inline]
+fn project_val<T: Real>(poly: &[V2<T>], axis: V2) -> (f64, f64) {
+    let mut lo = poly[0].val().dot(axis);
+    let mut hi = lo;
+    for p in &poly[1..] {
+        let d = p.val().dot(axis);
+        lo = Real::min(lo, d);
+        hi = Real::max(hi, d);
+    }
+    (lo, hi)
 }
 
 /// Penetration depth of two convex polygons by the separating-axis theorem: the smallest
 /// overlap of their projections over the edge normals of both (m). Zero or negative when
 /// they are separated (then it is minus the largest gap along those axes, a lower bound of the
-/// distance). Differentiable almost everywhere, so usable as a penalty with [`crate::Dual3`].
+/// distance). Differentiable almost everywhere, so usable as a penalty with [`crate::Dual3`];
+/// the axis is found by value ([`Sat`]), the derivatives are taken on it alone.
 pub fn penetration<T: Real>(a: &[V2<T>], b: &[V2<T>]) -> T {
-    axis_overlaps(a, b).reduce(|best, ov| best.min(ov)).unwrap_or_else(T::zero)
+    Sat::of(a, b).map_or_else(T::zero, |s| s.depth_of(a, b))
 }
 
 /// Whether two convex polygons overlap (share interior points): separating-axis test.
@@ -196,6 +269,47 @@ mod tests {
         let c = clip_convex(&a, &b);
         assert!((area(&c) - 0.5 * 0.9).abs() < 1e-12, "{c:?}");
         assert!(clip_convex(&a, &rect(10.0, 0.0, 0.0)).is_empty());
+    }
+
+    #[test]
+    fn the_axis_found_by_value_gives_the_depth_of_the_smallest_dual_overlap_bitwise() {
+        // the reference: the dual overlap on every axis, the first smallest kept
+        fn all_axes(a: &[V2<Dual3>], b: &[V2<Dual3>]) -> Dual3 {
+            let mut best: Option<Dual3> = None;
+            for (k, i) in axes(a.len(), b.len()) {
+                if let Some(axis) = edge_normal([a, b][k], i) {
+                    let ov = overlap_on(a, b, axis);
+                    best = Some(best.map_or(ov, |b| b.min(ov)));
+                }
+            }
+            best.unwrap_or_else(Dual3::zero)
+        }
+        let mut rng = crate::rng::Rng::new(7);
+        let (mut hits, mut clear) = (0, 0);
+        for _ in 0..2000 {
+            let pose = Pose::new(
+                Dual3::var(rng.range(-6.0, 6.0), 0),
+                Dual3::var(rng.range(-3.0, 3.0), 1),
+                Dual3::var(rng.range(-3.2, 3.2), 2),
+            );
+            let a = Obb::new(pose, 4.5, 1.8).corners();
+            let b = rect(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-3.2, 3.2)).map(V2::<Dual3>::cst);
+            let (got, want) = (penetration(&a, &b), all_axes(&a, &b));
+            assert_eq!(got.v.to_bits(), want.v.to_bits());
+            assert!(
+                got.g.iter().zip(want.g).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{got:?} vs {want:?}"
+            );
+            let sat = Sat::of(&a, &b).expect("axes");
+            assert_eq!(sat.depth.to_bits(), want.v.to_bits());
+            assert_eq!(overlaps(&a.map(|p| p.val()), &b.map(|p| p.val())), sat.depth > 0.0);
+            if sat.depth > 0.0 {
+                hits += 1
+            } else {
+                clear += 1
+            }
+        }
+        assert!(hits > 200 && clear > 200, "{hits} overlapping, {clear} clear");
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub use road::{Boundary, Road, RoadError, Side};
 
 use crate::ad::Real;
 use crate::charge;
-use crate::geometry::obb::penetration;
+use crate::geometry::obb::{penetration, Sat};
 use crate::geometry::{v2, Obb, Pose, V2};
 use crate::model::{Unicycle, VehicleModel};
 use serde::{Deserialize, Serialize};
@@ -256,10 +256,15 @@ impl Scene {
                 maxp = maxp.max(-gap);
                 continue;
             }
-            let oc = o.map(V2::<T>::cst);
-            let p = penetration(&ego, &oc);
-            maxp = maxp.max(p.val());
-            if p.val() > 0.0 {
+            // the depth by value; its derivatives only where it is a penalty
+            let Some(sat) = Sat::of(&ego, o) else {
+                maxp = maxp.max(0.0);
+                continue;
+            };
+            maxp = maxp.max(sat.depth);
+            if sat.depth > 0.0 {
+                let oc = o.map(V2::<T>::cst);
+                let p = sat.depth_of(&ego, &oc);
                 pen += p * p;
                 if q > 0.0 && c.driver_penalty > 0.0 {
                     let dz = self.body.driver_zone_t(pose);
