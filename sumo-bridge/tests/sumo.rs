@@ -278,7 +278,7 @@ fn bad_config_path_is_a_clear_error_and_a_clean_exit() {
 #[test]
 fn a_case_of_a_paper_scenario_grid_runs_like_the_standalone_case() {
     // scenario 1 (Case I's grid): the ego is engaged at t = 0 and hit as in the standalone run
-    let r = experiment("networks/highway-3lane/sumo-scenario-1.toml", &["--case", "5"], "scenario-1-case-5");
+    let r = experiment("networks/highway-3lane/sumo-scenario-1.toml", &["--case", "4"], "scenario-1-case-4");
     let e = ego(&r, "ego");
     assert_eq!(e["outcome"]["result"], "collision", "{}", e["outcome"]);
     assert_eq!(e["outcome"]["with"], "obstacle0");

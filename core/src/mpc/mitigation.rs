@@ -5,7 +5,10 @@
 //! 1. the plan predicts a collision of the ego on the horizon (its coarse stages overlap);
 //! 2. the plan's sub-stepped rollout ([`super::contact`]) has a first contact of the ego;
 //! 3. no plan of the escape set (full and zero steering × full braking, hold and full
-//!    acceleration, held or reversed or straightened after 0.15–0.5 s; the other egos keep
+//!    acceleration, held or reversed or straightened after 0.15–0.5 s; swerves that return,
+//!    full steering one way for 0.25–0.3 s and the other for 0.25 s, accelerating, then
+//!    straight braking; and the step's warm start, the last step's plan shifted, so that a
+//!    plan once found contact-free is not lost when the SQP leaves it; the other egos keep
 //!    their plans) has a contact-free sub-stepped rollout for the ego over the horizon;
 //! 4. even the latest of those first contacts is at most `mitigation.trigger` ahead (a
 //!    collision predicted later may still vanish as the obstacles' inputs change).
@@ -64,26 +67,40 @@ pub(crate) fn escape_plans(model: &AnyModel, x0: &[f64], n: usize, dt: f64, out:
         u[lon] = l;
         u
     };
-    let mut push = |first: [f64; NU], second: [f64; NU], switch: f64| {
-        let ks = (switch / dt).round() as usize;
-        out.extend((0..n).map(|k| if k < ks { first } else { second }));
+    // a plan of phases, each an input held until its end (s); the last one to the horizon
+    let mut push = |phases: &[([f64; NU], f64)]| {
+        let last = phases[phases.len() - 1].0;
+        out.extend((0..n).map(|k| {
+            phases
+                .iter()
+                .find(|&&(_, end)| k < (end / dt).round() as usize)
+                .map_or(last, |p| p.0)
+        }));
     };
     let steers = [hi[steer], neutral[steer], lo[steer]];
     for s in steers {
         for l in [brake[lon], neutral[lon], hi[lon]] {
-            push(input(s, l), input(s, l), 0.0);
+            push(&[(input(s, l), f64::INFINITY)]);
         }
     }
     for switch in [0.15, 0.3, 0.5] {
         for l in [brake[lon], hi[lon]] {
-            push(input(hi[steer], l), input(lo[steer], l), switch);
-            push(input(lo[steer], l), input(hi[steer], l), switch);
+            push(&[(input(hi[steer], l), switch), (input(lo[steer], l), f64::INFINITY)]);
+            push(&[(input(lo[steer], l), switch), (input(hi[steer], l), f64::INFINITY)]);
         }
     }
     for switch in [0.15, 0.3] {
         for l in [brake[lon], neutral[lon]] {
-            push(input(hi[steer], l), input(neutral[steer], l), switch);
-            push(input(lo[steer], l), input(neutral[steer], l), switch);
+            push(&[(input(hi[steer], l), switch), (input(neutral[steer], l), f64::INFINITY)]);
+            push(&[(input(lo[steer], l), switch), (input(neutral[steer], l), f64::INFINITY)]);
+        }
+    }
+    // swerve and return: accelerating, full steering one way, then the other, then straight
+    // braking (an oncoming car cutting in, scenario 8)
+    for (swerve, back) in [(0.3, 0.55), (0.25, 0.5)] {
+        let straight = input(neutral[steer], brake[lon]);
+        for (a, b) in [(lo[steer], hi[steer]), (hi[steer], lo[steer])] {
+            push(&[(input(a, hi[lon]), swerve), (input(b, hi[lon]), back), (straight, f64::INFINITY)]);
         }
     }
 }
@@ -148,6 +165,9 @@ impl Engine {
                 continue;
             };
             escape_plans(&self.model, &self.ws.x0[e * nx..(e + 1) * nx], n, self.settings.dt, &mut cands);
+            // and the step's warm start (the last step's plan, shifted): a plan once found
+            // contact-free stays at hand when the SQP leaves it
+            cands.extend_from_slice(&self.ws.u_best[e * n..(e + 1) * n]);
             // each escape plan's first contact (the other egos keep their plans)
             firsts.clear();
             for cand in cands.chunks(n) {
