@@ -228,3 +228,40 @@ fn skipping_what_is_clear_changes_no_contact() {
         "{compared} plans: {road} hit the road, {obstacle} an obstacle"
     );
 }
+
+/// The escape set holds the step's warm start: given a plan that is contact-free (scenario 8
+/// case 11, unicycle: the offline bound's escape — brake and turn right, accelerate right,
+/// straight, then left and brake), the controller hands out a contact-free plan, although its
+/// SQP alone leaves that plan for one that is hit.
+#[test]
+fn a_contact_free_warm_start_is_not_lost() {
+    let c = case("networks/two-lane-two-way/scenario-8.toml", 11);
+    let s = c.mpc_settings();
+    let (r, a) = (std::f64::consts::FRAC_PI_4, 4.0);
+    let phases = [
+        (1, [-r, -8.0]),
+        (3, [-r, a]),
+        (6, [0.0, a]),
+        (10, [r, -8.0]),
+        (s.horizon, [0.0, -8.0]),
+    ];
+    let warm: Vec<[f64; NU]> = (0..s.horizon).map(|k| phases.iter().find(|p| k < p.0).expect("phase").1).collect();
+    let contact = |plan: &[[f64; NU]]| {
+        with_scenery(&c, |scenery, x0| {
+            let mut out = [None];
+            Locator::default().first_contacts(scenery, x0, plan, &mut out);
+            out[0]
+        })
+    };
+    assert_eq!(contact(&warm), None, "the warm start is contact-free");
+    let (x0, obstacles) = (c.ego_state(), c.obstacles());
+    let mut sqp_only = c.clone();
+    sqp_only.file.mpc.mitigation.escape = false;
+    let mut ctrl = sqp_only.controller().expect("controller");
+    ctrl.solve_from(&x0, &obstacles, &warm).expect("solves");
+    let left = contact(ctrl.plan());
+    assert!(left.is_some(), "the SQP alone leaves the warm start for a plan that is hit");
+    let mut ctrl = c.controller().expect("controller");
+    let out = ctrl.solve_from(&x0, &obstacles, &warm).expect("solves");
+    assert_eq!((out.contact, contact(ctrl.plan())), (None, None), "SQP alone: {left:?}");
+}
