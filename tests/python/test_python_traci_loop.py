@@ -21,7 +21,7 @@ pytest.importorskip("libsumo")
 ROOT = Path(__file__).resolve().parents[2]
 EXPERIMENT = ROOT / "networks" / "highway-2lane" / "sumo-scenario-3.toml"
 # a success, a collision with the standing car, one with the neighbour (checked below)
-CASES = {0: ("success", None), 1: ("collision", "obstacle0"), 10: ("collision", "obstacle1")}
+CASES = {0: ("success", None), 2: ("collision", "obstacle0"), 10: ("collision", "obstacle1")}
 
 
 @pytest.fixture(scope="module")
