@@ -243,7 +243,7 @@ impl Road {
 
     /// The part of the ego polygon that is off the road, per boundary (empty when none):
     /// the contact region of a road departure. A boundary gives a region exactly when its
-    /// depth ([`Road::eval`]'s rule, [`boundary_depth`]) is positive: one rule for the MPC's
+    /// depth ([`Road::eval`]'s rule, `boundary_depth`) is positive: one rule for the MPC's
     /// penalty and the closed loop's road-departure check.
     pub fn offroad_regions(&self, ego: &[V2; 4]) -> Vec<Vec<V2>> {
         let mut out = vec![];

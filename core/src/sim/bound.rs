@@ -1,6 +1,6 @@
 //! Offline upper bounds: is a case avoidable at all, and if not, can the driver be protected?
 //! A search, with no time limit, over open-loop piecewise-constant input sequences, each
-//! simulated by the closed loop's own plant ([`super::motion`]: the same sub-steps, collision
+//! simulated by the closed loop's own plant (`sim::motion`: the same sub-steps, collision
 //! checks, obstacle schedules and termination rule):
 //! 1. every combination of `levels` levels per input over the phases between `switches`, as a
 //!    tree (a prefix that already collides prunes its subtree);
