@@ -265,3 +265,21 @@ fn a_contact_free_warm_start_is_not_lost() {
     let out = ctrl.solve_from(&x0, &obstacles, &warm).expect("solves");
     assert_eq!((out.contact, contact(ctrl.plan())), (None, None), "SQP alone: {left:?}");
 }
+
+/// Scenario 8 case 3 (unicycle): the oncoming car cuts into the ego's lane; the escape is to
+/// accelerate turning right, then turn back left into the lane. The escape set's swerves that
+/// return find it where the SQP turns back too early: avoided by both rules.
+#[test]
+fn a_swerve_that_returns_avoids_the_car_cutting_in() {
+    let c = case("networks/two-lane-two-way/scenario-8.toml", 3).with_protection(Protection::On);
+    let r = c.run().expect("runs");
+    assert!(matches!(r.outcome, Outcome::Success { .. }), "{}", r.outcome.summary());
+    assert!(matches!(r.strict, Outcome::Success { .. }), "strict rule: {}", r.strict.summary());
+    let rightmost = r.samples.iter().map(|s| s.ego[2]).fold(f64::INFINITY, f64::min);
+    let last = r.samples.last().expect("steps");
+    assert!(
+        rightmost < -0.1 && last.ego[2] > rightmost + 0.1,
+        "swerve right, then back: ψ min {rightmost}, last {}",
+        last.ego[2]
+    );
+}
