@@ -65,9 +65,15 @@ impl<T: Real> Obb<T> {
 /// Projection interval of a polygon on an axis.
 #[inline]
 pub(crate) fn project<T: Real>(poly: &[V2<T>], axis: V2<T>) -> (T, T) {
-    let mut lo = poly[0].dot(axis);
+    project_points(poly.iter().copied(), axis)
+}
+
+/// Projection interval of points (at least one) on an axis.
+#[inline]
+fn project_points<T: Real>(mut points: impl Iterator<Item = V2<T>>, axis: V2<T>) -> (T, T) {
+    let mut lo = points.next().expect("a point").dot(axis);
     let mut hi = lo;
-    for p in &poly[1..] {
+    for p in points {
         let d = p.dot(axis);
         lo = lo.min(d);
         hi = hi.max(d);
@@ -75,10 +81,9 @@ pub(crate) fn project<T: Real>(poly: &[V2<T>], axis: V2<T>) -> (T, T) {
     (lo, hi)
 }
 
-/// The unit normal of edge `i` of `poly` (None for an edge shorter than 1e-12 m).
+/// The unit normal of the edge vector `e` (None for an edge shorter than 1e-12 m).
 #[inline]
-fn edge_normal<T: Real>(poly: &[V2<T>], i: usize) -> Option<V2<T>> {
-    let e = poly[(i + 1) % poly.len()] - poly[i];
+fn unit_normal<T: Real>(e: V2<T>) -> Option<V2<T>> {
     let len = e.norm();
     if len.val() <= 1e-12 {
         return None;
@@ -86,12 +91,22 @@ fn edge_normal<T: Real>(poly: &[V2<T>], i: usize) -> Option<V2<T>> {
     Some(e.perp().scale(T::one() / len))
 }
 
+/// The unit normal of edge `i` of `poly` (None for an edge shorter than 1e-12 m).
+#[inline]
+fn edge_normal<T: Real>(poly: &[V2<T>], i: usize) -> Option<V2<T>> {
+    unit_normal(poly[(i + 1) % poly.len()] - poly[i])
+}
+
+/// The overlap of two projection intervals (m; negative: the gap between them).
+#[inline]
+fn overlap<T: Real>((alo, ahi): (T, T), (blo, bhi): (T, T)) -> T {
+    ahi.min(bhi) - alo.max(blo)
+}
+
 /// The overlap of the projections of `a` and `b` on `axis` (m).
 #[inline]
 fn overlap_on<T: Real>(a: &[V2<T>], b: &[V2<T>], axis: V2<T>) -> T {
-    let (alo, ahi) = project(a, axis);
-    let (blo, bhi) = project(b, axis);
-    ahi.min(bhi) - alo.max(blo)
+    overlap(project(a, axis), project(b, axis))
 }
 
 /// The axes of the separating-axis test of polygons of `na` and `nb` vertices: the edge
@@ -124,14 +139,10 @@ impl Sat {
         let mut best: Option<Sat> = None;
         for (k, i) in axes(a.len(), b.len()) {
             let e = if k == 0 { edge_val(a, i) } else { edge_val(b, i) };
-            let len = e.norm();
-            if len <= 1e-12 {
+            let Some(axis) = unit_normal(e) else {
                 continue;
-            }
-            let axis = e.perp().scale(1.0 / len);
-            let (alo, ahi) = project_val(a, axis);
-            let (blo, bhi) = project_val(b, axis);
-            let ov = Real::min(ahi, bhi) - Real::max(alo, blo);
+            };
+            let ov = overlap(project_val(a, axis), project_val(b, axis));
             if best.is_none_or(|b| ov < b.depth) {
                 best = Some(Sat { depth: ov, axis: (k, i) });
             }
@@ -153,17 +164,10 @@ fn edge_val<T: Real>(poly: &[V2<T>], i: usize) -> V2 {
     poly[(i + 1) % poly.len()].val() - poly[i].val()
 }
 
-/// [`project`] of the `f64` parts of `poly`, with the same operations.
+/// [`project`] of the `f64` parts of `poly`.
 #[inline]
 fn project_val<T: Real>(poly: &[V2<T>], axis: V2) -> (f64, f64) {
-    let mut lo = poly[0].val().dot(axis);
-    let mut hi = lo;
-    for p in &poly[1..] {
-        let d = p.val().dot(axis);
-        lo = Real::min(lo, d);
-        hi = Real::max(hi, d);
-    }
-    (lo, hi)
+    project_points(poly.iter().map(|p| p.val()), axis)
 }
 
 /// Penetration depth of two convex polygons by the separating-axis theorem: the smallest

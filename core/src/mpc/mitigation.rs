@@ -97,8 +97,8 @@ pub(crate) fn escape_plans(model: &AnyModel, x0: &[f64], n: usize, dt: f64, out:
     }
     // swerve and return: accelerating, full steering one way, then the other, then straight
     // braking (an oncoming car cutting in, scenario 8)
+    let straight = input(neutral[steer], brake[lon]);
     for (swerve, back) in [(0.3, 0.55), (0.25, 0.5)] {
-        let straight = input(neutral[steer], brake[lon]);
         for (a, b) in [(lo[steer], hi[steer]), (hi[steer], lo[steer])] {
             push(&[(input(a, hi[lon]), swerve), (input(b, hi[lon]), back), (straight, f64::INFINITY)]);
         }
