@@ -46,12 +46,12 @@ def ray_status_nodes(address: str) -> int:
     return r.stdout.count(" node_") if r.returncode == 0 else 0
 
 
-def wait_for(what: str, test, timeout: float) -> None:
+def wait_for(what: str, test, timeout: float, poll: float = 0.5) -> None:
     t0 = time.monotonic()
     while not test():
         if time.monotonic() - t0 > timeout:
             raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.5)
+        time.sleep(poll)
 
 
 def session_pids(sid: int, pattern: str):
@@ -115,8 +115,16 @@ def test_monte_carlo_on_ray_equals_the_local_run_despite_a_lost_worker(tmp_path)
         # midway, a worker process of the worker node dies (SIGKILL): Ray re-runs its task
         lines = lambda: sum(1 for _ in open(jsonl)) if jsonl.exists() else 0  # noqa: E731
         wait_for("a third of the runs", lambda: lines() > 700 or driver.poll() is not None, 240)
-        victims = session_pids(procs[1].pid, "ray::run_study_units")
-        assert victims, "no worker process of the worker node was running a task"
+        # a worker process is titled ray::run_study_units only while it runs a task (ray::IDLE
+        # between two): looked for until one is seen, while the driver still runs
+        victims = []
+
+        def running_task() -> bool:
+            victims[:] = session_pids(procs[1].pid, "ray::run_study_units")
+            return bool(victims) or driver.poll() is not None
+
+        wait_for("a task on the worker node", running_task, 60, poll=0.02)
+        assert victims, f"no worker process of the worker node ran a task before the driver ended ({lines()} lines)"
         os.kill(victims[0], signal.SIGKILL)
         at_kill = lines()
         out, _ = driver.communicate(timeout=300)
