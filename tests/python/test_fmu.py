@@ -167,7 +167,7 @@ def test_model_descriptions(fmus):
     for o in range(4):
         for f in ["X", "Y", "psi", "u", "r_in", "a_in", "length", "width", "active"]:
             assert f"obs{o}.{f}" in names
-    for n in ["u.r", "u.a", "u.F_xT", "u.delta", "pred.X", "energy", "status", "solve_time", "predicted_collision"]:
+    for n in ["u.r", "u.a", "u.F_xT", "u.delta", "pred.X", "energy", "status", "solve_time", "predicted_collision", "cpu_time"]:
         assert n in names
 
 
@@ -289,7 +289,7 @@ def test_controller_alone_with_recorded_inputs(fmus, native, case_i):
             "obs0.r_in": ob["inputs"][0],
             "obs0.a_in": ob["inputs"][1],
         },
-        output=["u.r", "u.a", "pred.X", "pred.Y", "status", "energy"],
+        output=["u.r", "u.a", "pred.X", "pred.Y", "status", "energy", "solve_time", "cpu_time"],
     )
     assert len(res) == n + 1
     for k in range(n):
@@ -299,6 +299,8 @@ def test_controller_alone_with_recorded_inputs(fmus, native, case_i):
         if k + 1 < n:
             assert abs(res["pred.X"][k + 1] - samples[k + 1]["ego"][0]) < 0.05
     assert all(s in range(0, 6) for s in res["status"][1:])
+    # every step's thread CPU time: positive, never more than its wall time
+    assert all(0 < c <= w + 1e-3 for c, w in zip(res["cpu_time"][1:], res["solve_time"][1:]))
 
 
 def run_fmpy_loop(unzipped, fmus, case, steps, *, name="ctrl"):

@@ -54,9 +54,10 @@ def test_scenario_cases_and_overrides():
 
 
 def without_times(doc):
-    """A run document without its measured solve times (the rest is deterministic)."""
+    """A run document without its measured solve times, wall and CPU (the rest is deterministic)."""
     if isinstance(doc, dict):
-        return {k: without_times(v) for k, v in doc.items() if k not in ("solve_time", "solve_times")}
+        return {k: without_times(v) for k, v in doc.items()
+                if k not in ("solve_time", "solve_times", "cpu_time", "solve_cpu_time")}
     if isinstance(doc, list):
         return [without_times(v) for v in doc]
     return doc
@@ -97,6 +98,12 @@ def test_bound():
     s = ecam.bound(s8, random=20, strict=True)
     assert s["avoidable"] and s["plan"]["t_end"] >= 3.0 - 1e-9, s
     assert ecam.bound(case, random=20, strict=True)["avoidable"] is False
+    # scenario 8 case 11, bicycle: avoidable only after another first move than the MPC's
+    s811 = ecam.Scenario.load(ROOT / "networks" / "two-lane-two-way" / "scenario-8.toml").cases()[11]
+    s811 = s811.with_(model="bicycle")
+    assert ecam.bound(s811, random=20, strict=True)["avoidable"] is False
+    f = ecam.bound(s811, random=20, strict=True, first_moves=True)
+    assert f["avoidable"] and f["plan"]["t_end"] >= 3.0 - 1e-9, f
 
 
 def test_one_ego_controller_step_is_the_closed_loops_first_step():
@@ -108,6 +115,7 @@ def test_one_ego_controller_step_is_the_closed_loops_first_step():
     np.testing.assert_array_equal(out.predicted_states[0], case.ego_state)
     assert out.mode in ("avoid", "mitigate") and isinstance(out.status, str)
     assert np.isfinite([out.cost, out.energy, out.energy_next, out.solve_time]).all() and out.solve_time > 0
+    assert out.cpu_time is not None and 0 < out.cpu_time <= out.solve_time + 1e-3
     assert out.contact is None or {"t", "driver_zone"} <= set(out.contact)
     np.testing.assert_array_equal(out.u, ecam.run(case).inputs[0])
 

@@ -57,7 +57,7 @@ enum Cmd {
         #[arg(long, value_name = "DIR")]
         report: Option<PathBuf>,
         /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
-        /// (repeatable; dotted paths as in scenario grids).
+        /// (repeatable; dotted paths as in scenario grids; a switch takes 0 or 1).
         #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
         set: Vec<(String, f64)>,
         /// QP backend of the SQP in every case, overriding the files' (auto, the default; riccati;
@@ -152,6 +152,11 @@ enum Cmd {
         /// against the bound.
         #[arg(long, value_name = "CAMPAIGN.json")]
         against: Option<PathBuf>,
+        /// Seed the search with the controller's other first moves (each input of the
+        /// exhaustive part's levels held 0.1 or 0.25 s, then the MPC, closed loop), as `ecam
+        /// campaign` does on the cases its runs did not solve strictly; here on every case.
+        #[arg(long)]
+        first_moves: bool,
     },
     /// The paper's case studies I–IV: protection on/off and the HJ-comparison states, with
     /// trajectory and input-vs-time plots, and Case IV's cooperative run, into a report
@@ -268,9 +273,17 @@ fn main() -> ExitCode {
             strict,
             json,
             against,
-        } => study
-            .plan(&model.to_string(), "on")
-            .and_then(|plan| study::bound(&plan, random, strict, json.as_deref(), against.as_deref())),
+            first_moves,
+        } => study.plan(&model.to_string(), "on").and_then(|plan| {
+            let b = study::BoundArgs {
+                random,
+                strict,
+                json: json.as_deref(),
+                against: against.as_deref(),
+                first_moves,
+            };
+            study::bound(&plan, &b)
+        }),
         Cmd::Sweep {
             charges,
             model,

@@ -55,9 +55,9 @@ pub struct RunArgs {
     /// fitted to the paper's case outcomes, docs/scenarios.md).
     #[arg(long, value_name = "NAME")]
     pub profile: Option<String>,
-    /// Override a numeric scenario field, e.g. --set mpc.horizon=30 (repeatable; dotted paths
-    /// as in scenario grids; applied to the file before its grid or sample, as `ecam campaign
-    /// --set` does, so a campaign's replay command reproduces its run).
+    /// Override a numeric scenario field, e.g. --set mpc.horizon=30 (a switch takes 0 or 1;
+    /// repeatable; dotted paths as in scenario grids; applied to the file before its grid or
+    /// sample, as `ecam campaign --set` does, so a campaign's replay command reproduces its run).
     #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
     pub set: Vec<(String, f64)>,
 }

@@ -204,12 +204,17 @@ fn print_campaign(out: &CampaignJson) {
     }
     for b in &out.bound {
         say!(
-            "{} model: {}/{} cases avoidable at all (offline search seeded with the runs, {:.1} s); the MPC (protection on) solved {} of them; {} of the {} others protectable",
+            "{} model: {}/{} cases avoidable at all (offline search seeded with the runs and with the controller after other first moves, {:.1} s); the MPC (protection on) solved {} of them ({}); {} of the {} others protectable",
             b.model,
             b.avoidable.len(),
             b.cases,
             b.search_time_s,
             solved(out, b, BoundRule::Paper, "on", None).avoidable,
+            {
+                let m = bound::missed(out, b, BoundRule::Paper, "on");
+                let strictly = m.iter().filter(|x| b.strict_avoidable.contains(&(x.scenario, x.case))).count();
+                format!("of the {} it missed, {strictly} strictly avoidable", m.len())
+            },
             b.protectable.len(),
             b.cases - b.avoidable.len()
         );
@@ -223,14 +228,18 @@ fn print_campaign(out: &CampaignJson) {
         );
     }
     say!(
-        "{} runs in {:.1} s wall time ({} jobs); solve time per step: {}",
+        "{} runs in {:.1} s wall time ({} jobs); solve time per step: {}{}",
         out.cases.len(),
         out.wall_time_s,
         out.jobs,
         out.solve_time
             .as_ref()
             .map(|t| t.summary())
-            .unwrap_or_else(|| "none (no run made a control step)".into())
+            .unwrap_or_else(|| "none (no run made a control step)".into()),
+        out.solve_cpu_time
+            .as_ref()
+            .map(|t| format!(" (thread CPU time: {})", t.summary()))
+            .unwrap_or_default()
     );
 }
 
@@ -282,8 +291,25 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
     Ok(())
 }
 
+/// What `ecam bound` is asked.
+#[derive(Clone, Copy, Debug)]
+pub struct BoundArgs<'a> {
+    pub random: usize,
+    pub strict: bool,
+    pub json: Option<&'a Path>,
+    pub against: Option<&'a Path>,
+    pub first_moves: bool,
+}
+
 /// `ecam bound`.
-pub fn bound(plan: &Plan, random: usize, strict: bool, json: Option<&Path>, against: Option<&Path>) -> Result<()> {
+pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
+    let BoundArgs {
+        random,
+        strict,
+        json,
+        against,
+        first_moves,
+    } = *args;
     plan.validate()?;
     let model = plan.models[0];
     // the campaign to compare with is read and checked before the search
@@ -305,8 +331,16 @@ pub fn bound(plan: &Plan, random: usize, strict: bool, json: Option<&Path>, agai
         rule,
         ..BoundConfig::default()
     };
-    // seeds are the controller's inputs, which only a campaign in the same process has
-    let (results, secs) = bound::search(plan, model, &cfg, &bound::Seeds::new())?;
+    // the runs' own inputs only a campaign in the same process has; the controller's other
+    // first moves are run here when asked, on every case
+    let t0 = std::time::Instant::now();
+    let seeds = if first_moves {
+        bound::first_move_seeds(plan, model, &BTreeSet::new(), &cfg)?
+    } else {
+        bound::Seeds::new()
+    };
+    let (results, _) = bound::search(plan, model, &cfg, &seeds)?;
+    let secs = t0.elapsed().as_secs_f64();
     let summary = BoundSummary::of(model, rule, &results, secs);
     let doc = BoundJson::new(plan, model, cfg, results);
     for s in &doc.scenarios {

@@ -11,6 +11,11 @@ pub use distance::polygon_distance;
 pub use obb::{Obb, Pose};
 pub use vec2::{v2, V2};
 
+/// The speed of a body of velocity `v` relative to one of velocity `other` (same units).
+pub fn relative_speed(v: [f64; 2], other: [f64; 2]) -> f64 {
+    (v[0] - other[0]).hypot(v[1] - other[1])
+}
+
 /// An infinite straight line through `origin` along the unit vector `dir` (a highway edge).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Line {

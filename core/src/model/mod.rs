@@ -36,6 +36,13 @@ pub trait VehicleModel: std::fmt::Debug + Send + Sync {
     /// weighted by the multipliers `λ` (`nx` of them). Both models are linear in the inputs (∂f/∂u
     /// depends on neither z nor u), so this is the whole second-order term of λᵀf.
     fn curvature(&self, z: &[f64], u: &[f64; NU], lam: &[f64], out: &mut [f64]);
+    /// World velocity (Ẋ, Ẏ) in state `z` (m/s): the first two components of f, which in
+    /// both models depend on the state alone.
+    fn velocity(&self, z: &[f64]) -> [f64; 2] {
+        let mut dz = [0.0; NX_MAX];
+        self.f(z, &self.neutral_input(z), &mut dz[..self.nx()]);
+        [dz[0], dz[1]]
+    }
     /// Index of the longitudinal speed in the state (3 for both models).
     fn speed_index(&self) -> usize {
         3

@@ -5,8 +5,8 @@
 //! m of travel) cannot say where a contact happens; this can.
 
 use crate::geometry::obb::project;
-use crate::geometry::{polygon_distance, Contact, Pose, V2};
-use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
+use crate::geometry::{polygon_distance, relative_speed, Contact, Pose, V2};
+use crate::model::{AnyModel, VehicleModel, NU};
 use crate::scene::{ego_contact_of, EgoBody, Obstacle, Road, Touched};
 use serde::{Deserialize, Serialize};
 
@@ -185,7 +185,7 @@ impl Locator {
                 self.z.clear();
                 self.z.extend_from_slice(x0);
                 out.fill(None);
-                if self.check(s, 0, h, plan, n, out) {
+                if self.check(s, 0, h, out) {
                     r.out.clear();
                     r.out.extend_from_slice(out);
                     self.keep(r);
@@ -202,7 +202,7 @@ impl Locator {
                         s.model.rk4(&mut self.z[e * nx..(e + 1) * nx], &plan[e * n + k], h, 1);
                     }
                 }
-                if self.check(s, k * sub + i + 1, h, &plan[k..], n, out) {
+                if self.check(s, k * sub + i + 1, h, out) {
                     break 'periods;
                 }
             }
@@ -228,8 +228,7 @@ impl Locator {
     /// the obstacle's frame the ego's motion is rigid and moves no point farther than its
     /// farthest corner), is still clear when that exceeds [`CLEAR_MARGIN`], and is not tested;
     /// so is the road by its [`Road::clearance`] less how far the ego moved.
-    #[allow(clippy::too_many_arguments)]
-    fn check(&mut self, s: &Scenery, j: usize, h: f64, u: &[[f64; NU]], n: usize, out: &mut [Option<PredictedContact>]) -> bool {
+    fn check(&mut self, s: &Scenery, j: usize, h: f64, out: &mut [Option<PredictedContact>]) -> bool {
         let nx = s.model.nx();
         let ne = out.len();
         let m = s.obstacles.len();
@@ -248,7 +247,7 @@ impl Locator {
             }
             let ze = &z[e * nx..(e + 1) * nx];
             let pose = Pose::new(ze[0], ze[1], ze[2]);
-            let ego_v = || velocity(s.model, ze, &u[e * n]);
+            let ego_v = || s.model.velocity(ze);
             let ego = s.body.obb(pose).corners();
             let clear = &mut self.clear[e * m..(e + 1) * m];
             let road_clear = &mut self.road_clear[e];
@@ -292,7 +291,7 @@ impl Locator {
                 let other = s.body.obb(Pose::new(zf[0], zf[1], zf[2])).corners();
                 if let Some(c) = Contact::between(&ego, &other) {
                     let dz = c.touches(&s.body.driver_zone(pose));
-                    let other_v = velocity(s.model, zf, &u[f * n]);
+                    let other_v = s.model.velocity(zf);
                     out[e] = Some(predicted(s.body, pose, t, ContactWith::Ego { index: f }, &c, dz, ego_v(), other_v));
                     break;
                 }
@@ -349,7 +348,7 @@ fn separation(a: &[V2; 4], b: &[V2; 4]) -> f64 {
 
 /// An obstacle's corners, world velocity and frame.
 fn snapshot(o: &Obstacle) -> Snapshot {
-    Snapshot::new(o.corners(), [o.state[3] * o.state[2].cos(), o.state[3] * o.state[2].sin()])
+    Snapshot::new(o.corners(), o.velocity())
 }
 
 impl Snapshot {
@@ -383,13 +382,6 @@ fn relative_move(a: &[V2; 4], b: &[V2; 4], p: &Snapshot, q: &Snapshot) -> f64 {
     a.iter().zip(b).map(|(&u, &v)| (back(v) - u).norm2()).fold(0.0, f64::max).sqrt()
 }
 
-/// World velocity (Ẋ, Ẏ) of a vehicle of `model` in state `z` under `u`.
-fn velocity(model: &AnyModel, z: &[f64], u: &[f64; NU]) -> [f64; 2] {
-    let mut dz = [0.0; NX_MAX];
-    model.f(z, u, &mut dz[..z.len()]);
-    [dz[0], dz[1]]
-}
-
 #[allow(clippy::too_many_arguments)]
 fn predicted(
     body: &EgoBody,
@@ -412,7 +404,7 @@ fn predicted(
         t,
         with,
         point: [co * dx + s * dy, -s * dx + co * dy],
-        relative_speed: (v[0] - other_v[0]).hypot(v[1] - other_v[1]),
+        relative_speed: relative_speed(v, other_v),
         driver_zone,
         zone_distance,
     }

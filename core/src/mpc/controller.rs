@@ -2,19 +2,19 @@
 //! paper Case IV) and [`Controller`], its one-ego view (K = 1, one-ego inputs and outputs). One
 //! SQP engine serves both: with K = 1 they are the same controller, step for step.
 
+use super::clock::StepClock;
 use super::engine::{Engine, StepSummary, Which};
 use super::{
     ControllerMemory, CoopStepOutput, Mode, MpcError, MpcSettings, PairHessian, PlanMerit, PredictedContact, QpBackend, StepOutput,
 };
 use crate::model::{AnyModel, VehicleModel, NU, NX_MAX};
 use crate::scene::{EgoBody, Obstacle, Road, Scene};
-use std::time::Instant;
 
 impl Engine {
     /// One control step from the egos' states `x0` (one per ego) among `obstacles`.
     fn step_egos<S: AsRef<[f64]>>(&mut self, x0: &[S], obstacles: &[Obstacle]) -> Result<StepSummary, MpcError> {
         self.load_states(x0, obstacles)?;
-        let t0 = Instant::now();
+        let t0 = StepClock::start();
         self.load_scene(obstacles);
         let (prev_plan_valid, best) = self.start();
         Ok(self.solve(t0, prev_plan_valid, best))
@@ -63,7 +63,7 @@ impl Engine {
     fn solve_from_egos<S: AsRef<[f64]>>(&mut self, x0: &[S], obstacles: &[Obstacle], warm: &[[f64; NU]]) -> Result<StepSummary, MpcError> {
         self.check_plan_len(warm, "warm start")?;
         self.load_states(x0, obstacles)?;
-        let t0 = Instant::now();
+        let t0 = StepClock::start();
         self.load_scene(obstacles);
         self.set_plan(warm, true);
         self.ws.u_best.copy_from_slice(&self.plan);

@@ -6,6 +6,7 @@
 //! mitigation switch; a safety net that never hands out NaN. [`super::Controller`] (K = 1) and
 //! [`super::CoopController`] (K egos) are views of this engine.
 
+use super::clock::StepClock;
 use super::qp::QpSeam;
 use super::workspace::Workspace;
 use super::{
@@ -15,7 +16,6 @@ use super::{
 use crate::geometry::v2;
 use crate::model::{AnyModel, VehicleModel, NU};
 use crate::scene::{EgoBody, Obstacle, Road, Scene};
-use std::time::Instant;
 
 /// The SQP stops when an accepted step changes the merit by less than this, relatively
 /// (the plan is then converged to far better than the controller's resolution: a merit of
@@ -62,6 +62,7 @@ pub(crate) struct StepSummary {
     pub qp_iterations: usize,
     pub value: PlanValue,
     pub solve_time: f64,
+    pub cpu_time: Option<f64>,
 }
 
 impl StepSummary {
@@ -76,6 +77,7 @@ impl StepSummary {
             energy_next: self.value.energy1,
             predicted_collision: self.value.max_pen > 0.0,
             solve_time: self.solve_time,
+            cpu_time: self.cpu_time,
         }
     }
 }
@@ -376,7 +378,7 @@ impl Engine {
     }
 
     /// Mitigation switch, SQP and safety net of a step from the start plan `best`.
-    pub fn solve(&mut self, t0: Instant, prev_plan_valid: bool, best: PlanValue) -> StepSummary {
+    pub fn solve(&mut self, t0: StepClock, prev_plan_valid: bool, best: PlanValue) -> StepSummary {
         let (mut status, iters, mut cur) = self.sqp(best, t0);
 
         // safety net: never hand out NaN
@@ -402,12 +404,13 @@ impl Engine {
             iterations: iters,
             qp_iterations: self.ws.qp_iters,
             value: cur,
-            solve_time: t0.elapsed().as_secs_f64(),
+            solve_time: t0.wall(),
+            cpu_time: t0.cpu(),
         }
     }
 
     /// SQP iterations from the current plan with value `start`.
-    fn sqp(&mut self, start: PlanValue, t0: Instant) -> (SolveStatus, usize, PlanValue) {
+    fn sqp(&mut self, start: PlanValue, t0: StepClock) -> (SolveStatus, usize, PlanValue) {
         let mut status = SolveStatus::IterationLimit;
         let mut iters = 0;
         let mut cur = start;
@@ -442,7 +445,7 @@ impl Engine {
                     break;
                 }
             }
-            if self.settings.time_limit > 0.0 && t0.elapsed().as_secs_f64() > self.settings.time_limit {
+            if self.settings.time_limit > 0.0 && t0.wall() > self.settings.time_limit {
                 status = SolveStatus::TimeLimit;
                 break;
             }

@@ -17,9 +17,15 @@
 //! predicted first contact alone (the stages after it describe a motion through the obstacle
 //! that cannot happen): lexicographically, (1) the driver zone is not touched, (2) the contact
 //! is at least `mitigation.zone_margin` from the zone (the shortfall below it is minimised),
-//! (3) the lowest speed relative to what is hit. The SQP's plan is kept when its contact
-//! already keeps the margin. With the driver unprotected (`q_driver = 0`) only (3) counts: the
-//! same controller without the driver terms.
+//! (3) the lowest speed relative to what is hit. The SQP's plan is kept unless a plan of the
+//! escape set is strictly better by that order, and, unless `mitigation.slowest_contact`, as
+//! soon as its contact keeps the margin. A plan better by (3) alone replaces it only from the
+//! second step in mitigation mode on: the test above can fire one step before the MPC finds its
+//! way out (measured: unicycle scenario 8 case 11, bicycle scenario 1 case 5), and a slower
+//! contact is no reason to leave a plan that may still escape. With the driver unprotected
+//! (`q_driver = 0`) only (3) counts: the same controller without the driver terms (with
+//! `slowest_contact` off, it then minimises the impact speed where the protected one keeps the
+//! MPC's plan: docs/performance.md).
 
 use super::contact::{PredictedContact, Scenery};
 use super::engine::{Engine, PlanValue, Which};
@@ -146,6 +152,7 @@ impl Engine {
     pub(crate) fn mitigate(&mut self, predicted: bool) -> Option<PlanValue> {
         let (n, nx, ne) = (self.settings.horizon, self.model.nx(), self.n_egos);
         let m = self.settings.mitigation.clone();
+        let was = self.mode.clone();
         self.mode.fill(Mode::Avoid);
         self.contact.fill(None);
         if !m.enabled || !(predicted || m.escape) {
@@ -179,9 +186,6 @@ impl Engine {
             let escape = self.preferred(e, &cands, (0..firsts.len()).filter(|&ci| firsts[ci].is_none()));
             let hits = || firsts.iter().enumerate().filter_map(|(ci, c)| c.map(|c| (ci, c)));
             let latest = hits().map(|(_, c)| c.t).fold(own.t, f64::max);
-            let best_cost = hits()
-                .map(|(_, c)| cost(&c, protect, m.zone_margin))
-                .reduce(|a, b| if less(b, a) { b } else { a });
             if let Some(ci) = escape {
                 // the collision is avoidable: take the escape when the MPC's plan does not
                 if m.escape {
@@ -208,7 +212,15 @@ impl Engine {
             }
             self.mode[e] = Mode::Mitigate;
             let keeps_margin = protect && !own.driver_zone && own.zone_distance >= m.zone_margin;
-            if let Some(bc) = best_cost.filter(|&bc| !keeps_margin && less(bc, cost(&own, protect, m.zone_margin))) {
+            let own_cost = cost(&own, protect, m.zone_margin);
+            let best_cost = hits()
+                .map(|(_, c)| cost(&c, protect, m.zone_margin))
+                .reduce(|a, b| if less(b, a) { b } else { a });
+            // better by the impact speed alone: only from the second mitigation step on
+            let speed_only = |bc: (bool, f64, f64)| (bc.0, bc.1) == (own_cost.0, own_cost.1);
+            if let Some(bc) = best_cost
+                .filter(|&bc| (m.slowest_contact || !keeps_margin) && less(bc, own_cost) && (!speed_only(bc) || was[e] == Mode::Mitigate))
+            {
                 let cheapest = || hits().filter(|(_, c)| cost(c, protect, m.zone_margin) == bc).map(|(ci, _)| ci);
                 if let Some(ci) = self.preferred(e, &cands, cheapest()) {
                     self.plan[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);

@@ -19,6 +19,7 @@
 
 pub mod boxqp;
 mod clarabel_qp;
+mod clock;
 mod contact;
 mod controller;
 pub mod coop;
@@ -123,6 +124,10 @@ pub struct SolveReport {
     pub predicted_collision: bool,
     /// Wall-clock solve time (s).
     pub solve_time: f64,
+    /// The thread's CPU time of the solve (s): the wall time less the time the thread waited
+    /// for a core; null where the platform has no thread clock.
+    #[serde(default)]
+    pub cpu_time: Option<f64>,
 }
 
 /// The outcome of one control step.

@@ -116,6 +116,11 @@ pub struct MitigationSettings {
     /// When no escape plan is free and the contact is not imminent, an escape plan that
     /// postpones the first contact by at least this much (s) is applied instead.
     pub postpone: f64,
+    /// In mitigation mode, take the slowest of the contacts that protect the driver (those
+    /// the zone margin keeps), the MPC's plan among them. Off (the default): the MPC's plan is
+    /// kept as soon as its contact keeps the margin (paper Case I's behaviour), so with the
+    /// driver protected the impact speed counts only between plans that fall short of it.
+    pub slowest_contact: bool,
 }
 
 impl Default for MitigationSettings {
@@ -127,6 +132,7 @@ impl Default for MitigationSettings {
             zone_margin: 0.3,
             escape: true,
             postpone: 0.3,
+            slowest_contact: false,
         }
     }
 }

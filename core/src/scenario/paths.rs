@@ -201,6 +201,13 @@ limits::validate_method!(Grid);
 fn toml_number(key: &str, v: f64, was_integer: bool) -> Result<toml::Value, String> {
     const EXACT: f64 = 9_007_199_254_740_992.0; // 2^53
     let exact = v.fract() == 0.0 && v.abs() <= EXACT;
+    if SWITCH_FIELDS.contains(&key) {
+        return match v {
+            0.0 => Ok(toml::Value::Boolean(false)),
+            1.0 => Ok(toml::Value::Boolean(true)),
+            _ => Err(format!("{} is not 0 or 1 (`{key}` is a switch: 0 off, 1 on)", limits::num(v))),
+        };
+    }
     if INTEGER_FIELDS.contains(&key) && !exact {
         Err(format!("{} is not an integer (`{key}` is a count)", limits::num(v)))
     } else if exact && (was_integer || INTEGER_FIELDS.contains(&key)) {
@@ -212,6 +219,9 @@ fn toml_number(key: &str, v: f64, was_integer: bool) -> Result<toml::Value, Stri
 
 /// Fields that are counts in the file format (an override `mpc.horizon=40` must stay one).
 const INTEGER_FIELDS: [&str; 3] = ["horizon", "max_iter", "substeps"];
+
+/// Switches of the file format set by `--set` as 0 or 1 (`--set sim.hold_includes_road=1`).
+const SWITCH_FIELDS: [&str; 2] = ["hold_includes_road", "slowest_contact"];
 
 /// `FIELD=VALUE` with a finite numeric value (the `--set` flag).
 pub fn parse_override(s: &str) -> Result<(String, f64), String> {

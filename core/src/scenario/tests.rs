@@ -258,6 +258,11 @@ fn set_errors_name_the_override_and_its_value() {
     assert!(e.starts_with(&path.display().to_string()) && e.contains("mpc.horizon"), "{e}");
     let ok = load_with(&path, &[("mpc.horizon".into(), 30.0)]).expect("a valid override");
     assert_eq!(ok[0].file.mpc.horizon, 30);
+    // a switch takes 0 or 1
+    let on = load_with(&path, &[("sim.hold_includes_road".into(), 1.0)]).expect("a switch on");
+    assert!(on[0].file.sim.hold_includes_road && !ok[0].file.sim.hold_includes_road);
+    let e = load_with(&path, &[("sim.hold_includes_road".into(), 0.5)]).unwrap_err().to_string();
+    assert!(e.starts_with("--set sim.hold_includes_road=0.5") && e.contains("0 or 1"), "{e}");
     assert_eq!(parse_override("mpc.dt=0.1"), Ok(("mpc.dt".to_string(), 0.1)));
     assert!(parse_override("mpc.dt=nan").is_err() && parse_override("=1").is_err());
 }

@@ -148,6 +148,11 @@ impl Obstacle {
     pub fn corners(&self) -> [V2; 4] {
         Obb::new(self.pose(), self.length, self.width).corners()
     }
+    /// World velocity (Ẋ, Ẏ) (m/s).
+    pub fn velocity(&self) -> [f64; 2] {
+        let (s, c) = self.state[2].sin_cos();
+        [self.state[3] * c, self.state[3] * s]
+    }
     /// Advance the true motion by `dt` (RK4, speed kept ≥ 0).
     pub fn advance(&mut self, dt: f64, substeps: usize) {
         let m = obstacle_model();

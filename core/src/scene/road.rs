@@ -227,14 +227,14 @@ impl Road {
     /// A lower bound of the distance from the ego polygon to every off-road region (m; 0 when
     /// it is off the road or the bound is unknown): beyond it the polygon can move that far
     /// without [`Road::offroad_regions`] finding anything. Exact for a line (the distance to its
-    /// half-plane), the widest separating-axis gap for a corner's block; a polyline gives 0
-    /// (its off-road region has no simple distance).
+    /// half-plane), the widest separating-axis gap for a corner's block; for a polyline
+    /// [`polyline_clearance`].
     pub fn clearance(&self, ego: &[V2; 4]) -> f64 {
         let mut clear = f64::INFINITY;
         for p in &self.prepared {
             let d = match p {
                 Prepared::Line { .. } | Prepared::Corner { .. } => -boundary_depth(p, ego),
-                Prepared::Polyline { .. } => 0.0,
+                Prepared::Polyline { segs, sign } => polyline_clearance(segs, *sign, ego),
             };
             clear = clear.min(d.max(0.0));
         }
@@ -266,6 +266,14 @@ impl Road {
             out.push(poly.filter(|c| !c.is_empty()).unwrap_or_else(|| ego.to_vec()));
         }
         out
+    }
+
+    /// Per boundary, how far the ego polygon is from its off-road region (m; negative when part
+    /// of it is off the road): minus the depth of [`Road::offroad_regions`]' rule, i.e. the
+    /// deepest corner's signed distance for a line or a polyline.
+    pub fn boundary_distances(&self, ego: &[V2; 4]) -> impl Iterator<Item = f64> + '_ {
+        let ego = *ego;
+        self.prepared.iter().map(move |p| -boundary_depth(p, &ego))
     }
 
     /// The (simplified) points of boundary `i` when it is a polyline.
@@ -569,6 +577,60 @@ fn polyline_depth<T: Real>(segs: &[(V2, V2)], sign: f64, ego: &[V2<T>; 4]) -> T 
         }
     }
     depth
+}
+
+/// A lower bound of how far the ego polygon can move (no point farther) before
+/// [`polyline_depth`] turns positive (m; 0 when it is). The depth of a point `q` is decided by
+/// its nearest segment `s`: when `q` projects inside `s`, by the side of `s`'s line; when onto a
+/// vertex `v` shared with the next segment, by the side of the line through `v` across the two
+/// normals' sum; at an open end, or beyond [`POLYLINE_REACH`], `q` is on the road. For a corner
+/// `p` at distance `a` from the polyline and a move `δ`, `q` is at most `a + δ` from the
+/// polyline, so its nearest segment is within `a + 2δ` of `p`, and so is a vertex that is its
+/// nearest point; `q` reaches the segment's slab (or the zone beyond a vertex) only when `p` is
+/// nearer to it than `δ`. Each such line bounds `δ` by `p`'s distance from it on the road's side
+/// only for the `δ` above those thresholds. The off-road region's convex vertices stay out of
+/// the polygon while they are farther outside one of its edges than it moves. Zero-length
+/// segments are never a point's nearest segment and are skipped.
+fn polyline_clearance(segs: &[(V2, V2)], sign: f64, ego: &[V2; 4]) -> f64 {
+    let centre = (ego[0] + ego[2]) * 0.5;
+    let radius = 0.5 * (ego[2] - ego[0]).norm();
+    let mut clear = f64::INFINITY;
+    for v in convex_vertices(segs, sign) {
+        // the bounding circle first; then the largest distance outside one of its edges
+        if (v - centre).norm() - radius < clear {
+            clear = clear.min(-inside_depth(ego, v));
+        }
+    }
+    let normal = |(a, b): (V2, V2)| (b - a).perp() * (sign / (b - a).norm());
+    let real = |i: &usize| (segs[*i].1 - segs[*i].0).norm2() > 0.0;
+    // each segment's distance from the corner, computed once for `a` and the thresholds
+    let mut dist = vec![f64::INFINITY; segs.len()];
+    for &p in ego {
+        for i in (0..segs.len()).filter(real) {
+            dist[i] = point_segment_distance(p, segs[i].0, segs[i].1);
+        }
+        let a = dist.iter().copied().fold(f64::INFINITY, f64::min);
+        // a line at road-side distance g bounds δ from the threshold on
+        let mut bound = |g: f64, threshold: f64| clear = clear.min(g.max(threshold));
+        for i in (0..segs.len()).filter(real) {
+            let (s0, s1) = segs[i];
+            let near = 0.5 * (dist[i] - a);
+            let len = (s1 - s0).norm();
+            let t = (p - s0).dot(s1 - s0) / len;
+            let slab = (-t).max(t - len).max(0.0);
+            bound(-Line::through(s0, s1).signed_distance(p) * sign, near.max(slab));
+            for (v, zone, back) in [(s0, t.max(0.0), true), (s1, (len - t).max(0.0), false)] {
+                if let Some(j) = neighbour(segs, i, back).filter(real) {
+                    let n = normal(segs[i]) + normal(segs[j]);
+                    if n.norm() > 0.0 {
+                        let nearest = 0.5 * ((p - v).norm() - a);
+                        bound(-(p - v).dot(n) / n.norm(), near.max(zone).max(nearest));
+                    }
+                }
+            }
+        }
+    }
+    clear.max(0.0)
 }
 
 /// The contact region of an ego polygon with positive [`polyline_depth`]: the convex hull of its

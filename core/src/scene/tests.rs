@@ -315,6 +315,46 @@ fn a_polyline_says_nothing_beyond_its_ends() {
     assert!(road.on_road(v2(-1.0, -0.5)) && road.on_road(v2(11.0, -0.5)));
 }
 
+/// `n` egos at the poses `pose` draws, each moved 8 times rigidly (turned by up to 0.5 rad,
+/// its farthest-moving point by less than the clearance): off the road the clearance is 0, and
+/// a moved ego is still on the road. How many were clear (clearance > 0) and how many off.
+fn moved_within_clearance(road: &Road, n: usize, rng: &mut crate::rng::Rng, pose: impl Fn(&mut crate::rng::Rng) -> Pose) -> (usize, usize) {
+    let body = EgoBody::default();
+    let (mut clear, mut off) = (0, 0);
+    for _ in 0..n {
+        let pose = pose(rng);
+        let ego = body.obb(pose).corners();
+        let c = road.clearance(&ego);
+        if !road.offroad_regions(&ego).is_empty() {
+            assert_eq!(c, 0.0, "{}: off the road at {pose:?}", road.name);
+            off += 1;
+            continue;
+        }
+        if c <= 0.0 {
+            continue;
+        }
+        clear += 1;
+        for _ in 0..8 {
+            let (dpsi, dir) = (rng.range(-0.5, 0.5), rng.range(-3.2, 3.2));
+            let turned = body.obb(Pose::new(pose.x, pose.y, pose.psi + dpsi)).corners();
+            let spin = ego.iter().zip(&turned).map(|(a, b)| (*b - *a).norm()).fold(0.0, f64::max);
+            if spin >= 0.999 * c {
+                continue;
+            }
+            let shift = (0.999 * c - spin) * rng.range(0.5, 1.0);
+            let moved = body
+                .obb(Pose::new(pose.x + shift * dir.cos(), pose.y + shift * dir.sin(), pose.psi + dpsi))
+                .corners();
+            assert!(
+                road.offroad_regions(&moved).is_empty(),
+                "{}: {pose:?} moved within its clearance {c} left the road",
+                road.name
+            );
+        }
+    }
+    (clear, off)
+}
+
 /// `Road::clearance` is what the contact locator relies on: an ego moved by less than it (no
 /// point farther) is still on the road; it is 0 once off the road. Lines and a corner.
 #[test]
@@ -326,41 +366,50 @@ fn clearance_is_a_distance_the_ego_can_move_and_stay_on_the_road() {
         dir2: [1.0, 0.0],
     });
     let road = Road::new("lines and a corner", boundaries).expect("valid road");
-    let body = EgoBody::default();
     let mut rng = crate::rng::Rng::new(3);
-    let (mut clear, mut off) = (0, 0);
-    for _ in 0..3000 {
-        let pose = Pose::new(rng.range(20.0, 60.0), rng.range(-1.0, 8.2), rng.range(-1.0, 1.0));
-        let ego = body.obb(pose).corners();
-        let c = road.clearance(&ego);
-        if !road.offroad_regions(&ego).is_empty() {
-            assert_eq!(c, 0.0, "off the road at {pose:?}");
-            off += 1;
-            continue;
-        }
-        if c <= 0.0 {
-            continue;
-        }
-        clear += 1;
-        // a rigid motion whose farthest-moving point moves 0.999·c at most
-        for _ in 0..5 {
-            let (dpsi, dir) = (rng.range(-0.3, 0.3), rng.range(-3.2, 3.2));
-            let turned = body.obb(Pose::new(pose.x, pose.y, pose.psi + dpsi)).corners();
-            let spin = ego.iter().zip(&turned).map(|(a, b)| (*b - *a).norm()).fold(0.0, f64::max);
-            if spin >= 0.999 * c {
-                continue;
-            }
-            let shift = 0.999 * c - spin;
-            let moved = body
-                .obb(Pose::new(pose.x + shift * dir.cos(), pose.y + shift * dir.sin(), pose.psi + dpsi))
-                .corners();
-            assert!(
-                road.offroad_regions(&moved).is_empty(),
-                "{pose:?} moved within its clearance {c} left the road"
-            );
-        }
-    }
+    let (clear, off) = moved_within_clearance(&road, 3000, &mut rng, |r| {
+        Pose::new(r.range(20.0, 60.0), r.range(-1.0, 8.2), r.range(-1.0, 1.0))
+    });
     assert!(clear > 500 && off > 200, "{clear} clear, {off} off the road");
+}
+
+/// The same for polylines: the curved road's edges, an open stub (its ends within reach), a
+/// zigzag curb with corners both ways, and a closed island; poses all around them.
+#[test]
+fn a_polylines_clearance_is_a_distance_the_ego_can_move_and_stay_on_the_road() {
+    let curved =
+        Road::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../networks/curved-road/road.toml")).expect("curved road");
+    let polyline = |points: Vec<[f64; 2]>, offroad| Boundary::Polyline { points, offroad };
+    let stub_and_zigzag = Road::new(
+        "stub and zigzag",
+        vec![
+            polyline(vec![[0.0, 0.0], [10.0, 0.0]], Side::Right),
+            polyline(
+                vec![[-10.0, 8.0], [0.0, 8.0], [3.0, 11.0], [6.0, 8.0], [9.0, 12.0], [20.0, 12.0]],
+                Side::Left,
+            ),
+        ],
+    )
+    .expect("stub and zigzag");
+    let island = Road::new(
+        "island",
+        vec![polyline(
+            vec![[0.0, 0.0], [8.0, 0.0], [8.0, 4.0], [0.0, 4.0], [0.0, 0.0]],
+            Side::Left,
+        )],
+    )
+    .expect("island");
+    let mut rng = crate::rng::Rng::new(5);
+    for (road, (x0, x1), (y0, y1)) in [
+        (curved, (-30.0, 20.0), (-1.0, 9.0)),
+        (stub_and_zigzag, (-5.0, 15.0), (-2.0, 10.0)),
+        (island, (-6.0, 14.0), (-6.0, 10.0)),
+    ] {
+        let (clear, off) = moved_within_clearance(&road, 6000, &mut rng, |r| {
+            Pose::new(r.range(x0, x1), r.range(y0, y1), r.range(-3.2, 3.2))
+        });
+        assert!(clear > 150 && off > 100, "{}: {clear} clear, {off} off the road", road.name);
+    }
 }
 
 /// The line search evaluates a trial plan with `f64` or with `Dual3` and compares the merits:

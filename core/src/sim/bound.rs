@@ -16,7 +16,7 @@ use super::motion::{Event, Motion};
 use super::outcome::Outcome;
 use super::policy::Plant;
 use super::SimConfig;
-use crate::model::{VehicleModel, NU};
+use crate::model::{AnyModel, VehicleModel, NU};
 use crate::scene::Obstacle;
 use serde::{Deserialize, Serialize};
 
@@ -223,6 +223,15 @@ impl<'a> Search<'a> {
     }
 }
 
+/// The inputs of the exhaustive part: every combination of `levels` (≥ 2) evenly spaced
+/// levels per input, bounds included.
+pub fn level_inputs(model: &AnyModel, levels: usize) -> Vec<[f64; NU]> {
+    let (lo, hi) = model.input_bounds();
+    let lv = levels.max(2);
+    let level = |j: usize, i: usize| lo[j] + (hi[j] - lo[j]) * i as f64 / (lv - 1) as f64;
+    (0..lv * lv).map(|k| [level(0, k % lv), level(1, k / lv)]).collect()
+}
+
 /// Search for a collision-free open-loop input sequence, and for a protecting one when none
 /// is found (module docs). `seeds` are per-period input sequences to try besides.
 pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> BoundResult {
@@ -230,9 +239,7 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
     let dt = case.plant.dt;
     let model = &case.plant.model;
     let (lo, hi) = model.input_bounds();
-    let lv = cfg.levels.max(2);
-    let level = |j: usize, i: usize| lo[j] + (hi[j] - lo[j]) * i as f64 / (lv - 1) as f64;
-    let inputs: Vec<[f64; NU]> = (0..lv * lv).map(|k| [level(0, k % lv), level(1, k / lv)]).collect();
+    let inputs = level_inputs(model, cfg.levels);
     let mut s = Search {
         case,
         rule: cfg.rule,
@@ -438,6 +445,23 @@ mod tests {
         );
         assert!(straight.avoidable, "{straight:?}");
         assert!(straight.plan.expect("plan").t_end >= sim.strict_until - 1e-9);
+        // the paper's rule waiting for the road's distances too runs into the edge
+        let road = SimConfig {
+            hold_includes_road: true,
+            ..SimConfig::default()
+        };
+        let paper_road = search(BoundCase { sim: &road, ..c }, &[], &cfg(BoundRule::Paper));
+        assert!(!paper_road.avoidable, "{paper_road:?}");
+        let straight = search(
+            BoundCase {
+                sim: &road,
+                ego0: &[0.0, 5.4, 0.0, 40.0],
+                ..c
+            },
+            &[],
+            &cfg(BoundRule::Paper),
+        );
+        assert!(straight.avoidable, "{straight:?}");
     }
 
     /// A wall of a car just ahead, across the lane: the collision cannot be avoided, but turning

@@ -139,6 +139,10 @@ impl RunResult {
     pub fn solve_times(&self) -> Vec<f64> {
         self.samples.iter().map(|s| s.solve_time).collect()
     }
+    /// The thread CPU times of the steps that measured one (s).
+    pub fn cpu_times(&self) -> Vec<f64> {
+        self.samples.iter().filter_map(|s| s.solver?.cpu_time).collect()
+    }
     /// The input applied in each control period (a seed for the offline bound).
     pub fn inputs(&self) -> Vec<[f64; NU]> {
         self.samples.iter().map(|s| s.u).collect()

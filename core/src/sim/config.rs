@@ -19,6 +19,10 @@ pub struct SimConfig {
     /// The strict rule runs to this time (s) and counts every contact before it (the paper's
     /// rule ends a run once no distance decreased for `hold`).
     pub strict_until: f64,
+    /// The paper's rule also waits for the ego's distances to the road's boundaries to stop
+    /// decreasing (the paper's "surrounding obstacles" read as including the road structures),
+    /// not only those to the obstacles and the other egos. Off by default (docs/scenarios.md).
+    pub hold_includes_road: bool,
 }
 
 impl Default for SimConfig {
@@ -29,6 +33,7 @@ impl Default for SimConfig {
             hold: 0.25,
             eps: 1e-6,
             strict_until: 3.0,
+            hold_includes_road: false,
         }
     }
 }

@@ -16,8 +16,8 @@ mod outcome;
 mod policy;
 
 pub use closed_loop::{run, run_egos, CoopRunResult, CoopSample, RunResult, Sample, SimError, Start};
-pub use collision::check_collision;
+pub use collision::{check_collision, impact_speed};
 pub use config::SimConfig;
 pub use motion::SWEEP_STEP;
 pub use outcome::{EndReason, Hit, Outcome};
-pub use policy::{Decision, Plant, Policy, PolicyError, SolverReport};
+pub use policy::{Decision, Plant, Policy, PolicyError, Prefixed, SolverReport};

@@ -9,7 +9,7 @@ use super::policy::Plant;
 use super::SimConfig;
 use crate::geometry::{polygon_distance, Pose, V2};
 use crate::model::{VehicleModel, NU};
-use crate::scene::{EgoBody, Obstacle};
+use crate::scene::Obstacle;
 
 /// The largest relative displacement (m) of any vehicle with respect to an ego between two
 /// collision checks. At the study's speeds (≤ 65 m/s relative, T = 0.05 s) the default 10
@@ -51,11 +51,11 @@ impl<'a> Motion<'a> {
         ids: &'a [usize],
     ) -> Result<Self, Vec<(usize, Outcome)>> {
         let z = egos.to_vec();
-        let hits = collisions(0.0, &z, obstacles, ids, &plant.body, &plant.road);
+        let hits = collisions(0.0, &z, obstacles, ids, plant);
         if !hits.is_empty() {
             return Err(hits);
         }
-        let (d, de) = distances(&plant.body, &z, obstacles);
+        let (d, de) = distances(plant, cfg, &z, obstacles);
         Ok(Motion {
             plant,
             cfg,
@@ -91,14 +91,14 @@ impl<'a> Motion<'a> {
                 o.advance(h, 1);
             }
             let ts = self.t + (s + 1) as f64 * h;
-            let hits = collisions(ts, &self.z, &self.obstacles, self.ids, &plant.body, &plant.road);
+            let hits = collisions(ts, &self.z, &self.obstacles, self.ids, plant);
             if !hits.is_empty() {
                 self.t = ts;
                 return Some(Event::Collision(hits));
             }
         }
         self.t += dt;
-        let (d, de) = distances(&plant.body, &self.z, &self.obstacles);
+        let (d, de) = distances(plant, self.cfg, &self.z, &self.obstacles);
         let eps = self.cfg.eps;
         let dec = d.iter().flatten().zip(self.d.iter().flatten()).any(|(a, b)| *a < *b - eps)
             || de.iter().zip(&self.de).any(|(a, b)| *a < *b - eps);
@@ -150,12 +150,17 @@ pub(crate) fn swept_substeps(plant: &Plant, z: &[Vec<f64>], u: &[[f64; NU]], obs
     }
 }
 
-/// Distances of every ego to every obstacle, and between the egos (pairs in order).
-fn distances(body: &EgoBody, z: &[Vec<f64>], obs: &[Obstacle]) -> (Vec<Vec<f64>>, Vec<f64>) {
-    let c: Vec<[V2; 4]> = z.iter().map(|s| body.obb(Pose::new(s[0], s[1], s[2])).corners()).collect();
+/// Distances of every ego to every obstacle (and then to every road boundary, with
+/// `cfg.hold_includes_road`), and between the egos (pairs in order).
+fn distances(plant: &Plant, cfg: &SimConfig, z: &[Vec<f64>], obs: &[Obstacle]) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let c: Vec<[V2; 4]> = z.iter().map(|s| plant.body.obb(Pose::new(s[0], s[1], s[2])).corners()).collect();
     let d = c
         .iter()
-        .map(|ce| obs.iter().map(|o| polygon_distance(ce, &o.corners())).collect())
+        .map(|ce| {
+            let to_obstacles = obs.iter().map(|o| polygon_distance(ce, &o.corners()));
+            let to_road = cfg.hold_includes_road.then(|| plant.road.boundary_distances(ce));
+            to_obstacles.chain(to_road.into_iter().flatten()).collect()
+        })
         .collect();
     let mut de = vec![];
     for i in 0..c.len() {

@@ -32,6 +32,10 @@ pub enum Outcome {
         contact: [f64; 2],
         /// Speed of the ego at impact (m/s).
         ego_speed: f64,
+        /// Speed of the ego relative to what it hits, at impact (m/s; their centres' world
+        /// velocities; the ego's own for the road): the impact's severity, which mitigation
+        /// mode minimises last.
+        relative_speed: f64,
     },
     /// Not in a collision, but the run stopped at time `t` because another ego collided.
     Stopped { t: f64 },
@@ -58,6 +62,7 @@ impl Outcome {
                 driver_zone,
                 contact,
                 ego_speed,
+                relative_speed,
             } => {
                 let w = match with {
                     Hit::Obstacle { index } => format!("obstacle {index}"),
@@ -65,7 +70,7 @@ impl Outcome {
                     Hit::Ego { index } => format!("ego {index}"),
                 };
                 format!(
-                    "collision with {w} at t = {t:.2} s, contact at ({:.2}, {:.2}), ego speed {ego_speed:.1} m/s, driver zone {}",
+                    "collision with {w} at t = {t:.2} s, contact at ({:.2}, {:.2}), ego speed {ego_speed:.1} m/s ({relative_speed:.1} m/s relative), driver zone {}",
                     contact[0],
                     contact[1],
                     if *driver_zone { "HIT" } else { "not hit" }

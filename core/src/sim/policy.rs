@@ -26,6 +26,10 @@ pub struct SolverReport {
     pub iterations: usize,
     /// Whether the plan still predicts a collision on the horizon.
     pub predicted_collision: bool,
+    /// The thread's CPU time of the decision (s; the wall time is the sample's
+    /// `solve_time`); null when the policy or the platform does not measure it.
+    #[serde(default)]
+    pub cpu_time: Option<f64>,
 }
 
 /// A policy's decision for one control period.
@@ -71,9 +75,77 @@ impl Policy for CoopController {
                 status: o.solve.status,
                 iterations: o.solve.iterations,
                 predicted_collision: o.solve.predicted_collision,
+                cpu_time: o.solve.cpu_time,
             }),
             modes: o.modes,
             contacts: o.contacts,
         })
+    }
+}
+
+/// A policy whose first periods are given: every ego holds `first` (one input per ego) for
+/// `periods` control periods, then `inner` drives. `inner` decides at every period, so that
+/// it is warm when it takes over. The offline bound uses it to continue other first moves with
+/// the controller (`ecam bound`'s seeds).
+#[derive(Clone, Debug)]
+pub struct Prefixed<P> {
+    pub inner: P,
+    pub first: Vec<[f64; NU]>,
+    pub periods: usize,
+    done: usize,
+}
+
+impl<P: Policy> Prefixed<P> {
+    pub fn new(inner: P, first: Vec<[f64; NU]>, periods: usize) -> Self {
+        Prefixed {
+            inner,
+            first,
+            periods,
+            done: 0,
+        }
+    }
+}
+
+impl<P: Policy> Policy for Prefixed<P> {
+    fn decide(&mut self, egos: &[Vec<f64>], obstacles: &[Obstacle]) -> Result<Decision, PolicyError> {
+        let mut d = self.inner.decide(egos, obstacles)?;
+        if self.done < self.periods {
+            for (u, f) in d.u.iter_mut().zip(&self.first) {
+                *u = *f;
+            }
+        }
+        self.done += 1;
+        Ok(d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Always decides `u` for every ego.
+    struct Constant([f64; NU]);
+
+    impl Policy for Constant {
+        fn decide(&mut self, egos: &[Vec<f64>], _: &[Obstacle]) -> Result<Decision, PolicyError> {
+            Ok(Decision {
+                u: vec![self.0; egos.len()],
+                solve_time: 0.0,
+                solver: None,
+                modes: vec![],
+                contacts: vec![],
+            })
+        }
+    }
+
+    #[test]
+    fn a_prefixed_policy_holds_its_first_inputs_then_defers() {
+        let mut p = Prefixed::new(Constant([1.0, 2.0]), vec![[-1.0, 0.0], [3.0, 4.0]], 2);
+        let egos = vec![vec![0.0; 4]; 2];
+        let us: Vec<Vec<[f64; NU]>> = (0..4).map(|_| p.decide(&egos, &[]).expect("decide").u).collect();
+        assert_eq!(us[0], vec![[-1.0, 0.0], [3.0, 4.0]]);
+        assert_eq!(us[1], us[0]);
+        assert_eq!(us[2], vec![[1.0, 2.0]; 2]);
+        assert_eq!(us[3], us[2]);
     }
 }

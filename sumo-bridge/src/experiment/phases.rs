@@ -8,9 +8,9 @@ use crate::handback;
 use crate::scenario::BreakerKind;
 use crate::ttc::time_to_collision;
 use ecam_core::geometry::obb::overlaps;
-use ecam_core::geometry::{v2, Pose};
+use ecam_core::geometry::{relative_speed, v2, Pose};
 use ecam_core::model::VehicleModel;
-use ecam_core::sim::{check_collision, Hit};
+use ecam_core::sim::{check_collision, impact_speed, Hit};
 use std::time::Instant;
 
 /// A vehicle the experiment declares, as inserted.
@@ -579,8 +579,10 @@ impl Experiment<'_> {
                 }
                 let list: Vec<Obstacle> = obs[n].iter().map(|(_, o)| o.clone()).collect();
                 if let Some((hit, _, dz)) = check_collision(&self.egos[i].z, &list, &self.body, &self.road) {
+                    let relative_speed = impact_speed(&self.model, &self.egos[i].z, &list, &hit);
                     self.egos[i].outcome = Some(EgoOutcome::Collision {
                         t: ts,
+                        relative_speed,
                         with: match hit {
                             Hit::Obstacle { index } => obs[n][index].0.clone(),
                             Hit::Road { index } => format!("road boundary {index}"),
@@ -628,6 +630,7 @@ impl Experiment<'_> {
                 with: self.egos[y].id.clone(),
                 driver_zone: dz,
                 ego_speed: self.egos[x].z[3],
+                relative_speed: relative_speed(self.model.velocity(&self.egos[x].z), self.model.velocity(zy)),
             });
         }
         if let Some(c) = self.controllers.as_mut() {

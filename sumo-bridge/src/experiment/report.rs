@@ -21,6 +21,8 @@ pub enum EgoOutcome {
         /// whether the contact region touches the driver zone
         driver_zone: bool,
         ego_speed: f64,
+        /// the ego's speed relative to what it hits (m/s; its own for the road)
+        relative_speed: f64,
     },
     /// No collision, but the emergency the experiment declares did not happen as declared (a
     /// trigger never fired, a rule breaker collided with a third party): not a success.
@@ -54,8 +56,9 @@ impl EgoOutcome {
                 with,
                 driver_zone,
                 ego_speed,
+                relative_speed,
             } => format!(
-                "collision with {with} at t = {t:.2} s, ego speed {ego_speed:.1} m/s, driver zone {}",
+                "collision with {with} at t = {t:.2} s, ego speed {ego_speed:.1} m/s ({relative_speed:.1} m/s relative), driver zone {}",
                 if *driver_zone { "HIT" } else { "not hit" }
             ),
             EgoOutcome::Inconclusive { t_end, reason } => {

@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::coords::unwrap_near;
-use ecam_core::sim::{check_collision, Hit};
+use ecam_core::sim::{check_collision, impact_speed, Hit};
 use std::time::Instant;
 
 /// Distances to vehicles farther than this do not count in the threat-over rule (m).
@@ -225,6 +225,7 @@ impl Experiment<'_> {
                     with,
                     driver_zone: dz,
                     ego_speed: self.egos[i].z[3],
+                    relative_speed: impact_speed(&self.model, &self.egos[i].z, &obs, &hit),
                 });
                 if let Some(c) = self.controllers.as_mut() {
                     c.drop_ego(i);

@@ -181,16 +181,24 @@ impl Case {
     }
     /// The offline upper bound of this case (`ecam bound`): whether any collision-free open-loop
     /// input sequence exists, searched with `random` random sequences after the exhaustive part;
-    /// by the strict rule (no contact until `sim.strict_until`) when `strict`.
-    #[pyo3(signature = (random = 2000, strict = false))]
-    fn bound_json(&self, py: Python<'_>, random: usize, strict: bool) -> PyResult<String> {
+    /// by the strict rule (no contact until `sim.strict_until`) when `strict`; seeded with the
+    /// controller's other first moves when `first_moves` (`ecam bound --first-moves`).
+    #[pyo3(signature = (random = 2000, strict = false, first_moves = false))]
+    fn bound_json(&self, py: Python<'_>, random: usize, strict: bool, first_moves: bool) -> PyResult<String> {
         let c = self.inner.clone();
         let cfg = BoundConfig {
             random,
             rule: if strict { BoundRule::Strict } else { BoundRule::Paper },
             ..BoundConfig::default()
         };
-        let r = py.detach(|| ecam_study::bound::search_one(&c, &[], &cfg));
+        let r = py.detach(|| {
+            let seeds = if first_moves {
+                ecam_study::bound::first_move_seeds_of(&c, &cfg)
+            } else {
+                vec![]
+            };
+            ecam_study::bound::search_one(&c, &seeds, &cfg)
+        });
         json(&r)
     }
     fn __repr__(&self) -> String {

@@ -229,6 +229,7 @@ fn summary(c: &CampaignJson) -> serde_json::Value {
         "runs": c.runs,
         "wall_time_s": c.wall_time_s,
         "solve_time": c.solve_time,
+        "solve_cpu_time": c.solve_cpu_time,
     })
 }
 

@@ -51,6 +51,7 @@ impl Policy for IpoptPolicy<'_> {
                 },
                 iterations: sol.iterations.max(0) as usize,
                 predicted_collision: self.collision_predicted,
+                cpu_time: None,
             }),
             modes: vec![],
             contacts: vec![],

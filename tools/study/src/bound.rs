@@ -7,8 +7,9 @@ use crate::error::StudyError;
 use crate::plan::Plan;
 use crate::pool;
 use ecam_core::model::ModelKind;
-use ecam_core::scenario::Case;
-use ecam_core::sim::bound::{search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
+use ecam_core::scenario::{Case, Protection};
+use ecam_core::sim::bound::{level_inputs, search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
+use ecam_core::sim::Prefixed;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -26,6 +27,58 @@ pub fn seeds_of(records: &[CaseRecord], model: ModelKind) -> Seeds {
         s.entry((r.scenario, r.case)).or_default().push(r.inputs.clone());
     }
     s
+}
+
+/// How long the controller's other first moves are held (s, rounded to control periods):
+/// [`first_move_seeds`].
+pub const FIRST_MOVES: [f64; 2] = [0.1, 0.25];
+
+/// Seeds from the controller's other first moves: on each case of the plan not in `except`
+/// (scenario, case), [`first_move_seeds_of`].
+pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, usize)>, cfg: &BoundConfig) -> Result<Seeds, StudyError> {
+    let mut cases = plan.cases()?;
+    cases.retain(|(id, c)| !except.contains(&(*id, c.grid_index.unwrap_or(0))));
+    let bar = pool::progress_bar(plan.progress, cases.len(), &format!("first moves continued ({model})"));
+    let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
+        (
+            (*id, c.grid_index.unwrap_or(0)),
+            first_move_seeds_of(&c.clone().with_model(model), cfg),
+        )
+    })?;
+    Ok(found.into_iter().filter(|(_, s)| !s.is_empty()).collect())
+}
+
+/// Seeds of case `c` from the controller's other first moves: every input of `cfg`'s levels
+/// held for each of [`FIRST_MOVES`], then the MPC (protection on) driving, closed loop. The
+/// applied inputs of the first of those runs that succeeds by the paper's rule and of the
+/// first that succeeds by the strict rule (the runs stop there) are the seeds. A campaign's
+/// MPC commits to its first move; these say whether another one would have led it out. A case
+/// the controller cannot run gives none (its campaign run reports why).
+pub fn first_move_seeds_of(c: &Case, cfg: &BoundConfig) -> Vec<Vec<[f64; 2]>> {
+    let c = c.clone().with_protection(Protection::On);
+    let dt = c.plant().dt;
+    let mut seeds = vec![];
+    let mut paper = false;
+    for hold in FIRST_MOVES {
+        let periods = ((hold / dt).round() as usize).max(1);
+        for u in level_inputs(&c.model(), cfg.levels) {
+            let Ok(ctrl) = c.controller() else {
+                return seeds;
+            };
+            let Ok(r) = c.run_policy(&mut Prefixed::new(ctrl, vec![u], periods)) else {
+                continue;
+            };
+            let strict = r.strict.is_success();
+            if strict || (!paper && r.outcome.is_success()) {
+                paper |= r.outcome.is_success();
+                seeds.push(r.samples.iter().map(|s| s.u).collect());
+            }
+            if strict {
+                return seeds;
+            }
+        }
+    }
+    seeds
 }
 
 /// The search's result on one case.
@@ -132,8 +185,22 @@ pub fn bound(plan: &Plan, records: &[CaseRecord]) -> Result<Vec<BoundSummary>, S
     let cfg = BoundConfig::default();
     let mut out = vec![];
     for &m in &plan.models {
-        let seeds = seeds_of(records, m);
-        let (cases, secs) = search(plan, m, &cfg, &seeds)?;
+        let mut seeds = seeds_of(records, m);
+        let t0 = Instant::now();
+        if !records.is_empty() {
+            // on the cases no run solved by the strict rule
+            let solved: BTreeSet<(u32, usize)> = records
+                .iter()
+                .filter(|r| r.model == m.to_string() && r.strict_success)
+                .map(|r| (r.scenario, r.case))
+                .collect();
+            for (k, s) in first_move_seeds(plan, m, &solved, &cfg)? {
+                seeds.entry(k).or_default().extend(s);
+            }
+        }
+        let (cases, _) = search(plan, m, &cfg, &seeds)?;
+        // the time of the search with its seeding
+        let secs = t0.elapsed().as_secs_f64();
         let mut summary = BoundSummary::of(m, BoundRule::Paper, &cases, secs);
         let escapes: BTreeMap<(u32, usize), FreePlan> = cases
             .into_iter()
@@ -165,12 +232,11 @@ pub struct Solved {
 /// How the campaign's runs of `b.model` with `protection` did, in `scenario` (or all), by
 /// `rule`: its successes (the strict ones by the strict rule) against the cases avoidable by it.
 pub fn solved(c: &CampaignJson, b: &BoundSummary, rule: BoundRule, protection: &str, scenario: Option<u32>) -> Solved {
-    let strict = rule == BoundRule::Strict;
     let avoidable: BTreeSet<&(u32, usize)> = b.avoidable_by(rule).iter().collect();
     let wins: Vec<bool> = c
         .cases
         .iter()
-        .filter(|x| x.model == b.model && x.protection == protection && if strict { x.strict_success } else { x.success })
+        .filter(|x| x.model == b.model && x.protection == protection && x.succeeded_by(rule))
         .filter(|x| scenario.is_none_or(|id| x.scenario == id))
         .map(|x| avoidable.contains(&(x.scenario, x.case)))
         .collect();
@@ -180,6 +246,17 @@ pub fn solved(c: &CampaignJson, b: &BoundSummary, rule: BoundRule, protection: &
         avoidable: on_avoidable,
         missed_by_search: wins.len() - on_avoidable,
     }
+}
+
+/// The runs of `b.model` with `protection` that failed by `rule` on cases the search found
+/// avoidable by it: what the controller still misses.
+pub fn missed<'a>(c: &'a CampaignJson, b: &BoundSummary, rule: BoundRule, protection: &str) -> Vec<&'a CaseRecord> {
+    let avoidable: BTreeSet<&(u32, usize)> = b.avoidable_by(rule).iter().collect();
+    c.cases
+        .iter()
+        .filter(|x| x.model == b.model && x.protection == protection && !x.succeeded_by(rule))
+        .filter(|x| avoidable.contains(&(x.scenario, x.case)))
+        .collect()
 }
 
 /// Check that the campaign `c` (read from `source`) ran exactly the bound's cases of `model`

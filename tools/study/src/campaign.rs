@@ -11,6 +11,7 @@ use crate::policies::Policies;
 use crate::pool;
 use crate::sample::SampledJobs;
 use crate::stats::{percent, SolveTimes};
+use ecam_core::sim::bound::BoundRule;
 use ecam_core::sim::{Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -35,6 +36,11 @@ pub struct CaseRecord {
     pub strict_success: bool,
     #[serde(default)]
     pub strict_driver_collision: bool,
+    /// The ego's speed relative to what it hits at the strict rule's first contact (m/s;
+    /// [`Outcome::Collision`]'s `relative_speed`), null without one. A collision by the paper's
+    /// rule is that same contact.
+    #[serde(default)]
+    pub impact_speed: Option<f64>,
     pub steps: usize,
     /// Control steps in mitigation mode (the collision was unavoidable).
     #[serde(default)]
@@ -44,6 +50,10 @@ pub struct CaseRecord {
     /// Every control step's solve time (s), for the campaign's statistics.
     #[serde(default)]
     pub solve_times_s: Vec<f64>,
+    /// The same steps' thread CPU times (s): their cost without the time the thread waited
+    /// for a core.
+    #[serde(default)]
+    pub solve_cpu_times_s: Vec<f64>,
     /// The whole trajectory (kept for case 0 of each scenario, for the report's plots; not
     /// serialised).
     #[serde(skip)]
@@ -52,6 +62,16 @@ pub struct CaseRecord {
     /// not serialised).
     #[serde(skip)]
     pub inputs: Vec<[f64; 2]>,
+}
+
+impl CaseRecord {
+    /// Whether the run succeeded by `rule` (the paper's, or the strict one).
+    pub fn succeeded_by(&self, rule: BoundRule) -> bool {
+        match rule {
+            BoundRule::Paper => self.success,
+            BoundRule::Strict => self.strict_success,
+        }
+    }
 }
 
 /// Cases, successes and driver-position collisions of a set of runs, with their rates (%).
@@ -116,6 +136,9 @@ pub struct CampaignJson {
     /// Over every control step of every run; absent when no run made a step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub solve_time: Option<SolveTimes>,
+    /// The same steps' thread CPU times (absent when none was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solve_cpu_time: Option<SolveTimes>,
     pub cases: Vec<CaseRecord>,
     /// The offline upper bound per model (when computed).
     #[serde(default)]
@@ -161,6 +184,14 @@ pub fn outcome_fields(o: &Outcome) -> (bool, bool, Option<String>, f64) {
     }
 }
 
+/// The relative impact speed of an outcome that is a collision.
+pub fn impact_speed_of(o: &Outcome) -> Option<f64> {
+    match o {
+        Outcome::Collision { relative_speed, .. } => Some(*relative_speed),
+        _ => None,
+    }
+}
+
 /// Run one job with the loaded controller; the record keeps the trajectory of case 0.
 pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
     let run = policies.run(&job.case)?;
@@ -180,12 +211,14 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
         t_end,
         strict_success,
         strict_driver_collision,
+        impact_speed: impact_speed_of(&run.strict),
         steps: run.samples.len(),
         mitigation_steps: run.mitigation_steps(),
         params: case.params.clone(),
         replay: policies.replay(job),
         // a sampled record keeps no per-step solve times or inputs (a million cases would carry 10^8)
         solve_times_s: if job.sample_seed.is_some() { vec![] } else { run.solve_times() },
+        solve_cpu_times_s: if job.sample_seed.is_some() { vec![] } else { run.cpu_times() },
         inputs: if job.sample_seed.is_some() { vec![] } else { run.inputs() },
         run: (index == 0).then_some(run),
     })
@@ -248,6 +281,7 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
         wall_time_s,
         jobs: plan.jobs,
         solve_time: SolveTimes::of(records.iter().flat_map(|c| c.solve_times_s.iter().copied())),
+        solve_cpu_time: SolveTimes::of(records.iter().flat_map(|c| c.solve_cpu_times_s.iter().copied())),
         cases: records,
         bound: vec![],
     }
@@ -329,6 +363,17 @@ impl CampaignJson {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ecam_core::sim::bound::BoundRule;
+
+    /// The plan of the unicycle with protection on over `scenarios`.
+    fn unicycle_on(scenarios: Vec<u32>) -> Plan {
+        Plan {
+            models: vec![ecam_core::model::ModelKind::Unicycle],
+            protections: vec![ecam_core::scenario::Protection::On],
+            scenarios,
+            ..Plan::default()
+        }
+    }
 
     fn record(scenario: u32, case: usize, success: bool, times: &[f64]) -> CaseRecord {
         CaseRecord {
@@ -343,11 +388,13 @@ mod tests {
             t_end: 0.5,
             strict_success: success,
             strict_driver_collision: !success,
+            impact_speed: (!success).then_some(10.0),
             steps: times.len(),
             mitigation_steps: 0,
             params: vec![],
             replay: String::new(),
             solve_times_s: times.to_vec(),
+            solve_cpu_times_s: times.to_vec(),
             run: None,
             inputs: vec![],
         }
@@ -357,12 +404,7 @@ mod tests {
     /// campaign whose every run ends at t = 0 has no solve-time statistic (no NaN, no null).
     #[test]
     fn aggregation_is_order_free_and_has_no_statistic_without_steps() {
-        let plan = Plan {
-            models: vec![ecam_core::model::ModelKind::Unicycle],
-            protections: vec![ecam_core::scenario::Protection::On],
-            scenarios: vec![2, 1],
-            ..Plan::default()
-        };
+        let plan = unicycle_on(vec![2, 1]);
         let recs = vec![
             record(1, 1, false, &[0.004]),
             record(2, 0, true, &[0.001, 0.002]),
@@ -384,5 +426,61 @@ mod tests {
         assert!(none.solve_time.is_none());
         let json = text(&none);
         assert!(!json.contains("null") && !json.contains("median"), "{json}");
+    }
+
+    /// The report gives the impact speeds of each protection mode's collisions and draws
+    /// their distributions.
+    #[test]
+    fn the_report_gives_and_draws_the_impact_speeds() {
+        let mut plan = unicycle_on(vec![1]);
+        plan.protections.push(ecam_core::scenario::Protection::Off);
+        let mut off = record(1, 0, false, &[0.001]);
+        off.protection = "off".into();
+        off.impact_speed = Some(4.0);
+        let recs = vec![record(1, 0, false, &[0.001]), record(1, 1, true, &[0.001]), off];
+        let c = aggregate(&plan, recs, 1.0);
+        let dir = std::env::temp_dir().join(format!("ecam-impact-report-{}", std::process::id()));
+        let md = crate::report::write_report(&dir, &c, "test", "networks".as_ref(), &[]).expect("report");
+        let text = std::fs::read_to_string(md).expect("report.md");
+        assert!(
+            text.contains("protection on: 1 collisions, median 10.0 m/s") && text.contains("protection off: 1 collisions, median 4.0 m/s"),
+            "{text}"
+        );
+        assert!(dir.join("impact-unicycle.png").is_file());
+        std::fs::remove_dir_all(&dir).expect("cleanup");
+    }
+
+    /// What the controller missed, by each rule: the avoidable cases of the rule it did not
+    /// solve by that rule, nothing else.
+    #[test]
+    fn missed_cases_are_the_avoidable_ones_failed_by_the_same_rule() {
+        let plan = unicycle_on(vec![1, 2]);
+        let mut paper_only = record(1, 0, true, &[0.001]);
+        paper_only.strict_success = false;
+        let recs = vec![
+            paper_only,
+            record(1, 1, false, &[0.001]),
+            record(2, 0, true, &[0.001]),
+            record(2, 1, false, &[0.001]),
+        ];
+        let c = aggregate(&plan, recs, 1.0);
+        let b = BoundSummary {
+            model: "unicycle".into(),
+            avoidable: vec![(1, 0), (1, 1), (2, 0)],
+            protectable: vec![(2, 1)],
+            cases: 4,
+            search_time_s: 0.0,
+            strict_avoidable: vec![(1, 0), (2, 0)],
+            strict_search_time_s: 0.0,
+        };
+        let keys = |rule| -> Vec<(u32, usize)> {
+            crate::bound::missed(&c, &b, rule, "on")
+                .iter()
+                .map(|x| (x.scenario, x.case))
+                .collect()
+        };
+        assert_eq!(keys(BoundRule::Paper), [(1, 1)]);
+        assert_eq!(keys(BoundRule::Strict), [(1, 0)]);
+        assert!(crate::bound::missed(&c, &b, BoundRule::Paper, "off").is_empty());
     }
 }

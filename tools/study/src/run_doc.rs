@@ -23,6 +23,9 @@ pub struct RunJson<'a> {
     /// Per-step solve times; absent when the run ended at t = 0 without a control step.
     #[serde(skip_serializing_if = "Option::is_none")]
     solve_time: Option<SolveTimes>,
+    /// The same steps' thread CPU times.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    solve_cpu_time: Option<SolveTimes>,
     #[serde(flatten)]
     run: &'a RunResult,
 }
@@ -43,6 +46,7 @@ impl<'a> RunJson<'a> {
             input_names: model.input_names(),
             replay: replay_command(case, sample_seed),
             solve_time: SolveTimes::of(run.solve_times()),
+            solve_cpu_time: SolveTimes::of(run.cpu_times()),
             run,
         }
     }

@@ -14,8 +14,10 @@ fn outcomes(c: &CampaignJson) -> serde_json::Value {
     let mut v = serde_json::to_value(c).expect("json");
     v["wall_time_s"] = 0.into();
     v.as_object_mut().expect("object").remove("solve_time");
+    v.as_object_mut().expect("object").remove("solve_cpu_time");
     for r in v["cases"].as_array_mut().expect("cases") {
         r["solve_times_s"] = serde_json::json!([]);
+        r["solve_cpu_times_s"] = serde_json::json!([]);
     }
     v
 }
@@ -48,4 +50,6 @@ fn streamed_records_aggregate_into_the_campaign() {
     assert_eq!(outcomes(&streamed), outcomes(&whole));
     let steps: usize = streamed.cases.iter().map(|c| c.solve_times_s.len()).sum();
     assert_eq!(streamed.solve_time.map(|s| s.steps), Some(steps));
+    // every MPC step measured its thread CPU time too
+    assert_eq!(streamed.solve_cpu_time.map(|s| s.steps), Some(steps));
 }

@@ -283,3 +283,35 @@ fn a_swerve_that_returns_avoids_the_car_cutting_in() {
         last.ego[2]
     );
 }
+
+fn impact(c: &Case) -> (Outcome, f64) {
+    let o = c.run().expect("runs").outcome;
+    match o {
+        Outcome::Collision { relative_speed, .. } => (o, relative_speed),
+        other => panic!("{} should be unavoidable: {}", c.name, other.summary()),
+    }
+}
+
+/// Scenario 3 case 8 (unicycle, protection on): the MPC's plan drives into the stopped car at
+/// 27 m/s relative, off the driver zone, so by default it is kept; `slowest_contact` takes the
+/// side-swipe of the moving car instead, still off the driver zone and far slower. Protection
+/// off takes the side-swipe already. The reported speed is the relative one: the stopped car's
+/// is the ego's own speed.
+#[test]
+fn slowest_contact_takes_the_slower_of_two_contacts_that_protect_the_driver() {
+    let on = case("networks/highway-2lane/scenario-3.toml", 8).with_protection(Protection::On);
+    let (kept, kept_speed) = impact(&on);
+    let Outcome::Collision {
+        ego_speed, driver_zone, ..
+    } = kept
+    else {
+        unreachable!()
+    };
+    assert!(!driver_zone && (kept_speed - ego_speed).abs() < 1e-9, "{}", kept.summary());
+    let mut slowest = on.clone();
+    slowest.file.mpc.mitigation.slowest_contact = true;
+    let (o, speed) = impact(&slowest);
+    assert!(!o.driver_hit() && speed < 0.5 * kept_speed, "{} vs {}", o.summary(), kept.summary());
+    let (off, off_speed) = impact(&on.clone().with_protection(Protection::Off));
+    assert!(off_speed < 0.5 * kept_speed, "{} vs {}", off.summary(), kept.summary());
+}

@@ -101,6 +101,7 @@ pub struct Layout {
     pub iterations: usize,
     pub solve_time: usize,
     pub predicted_collision: usize,
+    pub cpu_time: usize,
 }
 
 /// The range of a field ecam-core validates comes from ecam-core ([`ParamSet::declare`]).
@@ -128,6 +129,7 @@ fn controller_params() -> Vec<Param<ControllerConfig>> {
         param!(Cfg, "mitigation.zone_margin", Real, Some("m"), CORE, "a contact closer than this to the driver zone falls short of protecting the driver", settings.mitigation.zone_margin),
         param!(Cfg, "mitigation.escape", Flag, None, ANY, "check every plan by the sub-stepped rollout; apply a free escape plan when the MPC's plan collides", settings.mitigation.escape),
         param!(Cfg, "mitigation.postpone", Real, Some("s"), CORE, "when no escape plan is free and the contact is not imminent, apply one that postpones the contact by at least this much", settings.mitigation.postpone),
+        param!(Cfg, "mitigation.slowest_contact", Flag, None, ANY, "in mitigation mode, take the slowest of the contacts that keep the driver-zone margin; false: keep the MPC's plan once its contact keeps the margin", settings.mitigation.slowest_contact),
         param!(Cfg, "freeze_after_contact", Flag, None, ANY, "the stages after the first predicted contact repeat the contact stage's merit", settings.freeze_after_contact),
         param!(Cfg, "input_weight", Real, Some("1"), CORE, "regularisation weight on the range-scaled inputs", settings.input_weight),
         param!(Cfg, "multi_start", Flag, None, ANY, "try extra initial plans on the first step and when a collision is newly predicted", settings.multi_start),
@@ -314,6 +316,13 @@ fn build() -> Layout {
         dep(),
         "the plan still overlaps an obstacle, another ego or leaves the road somewhere on the horizon",
     );
+    // last, so that the value references before it stay those of earlier versions
+    let cpu_time = real_out(
+        &mut b,
+        "cpu_time",
+        "s",
+        "the thread's CPU time of the last solve: solve_time less the time the thread waited for a core (0 where the platform has no thread clock)",
+    );
     let table = b.finish(
         "ecam_controller",
         "ecam emergency collision avoidance controller: APF+MPC (potential-energy cost of line charges, Shang & Eskandarian 2023)",
@@ -336,6 +345,7 @@ fn build() -> Layout {
         iterations,
         solve_time,
         predicted_collision,
+        cpu_time,
     }
 }
 

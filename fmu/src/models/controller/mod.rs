@@ -121,6 +121,7 @@ impl ControllerModel {
         v.ints[l.iterations] = p.solve.iterations as i32;
         v.reals[l.solve_time] = p.solve.solve_time;
         v.bools[l.predicted_collision] = p.solve.predicted_collision;
+        v.reals[l.cpu_time] = p.solve.cpu_time.unwrap_or(0.0);
         Ok(verbose.then(|| {
             format!(
                 "MPC step: status {:?}, {} iterations, energy {:.6e}, u = {:?}, {:.3} ms",

@@ -76,6 +76,8 @@ class StepResult:
     iterations: int
     qp_iterations: int
     predicted_collision: bool
+    #: the thread's CPU time of the solve (s): solve_time less the waiting for a core
+    cpu_time: Optional[float]
     #: "avoid" or "mitigate" (the collision is unavoidable: the plan was chosen by its contact)
     mode: Union[str, List[str]]
     #: the plan's predicted first contact: t (s from now), with, point (body frame), relative
@@ -131,7 +133,7 @@ class Controller:
             predicted_states=pick(np.asarray(predicted, dtype=float)), next_state=pick(nxt),
             cost=raw["cost"], energy=raw["energy"], energy_next=raw["energy_next"],
             solve_time=raw["solve_time"], iterations=raw["iterations"], qp_iterations=raw.get("qp_iterations", 0),
-            predicted_collision=raw["predicted_collision"],
+            predicted_collision=raw["predicted_collision"], cpu_time=raw.get("cpu_time"),
             mode=_snake(raw["mode"]) if one else [_snake(m) for m in raw.get("modes", [])],
             contact=raw.get("contact") if one else raw.get("contacts", []), raw=raw)
 
@@ -200,6 +202,8 @@ class Result:
         self.inputs = np.asarray([s["u"] for s in samples], dtype=float)
         self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
         self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
+        #: the steps' thread CPU times (s; NaN where a step did not measure one)
+        self.cpu_times = np.asarray([s.get("cpu_time", float("nan")) for s in samples], dtype=float)
         self.final_state = np.asarray(doc["final_ego"], dtype=float)
 
     @property
@@ -219,10 +223,12 @@ def run(case: Case) -> Result:
     return Result(*case.run_json())
 
 
-def bound(case: Case, random: int = 2000, strict: bool = False) -> dict:
+def bound(case: Case, random: int = 2000, strict: bool = False, first_moves: bool = False) -> dict:
     """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found;
-    with ``strict``, by the strict rule (no contact until ``sim.strict_until``, 3 s)."""
-    return json.loads(case.bound_json(random, strict))
+    with ``strict``, by the strict rule (no contact until ``sim.strict_until``, 3 s); with
+    ``first_moves``, the search seeded with the controller's other first moves (each input of
+    the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``)."""
+    return json.loads(case.bound_json(random, strict, first_moves))
 
 
 @dataclass(frozen=True)

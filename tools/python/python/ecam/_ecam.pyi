@@ -133,8 +133,9 @@ class Case:
     def replay(self) -> str: ...
     def run_json(self) -> Tuple[str, str]:
         """The closed loop (GIL released): the ``ecam run --json`` document and the summary."""
-    def bound_json(self, random: int = 2000, strict: bool = False) -> str:
-        """The offline upper bound (``ecam bound``; by the strict rule when ``strict``), GIL released."""
+    def bound_json(self, random: int = 2000, strict: bool = False, first_moves: bool = False) -> str:
+        """The offline upper bound (``ecam bound``; by the strict rule when ``strict``; seeded with the
+        controller's other first moves when ``first_moves``), GIL released."""
 
 def load_cases(path: _Path, overrides: Sequence[Tuple[str, float]] = ...) -> List[Case]: ...
 def sampled_case(path: _Path, seed: int, index: int) -> Case: ...

@@ -184,16 +184,16 @@ where
     Ok(chart)
 }
 
-/// The legend of a trajectory chart, in its upper left corner.
-pub(crate) fn legend_upper_left<'a, DB: DrawingBackend + 'a>(chart: &mut XyChart<'a, DB>) -> DrawResult
+/// The legend of a chart, framed on a light background, at `at`.
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut XyChart<'a, DB>, at: SeriesLabelPosition) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
     chart
         .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
+        .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(at)
         .draw()?;
     Ok(())
 }

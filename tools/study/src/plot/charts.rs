@@ -1,6 +1,7 @@
-//! The reports' charts: rates per scenario beside the paper's, and rates against the charge.
+//! The reports' charts: rates per scenario beside the paper's, rates against the charge, and
+//! the distribution of impact speeds.
 
-use super::canvas::{render, DrawResult, PlotResult};
+use super::canvas::{legend, render, DrawResult, PlotResult};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -71,12 +72,7 @@ where
             .enumerate()
             .map(|(k, id)| Text::new(format!("scenario {id}"), (k as f64 + 0.3, -4.0), ("sans-serif", 15))),
     )?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 
@@ -107,10 +103,51 @@ where
         .draw_series(LineSeries::new(charges.iter().copied().zip(driver.iter().copied()), RED.stroke_width(3)).point_size(5))?
         .label("driver-position collision rate")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
+    Ok(())
+}
+
+/// The empirical distribution of impact speeds per series (the share of the series' collisions
+/// at most that fast): one step line each.
+pub fn impact_chart(path: &Path, title: &str, series: &[(&str, Vec<f64>)]) -> PlotResult {
+    let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_impacts(root, title, series);
+    let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_impacts(root, title, series);
+    render(path, (900, 500), &draw_svg, &draw_png)
+}
+
+fn draw_impacts<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, title: &str, series: &[(&str, Vec<f64>)]) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let vmax = series.iter().flat_map(|(_, v)| v.iter().copied()).fold(1.0, f64::max) * 1.05;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..vmax, 0.0..100.0)?;
     chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
+        .configure_mesh()
+        .x_desc("speed relative to what is hit [m/s]")
+        .y_desc("collisions at most that fast [%]")
         .draw()?;
+    let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
+    for (si, (name, speeds)) in series.iter().enumerate() {
+        let col = colours[si % colours.len()];
+        let mut v = speeds.clone();
+        v.sort_by(f64::total_cmp);
+        let n = v.len().max(1) as f64;
+        let mut steps = vec![(0.0, 0.0)];
+        for (i, &x) in v.iter().enumerate() {
+            steps.push((x, 100.0 * i as f64 / n));
+            steps.push((x, 100.0 * (i + 1) as f64 / n));
+        }
+        steps.push((vmax, if v.is_empty() { 0.0 } else { 100.0 }));
+        chart
+            .draw_series(LineSeries::new(steps, col.stroke_width(3)))?
+            .label(format!("{name} ({} collisions)", v.len()))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     Ok(())
 }

@@ -9,6 +9,6 @@ mod field;
 mod runs;
 
 pub use canvas::{check_extension, init_font, render, DrawResult, PlotResult};
-pub use charts::{bar_chart, sweep_chart};
+pub use charts::{bar_chart, impact_chart, sweep_chart};
 pub use field::plot_field;
 pub use runs::{plot_coop, plot_inputs_compare, plot_run};

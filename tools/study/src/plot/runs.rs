@@ -1,7 +1,7 @@
 //! Trajectory plots: one run (footprints and inputs over time), several runs' inputs, and a
 //! cooperative run.
 
-use super::canvas::{legend_upper_left, poly_points, render, road_chart, view, DrawResult, PlotResult};
+use super::canvas::{legend, poly_points, render, road_chart, view, DrawResult, PlotResult};
 use ecam_core::geometry::{Obb, Pose, V2};
 use ecam_core::model::{VehicleModel, NU};
 use ecam_core::scenario::Case;
@@ -104,7 +104,7 @@ where
             .label(if *driver_zone { "contact (driver zone hit)" } else { "contact" })
             .legend(move |(x, y)| Cross::new((x + 10, y), 5, style));
     }
-    legend_upper_left(&mut chart)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
 
     let steps = run.samples.iter().map(|s| (s.t, s.u)).collect();
     input_panels(&bottom, case, run.dt, &[(None, BLUE, steps)])
@@ -253,7 +253,7 @@ where
             )))?;
         }
     }
-    legend_upper_left(&mut chart)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     let series: Vec<InputSeries> = (0..k)
         .map(|e| {
             let steps = run.samples.iter().map(|s| (s.t, s.u[e])).collect();
@@ -305,10 +305,7 @@ where
             c.draw_series(LineSeries::new(vec![(0.0, b), (t_end, b)], BLACK.mix(0.4)))?;
         }
         if series.iter().any(|(label, _, _)| label.is_some()) {
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut c, SeriesLabelPosition::MiddleRight)?;
         }
     }
     Ok(())

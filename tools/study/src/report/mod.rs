@@ -61,7 +61,15 @@ fn header(c: &CampaignJson, command: &str) -> String {
         );
     }
     md += &match &c.solve_time {
-        Some(t) => format!("Per-step solve time over all {} steps: {}.\n\n", t.steps, t.summary()),
+        Some(t) => format!(
+            "Per-step solve time over all {} steps: {}{}.\n\n",
+            t.steps,
+            t.summary(),
+            c.solve_cpu_time
+                .as_ref()
+                .map(|t| format!(" (the thread's CPU time, without the time it waited for a core: {})", t.summary()))
+                .unwrap_or_default()
+        ),
         None => "No run made a control step (every run ended at t = 0), so there are no solve times.\n\n".into(),
     };
     md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
@@ -115,8 +123,13 @@ fn outcome_text(r: &CaseRecord, with_time: bool) -> String {
         return "success".into();
     }
     let with = r.collided_with.clone().unwrap_or_default();
+    let speed = r.impact_speed.map(|v| format!(", {v:.1} m/s relative")).unwrap_or_default();
     match (with_time, r.driver_collision) {
-        (true, d) => format!("collision with {with} at {:.2} s{}", r.t_end, if d { ", **driver**" } else { "" }),
+        (true, d) => format!(
+            "collision with {with} at {:.2} s{speed}{}",
+            r.t_end,
+            if d { ", **driver**" } else { "" }
+        ),
         (false, d) => format!("collision with {with}{}", if d { ", driver zone hit" } else { "" }),
     }
 }

@@ -1,11 +1,12 @@
 //! The campaign report's tables: per model, our success and driver-position collision rates
 //! beside the paper's (Tables 1 and 2) with bar charts; the offline bound.
 
-use crate::bound::solved;
-use crate::campaign::{CampaignJson, RunSummary, ScenarioSummary};
+use crate::bound::{missed, solved};
+use crate::campaign::{CampaignJson, CaseRecord, RunSummary, ScenarioSummary};
 use crate::error::StudyError;
 use crate::paper;
 use crate::plot;
+use crate::stats::percentile;
 use ecam_core::sim::bound::BoundRule;
 use std::path::Path;
 
@@ -104,6 +105,7 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             pct(avg.driver_on),
             pct(avg.driver_off)
         );
+        md += &impact_speeds(dir, c, model)?;
         if let (Some(on), Some(off)) = (on, off) {
             md += &protection_effect(on, off);
             md += &charts(dir, model, &ids, on, off)?;
@@ -125,6 +127,41 @@ fn protection_effect(on: &RunSummary, off: &RunSummary) -> String {
         },
         paper::PROTECTION_EFFECT
     )
+}
+
+/// The relative impact speeds of the strict rule's collisions of `model`, per protection mode:
+/// how hard the unavoidable collisions are (mitigation mode's last criterion); their
+/// distributions as a chart in `dir`.
+fn impact_speeds(dir: &Path, c: &CampaignJson, model: &str) -> Result<String, StudyError> {
+    let mut parts = vec![];
+    let mut series = vec![];
+    for protection in ["on", "off"] {
+        let mut v: Vec<f64> = c
+            .cases
+            .iter()
+            .filter(|r| r.model == model && r.protection == protection)
+            .filter_map(|r| r.impact_speed)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        if let Some(median) = percentile(&v, 0.5) {
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            parts.push(format!(
+                "protection {protection}: {} collisions, median {median:.1} m/s, mean {mean:.1} m/s, 90th percentile {:.1} m/s",
+                v.len(),
+                percentile(&v, 0.9).unwrap_or(median)
+            ));
+            series.push((if protection == "on" { "protection on" } else { "protection off" }, v));
+        }
+    }
+    if parts.is_empty() {
+        return Ok(String::new());
+    }
+    let file = format!("impact-{model}.png");
+    plot::impact_chart(&dir.join(&file), &format!("Impact speeds, {model} model (strict rule)"), &series)?;
+    Ok(format!(
+        "The ego's speed relative to what it hits, at the first contact of each collision by the strict rule: {}.\n\n![impact speeds]({file})\n\n",
+        parts.join("; ")
+    ))
 }
 
 fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummary) -> Result<String, StudyError> {
@@ -170,6 +207,40 @@ fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummar
     ))
 }
 
+/// The avoidable cases the MPC (protection on) missed by either rule: per rule whether the
+/// case is avoidable by it and solved, what the run hit, and its replay command.
+fn missed_table(c: &CampaignJson) -> String {
+    let mut md = String::new();
+    for b in &c.bound {
+        let paper = missed(c, b, BoundRule::Paper, "on");
+        let strict = missed(c, b, BoundRule::Strict, "on");
+        let mut rows: Vec<&CaseRecord> = paper.iter().chain(&strict).copied().collect();
+        rows.sort_by_key(|x| (x.scenario, x.case));
+        rows.dedup_by_key(|x| (x.scenario, x.case));
+        let by = |rule: BoundRule, x: &CaseRecord| match (b.avoidable_by(rule).contains(&(x.scenario, x.case)), x.succeeded_by(rule)) {
+            (false, _) => "not avoidable",
+            (true, true) => "solved",
+            (true, false) => "**missed**",
+        };
+        for x in rows {
+            md += &format!(
+                "| {} | {} | {} | {} | {} | {} | `{}` |\n",
+                b.model,
+                x.scenario,
+                x.case,
+                by(BoundRule::Paper, x),
+                by(BoundRule::Strict, x),
+                x.collided_with.as_deref().unwrap_or("-"),
+                x.replay
+            );
+        }
+    }
+    if md.is_empty() {
+        return md;
+    }
+    format!("### The avoidable cases the MPC missed\n\nThe cases found avoidable by either rule that the MPC with protection on did not solve by that rule. A case avoidable by the paper's rule only has an escape that the rule ends before the contact that follows.\n\n| model | scenario | case | paper's rule | strict rule | hit (paper's rule) | replay |\n|---|---|---|---|---|---|---|\n{md}\n")
+}
+
 /// The offline bound's table: per model and scenario, how many cases are avoidable at all and
 /// how many of them the MPC solved.
 pub(super) fn bound(c: &CampaignJson) -> String {
@@ -203,7 +274,7 @@ pub(super) fn bound(c: &CampaignJson) -> String {
             b.model, tot.0, b.cases, tot.1, tot.2, tot.0, tot.3
         );
     }
-    md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable).\n\n";
+    md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable, and with the controller driving after other first moves).\n\n";
     md += "### The bound by the strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
     for b in &c.bound {
         let on = solved(c, b, BoundRule::Strict, "on", None);
@@ -218,6 +289,7 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         );
     }
     md += "\n";
+    md += &missed_table(c);
     md += "### The mitigation bound: can the driver be protected?\n\nFor every case not found avoidable, the same search looks for a sequence whose first contact stays off the driver zone. A protectable case hit at the driver's position is a mitigation failure.\n\n| model | not avoidable | protectable | driver-position collisions, on | off |\n|---|---|---|---|---|\n";
     for b in &c.bound {
         let drivers = |p: &str| {
