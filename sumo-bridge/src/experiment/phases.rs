@@ -10,7 +10,7 @@ use crate::ttc::time_to_collision;
 use ecam_core::geometry::obb::overlaps;
 use ecam_core::geometry::{relative_speed, v2, Pose};
 use ecam_core::model::VehicleModel;
-use ecam_core::sim::{check_collision, impact_speed, Hit};
+use ecam_core::sim::check_collision;
 use std::time::Instant;
 
 /// A vehicle the experiment declares, as inserted.
@@ -574,26 +574,8 @@ impl Experiment<'_> {
                 for (_, o) in obs[n].iter_mut() {
                     o.advance(h, 1);
                 }
-                if self.egos[i].outcome.is_some() {
-                    continue;
-                }
-                let list: Vec<Obstacle> = obs[n].iter().map(|(_, o)| o.clone()).collect();
-                if let Some((hit, _, dz)) = check_collision(&self.egos[i].z, &list, &self.body, &self.road) {
-                    let relative_speed = impact_speed(&self.model, &self.egos[i].z, &list, &hit);
-                    self.egos[i].outcome = Some(EgoOutcome::Collision {
-                        t: ts,
-                        relative_speed,
-                        with: match hit {
-                            Hit::Obstacle { index } => obs[n][index].0.clone(),
-                            Hit::Road { index } => format!("road boundary {index}"),
-                            Hit::Ego { index } => format!("ego {index}"),
-                        },
-                        driver_zone: dz,
-                        ego_speed: self.egos[i].z[3],
-                    });
-                    if let Some(c) = self.controllers.as_mut() {
-                        c.drop_ego(i);
-                    }
+                if self.egos[i].outcome.is_none() {
+                    self.check_ego(i, ts, &obs[n]);
                 }
             }
             for a in 0..coop_ran.len() {

@@ -209,30 +209,40 @@ impl Experiment<'_> {
             self.teleports(t)?;
         }
         for i in 0..self.egos.len() {
-            let e = &self.egos[i];
-            if e.outcome.is_some() {
-                continue;
-            }
-            let obs: Vec<Obstacle> = self.obs_of[i].iter().map(|(_, o)| o.clone()).collect();
-            if let Some((hit, _, dz)) = check_collision(&e.z, &obs, &self.body, &self.road) {
-                let with = match hit {
-                    Hit::Obstacle { index } => self.obs_of[i][index].0.clone(),
-                    Hit::Road { index } => format!("road boundary {index}"),
-                    Hit::Ego { index } => format!("ego {index}"),
-                };
-                self.egos[i].outcome = Some(EgoOutcome::Collision {
-                    t,
-                    with,
-                    driver_zone: dz,
-                    ego_speed: self.egos[i].z[3],
-                    relative_speed: impact_speed(&self.model, &self.egos[i].z, &obs, &hit),
-                });
-                if let Some(c) = self.controllers.as_mut() {
-                    c.drop_ego(i);
-                }
+            if self.egos[i].outcome.is_none() {
+                let named = std::mem::take(&mut self.obs_of[i]);
+                self.check_ego(i, t, &named);
+                self.obs_of[i] = named;
             }
         }
         Ok(())
+    }
+
+    /// Ego `i` at `t` against `named` (SUMO id, obstacle) and the road (ecam's footprint
+    /// check): on a contact its outcome is recorded, what it hit named by SUMO id, and its
+    /// cooperative group dissolved.
+    pub(super) fn check_ego(&mut self, i: usize, t: f64, named: &[(String, Obstacle)]) {
+        let obs: Vec<Obstacle> = named.iter().map(|(_, o)| o.clone()).collect();
+        let z = &self.egos[i].z;
+        let Some((hit, _, driver_zone)) = check_collision(z, &obs, &self.body, &self.road) else {
+            return;
+        };
+        let with = match hit {
+            Hit::Obstacle { index } => named[index].0.clone(),
+            Hit::Road { index } => format!("road boundary {index}"),
+            Hit::Ego { index } => format!("ego {index}"),
+        };
+        let relative_speed = impact_speed(&self.model, z, &obs, &hit);
+        self.egos[i].outcome = Some(EgoOutcome::Collision {
+            t,
+            with,
+            driver_zone,
+            ego_speed: z[3],
+            relative_speed,
+        });
+        if let Some(c) = self.controllers.as_mut() {
+            c.drop_ego(i);
+        }
     }
 
     /// Egos and breakers whose teleport started in the last step, with SUMO's reason.
