@@ -195,13 +195,15 @@ impl Checked for Grid {
 
 limits::validate_method!(Grid);
 
-/// A number as a TOML value at `key`: a count (`mpc.horizon = 40`) must be an integer
+/// A number as a TOML value at `key`, replacing `was` (the file's value there, if any): a
+/// switch (`mpc.multi_start`) takes 0 or 1; a count (`mpc.horizon = 40`) must be an integer
 /// exactly (not 2.5, nor 1e300 saturated to 2⁶³ − 1); a number that replaces an integer stays
 /// one when it is one (`ego.state = [0, 5, 0, 20]`); anything else is a float.
-fn toml_number(key: &str, v: f64, was_integer: bool) -> Result<toml::Value, String> {
+fn toml_number(key: &str, v: f64, was: Option<&toml::Value>) -> Result<toml::Value, String> {
     const EXACT: f64 = 9_007_199_254_740_992.0; // 2^53
     let exact = v.fract() == 0.0 && v.abs() <= EXACT;
-    if SWITCH_FIELDS.contains(&key) {
+    let was_integer = matches!(was, Some(toml::Value::Integer(_)));
+    if SWITCH_FIELDS.contains(&key) || matches!(was, Some(toml::Value::Boolean(_))) {
         return match v {
             0.0 => Ok(toml::Value::Boolean(false)),
             1.0 => Ok(toml::Value::Boolean(true)),
@@ -220,8 +222,17 @@ fn toml_number(key: &str, v: f64, was_integer: bool) -> Result<toml::Value, Stri
 /// Fields that are counts in the file format (an override `mpc.horizon=40` must stay one).
 const INTEGER_FIELDS: [&str; 3] = ["horizon", "max_iter", "substeps"];
 
-/// Switches of the file format set by `--set` as 0 or 1 (`--set sim.hold_includes_road=1`).
-const SWITCH_FIELDS: [&str; 2] = ["hold_includes_road", "slowest_contact"];
+/// Switches of the file format (`[mpc]`, `[mpc.mitigation]`, `[sim]`), set by `--set` as 0
+/// or 1 (`--set sim.hold_includes_road=1`) also where the file leaves them at their defaults.
+pub(crate) const SWITCH_FIELDS: [&str; 7] = [
+    "freeze_after_contact",
+    "multi_start",
+    "dynamics_curvature",
+    "enabled",
+    "escape",
+    "slowest_contact",
+    "hold_includes_road",
+];
 
 /// `FIELD=VALUE` with a finite numeric value (the `--set` flag).
 pub fn parse_override(s: &str) -> Result<(String, f64), String> {
@@ -249,8 +260,8 @@ pub fn set_or_insert(t: &mut toml::Table, path: &str, v: f64) -> Result<(), Stri
         };
     }
     let last = parts[parts.len() - 1];
-    let was_integer = matches!(cur.get(last), Some(toml::Value::Integer(_)));
-    cur.insert(last.to_string(), toml_number(last, v, was_integer)?);
+    let value = toml_number(last, v, cur.get(last))?;
+    cur.insert(last.to_string(), value);
     Ok(())
 }
 
@@ -274,6 +285,6 @@ pub fn set_path(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
             _ => return Err(format!("{:?} is not a table or array", parts[..depth].join("."))),
         };
     }
-    *cur = toml_number(parts[parts.len() - 1], v, matches!(cur, toml::Value::Integer(_)))?;
+    *cur = toml_number(parts[parts.len() - 1], v, Some(cur))?;
     Ok(())
 }

@@ -267,6 +267,41 @@ fn set_errors_name_the_override_and_its_value() {
     assert!(parse_override("mpc.dt=nan").is_err() && parse_override("=1").is_err());
 }
 
+/// The boolean leaves of `t`, as dotted paths under `prefix`, with their values.
+fn switches(prefix: &str, t: &toml::Table, out: &mut Vec<(String, bool)>) {
+    for (k, v) in t {
+        match v {
+            toml::Value::Boolean(b) => out.push((format!("{prefix}.{k}"), *b)),
+            toml::Value::Table(tt) => switches(&format!("{prefix}.{k}"), tt, out),
+            _ => {}
+        }
+    }
+}
+
+/// Every switch of `[mpc]` and `[sim]` (each boolean of their defaults, found by serialising
+/// them) is set by `--set` as 0 or 1, also where the file does not name it; each is in
+/// `SWITCH_FIELDS`, so that a switch added later and not listed fails here.
+#[test]
+fn every_switch_of_the_format_is_set_as_0_or_1() {
+    let path = repo().join("networks/highway-3lane/case-i.toml");
+    let c = &load(&path).expect("case-i")[0];
+    let tables = |c: &Case| {
+        let mut out = vec![];
+        switches("mpc", &toml::Table::try_from(&c.file.mpc).expect("mpc"), &mut out);
+        switches("sim", &toml::Table::try_from(&c.file.sim).expect("sim"), &mut out);
+        out
+    };
+    let all = tables(c);
+    assert!(all.len() >= 7, "{all:?}");
+    for (field, value) in &all {
+        let last = field.rsplit('.').next().expect("a key");
+        assert!(paths::SWITCH_FIELDS.contains(&last), "{field} is not in SWITCH_FIELDS");
+        let set = load_with(&path, &[(field.clone(), if *value { 0.0 } else { 1.0 })]).unwrap_or_else(|e| panic!("{field}: {e}"));
+        let flipped: Vec<(String, bool)> = all.iter().map(|(f, v)| (f.clone(), if f == field { !v } else { *v })).collect();
+        assert_eq!(tables(&set[0]), flipped, "{field}");
+    }
+}
+
 #[test]
 fn cooperative_grid_and_name_mistakes_are_refused() {
     // Regression (issue 15): each of these was accepted.
