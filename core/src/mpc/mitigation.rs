@@ -2,16 +2,15 @@
 //!
 //! **When.** After the SQP (and its multi-start), an ego is in mitigation mode when all of
 //! these hold (the explicit test for "collision unavoidable"):
-//! 1. the plan's sub-stepped rollout ([`super::contact`]) has a first contact of the ego
-//!    (located at the plant's step: the 0.05 s stages can step over it; with `escape` off the
-//!    rollout runs only when the stages predict a collision);
-//! 2. no plan of the escape set (full and zero steering × full braking, hold and full
+//! 1. the plan predicts a collision of the ego on the horizon (its coarse stages overlap);
+//! 2. the plan's sub-stepped rollout ([`super::contact`]) has a first contact of the ego;
+//! 3. no plan of the escape set (full and zero steering × full braking, hold and full
 //!    acceleration, held or reversed or straightened after 0.15–0.5 s; swerves that return,
 //!    full steering one way for 0.25–0.3 s and the other for 0.25 s, accelerating, then
 //!    straight braking; and the step's warm start, the last step's plan shifted, so that a
 //!    plan once found contact-free is not lost when the SQP leaves it; the other egos keep
 //!    their plans) has a contact-free sub-stepped rollout for the ego over the horizon;
-//! 3. even the latest of those first contacts is at most `mitigation.trigger` ahead (a
+//! 4. even the latest of those first contacts is at most `mitigation.trigger` ahead (a
 //!    collision predicted later may still vanish as the obstacles' inputs change).
 //!
 //! **What.** The ego's plan is then chosen among the SQP's plan and the escape set by its
@@ -206,6 +205,9 @@ impl Engine {
                     self.contact[e] = None;
                     replaced[e] = true;
                 }
+                continue;
+            }
+            if !predicted {
                 continue;
             }
             self.mode[e] = Mode::Mitigate;

@@ -3,9 +3,8 @@
 
 use super::super::contact::{Locator, Scenery};
 use super::super::*;
-use crate::model::ModelKind;
 use crate::scenario::{self, Case, Protection};
-use crate::sim::{Hit, Outcome};
+use crate::sim::Outcome;
 use std::path::PathBuf;
 
 fn case(rel: &str, index: usize) -> Case {
@@ -165,6 +164,7 @@ fn shared_rollouts_give_the_contacts_of_fresh_ones() {
 /// still, for every escape plan of both models.
 #[test]
 fn skipping_what_is_clear_changes_no_contact() {
+    use crate::model::ModelKind;
     use crate::scene::{ego_contact, Touched};
     let (mut compared, mut road, mut obstacle) = (0, 0, 0);
     for (rel, index) in [
@@ -314,27 +314,4 @@ fn slowest_contact_takes_the_slower_of_two_contacts_that_protect_the_driver() {
     assert!(!o.driver_hit() && speed < 0.5 * kept_speed, "{} vs {}", o.summary(), kept.summary());
     let (off, off_speed) = impact(&on.clone().with_protection(Protection::Off));
     assert!(off_speed < 0.5 * kept_speed, "{} vs {}", off.summary(), kept.summary());
-}
-
-/// Scenario 8 case 11 (bicycle, protection off): the car cutting in is hit at 40 m/s relative
-/// unless mitigation sees the contact that the 0.05 s stages step over (the stages do not
-/// overlap the car at three steps where the sub-stepped rollout hits it 0.27–0.38 s ahead):
-/// seen, the slower contact with the road edge is taken.
-#[test]
-fn mitigation_acts_on_a_contact_the_coarse_stages_miss() {
-    let c = case("networks/two-lane-two-way/scenario-8.toml", 11)
-        .with_model(ModelKind::Bicycle)
-        .with_protection(Protection::Off);
-    let (o, speed) = impact(&c);
-    assert!(
-        matches!(
-            o,
-            Outcome::Collision {
-                with: Hit::Road { .. },
-                ..
-            }
-        ) && speed < 25.0,
-        "{}",
-        o.summary()
-    );
 }
