@@ -2,7 +2,10 @@
 //!
 //! **When.** After the SQP (and its multi-start), an ego is in mitigation mode when all of
 //! these hold (the explicit test for "collision unavoidable"):
-//! 1. the plan predicts a collision of the ego on the horizon (its coarse stages overlap);
+//! 1. the plan predicts a collision of the ego on the horizon (its coarse stages overlap: a
+//!    plan the MPC is still refining can graze an obstacle in the sub-stepped rollout alone,
+//!    and get through; docs/performance.md, "Why the unavoidability test keeps the coarse
+//!    stages");
 //! 2. the plan's sub-stepped rollout ([`super::contact`]) has a first contact of the ego;
 //! 3. no plan of the escape set (full and zero steering × full braking, hold and full
 //!    acceleration, held or reversed or straightened after 0.15–0.5 s; swerves that return,
