@@ -108,7 +108,7 @@ where
 }
 
 /// The empirical distribution of impact speeds per series (the share of the series' collisions
-/// at most that fast): one step line each.
+/// at most that fast): one step line each. Each series' speeds are sorted ascending.
 pub fn impact_chart(path: &Path, title: &str, series: &[(&str, Vec<f64>)]) -> PlotResult {
     let draw_svg = |root: DrawingArea<SVGBackend, Shift>| draw_impacts(root, title, series);
     let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_impacts(root, title, series);
@@ -134,8 +134,8 @@ where
     let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
     for (si, (name, speeds)) in series.iter().enumerate() {
         let col = colours[si % colours.len()];
-        let mut v = speeds.clone();
-        v.sort_by(f64::total_cmp);
+        let v = speeds;
+        debug_assert!(v.is_sorted_by(|a, b| a <= b), "{name}: speeds not sorted");
         let n = v.len().max(1) as f64;
         let mut steps = vec![(0.0, 0.0)];
         for (i, &x) in v.iter().enumerate() {

@@ -6,7 +6,7 @@ use crate::campaign::{CampaignJson, CaseRecord, RunSummary, ScenarioSummary};
 use crate::error::StudyError;
 use crate::paper;
 use crate::plot;
-use crate::stats::percentile;
+use crate::stats::{mean, percentile, sorted};
 use ecam_core::sim::bound::BoundRule;
 use std::path::Path;
 
@@ -136,17 +136,17 @@ fn impact_speeds(dir: &Path, c: &CampaignJson, model: &str) -> Result<String, St
     let mut parts = vec![];
     let mut series = vec![];
     for protection in ["on", "off"] {
-        let mut v: Vec<f64> = c
-            .cases
-            .iter()
-            .filter(|r| r.model == model && r.protection == protection)
-            .filter_map(|r| r.impact_speed)
-            .collect();
-        v.sort_by(f64::total_cmp);
+        let v = sorted(
+            c.cases
+                .iter()
+                .filter(|r| r.model == model && r.protection == protection)
+                .filter_map(|r| r.impact_speed)
+                .collect(),
+        );
         if let Some(median) = percentile(&v, 0.5) {
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let average = mean(v.iter().copied(), v.len());
             parts.push(format!(
-                "protection {protection}: {} collisions, median {median:.1} m/s, mean {mean:.1} m/s, 90th percentile {:.1} m/s",
+                "protection {protection}: {} collisions, median {median:.1} m/s, mean {average:.1} m/s, 90th percentile {:.1} m/s",
                 v.len(),
                 percentile(&v, 0.9).unwrap_or(median)
             ));
