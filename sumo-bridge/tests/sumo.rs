@@ -5,16 +5,19 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ecam-sumo-tests-{}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d.join(name)
+#[path = "../../tools/tests/common/scratch.rs"]
+mod scratch;
+use scratch::Scratch;
+
+/// A fresh scratch directory for one test (removed when the test passes).
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("ecam-sumo-tests", name)
 }
 
 fn ecam_sumo(args: &[&str]) -> Output {
@@ -27,7 +30,8 @@ fn ecam_sumo(args: &[&str]) -> Output {
 
 /// Run an experiment and return its JSON report.
 fn experiment(file: &str, extra: &[&str], tag: &str) -> Value {
-    let json = tmp(&format!("{tag}.json"));
+    let d = scratch(&format!("run-{tag}"));
+    let json = d.join("report.json");
     let j = json.display().to_string();
     let mut args = vec![file, "--json", &j, "--standalone"];
     args.extend_from_slice(extra);
@@ -246,7 +250,7 @@ fn bad_config_path_is_a_clear_error_and_a_clean_exit() {
     assert!(err.contains("networks/nowhere/sumo-missing.toml"), "{err}");
 
     // an experiment whose .sumocfg does not exist
-    let dir = tmp("badcfg");
+    let dir = scratch("badcfg");
     std::fs::create_dir_all(&dir).expect("dir");
     let case = repo().join("networks/highway-3lane/case-i.toml");
     let scen = dir.join("sumo-bad.toml");
@@ -269,10 +273,20 @@ fn bad_config_path_is_a_clear_error_and_a_clean_exit() {
     )
     .expect("write");
     std::fs::write(&scen, text("broken.sumocfg")).expect("write");
-    let out = ecam_sumo(&[&scen.display().to_string()]);
+    let child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
+        .arg(&scen)
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run ecam-sumo");
+    let own_log = std::env::temp_dir().join(format!("ecam-sumo-{}.log", child.id()));
+    let out = child.wait_with_output().expect("ecam-sumo ends");
     assert_eq!(out.status.code(), Some(1), "stderr: {}", String::from_utf8_lossy(&out.stderr));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("libsumo.start(") && err.contains("broken.sumocfg"), "{err}");
+    // the error log the bridge named for SUMO is gone, though SUMO failed to start
+    assert!(!own_log.exists(), "{} left behind", own_log.display());
 }
 
 #[test]
@@ -312,11 +326,12 @@ fn max_speed(e: &Value) -> f64 {
 /// departure or a stopped ego being hit, at no more than the lane's speed.
 #[test]
 fn the_ego_is_handed_back_and_survives_60_s_of_heavy_traffic() {
+    let d = scratch("heavy");
     for (file, tag) in [
         ("networks/highway-2lane/sumo-sudden-stop.toml", "heavy-sudden-stop"),
         ("networks/intersection/sumo-red-light.toml", "heavy-red-light"),
     ] {
-        let json = tmp(&format!("{tag}.json"));
+        let json = d.join(format!("{tag}.json"));
         let j = json.display().to_string();
         let out = ecam_sumo(&[file, "--steps", "1200", "--background", "5", "--json", &j]);
         assert!(out.status.success(), "{file}: {}", String::from_utf8_lossy(&out.stderr));
@@ -368,9 +383,10 @@ fn after_a_warm_up_the_red_light_runner_still_runs_a_red_light() {
 /// complete), the JSON written with what was run and why it ended; a closed stdout loses nothing.
 #[test]
 fn signals_end_the_run_cleanly_and_a_closed_stdout_loses_nothing() {
+    let d = scratch("signals");
     for (sig, name) in [("TERM", "SIGTERM"), ("INT", "SIGINT")] {
-        let json = tmp(&format!("sig-{sig}.json"));
-        let fcd = tmp(&format!("sig-{sig}.fcd.xml"));
+        let json = d.join(format!("sig-{sig}.json"));
+        let fcd = d.join(format!("sig-{sig}.fcd.xml"));
         let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
             .args(["sumo-bridge/tests/data/long-drive.toml"])
             .arg("--json")
@@ -402,7 +418,7 @@ fn signals_end_the_run_cleanly_and_a_closed_stdout_loses_nothing() {
         );
     }
     // stdout closed before the report is printed: exit 0 and the JSON is there
-    let json = tmp("closed-stdout.json");
+    let json = d.join("closed-stdout.json");
     let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
         .args(["networks/intersection/sumo-red-light.toml", "--json"])
         .arg(&json)
@@ -422,7 +438,7 @@ fn signals_end_the_run_cleanly_and_a_closed_stdout_loses_nothing() {
 /// with SUMO's reason, and the JSON keeps everything run until then.
 #[test]
 fn a_route_file_vehicle_with_an_ego_id_ends_the_run_with_the_reason() {
-    let dir = tmp("idclash");
+    let dir = scratch("idclash");
     std::fs::create_dir_all(&dir).expect("dir");
     let net = repo().join("networks/highway-2lane");
     std::fs::write(
@@ -463,7 +479,7 @@ fn a_route_file_vehicle_with_an_ego_id_ends_the_run_with_the_reason() {
 /// warning when it is not ecam's body; a route given as edges; the user's demand kept.
 #[test]
 fn the_sumocfg_wins_any_vtype_and_routes_as_edges() {
-    let dir = tmp("conventions");
+    let dir = scratch("conventions");
     std::fs::create_dir_all(&dir).expect("dir");
     let net = repo().join("networks/highway-2lane");
     std::fs::write(
@@ -476,7 +492,8 @@ fn the_sumocfg_wins_any_vtype_and_routes_as_edges() {
         dir.join("own.sumocfg"),
         format!(
             r#"<configuration><input><net-file value="{}"/><route-files value="own.rou.xml"/></input>
-<time><step-length value="0.1"/></time><processing><collision.action value="warn"/></processing></configuration>"#,
+<time><step-length value="0.1"/></time><processing><collision.action value="warn"/></processing>
+<report><error-log value="own.log"/></report></configuration>"#,
             net.join("highway-2lane.net.xml").display()
         ),
     )
@@ -508,6 +525,8 @@ fn the_sumocfg_wins_any_vtype_and_routes_as_edges() {
     assert!(!cmd.contains(&"--scale"), "the user's demand is kept: {cmd:?}");
     // the tripinfo file is relative to the experiment file
     assert!(dir.join("trips.xml").exists(), "{cmd:?}");
+    // the user's error log is the bridge's too, and stays (in the temporary directory as here)
+    assert!(dir.join("own.log").exists(), "{cmd:?}");
     // the demand of the user's route file drives in the network during the warm-up
     let ev = r["events"].as_array().expect("events");
     let warm = ev
@@ -521,7 +540,7 @@ fn the_sumocfg_wins_any_vtype_and_routes_as_edges() {
 /// emergency the experiment declares never happened.
 #[test]
 fn a_trigger_that_never_fires_makes_the_run_inconclusive() {
-    let dir = tmp("never");
+    let dir = scratch("never");
     std::fs::create_dir_all(&dir).expect("dir");
     let net = repo().join("networks/intersection");
     let text = std::fs::read_to_string(net.join("sumo-red-light.toml")).expect("file");

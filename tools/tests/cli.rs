@@ -3,21 +3,14 @@
 
 mod common;
 
-use common::{ecam, SCENARIO_8};
-use std::path::PathBuf;
-
-/// A path in this process's temporary directory (kept across a test's calls).
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ecam-cli-test-{}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d.join(name)
-}
+use common::{ecam, scratch, SCENARIO_8};
 
 #[test]
 fn run_case_i_writes_json_and_plots() {
-    let json = tmp("case-i.json");
-    let svg = tmp("case-i.svg");
-    let png = tmp("case-i.png");
+    let d = scratch("case-i");
+    let json = d.join("case-i.json");
+    let svg = d.join("case-i.svg");
+    let png = d.join("case-i.png");
     let out = ecam()
         .args(["run", "networks/highway-3lane/case-i.toml", "--json"])
         .arg(&json)
@@ -64,7 +57,8 @@ fn run_case_i_writes_json_and_plots() {
 
 #[test]
 fn field_plot_is_written() {
-    let png = tmp("field.png");
+    let d = scratch("field-plot");
+    let png = d.join("field.png");
     let out = ecam()
         .args(["field", "networks/highway-2lane/case-ii.toml", "--cells", "80", "--plot"])
         .arg(&png)
@@ -77,7 +71,8 @@ fn field_plot_is_written() {
 
 #[test]
 fn bad_input_gives_a_clear_error_and_exit_code_2() {
-    let bad = tmp("bad.toml");
+    let d = scratch("bad-input");
+    let bad = d.join("bad.toml");
     std::fs::write(&bad, "name = \"x\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.0, 0.0]\n").expect("write");
     let out = ecam().arg("run").arg(&bad).output().expect("runs");
     assert_eq!(out.status.code(), Some(2));
@@ -102,9 +97,10 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
 
 #[test]
 fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
+    let d = scratch("ga");
     // scenario 1's runs end in a few tenths of a second; t_max = 0.2 s keeps the debug build quick
     let run = |name: &str, seed: &str| -> serde_json::Value {
-        let json = tmp(name);
+        let json = d.join(name);
         let out = ecam()
             .args([
                 "campaign",
@@ -176,7 +172,8 @@ fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
 /// misses cases, or a JSON of something else, is refused with the file named.
 #[test]
 fn campaign_report_takes_baselines_on_the_same_cases_only() {
-    let ours = tmp("base-ours.json");
+    let d = scratch("baselines");
+    let ours = d.join("base-ours.json");
     let base = |extra: &[&str]| {
         let mut c = ecam();
         c.args(SCENARIO_8);
@@ -193,9 +190,9 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     for (i, c) in cases.iter_mut().enumerate() {
         c["success"] = (i % 2 == 0).into();
     }
-    let hj = tmp("base-hj.json");
+    let hj = d.join("base-hj.json");
     std::fs::write(&hj, serde_json::to_string(&v).expect("json")).expect("write");
-    let dir = tmp("base-report");
+    let dir = d.join("base-report");
     let out = base(&["--baseline", hj.to_str().expect("path"), "--report", dir.to_str().expect("path")]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -206,7 +203,7 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     assert!(md.contains("| 8 |") && md.contains("50.00 % / "), "{md}");
     // one case missing: refused, naming the file
     v["cases"].as_array_mut().expect("cases").pop();
-    let short = tmp("base-short.json");
+    let short = d.join("base-short.json");
     std::fs::write(&short, serde_json::to_string(&v).expect("json")).expect("write");
     let out = base(&["--baseline", short.to_str().expect("path"), "--report", dir.to_str().expect("path")]);
     assert!(!out.status.success());
@@ -216,7 +213,7 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
         "{err}"
     );
     // not a baseline at all: refused before any run
-    let other = tmp("base-other.json");
+    let other = d.join("base-other.json");
     std::fs::write(&other, r#"{"controller": "mpc", "cases": []}"#).expect("write");
     let out = base(&["--baseline", other.to_str().expect("path")]);
     assert!(!out.status.success());
@@ -229,7 +226,8 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
 /// N = 14, so a replay that dropped the override would not match).
 #[test]
 fn campaign_replay_commands_carry_the_set_overrides() {
-    let json = tmp("set-campaign.json");
+    let d = scratch("set-replay");
+    let json = d.join("set-campaign.json");
     let out = ecam()
         .args([
             "campaign",
@@ -258,7 +256,7 @@ fn campaign_replay_commands_carry_the_set_overrides() {
     let replay = case["replay"].as_str().expect("replay");
     assert!(replay.ends_with("--set mpc.horizon=14"), "{replay}");
     let run = |args: &[&str]| {
-        let doc = tmp("set-replay.json");
+        let doc = d.join("set-replay.json");
         let out = ecam().args(args).arg("--json").arg(&doc).output().expect("runs");
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&doc).expect("json")).expect("valid");

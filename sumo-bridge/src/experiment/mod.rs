@@ -170,10 +170,23 @@ pub struct Experiment<'a> {
     steps_done: usize,
     t0_sumo: f64,
     /// SUMO's error log (teleport reasons) and how far it has been read
-    error_log: Option<PathBuf>,
+    error_log: PathBuf,
     log_read: usize,
+    /// the error log the bridge named itself (the sumocfg names none): removed with the experiment
+    own_log: Option<OwnLog>,
     /// driver-zone check of a contact SUMO reported: the obstacle only, no road
     no_road: Road,
+}
+
+/// A file the bridge names in the temporary directory for SUMO (its error log when the sumocfg
+/// names none), removed however the experiment ends; a log the user names is never touched.
+#[derive(Debug)]
+struct OwnLog(PathBuf);
+
+impl Drop for OwnLog {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
 }
 
 fn state_from_raw(v: &RawVehicle) -> [f64; 4] {
@@ -250,12 +263,12 @@ impl<'a> Experiment<'a> {
         }
         cl.extra(&loaded.sumo_options);
         // SUMO's warnings carry the teleport reasons: read them from its error log
-        let error_log = match cl.value("error-log").or(cl.value("log")) {
-            Some(p) => Some(cfg_dir.join(p)),
+        let (error_log, own_log) = match cl.value("error-log").or(cl.value("log")) {
+            Some(p) => (cfg_dir.join(p), None),
             None => {
                 let p = std::env::temp_dir().join(format!("ecam-sumo-{}.log", std::process::id()));
                 cl.set("error-log", &p.display().to_string(), def, "teleport reasons");
-                Some(p)
+                (p.clone(), Some(OwnLog(p)))
             }
         };
         let mut notes = cl.notes.clone();
@@ -321,6 +334,7 @@ impl<'a> Experiment<'a> {
             t0_sumo: 0.0,
             error_log,
             log_read: 0,
+            own_log,
             no_road,
         })
     }
@@ -484,9 +498,7 @@ impl Experiment<'_> {
         if let Err(e) = self.session.close() {
             self.notes.push(format!("closing SUMO: {e}"));
         }
-        if let Some(log) = self.error_log.take().filter(|p| p.starts_with(std::env::temp_dir())) {
-            let _ = std::fs::remove_file(log);
-        }
+        drop(self.own_log.take());
         let standalone = if self.opt.standalone {
             Some(run_standalone(self.loaded, self.opt.cooperative)?)
         } else {

@@ -272,10 +272,7 @@ impl Experiment<'_> {
     /// SUMO's reason for teleporting `id`, from its warnings in the error log ("Teleporting
     /// vehicle 'x'; waited too long (jam), lane=..."); SUMO writes them out when it flushes.
     fn teleport_reason(&mut self, id: &str) -> String {
-        let Some(log) = &self.error_log else {
-            return "no error log".into();
-        };
-        let text = std::fs::read_to_string(log).unwrap_or_default();
+        let text = std::fs::read_to_string(&self.error_log).unwrap_or_default();
         let key = format!("Teleporting vehicle '{id}'; ");
         let found = text[self.log_read.min(text.len())..].rfind(&key).map(|p| {
             let rest = &text[self.log_read + p + key.len()..];

@@ -19,12 +19,12 @@ pub fn ecam() -> Command {
     c
 }
 
-/// A fresh scratch directory named `name` for one test.
-pub fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ecam-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+mod scratch;
+pub use scratch::Scratch;
+
+/// A fresh scratch directory named `name` for one test (removed when the test passes).
+pub fn scratch(name: &str) -> Scratch {
+    Scratch::new("ecam-cli", name)
 }
 
 /// Run `cmd`, failing the test if it takes longer than `limit` (a hang or an unbounded run).
