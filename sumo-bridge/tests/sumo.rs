@@ -569,3 +569,50 @@ fn a_trigger_that_never_fires_makes_the_run_inconclusive() {
         "{events:?}"
     );
 }
+
+/// `ecam-sumo campaign` on a networks folder of one experiment: its summary, and the
+/// experiment's report kept in `--out-dir`, or, without it, removed with the campaign (the
+/// help's "keep each experiment's JSON report in this folder").
+#[test]
+fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
+    let d = scratch("campaign");
+    let src = repo().join("networks/highway-2lane");
+    let hw = d.join("networks/hw");
+    std::fs::create_dir_all(&hw).expect("dir");
+    for f in [
+        "highway-2lane.sumocfg",
+        "highway-2lane.net.xml",
+        "highway-2lane.rou.xml",
+        "case-iv-r1.toml",
+        "road.toml",
+        "sumo-case-iv-r1.toml",
+    ] {
+        std::fs::copy(src.join(f), hw.join(f)).expect("copy");
+    }
+    let campaign = |extra: &[&std::ffi::OsStr]| {
+        let child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
+            .arg("campaign")
+            .arg("--networks")
+            .arg(d.join("networks"))
+            .args(["--warmup", "0", "--jobs", "1", "--json"])
+            .arg(d.join("campaign.json"))
+            .args(extra)
+            .current_dir(repo())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("run ecam-sumo campaign");
+        let own = std::env::temp_dir().join(format!("ecam-sumo-campaign-{}", child.id()));
+        let out = child.wait_with_output().expect("ends");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(d.join("campaign.json")).expect("summary")).expect("JSON");
+        assert_eq!(v["experiments"].as_array().map(Vec::len), Some(1), "{v}");
+        assert_eq!(v["errors"], 0, "{v}");
+        assert!(!own.exists(), "{} left behind", own.display());
+    };
+    campaign(&[]);
+    let keep = d.join("reports");
+    campaign(&["--out-dir".as_ref(), keep.as_os_str()]);
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(keep.join("sumo-case-iv-r1.json")).expect("kept")).expect("JSON");
+    assert!(report["egos"].as_array().is_some_and(|e| !e.is_empty()), "{report}");
+}

@@ -4,6 +4,7 @@
 use clap::{Args, Parser, Subcommand};
 use ecam_sumo::experiment::{self, Report, RunOptions};
 use ecam_sumo::scenario;
+use ecam_sumo::temp::Owned;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -269,9 +270,13 @@ fn campaign(
         )));
     }
     let exe = std::env::current_exe().map_err(io_err(Path::new("ecam-sumo")))?;
-    let tmp = match out_dir {
-        Some(d) => d.to_path_buf(),
-        None => std::env::temp_dir().join(format!("ecam-sumo-campaign-{}", std::process::id())),
+    // the experiments' reports: kept in --out-dir, else removed when the campaign ends
+    let (tmp, _reports) = match out_dir {
+        Some(d) => (d.to_path_buf(), None),
+        None => {
+            let own = Owned::in_temp_dir("ecam-sumo-campaign", None);
+            (own.path().to_path_buf(), Some(own))
+        }
     };
     std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
     // one job per experiment, or per case when the experiment names a grid without case_index

@@ -21,6 +21,7 @@ use crate::handback::Target;
 use crate::options::{CommandLine, OptionsError, Origin};
 use crate::scenario::{Control, Loaded, RouteSpec};
 use crate::session::{RawVehicle, Session, SessionConfig, SumoError};
+use crate::temp::Owned;
 use ecam_core::model::AnyModel;
 use ecam_core::mpc::MpcError;
 use ecam_core::scene::sumo_net::{Net, NetError};
@@ -173,20 +174,9 @@ pub struct Experiment<'a> {
     error_log: PathBuf,
     log_read: usize,
     /// the error log the bridge named itself (the sumocfg names none): removed with the experiment
-    own_log: Option<OwnLog>,
+    own_log: Option<Owned>,
     /// driver-zone check of a contact SUMO reported: the obstacle only, no road
     no_road: Road,
-}
-
-/// A file the bridge names in the temporary directory for SUMO (its error log when the sumocfg
-/// names none), removed however the experiment ends; a log the user names is never touched.
-#[derive(Debug)]
-struct OwnLog(PathBuf);
-
-impl Drop for OwnLog {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
 }
 
 fn state_from_raw(v: &RawVehicle) -> [f64; 4] {
@@ -266,9 +256,9 @@ impl<'a> Experiment<'a> {
         let (error_log, own_log) = match cl.value("error-log").or(cl.value("log")) {
             Some(p) => (cfg_dir.join(p), None),
             None => {
-                let p = std::env::temp_dir().join(format!("ecam-sumo-{}.log", std::process::id()));
-                cl.set("error-log", &p.display().to_string(), def, "teleport reasons");
-                (p.clone(), Some(OwnLog(p)))
+                let log = Owned::in_temp_dir("ecam-sumo", Some("log"));
+                cl.set("error-log", &log.path().display().to_string(), def, "teleport reasons");
+                (log.path().to_path_buf(), Some(log))
             }
         };
         let mut notes = cl.notes.clone();
