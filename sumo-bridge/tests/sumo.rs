@@ -611,6 +611,13 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
         assert!(!own.exists(), "{} left behind", own.display());
     };
     campaign(&[]);
+    let out = ecam_sumo(&["campaign", "--networks", &d.join("networks").display().to_string(), "--jobs", "0"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--jobs 0"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let keep = d.join("reports");
     campaign(&["--out-dir".as_ref(), keep.as_os_str()]);
     let report: Value = serde_json::from_str(&std::fs::read_to_string(keep.join("sumo-case-iv-r1.json")).expect("kept")).expect("JSON");

@@ -5,10 +5,11 @@ use clap::{Args, Parser, Subcommand};
 use ecam_sumo::experiment::{self, Report, RunOptions};
 use ecam_sumo::scenario;
 use ecam_sumo::temp::Owned;
+use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
-use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 /// What can go wrong in the binary.
@@ -144,9 +145,12 @@ enum Cmd {
         /// Seconds of warm-up before each experiment, so that the background traffic has reached the scene.
         #[arg(long, default_value_t = 60.0)]
         warmup: f64,
-        /// Parallel processes (libsumo is one simulation per process).
+        /// Parallel processes (libsumo is one simulation per process; at least 1).
         #[arg(long, default_value_t = 2)]
         jobs: usize,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
         /// Write the campaign summary (JSON) here.
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
@@ -254,6 +258,44 @@ fn experiments(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
     Ok(v)
 }
 
+/// `f` over `items` on `jobs` threads (each starts the next item as soon as its last one ends),
+/// the results in the items' order; `bar` advances per item.
+fn pool<T: Sync, R: Send>(jobs: usize, items: &[T], bar: &ProgressBar, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let mut done: Vec<(usize, R)> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..jobs.min(items.len()))
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = vec![];
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(x) = items.get(i) else { break };
+                        mine.push((i, f(x)));
+                        bar.inc(1);
+                    }
+                    mine
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("a campaign worker panicked"))
+            .collect()
+    });
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
+}
+
+/// The campaign's progress bar on stderr (drawn only on a terminal; hidden with `--quiet`).
+fn progress_bar(show: bool, n: usize) -> ProgressBar {
+    let pb = if show { ProgressBar::new(n as u64) } else { ProgressBar::hidden() };
+    let template = "{elapsed_precise} [{bar:40}] {pos}/{len} runs ({eta} left) {msg}";
+    if let Ok(style) = ProgressStyle::with_template(template) {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb
+}
+
 fn campaign(
     networks: &Path,
     background: f64,
@@ -261,7 +303,11 @@ fn campaign(
     jobs: usize,
     json: Option<&Path>,
     out_dir: Option<&Path>,
+    quiet: bool,
 ) -> Result<(), CliError> {
+    if jobs == 0 {
+        return Err(CliError::Campaign("--jobs 0: at least one process is needed".into()));
+    }
     let files = experiments(networks)?;
     if files.is_empty() {
         return Err(CliError::Campaign(format!(
@@ -292,54 +338,45 @@ fn campaign(
             work.push((fi, None, coop));
         }
     }
-    let jobs = jobs.max(1);
-    let mut results: Vec<(usize, Option<usize>, Result<String, String>)> = vec![];
-    for chunk in work.chunks(jobs) {
-        let children: Vec<_> = chunk
-            .iter()
-            .map(|&(fi, case, coop)| {
-                let f = &files[fi];
-                let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(fi.to_string());
-                let out = tmp.join(match case {
-                    Some(k) => format!("{stem}-case{k}.json"),
-                    None => format!("{stem}.json"),
-                });
-                let mut cmd = Command::new(&exe);
-                cmd.arg(f);
-                if let Some(k) = case {
-                    cmd.arg("--case").arg(k.to_string());
-                }
-                if coop {
-                    cmd.arg("--cooperative");
-                }
-                let child = cmd
-                    .arg("--json")
-                    .arg(&out)
-                    .arg("--standalone")
-                    .arg("--background")
-                    .arg(background.to_string())
-                    .arg("--warmup")
-                    .arg(warmup.to_string())
-                    .stdout(std::process::Stdio::null())
-                    .stderr(std::process::Stdio::piped())
-                    .spawn();
-                (fi, case, out, child)
-            })
-            .collect();
-        for (fi, case, out, child) in children {
-            let r = child
-                .map_err(|e| e.to_string())
-                .and_then(|c| c.wait_with_output().map_err(|e| e.to_string()))
-                .and_then(|o| {
-                    if o.status.success() {
-                        std::fs::read_to_string(&out).map_err(|e| format!("{}: {e}", out.display()))
-                    } else {
-                        Err(String::from_utf8_lossy(&o.stderr).trim().to_string())
-                    }
-                });
-            results.push((fi, case, r));
+    let bar = progress_bar(!quiet, work.len());
+    let results = pool(jobs, &work, &bar, |&(fi, case, coop)| {
+        let f = &files[fi];
+        let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(fi.to_string());
+        let out = tmp.join(match case {
+            Some(k) => format!("{stem}-case{k}.json"),
+            None => format!("{stem}.json"),
+        });
+        let mut cmd = Command::new(&exe);
+        cmd.arg(f);
+        if let Some(k) = case {
+            cmd.arg("--case").arg(k.to_string());
         }
-    }
+        if coop {
+            cmd.arg("--cooperative");
+        }
+        let r = cmd
+            .arg("--json")
+            .arg(&out)
+            .arg("--standalone")
+            .arg("--background")
+            .arg(background.to_string())
+            .arg("--warmup")
+            .arg(warmup.to_string())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .map_err(|e| e.to_string())
+            .and_then(|o| {
+                if o.status.success() {
+                    std::fs::read_to_string(&out).map_err(|e| format!("{}: {e}", out.display()))
+                } else {
+                    Err(String::from_utf8_lossy(&o.stderr).trim().to_string())
+                }
+            });
+        bar.set_message(format!("{stem}{}", case.map(|k| format!(" case {k}")).unwrap_or_default()));
+        (fi, case, r)
+    });
+    bar.finish_and_clear();
     let mut rows = vec![];
     let (mut n, mut ok_sumo, mut ok_early, mut ok_alone, mut errors, mut void) = (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     println!(
@@ -498,7 +535,8 @@ fn main() -> ExitCode {
             jobs,
             json,
             out_dir,
-        }) => campaign(networks, *background, *warmup, *jobs, json.as_deref(), out_dir.as_deref()),
+            quiet,
+        }) => campaign(networks, *background, *warmup, *jobs, json.as_deref(), out_dir.as_deref(), *quiet),
         Some(Cmd::Drive {
             sumocfg,
             route,
