@@ -51,26 +51,11 @@ pub(crate) fn ego_contact_of(
         }
     }
     let road = road?;
-    let mut regions = road.offroad_regions(&ego);
-    if regions.is_empty() {
-        return None;
-    }
-    let c = Contact::of_region(regions.swap_remove(0));
+    let (i, region) = road.first_offroad(&ego)?;
+    let c = Contact::of_region(region);
     Some(EgoContact {
-        with: Touched::Road(road_index_of(road, &ego).unwrap_or(0)),
+        with: Touched::Road(i),
         driver_zone: c.touches(&zone()),
         contact: c,
     })
-}
-
-/// The first boundary whose single-boundary road sees the ego off-road.
-fn road_index_of(road: &Road, ego: &[V2; 4]) -> Option<usize> {
-    for (i, b) in road.boundaries.iter().enumerate() {
-        if let Ok(r) = Road::new("probe", vec![b.clone()]) {
-            if !r.offroad_regions(ego).is_empty() {
-                return Some(i);
-            }
-        }
-    }
-    None
 }

@@ -246,26 +246,18 @@ impl Road {
     /// depth ([`Road::eval`]'s rule, `boundary_depth`) is positive: one rule for the MPC's
     /// penalty and the closed loop's road-departure check.
     pub fn offroad_regions(&self, ego: &[V2; 4]) -> Vec<Vec<V2>> {
-        let mut out = vec![];
-        for p in &self.prepared {
-            if boundary_depth(p, ego) <= 0.0 {
-                continue;
-            }
-            let poly: Option<Vec<V2>> = match p {
-                Prepared::Line { line, sign } => {
-                    let n = line.dir.perp() * *sign; // points off-road
-                    let base = line.origin;
-                    let t = line.dir * FAR;
-                    let half = [base - t, base + t, base + t + n * FAR, base - t + n * FAR];
-                    ccw_clip(ego, &half)
-                }
-                Prepared::Corner { block, .. } => ccw_clip(ego, block),
-                Prepared::Polyline { segs, sign } => Some(polyline_contact(segs, *sign, ego)),
-            };
-            // a positive depth always has a contact; clipping round-off may leave a sliver
-            out.push(poly.filter(|c| !c.is_empty()).unwrap_or_else(|| ego.to_vec()));
-        }
-        out
+        self.prepared
+            .iter()
+            .filter(|p| boundary_depth(p, ego) > 0.0)
+            .map(|p| offroad_region(p, ego))
+            .collect()
+    }
+
+    /// The first boundary the ego polygon leaves the road over (its index in the road file)
+    /// and the contact region, as [`Road::offroad_regions`]' first one; None on the road.
+    pub fn first_offroad(&self, ego: &[V2; 4]) -> Option<(usize, Vec<V2>)> {
+        let i = self.prepared.iter().position(|p| boundary_depth(p, ego) > 0.0)?;
+        Some((i, offroad_region(&self.prepared[i], ego)))
     }
 
     /// Per boundary, how far the ego polygon is from its off-road region (m; negative when part
@@ -374,6 +366,23 @@ impl Road {
             .fold(f64::NEG_INFINITY, f64::max);
         (0.0, 0.0, maxd)
     }
+}
+
+/// The part of the ego polygon beyond boundary `p` (`p`'s depth is positive): a positive depth
+/// always has a contact, so when clipping round-off leaves a sliver the whole polygon counts.
+fn offroad_region(p: &Prepared, ego: &[V2; 4]) -> Vec<V2> {
+    let poly: Option<Vec<V2>> = match p {
+        Prepared::Line { line, sign } => {
+            let n = line.dir.perp() * *sign; // points off-road
+            let base = line.origin;
+            let t = line.dir * FAR;
+            let half = [base - t, base + t, base + t + n * FAR, base - t + n * FAR];
+            ccw_clip(ego, &half)
+        }
+        Prepared::Corner { block, .. } => ccw_clip(ego, block),
+        Prepared::Polyline { segs, sign } => Some(polyline_contact(segs, *sign, ego)),
+    };
+    poly.filter(|c| !c.is_empty()).unwrap_or_else(|| ego.to_vec())
 }
 
 /// Off-road depth of the ego polygon for one boundary (m; positive when part of the polygon is

@@ -189,6 +189,28 @@ fn polylines_are_simplified_within_tolerance_and_windowed() {
     assert!(road.on_road(v2(20.0, 20.0)) != road.on_road(v2(35.0, 5.0)));
 }
 
+/// A road departure names the boundary crossed, on the full road and on the window of it that
+/// the controller's predicted contacts use (a window keeps no boundary records, only the
+/// prepared geometry: its departures were all reported as boundary 0).
+#[test]
+fn a_road_departure_names_its_boundary_also_on_a_window() {
+    let polyline = |y: f64, offroad| Boundary::Polyline {
+        points: (0..=40).map(|i| [i as f64 * 2.5, y]).collect(),
+        offroad,
+    };
+    let road = Road::new("two curbs", vec![polyline(0.0, Side::Right), polyline(7.0, Side::Left)]).expect("road");
+    let mut win = Road::default();
+    road.window_into(v2(50.0, 3.5), 30.0, &mut win);
+    let body = EgoBody::default();
+    for (y, want) in [(0.3, Some(0)), (6.7, Some(1)), (3.5, None)] {
+        let pose = Pose::new(50.0, y, 0.0);
+        for r in [&road, &win] {
+            let got = ego_contact(&body, pose, std::iter::empty(), r).map(|c| c.with);
+            assert_eq!(got, want.map(Touched::Road), "y = {y}");
+        }
+    }
+}
+
 #[test]
 fn the_driver_zone_penalty_applies_only_to_overlaps_reaching_the_driver() {
     let mk = |dp: f64, q: f64| Scene {
