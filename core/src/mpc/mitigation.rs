@@ -131,21 +131,25 @@ impl Engine {
     /// MPC prefers: collision-free on the coarse stages first, then by merit, then the first.
     /// Evaluated only when there is a choice.
     fn preferred(&mut self, e: usize, cands: &[[f64; NU]], tied: impl Iterator<Item = usize>) -> Option<usize> {
-        let tied: Vec<usize> = tied.collect();
-        if tied.len() <= 1 {
-            return tied.first().copied();
-        }
+        let mut ties = std::mem::take(&mut self.ws.tied);
+        ties.clear();
+        ties.extend(tied);
         let n = self.settings.horizon;
         let mut best: Option<(bool, f64, usize)> = None;
-        for ci in tied {
-            self.ws.u_try.copy_from_slice(&self.plan);
-            self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
-            let v = self.value_of(Which::Try);
-            let key = (v.max_pen > 0.0, v.merit, ci);
-            if best.is_none_or(|b| key.partial_cmp(&b) == Some(std::cmp::Ordering::Less)) {
-                best = Some(key);
+        if ties.len() <= 1 {
+            best = ties.first().map(|&ci| (false, 0.0, ci));
+        } else {
+            for &ci in &ties {
+                self.ws.u_try.copy_from_slice(&self.plan);
+                self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
+                let v = self.value_of(Which::Try);
+                let key = (v.max_pen > 0.0, v.merit, ci);
+                if best.is_none_or(|b| key.partial_cmp(&b) == Some(std::cmp::Ordering::Less)) {
+                    best = Some(key);
+                }
             }
         }
+        self.ws.tied = ties;
         best.map(|b| b.2)
     }
 
@@ -155,19 +159,22 @@ impl Engine {
     pub(crate) fn mitigate(&mut self, predicted: bool) -> Option<PlanValue> {
         let (n, nx, ne) = (self.settings.horizon, self.model.nx(), self.n_egos);
         let m = self.settings.mitigation.clone();
-        let was = self.mode.clone();
+        let mut was = std::mem::take(&mut self.ws.mode_before);
+        was.copy_from_slice(&self.mode);
         self.mode.fill(Mode::Avoid);
         self.contact.fill(None);
         if !m.enabled || !(predicted || m.escape) {
+            self.ws.mode_before = was;
             return None;
         }
         let protect = self.settings.charges.q_driver > 0.0;
         let mut loc = std::mem::take(&mut self.ws.locator);
         loc.forget();
         let mut cands = std::mem::take(&mut self.ws.candidates);
-        let mut contacts = vec![None; ne];
-        let mut firsts: Vec<Option<PredictedContact>> = vec![];
-        let mut replaced = vec![false; ne];
+        let mut contacts = std::mem::take(&mut self.ws.contacts);
+        let mut firsts = std::mem::take(&mut self.ws.firsts);
+        let mut replaced = std::mem::take(&mut self.ws.replaced);
+        replaced.fill(false);
         loc.first_contacts(&self.scenery(), &self.ws.x0, &self.plan, &mut contacts);
         self.contact.copy_from_slice(&contacts);
         for e in 0..ne {
@@ -234,20 +241,25 @@ impl Engine {
         }
         self.ws.locator = loc;
         self.ws.candidates = cands;
-        if replaced.iter().any(|&r| r) {
-            // the curvature memory belongs to the poses of the replaced plans
-            for (e, _) in replaced.iter().enumerate().filter(|(_, &r)| r) {
-                let r = e * (n + 1)..(e + 1) * (n + 1);
-                self.ws.hk_valid[r].fill(false);
-            }
-            for (p, &(i, j)) in self.pairs.iter().enumerate() {
-                if replaced[i] || replaced[j] {
-                    self.ws.hp_valid[p * (n + 1)..(p + 1) * (n + 1)].fill(false);
-                }
-            }
-            self.ws.grad_cached = false;
-            return Some(self.value_of(Which::Plan));
+        self.ws.contacts = contacts;
+        self.ws.firsts = firsts;
+        self.ws.mode_before = was;
+        let any = replaced.iter().any(|&r| r);
+        // the curvature memory belongs to the poses of the replaced plans
+        for (e, _) in replaced.iter().enumerate().filter(|(_, &r)| r) {
+            let r = e * (n + 1)..(e + 1) * (n + 1);
+            self.ws.hk_valid[r].fill(false);
         }
-        None
+        for (p, &(i, j)) in self.pairs.iter().enumerate() {
+            if replaced[i] || replaced[j] {
+                self.ws.hp_valid[p * (n + 1)..(p + 1) * (n + 1)].fill(false);
+            }
+        }
+        self.ws.replaced = replaced;
+        if !any {
+            return None;
+        }
+        self.ws.grad_cached = false;
+        Some(self.value_of(Which::Plan))
     }
 }

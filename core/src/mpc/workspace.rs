@@ -1,10 +1,13 @@
 //! The engine's buffers, sized once by (K egos, horizon N, state size n_x) and reused by every
-//! step: nothing is allocated in the solve.
+//! step: nothing is allocated in the solve, nor in the sub-stepped check and the mitigation
+//! decision while no contact is predicted (test `core/tests/allocations.rs`; a predicted contact
+//! allocates its contact region).
 //!
 //! Layout: ego e's stage k lives at `e·(N+1) + k` (states, pose gradients, Hessian blocks),
 //! its input k and its Jacobians (A_k, B_k) at `e·N + k`, pair p's stage k at `p·(N+1) + k`.
 
-use super::contact::Locator;
+use super::contact::{Locator, PredictedContact};
+use super::mitigation::Mode;
 use super::qp::QpSeam;
 use crate::model::NU;
 use crate::scene::{Obstacle, Prediction};
@@ -63,9 +66,16 @@ pub(crate) struct Workspace {
     /// the obstacles of the step, and their predicted footprints over the horizon
     pub obstacles: Vec<Obstacle>,
     pub pred: Prediction,
-    /// mitigation mode: the first-contact locator and the escape plans
+    /// mitigation mode: the first-contact locator, the escape plans and their first contacts,
+    /// each ego's mode in the step before, its contact under a plan, whether its plan was
+    /// replaced, and the escape plans tied by the mitigation's measures
     pub locator: Locator,
     pub candidates: Vec<[f64; NU]>,
+    pub firsts: Vec<Option<PredictedContact>>,
+    pub mode_before: Vec<Mode>,
+    pub contacts: Vec<Option<PredictedContact>>,
+    pub replaced: Vec<bool>,
+    pub tied: Vec<usize>,
     /// the QP subproblem: its data and its solver
     pub qp: QpSeam,
     /// QP iterations of the current step
@@ -115,6 +125,11 @@ impl Workspace {
             pred: Prediction::default(),
             locator: Locator::default(),
             candidates: Vec::new(),
+            firsts: Vec::new(),
+            mode_before: vec![Mode::Avoid; n_egos],
+            contacts: vec![None; n_egos],
+            replaced: vec![false; n_egos],
+            tied: Vec::new(),
             qp,
             qp_iters: 0,
             mu: 1e-6,

@@ -612,34 +612,42 @@ fn polyline_clearance(segs: &[(V2, V2)], sign: f64, ego: &[V2; 4]) -> f64 {
     }
     let normal = |(a, b): (V2, V2)| (b - a).perp() * (sign / (b - a).norm());
     let real = |i: &usize| (segs[*i].1 - segs[*i].0).norm2() > 0.0;
-    // each segment's distance from the corner, computed once for `a` and the thresholds
-    let mut dist = vec![f64::INFINITY; segs.len()];
-    for &p in ego {
-        for i in (0..segs.len()).filter(real) {
-            dist[i] = point_segment_distance(p, segs[i].0, segs[i].1);
-        }
-        let a = dist.iter().copied().fold(f64::INFINITY, f64::min);
-        // a line at road-side distance g bounds δ from the threshold on
-        let mut bound = |g: f64, threshold: f64| clear = clear.min(g.max(threshold));
-        for i in (0..segs.len()).filter(real) {
-            let (s0, s1) = segs[i];
-            let near = 0.5 * (dist[i] - a);
-            let len = (s1 - s0).norm();
-            let t = (p - s0).dot(s1 - s0) / len;
-            let slab = (-t).max(t - len).max(0.0);
-            bound(-Line::through(s0, s1).signed_distance(p) * sign, near.max(slab));
-            for (v, zone, back) in [(s0, t.max(0.0), true), (s1, (len - t).max(0.0), false)] {
-                if let Some(j) = neighbour(segs, i, back).filter(real) {
-                    let n = normal(segs[i]) + normal(segs[j]);
-                    if n.norm() > 0.0 {
-                        let nearest = 0.5 * ((p - v).norm() - a);
-                        bound(-(p - v).dot(n) / n.norm(), near.max(zone).max(nearest));
+    // each segment's distance from the corner, computed once for `a` and the thresholds (in a
+    // buffer of the thread's: the check runs at every sub-step of the contact locator)
+    SEGMENT_DISTANCES.with_borrow_mut(|dist| {
+        dist.clear();
+        dist.resize(segs.len(), f64::INFINITY);
+        for &p in ego {
+            for i in (0..segs.len()).filter(real) {
+                dist[i] = point_segment_distance(p, segs[i].0, segs[i].1);
+            }
+            let a = dist.iter().copied().fold(f64::INFINITY, f64::min);
+            // a line at road-side distance g bounds δ from the threshold on
+            let mut bound = |g: f64, threshold: f64| clear = clear.min(g.max(threshold));
+            for i in (0..segs.len()).filter(real) {
+                let (s0, s1) = segs[i];
+                let near = 0.5 * (dist[i] - a);
+                let len = (s1 - s0).norm();
+                let t = (p - s0).dot(s1 - s0) / len;
+                let slab = (-t).max(t - len).max(0.0);
+                bound(-Line::through(s0, s1).signed_distance(p) * sign, near.max(slab));
+                for (v, zone, back) in [(s0, t.max(0.0), true), (s1, (len - t).max(0.0), false)] {
+                    if let Some(j) = neighbour(segs, i, back).filter(real) {
+                        let n = normal(segs[i]) + normal(segs[j]);
+                        if n.norm() > 0.0 {
+                            let nearest = 0.5 * ((p - v).norm() - a);
+                            bound(-(p - v).dot(n) / n.norm(), near.max(zone).max(nearest));
+                        }
                     }
                 }
             }
         }
-    }
+    });
     clear.max(0.0)
+}
+
+thread_local! {
+    static SEGMENT_DISTANCES: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// The contact region of an ego polygon with positive [`polyline_depth`]: the convex hull of its
