@@ -136,9 +136,7 @@ impl Engine {
         ties.extend(tied);
         let n = self.settings.horizon;
         let mut best: Option<(bool, f64, usize)> = None;
-        if ties.len() <= 1 {
-            best = ties.first().map(|&ci| (false, 0.0, ci));
-        } else {
+        if ties.len() > 1 {
             for &ci in &ties {
                 self.ws.u_try.copy_from_slice(&self.plan);
                 self.ws.u_try[e * n..(e + 1) * n].copy_from_slice(&cands[ci * n..(ci + 1) * n]);
@@ -149,8 +147,9 @@ impl Engine {
                 }
             }
         }
+        let choice = if ties.len() > 1 { best.map(|b| b.2) } else { ties.first().copied() };
         self.ws.tied = ties;
-        best.map(|b| b.2)
+        choice
     }
 
     /// The mitigation decision of a step (module docs), after the SQP: sets each ego's mode and
