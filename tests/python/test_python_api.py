@@ -150,6 +150,12 @@ def test_bad_input_raises_the_clis_messages(ecam_cli, tmp_path):
         ecam.Settings(horizon=0)
     with pytest.raises(ecam.EcamError, match="settings"):
         ecam.Controller(settings={"no_such_field": 1})
+    # a bad settings value is named by its path in the dict, with no position in JSON the
+    # caller never wrote
+    with pytest.raises(ecam.EcamError) as e:
+        ecam.Controller(settings={"mitigation": {"trigger": "soon"}})
+    assert str(e.value).startswith("settings.mitigation.trigger: invalid type"), str(e.value)
+    assert "line" not in str(e.value) and "column" not in str(e.value), str(e.value)
     with pytest.raises(ecam.EcamError, match="model"):
         ecam.Controller(model="tricycle")
     with pytest.raises(ecam.EcamError, match="egos = 0"):

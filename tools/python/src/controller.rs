@@ -211,11 +211,20 @@ fn check_collision(
     Ok(Some(d.into_any().unbind()))
 }
 
-/// MPC settings from their JSON (every field of `[mpc]` of a scenario file), checked.
+/// MPC settings from their JSON (every field of `[mpc]` of a scenario file), checked. An error
+/// names the field by its path in the dict (`settings.mitigation.trigger: …`), not a position in
+/// JSON the caller never wrote.
 pub(crate) fn settings_of(text: Option<&str>) -> PyResult<MpcSettings> {
     let s: MpcSettings = match text {
         None => MpcSettings::default(),
-        Some(t) => serde_json::from_str(t).map_err(|e| err(format!("settings: {e}")))?,
+        Some(t) => serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(t)).map_err(|e| {
+            let why = e.inner().to_string();
+            let why = why.rsplit_once(" at line ").map_or(why.as_str(), |(w, _)| w);
+            match e.path().to_string().as_str() {
+                "." => err(format!("settings: {why}")),
+                path => err(format!("settings.{path}: {why}")),
+            }
+        })?,
     };
     s.validate().map_err(|e| err(format!("settings: {e}")))?;
     Ok(s)
