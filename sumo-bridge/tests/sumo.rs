@@ -623,3 +623,64 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
     let report: Value = serde_json::from_str(&std::fs::read_to_string(keep.join("sumo-case-iv-r1.json")).expect("kept")).expect("JSON");
     assert!(report["egos"].as_array().is_some_and(|e| !e.is_empty()), "{report}");
 }
+
+/// SIGINT to a campaign: no new run starts, and the summary is written with the runs that ended
+/// and the others marked as not run; exit 1 naming the signal, the temporary reports removed.
+#[test]
+fn an_interrupted_campaign_writes_the_summary_of_what_ran() {
+    let d = scratch("interrupted");
+    let src = repo().join("networks/highway-2lane");
+    let hw = d.join("networks/hw");
+    std::fs::create_dir_all(&hw).expect("dir");
+    for f in [
+        "highway-2lane.sumocfg",
+        "highway-2lane.net.xml",
+        "highway-2lane.rou.xml",
+        "case-iv-r1.toml",
+        "road.toml",
+    ] {
+        std::fs::copy(src.join(f), hw.join(f)).expect("copy");
+    }
+    for x in ["a", "b", "c", "d", "e", "f"] {
+        std::fs::copy(src.join("sumo-case-iv-r1.toml"), hw.join(format!("sumo-{x}.toml"))).expect("copy");
+    }
+    let reports = d.join("reports");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
+        .arg("campaign")
+        .arg("--networks")
+        .arg(d.join("networks"))
+        .args(["--warmup", "0", "--jobs", "1", "--json"])
+        .arg(d.join("campaign.json"))
+        .arg("--out-dir")
+        .arg(&reports)
+        .current_dir(repo())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run ecam-sumo campaign");
+    // the signal once the first run has written its report
+    let t0 = std::time::Instant::now();
+    while std::fs::read_dir(&reports).map_or(0, |r| r.count()) == 0 {
+        assert!(t0.elapsed().as_secs() < 120, "no run ended in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill");
+    assert!(kill.success());
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().expect("stderr"), &mut err).expect("stderr");
+    let status = child.wait().expect("ends");
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("interrupted by SIGINT"), "{err}");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(d.join("campaign.json")).expect("summary")).expect("JSON");
+    let rows = v["experiments"].as_array().expect("experiments");
+    assert_eq!(rows.len(), 6, "{v}");
+    let not_run = rows
+        .iter()
+        .filter(|r| r["error"].as_str().is_some_and(|e| e.starts_with("not run")))
+        .count();
+    let ended = rows.iter().filter(|r| r["report"].is_object()).count();
+    assert!(
+        ended >= 1 && not_run >= 1 && ended + not_run <= 6,
+        "{ended} ended, {not_run} not run: {v}"
+    );
+}

@@ -338,8 +338,16 @@ fn campaign(
             work.push((fi, None, coop));
         }
     }
+    // SIGINT / SIGTERM: no new run starts, the runs under way end (they get a terminal's signal
+    // too, and write their reports), and the summary of what ran is written
+    let stop = interrupt_flag();
     let bar = progress_bar(!quiet, work.len());
     let results = pool(jobs, &work, &bar, |&(fi, case, coop)| {
+        let sig = stop.load(Ordering::Relaxed);
+        if sig != 0 {
+            let why = format!("not run: the campaign was interrupted ({})", experiment::signal_name(sig));
+            return (fi, case, Err(why));
+        }
         let f = &files[fi];
         let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(fi.to_string());
         let out = tmp.join(match case {
@@ -391,7 +399,8 @@ fn campaign(
                 Ok(t) => t,
                 Err(t) => {
                     errors += 1;
-                    println!("{:<48} case {case:?}: ERROR {t}", f.display());
+                    let which = case.map(|k| format!(" case {k}")).unwrap_or_default();
+                    println!("{:<48}{which}: ERROR {t}", f.display());
                     rows.push(serde_json::json!({"experiment": f.display().to_string(), "case": case, "error": t}));
                     continue;
                 }
@@ -480,6 +489,14 @@ fn campaign(
     if let Some(j) = json {
         let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "sumo_inconclusive": void, "sumo_success_at_standalone_end": ok_early, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
         write_json(j, &s)?;
+    }
+    let sig = stop.load(Ordering::Relaxed);
+    if sig != 0 {
+        return Err(CliError::Campaign(format!(
+            "interrupted by {}: {errors} of the {} runs did not end (not run, or ended by the signal); the summary has the others",
+            experiment::signal_name(sig),
+            work.len()
+        )));
     }
     if errors > 0 {
         return Err(CliError::Campaign(format!("{errors} experiment runs failed")));

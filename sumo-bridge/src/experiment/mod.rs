@@ -549,7 +549,8 @@ impl Experiment<'_> {
     }
 }
 
-fn signal_name(sig: usize) -> &'static str {
+/// The name of a signal number the interrupt flag holds.
+pub fn signal_name(sig: usize) -> &'static str {
     match sig {
         2 => "SIGINT",
         15 => "SIGTERM",
