@@ -570,12 +570,9 @@ fn a_trigger_that_never_fires_makes_the_run_inconclusive() {
     );
 }
 
-/// `ecam-sumo campaign` on a networks folder of one experiment: its summary, and the
-/// experiment's report kept in `--out-dir`, or, without it, removed with the campaign (the
-/// help's "keep each experiment's JSON report in this folder").
-#[test]
-fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
-    let d = scratch("campaign");
+/// A networks folder `d/networks` of one road (highway-2lane's network, routes and Case IV with
+/// |r| ≤ 1 rad/s) holding the experiments `names` (copies of `sumo-case-iv-r1.toml`).
+fn one_road_networks(d: &Scratch, names: &[&str]) -> PathBuf {
     let src = repo().join("networks/highway-2lane");
     let hw = d.join("networks/hw");
     std::fs::create_dir_all(&hw).expect("dir");
@@ -585,19 +582,37 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
         "highway-2lane.rou.xml",
         "case-iv-r1.toml",
         "road.toml",
-        "sumo-case-iv-r1.toml",
     ] {
         std::fs::copy(src.join(f), hw.join(f)).expect("copy");
     }
+    for n in names {
+        std::fs::copy(src.join("sumo-case-iv-r1.toml"), hw.join(n)).expect("copy");
+    }
+    d.join("networks")
+}
+
+/// `ecam-sumo campaign` on `networks` without warm-up, one run at a time, its summary in `json`.
+fn campaign_command(networks: &Path, json: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"));
+    c.arg("campaign")
+        .arg("--networks")
+        .arg(networks)
+        .args(["--warmup", "0", "--jobs", "1", "--json"])
+        .arg(json)
+        .current_dir(repo());
+    c
+}
+
+/// `ecam-sumo campaign` on a networks folder of one experiment: its summary, and the
+/// experiment's report kept in `--out-dir`, or, without it, removed with the campaign (the
+/// help's "keep each experiment's JSON report in this folder").
+#[test]
+fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
+    let d = scratch("campaign");
+    let networks = one_road_networks(&d, &["sumo-case-iv-r1.toml"]);
     let campaign = |extra: &[&std::ffi::OsStr]| {
-        let child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
-            .arg("campaign")
-            .arg("--networks")
-            .arg(d.join("networks"))
-            .args(["--warmup", "0", "--jobs", "1", "--json"])
-            .arg(d.join("campaign.json"))
+        let child = campaign_command(&networks, &d.join("campaign.json"))
             .args(extra)
-            .current_dir(repo())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -611,7 +626,7 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
         assert!(!own.exists(), "{} left behind", own.display());
     };
     campaign(&[]);
-    let out = ecam_sumo(&["campaign", "--networks", &d.join("networks").display().to_string(), "--jobs", "0"]);
+    let out = ecam_sumo(&["campaign", "--networks", &networks.display().to_string(), "--jobs", "0"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("--jobs 0"),
@@ -629,31 +644,21 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
 #[test]
 fn an_interrupted_campaign_writes_the_summary_of_what_ran() {
     let d = scratch("interrupted");
-    let src = repo().join("networks/highway-2lane");
-    let hw = d.join("networks/hw");
-    std::fs::create_dir_all(&hw).expect("dir");
-    for f in [
-        "highway-2lane.sumocfg",
-        "highway-2lane.net.xml",
-        "highway-2lane.rou.xml",
-        "case-iv-r1.toml",
-        "road.toml",
-    ] {
-        std::fs::copy(src.join(f), hw.join(f)).expect("copy");
-    }
-    for x in ["a", "b", "c", "d", "e", "f"] {
-        std::fs::copy(src.join("sumo-case-iv-r1.toml"), hw.join(format!("sumo-{x}.toml"))).expect("copy");
-    }
+    let networks = one_road_networks(
+        &d,
+        &[
+            "sumo-a.toml",
+            "sumo-b.toml",
+            "sumo-c.toml",
+            "sumo-d.toml",
+            "sumo-e.toml",
+            "sumo-f.toml",
+        ],
+    );
     let reports = d.join("reports");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
-        .arg("campaign")
-        .arg("--networks")
-        .arg(d.join("networks"))
-        .args(["--warmup", "0", "--jobs", "1", "--json"])
-        .arg(d.join("campaign.json"))
+    let mut child = campaign_command(&networks, &d.join("campaign.json"))
         .arg("--out-dir")
         .arg(&reports)
-        .current_dir(repo())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
