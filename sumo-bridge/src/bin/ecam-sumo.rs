@@ -286,6 +286,11 @@ fn pool<T: Sync, R: Send>(jobs: usize, items: &[T], bar: &ProgressBar, f: impl F
     done.into_iter().map(|(_, r)| r).collect()
 }
 
+/// " case K" for a run of case K of a grid, "" for an experiment of one case.
+fn case_label(case: Option<usize>) -> String {
+    case.map(|k| format!(" case {k}")).unwrap_or_default()
+}
+
 /// The campaign's progress bar on stderr (drawn only on a terminal; hidden with `--quiet`).
 fn progress_bar(show: bool, n: usize) -> ProgressBar {
     let pb = if show { ProgressBar::new(n as u64) } else { ProgressBar::hidden() };
@@ -381,7 +386,7 @@ fn campaign(
                     Err(String::from_utf8_lossy(&o.stderr).trim().to_string())
                 }
             });
-        bar.set_message(format!("{stem}{}", case.map(|k| format!(" case {k}")).unwrap_or_default()));
+        bar.set_message(format!("{stem}{}", case_label(case)));
         (fi, case, r)
     });
     bar.finish_and_clear();
@@ -399,8 +404,7 @@ fn campaign(
                 Ok(t) => t,
                 Err(t) => {
                     errors += 1;
-                    let which = case.map(|k| format!(" case {k}")).unwrap_or_default();
-                    println!("{:<48}{which}: ERROR {t}", f.display());
+                    println!("{:<48}{}: ERROR {t}", f.display(), case_label(*case));
                     rows.push(serde_json::json!({"experiment": f.display().to_string(), "case": case, "error": t}));
                     continue;
                 }
@@ -493,7 +497,7 @@ fn campaign(
     let sig = stop.load(Ordering::Relaxed);
     if sig != 0 {
         return Err(CliError::Campaign(format!(
-            "interrupted by {}: {errors} of the {} runs did not end (not run, or ended by the signal); the summary has the others",
+            "interrupted by {}: {errors} of the {} runs did not end or failed (not run, ended by the signal, or an error); the summary has the others",
             experiment::signal_name(sig),
             work.len()
         )));
