@@ -16,7 +16,7 @@ cargo test --workspace --doc
 echo "== lint: cargo fmt --check, cargo clippy -D warnings"
 cargo xtask lint
 echo "== import circles between modules (tools/check-imports.py)"
-python3 tools/check-imports.py tools tools/study tools/hj tools/ga
+python3 tools/check-imports.py tools tools/study tools/hj tools/ga tools/batch
 echo "== the Python package ecam (tools/python: maturin develop --release into the venv)"
 VIRTUAL_ENV="$PWD/.venv" .venv/bin/maturin develop --release -q -m tools/python/Cargo.toml
 echo "== python tests"

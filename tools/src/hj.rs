@@ -176,7 +176,7 @@ pub fn run(cmd: HjCmd) -> Result<()> {
                 }
                 let g = if kind == Kind::Relative6d { g6.clone() } else { g4.clone() };
                 let spec = spec_of(kind, g, settings.clone(), horizon);
-                let pb = ecam_study::pool::progress_bar(!quiet, 1, "steps");
+                let pb = ecam_batch::progress_bar(!quiet, 1, "steps");
                 pb.set_message(format!("{} {}", kind.file_stem(), spec.grid.shape_string()));
                 let (v, info) = build(&spec, &mut |k, n| {
                     pb.set_length(n as u64);

@@ -37,6 +37,10 @@ enum Cmd {
     Run(run::RunArgs),
     /// Run the paper's study: every case of the 8 scenarios, closed-loop, per model and
     /// protection mode, in parallel; write a JSON summary and a Markdown report with plots.
+    ///
+    /// SIGINT or SIGTERM (Ctrl-C) starts no new run: the JSON and the report are written with
+    /// the runs that ended (the others listed under `interrupted`, no bound) and the exit code
+    /// is 2; a second signal ends it at once.
     Campaign {
         /// Vehicle model(s): unicycle, bicycle, or both.
         #[arg(long, default_value = "both")]

@@ -5,7 +5,6 @@ use anyhow::Result;
 use clap::Subcommand;
 use ecam_core::scenario::Profile;
 use ecam_study::output::check_file;
-use ecam_study::pool;
 use ecam_study::profile::{check, fit, profile_toml, FitGrid, PaperCase};
 use std::path::{Path, PathBuf};
 
@@ -53,7 +52,7 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
             if let Some(w) = write {
                 check_file("--write", w, &[])?;
             }
-            let f = fit(networks, &FitGrid::default(), jobs.unwrap_or_else(pool::cores), true)?;
+            let f = fit(networks, &FitGrid::default(), jobs.unwrap_or_else(ecam_batch::cores), true)?;
             say!(
                 "best of {} profiles ({} as good; the nearest to the defaults kept): {}",
                 f.tried,

@@ -10,12 +10,12 @@ use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::{BoundConfig, BoundRule};
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
 use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
-use ecam_study::campaign::{BoundSummary, CampaignJson};
+use ecam_study::campaign::{BoundSummary, CampaignJson, Interruption};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
 use ecam_study::output::{check_dir, check_file, write_json};
 use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
-use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan};
+use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan, StudyError};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -136,9 +136,23 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if plan.sample.is_some() {
         return sampled_campaign(plan, a);
     }
+    // SIGINT / SIGTERM: no new run starts, and what ended is written (a second one kills)
+    let plan = &Plan {
+        interrupt: ecam_batch::Interrupt::catch(),
+        ..plan.clone()
+    };
     let mut out = ecam_study::campaign(plan)?;
-    if !a.no_bound {
-        out.bound = bound::bound(plan, &out.cases)?;
+    if !a.no_bound && out.interrupted.is_none() {
+        match bound::bound(plan, &out.cases) {
+            Ok(b) => out.bound = b,
+            Err(StudyError::Interrupted { signal }) => {
+                out.interrupted = Some(Interruption {
+                    signal: signal.into(),
+                    not_run: 0,
+                })
+            }
+            Err(e) => return Err(e.into()),
+        }
     }
     print_campaign(&out);
     for l in summary_lines(&baselines) {
@@ -152,12 +166,28 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
         let p = report::write_report(d, &out, &command_line(), &plan.networks, &baselines)?;
         say!("wrote {}", p.display());
     }
-    Ok(())
+    match &out.interrupted {
+        None => Ok(()),
+        Some(i) if i.not_run == 0 => {
+            anyhow::bail!("interrupted by {} during the bound's search: every run ended; the outputs have no bound", i.signal)
+        }
+        Some(i) => anyhow::bail!(
+            "interrupted by {}: {} of the {} runs did not run (the JSON's `cases` has those that ended); the counts above and the outputs are of those {}, without the bound",
+            i.signal,
+            i.not_run,
+            i.not_run + out.cases.len(),
+            out.cases.len()
+        ),
+    }
 }
 
 /// `ecam campaign --sample N`: the sampled cases and the grid's, their rates with Wilson
 /// intervals printed, the JSON and the report written.
 fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
+    let plan = &Plan {
+        interrupt: ecam_batch::Interrupt::catch(),
+        ..plan.clone()
+    };
     let (mc, wall) = monte_carlo::run(plan)?;
     for l in mc.summary_lines() {
         say!("{l}");
@@ -177,7 +207,16 @@ fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
         let p = report::write_monte_carlo_report(d, &mc, &command_line())?;
         say!("wrote {}", p.display());
     }
-    Ok(())
+    match &mc.interrupted {
+        None => Ok(()),
+        Some(i) => anyhow::bail!(
+            "interrupted by {}: {} of the {} sampled runs did not run (the JSON's `cases` has those that ended); the sampled rates above and the outputs are of those {}",
+            i.signal,
+            i.not_run,
+            i.not_run + mc.cases.len(),
+            mc.cases.len()
+        ),
+    }
 }
 
 fn print_campaign(out: &CampaignJson) {
@@ -245,6 +284,10 @@ fn print_campaign(out: &CampaignJson) {
 
 /// `ecam campaign --controller ga`: run, print Table 3, write the JSON and the report.
 fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
+    let plan = &Plan {
+        interrupt: ecam_batch::Interrupt::catch(),
+        ..plan.clone()
+    };
     let (g, _mpc) = ga::campaign(plan, &a.ga)?;
     for s in &g.summaries {
         say!(
@@ -288,7 +331,16 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
         let p = report::write_ga_report(d, &g, &command_line())?;
         say!("wrote {}", p.display());
     }
-    Ok(())
+    match &g.interrupted {
+        None => Ok(()),
+        Some(i) => anyhow::bail!(
+            "interrupted by {}: {} of the {} GA+APF cases did not run (the JSON's `cases` has those that ended); the GA+APF figures above and the outputs are of those {}",
+            i.signal,
+            i.not_run,
+            i.not_run + g.cases.len(),
+            g.cases.len()
+        ),
+    }
 }
 
 /// What `ecam bound` is asked.

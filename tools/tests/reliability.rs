@@ -350,3 +350,76 @@ fn road_window_takes_the_helps_form() {
     c.arg("road").arg(&net).arg("--window").arg("1,2");
     refused(&within(c, QUICK), &["--window", "X,Y,R"]);
 }
+
+/// `ecam campaign` stopped by a signal: SIGTERM starts no new run, and the JSON and the report
+/// of the runs that ended are written, the others counted; such a campaign is refused as
+/// `--against`; a second signal ends the process at once.
+#[test]
+fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
+    let d = scratch("interrupt");
+    let (json, report) = (d.join("c.json"), d.join("report"));
+    let start = || {
+        let mut c = ecam();
+        c.args(["campaign", "--no-bound", "--jobs", "1", "--json"])
+            .arg(&json)
+            .arg("--report")
+            .arg(&report)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
+        c.spawn().expect("starts")
+    };
+    let term = |pid: u32| {
+        let ok = std::process::Command::new("kill")
+            .args(["-TERM", &pid.to_string()])
+            .status()
+            .expect("kill");
+        assert!(ok.success());
+    };
+    // the 768 runs of the default plan take minutes on one job: the signal lands among them
+    let child = start();
+    std::thread::sleep(Duration::from_secs(3));
+    term(child.id());
+    let o = child.wait_with_output().expect("ends");
+    refused(&o, &["interrupted by SIGTERM", "runs did not run", "without the bound"]);
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("the JSON is written")).expect("JSON");
+    let (ran, not_run) = (
+        v["cases"].as_array().expect("cases").len(),
+        v["interrupted"]["not_run"].as_u64().expect("not_run") as usize,
+    );
+    assert_eq!(v["interrupted"]["signal"], "SIGTERM");
+    assert!(ran > 0 && not_run > 0 && ran + not_run == 768, "{ran} ran, {not_run} not run");
+    let counted: u64 = v["runs"]
+        .as_array()
+        .expect("runs")
+        .iter()
+        .map(|r| r["cases"].as_u64().expect("cases"))
+        .sum();
+    assert_eq!(counted as usize, ran, "the counts are of the runs that ended");
+    assert!(v["bound"].as_array().is_some_and(|b| b.is_empty()));
+    let md = std::fs::read_to_string(report.join("report.md")).expect("the report is written");
+    assert!(
+        md.contains(&format!("Interrupted by SIGTERM: {not_run} of the plan's 768 runs did not run")),
+        "{md}"
+    );
+    let mut c = ecam();
+    c.args(["bound", "--scenarios", "1", "--quiet", "--against"]).arg(&json);
+    refused(
+        &within(c, QUICK),
+        &[
+            "--against",
+            "c.json",
+            "the campaign was interrupted (SIGTERM)",
+            "run it again in full",
+        ],
+    );
+    // two signals: the second ends the process at once (128 + 15), before anything is written
+    std::fs::remove_file(&json).expect("rm");
+    let child = start();
+    std::thread::sleep(Duration::from_secs(3));
+    term(child.id());
+    std::thread::sleep(Duration::from_millis(20));
+    term(child.id());
+    let o = child.wait_with_output().expect("ends");
+    assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
+    assert!(!json.exists());
+}

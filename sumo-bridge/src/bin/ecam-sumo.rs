@@ -5,12 +5,9 @@ use clap::{Args, Parser, Subcommand};
 use ecam_sumo::experiment::{self, Report, RunOptions};
 use ecam_sumo::scenario;
 use ecam_sumo::temp::Owned;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Arc;
 
 /// What can go wrong in the binary.
 #[derive(Debug, thiserror::Error)]
@@ -29,6 +26,8 @@ enum CliError {
     Ended(String),
     #[error("{0}")]
     Campaign(String),
+    #[error(transparent)]
+    Jobs(#[from] ecam_batch::JobsError),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CliError + '_ {
@@ -36,17 +35,6 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CliError + '_ {
         path: path.to_path_buf(),
         source,
     }
-}
-
-/// SIGINT and SIGTERM end the run at the next step (SUMO closed, outputs written): the signal
-/// number lands here.
-fn interrupt_flag() -> Arc<AtomicUsize> {
-    let flag = Arc::new(AtomicUsize::new(0));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        // registration fails only for forbidden signals; these two are allowed
-        let _ = signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize);
-    }
-    flag
 }
 
 /// Write JSON through the workspace's atomic writer (a temporary file renamed over the target).
@@ -145,7 +133,7 @@ enum Cmd {
         /// Seconds of warm-up before each experiment, so that the background traffic has reached the scene.
         #[arg(long, default_value_t = 60.0)]
         warmup: f64,
-        /// Parallel processes (libsumo is one simulation per process; at least 1).
+        /// Parallel processes (libsumo is one simulation per process; 1 to 4 per core).
         #[arg(long, default_value_t = 2)]
         jobs: usize,
         /// No progress bar.
@@ -222,7 +210,8 @@ fn run_one(a: &RunArgs) -> Result<(), CliError> {
         warmup: a.warmup,
         seed: a.seed,
         standalone: a.standalone,
-        interrupt: Some(interrupt_flag()),
+        // SIGINT and SIGTERM end the run at the next step (SUMO closed, outputs written)
+        interrupt: Some(ecam_batch::Interrupt::catch()),
     };
     for p in [&opt.fcd, &opt.collision_output, &a.json].into_iter().flatten() {
         if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -258,47 +247,9 @@ fn experiments(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
     Ok(v)
 }
 
-/// `f` over `items` on `jobs` threads (each starts the next item as soon as its last one ends),
-/// the results in the items' order; `bar` advances per item.
-fn pool<T: Sync, R: Send>(jobs: usize, items: &[T], bar: &ProgressBar, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let next = AtomicUsize::new(0);
-    let mut done: Vec<(usize, R)> = std::thread::scope(|s| {
-        let workers: Vec<_> = (0..jobs.min(items.len()))
-            .map(|_| {
-                s.spawn(|| {
-                    let mut mine = vec![];
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(x) = items.get(i) else { break };
-                        mine.push((i, f(x)));
-                        bar.inc(1);
-                    }
-                    mine
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("a campaign worker panicked"))
-            .collect()
-    });
-    done.sort_by_key(|(i, _)| *i);
-    done.into_iter().map(|(_, r)| r).collect()
-}
-
 /// " case K" for a run of case K of a grid, "" for an experiment of one case.
 fn case_label(case: Option<usize>) -> String {
     case.map(|k| format!(" case {k}")).unwrap_or_default()
-}
-
-/// The campaign's progress bar on stderr (drawn only on a terminal; hidden with `--quiet`).
-fn progress_bar(show: bool, n: usize) -> ProgressBar {
-    let pb = if show { ProgressBar::new(n as u64) } else { ProgressBar::hidden() };
-    let template = "{elapsed_precise} [{bar:40}] {pos}/{len} runs ({eta} left) {msg}";
-    if let Ok(style) = ProgressStyle::with_template(template) {
-        pb.set_style(style.progress_chars("=> "));
-    }
-    pb
 }
 
 fn campaign(
@@ -310,9 +261,7 @@ fn campaign(
     out_dir: Option<&Path>,
     quiet: bool,
 ) -> Result<(), CliError> {
-    if jobs == 0 {
-        return Err(CliError::Campaign("--jobs 0: at least one process is needed".into()));
-    }
+    ecam_batch::check_jobs(jobs)?;
     let files = experiments(networks)?;
     if files.is_empty() {
         return Err(CliError::Campaign(format!(
@@ -345,12 +294,11 @@ fn campaign(
     }
     // SIGINT / SIGTERM: no new run starts, the runs under way end (they get a terminal's signal
     // too, and write their reports), and the summary of what ran is written
-    let stop = interrupt_flag();
-    let bar = progress_bar(!quiet, work.len());
-    let results = pool(jobs, &work, &bar, |&(fi, case, coop)| {
-        let sig = stop.load(Ordering::Relaxed);
-        if sig != 0 {
-            let why = format!("not run: the campaign was interrupted ({})", experiment::signal_name(sig));
+    let stop = ecam_batch::Interrupt::catch();
+    let bar = ecam_batch::progress_bar(!quiet, work.len(), "runs");
+    let results = ecam_batch::par_map(jobs, &work, &bar, |&(fi, case, coop)| {
+        if let Some(sig) = stop.signal() {
+            let why = format!("not run: the campaign was interrupted ({sig})");
             return (fi, case, Err(why));
         }
         let f = &files[fi];
@@ -388,8 +336,7 @@ fn campaign(
             });
         bar.set_message(format!("{stem}{}", case_label(case)));
         (fi, case, r)
-    });
-    bar.finish_and_clear();
+    })?;
     let mut rows = vec![];
     let (mut n, mut ok_sumo, mut ok_early, mut ok_alone, mut errors, mut void) = (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     println!(
@@ -494,11 +441,10 @@ fn campaign(
         let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "sumo_inconclusive": void, "sumo_success_at_standalone_end": ok_early, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
         write_json(j, &s)?;
     }
-    let sig = stop.load(Ordering::Relaxed);
-    if sig != 0 {
+    if let Some(sig) = stop.signal() {
         return Err(CliError::Campaign(format!(
             "interrupted by {}: {errors} of the {} runs did not end or failed (not run, ended by the signal, or an error); the summary has the others",
-            experiment::signal_name(sig),
+            sig,
             work.len()
         )));
     }

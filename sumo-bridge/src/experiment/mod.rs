@@ -29,8 +29,6 @@ use ecam_core::scene::{EgoBody, Obstacle, Road, RoadError};
 use ecam_core::sim::Outcome;
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -88,7 +86,7 @@ pub struct RunOptions {
     /// Also run the standalone simulator on the case file and include it in the report.
     pub standalone: bool,
     /// Set to a signal number (SIGINT, SIGTERM) to end the run cleanly at the next step.
-    pub interrupt: Option<Arc<AtomicUsize>>,
+    pub interrupt: Option<ecam_batch::Interrupt>,
 }
 
 /// One ego during the run.
@@ -414,12 +412,7 @@ impl Experiment<'_> {
 
     /// The signal that asked the run to end, if any.
     fn interrupted(&self) -> Option<&'static str> {
-        self.opt
-            .interrupt
-            .as_ref()
-            .map(|s| s.load(Ordering::SeqCst))
-            .filter(|&s| s != 0)
-            .map(signal_name)
+        self.opt.interrupt.as_ref().and_then(ecam_batch::Interrupt::signal)
     }
 
     /// The road the MPC and the collision check use: the file's, or the one derived from the
@@ -546,15 +539,6 @@ impl Experiment<'_> {
             },
             standalone,
         })
-    }
-}
-
-/// The name of a signal number the interrupt flag holds.
-pub fn signal_name(sig: usize) -> &'static str {
-    match sig {
-        2 => "SIGINT",
-        15 => "SIGTERM",
-        _ => "signal",
     }
 }
 

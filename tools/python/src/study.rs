@@ -77,6 +77,7 @@ impl Plan {
             qp,
             sample: sample.map(|n| Sampling { n, seed }),
             profile,
+            interrupt: d.interrupt.clone(),
         };
         inner.validate().map_err(err)?;
         Ok(Plan { inner })

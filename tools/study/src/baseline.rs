@@ -61,6 +61,12 @@ impl Baseline {
         let not = |what: &str, e: serde_json::Error| bad(format!("not {what}: {e}"));
         if v.get("budget").is_some() && v.get("summaries").is_some() {
             let g: GaCampaign = serde_json::from_value(v).map_err(|e| not("a GA campaign JSON", e))?;
+            if let Some(i) = &g.interrupted {
+                return Err(bad(format!(
+                    "the GA campaign was interrupted ({}): {} of its cases did not run; run it again in full",
+                    i.signal, i.not_run
+                )));
+            }
             let rows = g
                 .cases
                 .iter()
@@ -93,6 +99,7 @@ impl Baseline {
             }
         }
         let c: CampaignJson = serde_json::from_value(v).map_err(|e| not("an HJ campaign JSON", e))?;
+        c.check_complete("--baseline", path)?;
         // an HJ campaign may hold both protection modes; the HJ controller ignores the mode, so
         // the "on" rows are the run
         let rows = c

@@ -5,7 +5,6 @@
 use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
 use crate::plan::Plan;
-use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::sim::bound::{level_inputs, search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
@@ -38,13 +37,15 @@ pub const FIRST_MOVES: [f64; 2] = [0.1, 0.25];
 pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, usize)>, cfg: &BoundConfig) -> Result<Seeds, StudyError> {
     let mut cases = plan.cases()?;
     cases.retain(|(id, c)| !except.contains(&(*id, c.grid_index.unwrap_or(0))));
-    let bar = pool::progress_bar(plan.progress, cases.len(), &format!("first moves continued ({model})"));
-    let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
-        (
+    let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("first moves continued ({model})"));
+    let found = ecam_batch::par_map(plan.jobs, &cases, &bar, |(id, c)| {
+        plan.check_interrupt()?;
+        Ok((
             (*id, c.grid_index.unwrap_or(0)),
             first_move_seeds_of(&c.clone().with_model(model), cfg),
-        )
+        ))
     })?;
+    let found = found.into_iter().collect::<Result<Vec<_>, StudyError>>()?;
     Ok(found.into_iter().filter(|(_, s)| !s.is_empty()).collect())
 }
 
@@ -91,6 +92,7 @@ pub struct BoundRecord {
 }
 
 /// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
+/// [`StudyError::Interrupted`] once [`Plan::interrupt`] is set (no new case starts).
 pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -> Result<(Vec<BoundRecord>, f64), StudyError> {
     search_cases(plan, model, cfg, seeds, None)
 }
@@ -109,21 +111,23 @@ fn search_cases(
     if let Some(e) = escapes {
         cases.retain(|(id, c)| e.contains_key(&(*id, c.grid_index.unwrap_or(0))));
     }
-    let bar = pool::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
+    let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
     let t0 = Instant::now();
-    let found = pool::par_map(plan.jobs, &cases, &bar, |(id, c)| {
+    let found = ecam_batch::par_map(plan.jobs, &cases, &bar, |(id, c)| {
+        plan.check_interrupt()?;
         let c = c.clone().with_model(model);
         let index = c.grid_index.unwrap_or(0);
         let mut own = seeds.get(&(*id, index)).cloned().unwrap_or_default();
         if let Some(p) = escapes.and_then(|e| e.get(&(*id, index))) {
             own.push(p.inputs(c.plant().dt));
         }
-        BoundRecord {
+        Ok(BoundRecord {
             scenario: *id,
             case: index,
             result: search_one(&c, &own, cfg),
-        }
+        })
     })?;
+    let found = found.into_iter().collect::<Result<Vec<_>, StudyError>>()?;
     Ok((found, t0.elapsed().as_secs_f64()))
 }
 

@@ -8,7 +8,6 @@
 use crate::error::StudyError;
 use crate::plan::{Job, Plan};
 use crate::policies::Policies;
-use crate::pool;
 use crate::sample::SampledJobs;
 use crate::stats::{percent, SolveTimes};
 use ecam_core::sim::bound::BoundRule;
@@ -143,6 +142,20 @@ pub struct CampaignJson {
     /// The offline upper bound per model (when computed).
     #[serde(default)]
     pub bound: Vec<BoundSummary>,
+    /// Set when a signal stopped the campaign: the runs that did not run (the counts, rates
+    /// and times are of the others), or none when only the bound's search was cut short (the
+    /// JSON then has no bound). Absent for a campaign that ended.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<Interruption>,
+}
+
+/// What a signal left undone ([`CampaignJson::interrupted`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interruption {
+    /// "SIGINT" or "SIGTERM".
+    pub signal: String,
+    /// How many of the plan's runs did not start: those absent from `cases`.
+    pub not_run: usize,
 }
 
 /// How many cases are avoidable at all (the offline search of [`crate::bound`]), for one
@@ -284,6 +297,7 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
         solve_cpu_time: SolveTimes::of(records.iter().flat_map(|c| c.solve_cpu_times_s.iter().copied())),
         cases: records,
         bound: vec![],
+        interrupted: None,
     }
 }
 
@@ -327,23 +341,59 @@ impl JobList {
 }
 
 /// Run the plan (APF+MPC or HJ) in parallel and aggregate; without the bound (see
-/// [`crate::bound::bound`]).
+/// [`crate::bound::bound`]). Once [`Plan::interrupt`] is set no new run starts, and the
+/// campaign is that of the runs that ended, the others named in
+/// [`CampaignJson::interrupted`].
 pub fn campaign(plan: &Plan) -> Result<CampaignJson, StudyError> {
     let jobs = JobList::of(plan)?;
     let policies = Policies::load(plan)?;
-    let bar = pool::progress_bar(plan.progress, jobs.len(), "cases");
+    let bar = ecam_batch::progress_bar(plan.progress, jobs.len(), "cases");
     let t0 = Instant::now();
     let index: Vec<usize> = (0..jobs.len()).collect();
-    let records = pool::par_map(plan.jobs, &index, &bar, |&i| run_case(&policies, &jobs.job(i)?))?;
+    let runs = ecam_batch::par_map(plan.jobs, &index, &bar, |&i| match plan.interrupt.signal() {
+        Some(_) => Ok(None),
+        None => run_case(&policies, &jobs.job(i)?).map(Some),
+    })?;
     let wall = t0.elapsed().as_secs_f64();
-    Ok(aggregate(plan, records.into_iter().collect::<Result<_, _>>()?, wall))
+    let records: Vec<CaseRecord> = runs.into_iter().filter_map(Result::transpose).collect::<Result<_, _>>()?;
+    let not_run = jobs.len() - records.len();
+    let mut out = aggregate(plan, records, wall);
+    if let Some(signal) = plan.interrupt.signal().filter(|_| not_run > 0) {
+        out.interrupted = Some(Interruption {
+            signal: signal.into(),
+            not_run,
+        });
+    }
+    Ok(out)
 }
 
 impl CampaignJson {
-    /// Read the JSON of an earlier `ecam campaign --json` given as `flag`.
+    /// Read the JSON of an earlier `ecam campaign --json` given as `flag`; one whose runs a
+    /// signal cut short is refused (its counts are not the plan's).
     pub fn read(flag: &str, path: &std::path::Path) -> Result<CampaignJson, StudyError> {
         let text = std::fs::read_to_string(path).map_err(|e| StudyError::path(flag, path, e.to_string()))?;
-        serde_json::from_str(&text).map_err(|e| StudyError::path(flag, path, format!("not the JSON of `ecam campaign --json`: {e}")))
+        let c: CampaignJson = serde_json::from_str(&text)
+            .map_err(|e| StudyError::path(flag, path, format!("not the JSON of `ecam campaign --json`: {e}")))?;
+        c.check_complete(flag, path)?;
+        Ok(c)
+    }
+
+    /// An error naming `flag` and `path` when a signal stopped this campaign before all its
+    /// runs ended.
+    pub fn check_complete(&self, flag: &str, path: &std::path::Path) -> Result<(), StudyError> {
+        match &self.interrupted {
+            Some(i) if i.not_run > 0 => Err(StudyError::path(
+                flag,
+                path,
+                format!(
+                    "the campaign was interrupted ({}): {} of its {} runs did not run; run it again in full",
+                    i.signal,
+                    i.not_run,
+                    i.not_run + self.cases.len()
+                ),
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// The run of a model and protection mode.

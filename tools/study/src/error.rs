@@ -11,6 +11,9 @@ pub enum StudyError {
     /// A setting of the plan that cannot be run: the setting (as its flag, `--jobs 0`) and why.
     #[error("{what}: {why}")]
     Invalid { what: String, why: String },
+    /// A `--jobs` that cannot be run.
+    #[error(transparent)]
+    Jobs(#[from] ecam_batch::JobsError),
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     /// The closed loop of a case failed: its controller refused the input (never a numerical
@@ -32,6 +35,9 @@ pub enum StudyError {
     /// An input file or output path that is not what the command needs (named, with why).
     #[error("{flag} {}: {why}", path.display())]
     Path { flag: String, path: PathBuf, why: String },
+    /// A signal asked the work to stop before it ended ([`crate::plan::Plan::interrupt`]).
+    #[error("interrupted by {signal}")]
+    Interrupted { signal: &'static str },
     /// A plot that could not be drawn.
     #[error("{}: cannot draw the plot: {why}", path.display())]
     Plot { path: PathBuf, why: String },

@@ -7,10 +7,9 @@
 //! outcome is the closed loop of that choice. Cases run in parallel (`jobs`); the budget is
 //! per case, so with J jobs on J cores each case has about one core for its budget.
 
-use crate::campaign::{self, outcome_fields, CampaignJson};
+use crate::campaign::{self, outcome_fields, CampaignJson, Interruption};
 use crate::error::StudyError;
 use crate::plan::{ControllerKind, Job, Plan};
-use crate::pool;
 use crate::stats::{mean, percent};
 use ecam_core::scenario::Protection;
 use ecam_ga::apf::{self, ApfParams, GaApfConfig};
@@ -146,6 +145,10 @@ pub struct GaCampaign {
     pub wall_time_s: f64,
     pub summaries: Vec<GaSummary>,
     pub cases: Vec<GaCase>,
+    /// Set when a signal stopped the GA: how many of its cases did not run (the summaries
+    /// are of the others; the APF+MPC comparison is whole). Absent for a campaign that ended.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<Interruption>,
 }
 
 /// GA+APF on one case (set to its model).
@@ -267,18 +270,35 @@ pub fn aggregate(plan: &Plan, ga: &GaSettings, cases: Vec<GaCase>, mpc: &Campaig
         wall_time_s,
         summaries,
         cases,
+        interrupted: None,
     }
 }
 
-/// Run GA+APF on the plan's cases and models, and APF+MPC with protection on beside it.
+/// Run GA+APF on the plan's cases and models, and APF+MPC with protection on beside it. Once
+/// [`Plan::interrupt`] is set no new GA case starts ([`GaCampaign::interrupted`]); the APF+MPC
+/// run, seconds long, ends whole.
 pub fn campaign(plan: &Plan, ga: &GaSettings) -> Result<(GaCampaign, CampaignJson), StudyError> {
     let cfg = ga.config()?;
     let jobs = jobs(plan)?;
-    let bar = pool::progress_bar(plan.progress, jobs.len(), "GA+APF cases");
+    let bar = ecam_batch::progress_bar(plan.progress, jobs.len(), "GA+APF cases");
     let t0 = Instant::now();
-    let results = pool::par_map(plan.jobs, &jobs, &bar, |job| run_case(job, &cfg, ga.seed))?;
+    let results = ecam_batch::par_map(plan.jobs, &jobs, &bar, |job| match plan.interrupt.signal() {
+        Some(_) => Ok(None),
+        None => run_case(job, &cfg, ga.seed).map(Some),
+    })?;
     let wall = t0.elapsed().as_secs_f64();
-    let cases: Vec<GaCase> = results.into_iter().collect::<Result<_, _>>()?;
-    let mpc = campaign::campaign(&mpc_plan(plan))?;
-    Ok((aggregate(plan, ga, cases, &mpc, wall), mpc))
+    let cases: Vec<GaCase> = results.into_iter().filter_map(Result::transpose).collect::<Result<_, _>>()?;
+    let not_run = jobs.len() - cases.len();
+    let mpc = campaign::campaign(&Plan {
+        interrupt: ecam_batch::Interrupt::default(),
+        ..mpc_plan(plan)
+    })?;
+    let mut out = aggregate(plan, ga, cases, &mpc, wall);
+    if let Some(signal) = plan.interrupt.signal().filter(|_| not_run > 0) {
+        out.interrupted = Some(Interruption {
+            signal: signal.into(),
+            not_run,
+        });
+    }
+    Ok((out, mpc))
 }

@@ -17,7 +17,7 @@
 //! * [`sweep`], [`cases`]: the charge sweep and the case studies I–IV;
 //! * [`report`], [`plot`]: Markdown reports with charts and trajectory plots;
 //! * [`output`]: output paths checked before a run, report directories written whole;
-//! * [`paper`], [`stats`], [`pool`]: the paper's numbers, the percentile, the worker pool.
+//! * [`paper`], [`stats`]: the paper's numbers, the percentile (the worker pool is `ecam-batch`).
 //!
 //! Imports go one way: report → campaign → policies → the controllers (`ecam-core`,
 //! `ecam-hj`, `ecam-ga`).
@@ -47,7 +47,6 @@ pub mod paper;
 pub mod plan;
 pub mod plot;
 pub mod policies;
-pub mod pool;
 pub mod profile;
 pub mod report;
 pub mod run_doc;

@@ -3,7 +3,7 @@
 //! on the workers (no wall time, no solve times), so that equal seeds give the same bytes
 //! wherever the cases ran.
 
-use crate::campaign::{self, CampaignJson, CaseRecord, RunSummary};
+use crate::campaign::{self, CampaignJson, CaseRecord, Interruption, RunSummary};
 use crate::error::StudyError;
 use crate::plan::{Plan, Sampling};
 use crate::stats::{percent, wilson95};
@@ -81,6 +81,10 @@ pub struct MonteCarloJson {
     pub runs: Vec<RunRates>,
     /// Every sampled run (in the plan's order; no solve times).
     pub cases: Vec<CaseRecord>,
+    /// Set when a signal stopped the sampling: the sampled runs that did not run (the sampled
+    /// rates are of the others; the grid's are whole). Absent for a study that ended.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<Interruption>,
 }
 
 fn run_rates(r: &RunSummary) -> Rates {
@@ -123,6 +127,7 @@ pub fn monte_carlo(sampled: CampaignJson, grid: &CampaignJson, sample: Sampling)
         sample,
         runs,
         cases: sampled.cases,
+        interrupted: sampled.interrupted,
     }
 }
 
@@ -148,6 +153,7 @@ impl MonteCarloJson {
 
 /// The Monte Carlo study of `plan` (which has `sample`): its sampled campaign and its grid
 /// campaign (the same plan without `sample`), run here in parallel; the wall time of both.
+/// [`Plan::interrupt`] stops the sampled campaign only: the grid's, seconds long, ends whole.
 pub fn run(plan: &Plan) -> Result<(MonteCarloJson, f64), StudyError> {
     let sample = plan
         .sample
@@ -155,6 +161,7 @@ pub fn run(plan: &Plan) -> Result<(MonteCarloJson, f64), StudyError> {
     let t0 = Instant::now();
     let grid = campaign::campaign(&Plan {
         sample: None,
+        interrupt: ecam_batch::Interrupt::default(),
         ..plan.clone()
     })?;
     let sampled = campaign::campaign(plan)?;

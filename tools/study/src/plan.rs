@@ -2,7 +2,6 @@
 //! and the closed-loop runs it expands into ([`Job`]).
 
 use crate::error::StudyError;
-use crate::pool;
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Profile, Protection};
@@ -70,7 +69,7 @@ pub struct Plan {
     pub scenarios: Vec<u32>,
     /// Driver charge when protection is on (None: the scenario file's, 3 C).
     pub q_on: Option<f64>,
-    /// Parallel jobs (1 ..= [`pool::max_jobs`]).
+    /// Parallel jobs (1 ..= [`ecam_batch::max_jobs`]).
     pub jobs: usize,
     /// Show a progress bar.
     pub progress: bool,
@@ -83,6 +82,10 @@ pub struct Plan {
     pub sample: Option<Sampling>,
     /// A parameter profile set on every case (`--profile paper`).
     pub profile: Option<Profile>,
+    /// Once set (`ecam campaign` sets it on SIGINT and SIGTERM), no new run starts: a
+    /// campaign keeps the runs that ended ([`crate::campaign::Interruption`]), the bound's
+    /// search stops with [`StudyError::Interrupted`]. Never set by default.
+    pub interrupt: ecam_batch::Interrupt,
 }
 
 impl Default for Plan {
@@ -95,12 +98,13 @@ impl Default for Plan {
             protections: vec![Protection::On, Protection::Off],
             scenarios: SCENARIOS.iter().map(|(id, _)| *id).collect(),
             q_on: None,
-            jobs: pool::cores(),
+            jobs: ecam_batch::cores(),
             progress: false,
             overrides: vec![],
             qp: None,
             sample: None,
             profile: None,
+            interrupt: ecam_batch::Interrupt::default(),
         }
     }
 }
@@ -138,6 +142,16 @@ pub struct Job {
     pub sample_seed: Option<u64>,
 }
 
+impl Plan {
+    /// [`StudyError::Interrupted`] once [`Plan::interrupt`] is set.
+    pub fn check_interrupt(&self) -> Result<(), StudyError> {
+        match self.interrupt.signal() {
+            Some(signal) => Err(StudyError::Interrupted { signal }),
+            None => Ok(()),
+        }
+    }
+}
+
 /// The error for a list with a repeated or no entry: `--scenarios 1,1` would count scenario 1
 /// twice in the text and once in the JSON.
 fn check_list<T: Ord + fmt::Display>(flag: &str, items: &[T]) -> Result<(), StudyError> {
@@ -166,7 +180,7 @@ pub fn check_charge(q: f64) -> Result<f64, StudyError> {
 impl Plan {
     /// Check every setting before anything runs.
     pub fn validate(&self) -> Result<(), StudyError> {
-        pool::check_jobs(self.jobs)?;
+        ecam_batch::check_jobs(self.jobs)?;
         check_list("--scenarios", &self.scenarios)?;
         for id in &self.scenarios {
             scenario_path(&self.networks, *id)?;

@@ -7,7 +7,6 @@
 //! seven cases and keeps the one matching most of them, the nearest to today's defaults on a tie.
 
 use crate::error::StudyError;
-use crate::pool;
 use ecam_core::model::Unicycle;
 use ecam_core::scenario::{self, Case, Profile, Protection};
 use ecam_core::scene::EgoBody;
@@ -179,8 +178,8 @@ type Scored<'a> = (usize, &'a Profile, Vec<(PaperCase, bool)>);
 /// The grid's profile matching most paper cases, the nearest to the defaults on a tie.
 pub fn fit(networks: &Path, grid: &FitGrid, jobs: usize, progress: bool) -> Result<Fit, StudyError> {
     let profiles = grid.profiles();
-    let bar = pool::progress_bar(progress, profiles.len(), "profiles");
-    let scores = pool::par_map(jobs, &profiles, &bar, |p| check(networks, Some(p)))?;
+    let bar = ecam_batch::progress_bar(progress, profiles.len(), "profiles");
+    let scores = ecam_batch::par_map(jobs, &profiles, &bar, |p| check(networks, Some(p)))?;
     let mut scored: Vec<Scored> = vec![];
     for (p, s) in profiles.iter().zip(scores) {
         let s = s?;

@@ -55,6 +55,15 @@ pub fn write_ga_report(dir: &Path, g: &GaCampaign, command: &str) -> Result<Path
         "# GA+APF campaign report\n\nProduced by `{command}` in {:.1} s wall time with {} parallel jobs; the budget is per case (docs/ga.md).\n\n",
         g.wall_time_s, g.jobs
     );
+    if let Some(i) = &g.interrupted {
+        md += &format!(
+            "> **Interrupted by {}: {} of the {} GA+APF cases did not run.** The GA+APF figures are of the {} that ended; the APF+MPC comparison is of every case.\n\n",
+            i.signal,
+            i.not_run,
+            i.not_run + g.cases.len(),
+            g.cases.len()
+        );
+    }
     md += &table3(g);
     md += "## Every case\n\n| scenario | case | model | outcome | Q (C) | road weight | obstacle weights | evaluations |\n|---|---|---|---|---|---|---|---|\n";
     for c in &g.cases {

@@ -30,6 +30,12 @@ pub const SWEEP_MAIN: &str = "sweep.md";
 /// quoted as what produced it; `networks` holds the scenario files (for the trajectory plots);
 /// every baseline must cover exactly the campaign's cases. Returns the path of `report.md`.
 pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path, baselines: &[Baseline]) -> Result<PathBuf, StudyError> {
+    // an interrupted campaign has only some of the cases the baselines cover: they are left out
+    let baselines = if c.interrupted.as_ref().is_some_and(|i| i.not_run > 0) {
+        &[]
+    } else {
+        baselines
+    };
     let keys = campaign_keys(c);
     for b in baselines {
         b.check(&keys)?;
@@ -54,6 +60,7 @@ fn header(c: &CampaignJson, command: &str) -> String {
         c.jobs,
         c.cases.len()
     );
+    md += &interruption(c);
     if c.controller != "mpc" {
         md += &format!(
             "Controller: `{}` (a baseline; \"ours\" below means this controller; the HJ controller ignores the protection mode, see docs/hj.md).\n\n",
@@ -74,6 +81,24 @@ fn header(c: &CampaignJson, command: &str) -> String {
     };
     md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
     md
+}
+
+/// The warning of a campaign a signal cut short: what did not run, what the numbers are of.
+fn interruption(c: &CampaignJson) -> String {
+    match &c.interrupted {
+        None => String::new(),
+        Some(i) if i.not_run == 0 => format!(
+            "> **Interrupted by {}** during the offline bound's search: every run ended, but there is no bound.\n\n",
+            i.signal
+        ),
+        Some(i) => format!(
+            "> **Interrupted by {}: {} of the plan's {} runs did not run.** Every count, rate and time below is of the {} runs that ended; there is no bound and no baseline.\n\n",
+            i.signal,
+            i.not_run,
+            i.not_run + c.cases.len(),
+            c.cases.len()
+        ),
+    }
 }
 
 /// One trajectory plot per scenario: case 0 of the first run (model and protection), from the

@@ -24,6 +24,15 @@ pub fn monte_carlo_markdown(mc: &MonteCarloJson, command: &str) -> String {
          the counts.\n",
         mc.sample.n, mc.sample.seed
     );
+    if let Some(i) = &mc.interrupted {
+        md += &format!(
+            "\n> **Interrupted by {}: {} of the {} sampled runs did not run.** The sampled rates are of the {} that ended (the grid's are whole).\n",
+            i.signal,
+            i.not_run,
+            i.not_run + mc.cases.len(),
+            mc.cases.len()
+        );
+    }
     for r in &mc.runs {
         md += &format!(
             "\n## {} model, protection {}\n\n| scenario | success, sampled | success, grid | driver-position collisions, sampled | driver-position collisions, grid |\n|---|---|---|---|---|\n",
