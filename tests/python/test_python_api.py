@@ -221,3 +221,29 @@ def test_solves_release_the_gil():
         t.join()
     same = [without_times(json.loads(together[k])) == without_times(json.loads(a)) for k, a in enumerate(alone)]
     assert all(same), same
+
+
+def test_ctrl_c_stops_a_campaign_and_keeps_what_ran(tmp_path):
+    """Ctrl-C (SIGINT) during ``ecam.campaign``: no new run starts, the JSON of the runs that
+    ended is written with ``interrupted``, and ``KeyboardInterrupt`` reaches the caller within
+    seconds, not at the end of the study's 768 runs."""
+    out = tmp_path / "c.json"
+    script = f"""
+import os, signal, threading, time, ecam
+threading.Timer(2.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+t0 = time.monotonic()
+try:
+    ecam.campaign(ecam.Plan(networks={str(ROOT / "networks")!r}, jobs=1), json_path={str(out)!r})
+    print("ended")
+except KeyboardInterrupt:
+    print("interrupted after", time.monotonic() - t0)
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    words = r.stdout.split()
+    assert words[:2] == ["interrupted", "after"], r.stdout
+    assert float(words[2]) < 15.0, r.stdout
+    c = json.loads(out.read_text())
+    ran, not_run = len(c["cases"]), c["interrupted"]["not_run"]
+    assert c["interrupted"]["signal"] == "SIGINT"
+    assert ran > 0 and not_run > 0 and ran + not_run == 768, (ran, not_run)

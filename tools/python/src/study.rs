@@ -3,6 +3,7 @@
 //! as the CLI writes them.
 
 use crate::{err, json};
+use ecam_batch::Interrupt;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{Profile, Protection};
 use ecam_study::campaign::{aggregate, run_case, CampaignJson, CaseRecord, JobList};
@@ -291,17 +292,49 @@ fn write_sweep(plan: &Plan, rows: Vec<String>, json: Option<PathBuf>, report: Op
     Ok(())
 }
 
+/// Run `f` on a thread of its own while this one watches Python's signals (holding the GIL
+/// only between 50 ms sleeps): a signal's exception (Ctrl-C's `KeyboardInterrupt`) raises
+/// `interrupt`, so that the work starts no new run and returns what ran, and comes back beside
+/// `f`'s result, to be raised once that is written.
+fn watching_signals<R: Send>(py: Python<'_>, interrupt: &Interrupt, f: impl FnOnce() -> R + Send) -> (R, Option<PyErr>) {
+    std::thread::scope(|s| {
+        let work = s.spawn(f);
+        let mut pending = None;
+        while !work.is_finished() {
+            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(50)));
+            if pending.is_none() {
+                if let Err(e) = py.check_signals() {
+                    interrupt.raise(2);
+                    pending = Some(e);
+                }
+            }
+        }
+        match work.join() {
+            Ok(r) => (r, pending),
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    })
+}
+
 /// The whole campaign here, in parallel (GIL released): the campaign JSON, or with `sample` the
 /// Monte Carlo JSON (its grid run too), written to `json` and `report` as `ecam campaign`
-/// (`--no-bound`) writes them; returns the JSON.
+/// (`--no-bound`) writes them; returns the JSON. Ctrl-C (`KeyboardInterrupt`) starts no new
+/// run: the outputs are written with the runs that ended (`interrupted` in the JSON), then
+/// the exception is raised.
 #[pyfunction]
 #[pyo3(signature = (plan, json = None, report = None, command = ""))]
 fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<PathBuf>, command: &str) -> PyResult<String> {
-    let p = plan.inner.clone();
+    let interrupt = Interrupt::default();
+    let p = ecam_study::Plan {
+        interrupt: interrupt.clone(),
+        ..plan.inner.clone()
+    };
     let kind = if p.sample.is_some() { "monte-carlo" } else { "campaign" };
     check_outputs(plan, kind, json.clone(), report.clone())?;
-    let doc = py
-        .detach(|| -> Result<Result<MonteCarloJson, CampaignJson>, ecam_study::StudyError> {
+    let (doc, signal) = watching_signals(
+        py,
+        &interrupt,
+        || -> Result<Result<MonteCarloJson, CampaignJson>, ecam_study::StudyError> {
             if p.sample.is_some() {
                 let (mc, _) = ecam_study::monte_carlo::run(&p)?;
                 if let Some(j) = &json {
@@ -320,11 +353,15 @@ fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<P
                 report::write_report(d, &c, command, &p.networks, &[])?;
             }
             Ok(Err(c))
-        })
-        .map_err(err)?;
-    match doc {
-        Ok(mc) => crate::json(&mc),
-        Err(c) => crate::json(&c),
+        },
+    );
+    let text = match doc.map_err(err)? {
+        Ok(mc) => crate::json(&mc)?,
+        Err(c) => crate::json(&c)?,
+    };
+    match signal {
+        Some(e) => Err(e),
+        None => Ok(text),
     }
 }
 

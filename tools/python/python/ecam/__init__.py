@@ -265,6 +265,9 @@ def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, repor
     """The campaign of ``plan`` (or of ``Plan(**flags)``) run here, in parallel (GIL released):
     the campaign JSON as a dict, or with ``sample=N`` the Monte Carlo JSON (rates with Wilson
     intervals beside the grid's); written to ``json_path`` and ``report`` as ``ecam campaign
-    --no-bound`` writes them. Larger studies: ``python -m ecam.distributed``."""
+    --no-bound`` writes them. Ctrl-C (``KeyboardInterrupt``, also a notebook's interrupt) starts
+    no new run: ``json_path`` and ``report`` are written with the runs that ended (the JSON's
+    ``interrupted`` counts the others), then the exception is raised. Larger studies:
+    ``python -m ecam.distributed``."""
     p = plan if plan is not None else Plan(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in flags.items()})
     return json.loads(_ecam.campaign(p.native(), json_path, report, "ecam.campaign"))
