@@ -172,10 +172,8 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
             anyhow::bail!("interrupted by {} during the bound's search: every run ended; the outputs have no bound", i.signal)
         }
         Some(i) => anyhow::bail!(
-            "interrupted by {}: {} of the {} runs did not run (the JSON's `cases` has those that ended); the counts above and the outputs are of those {}, without the bound",
-            i.signal,
-            i.not_run,
-            i.not_run + out.cases.len(),
+            "interrupted by {} (the JSON's `cases` has those that ended); the counts above and the outputs are of those {}, without the bound",
+            i.what_ran(out.cases.len(), "runs"),
             out.cases.len()
         ),
     }
@@ -210,10 +208,8 @@ fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
     match &mc.interrupted {
         None => Ok(()),
         Some(i) => anyhow::bail!(
-            "interrupted by {}: {} of the {} sampled runs did not run (the JSON's `cases` has those that ended); the sampled rates above and the outputs are of those {}",
-            i.signal,
-            i.not_run,
-            i.not_run + mc.cases.len(),
+            "interrupted by {} (the JSON's `cases` has those that ended); the sampled rates above and the outputs are of those {}",
+            i.what_ran(mc.cases.len(), "sampled runs"),
             mc.cases.len()
         ),
     }
@@ -334,10 +330,8 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
     match &g.interrupted {
         None => Ok(()),
         Some(i) => anyhow::bail!(
-            "interrupted by {}: {} of the {} GA+APF cases did not run (the JSON's `cases` has those that ended); the GA+APF figures above and the outputs are of those {}",
-            i.signal,
-            i.not_run,
-            i.not_run + g.cases.len(),
+            "interrupted by {} (the JSON's `cases` has those that ended); the GA+APF figures above and the outputs are of those {}",
+            i.what_ran(g.cases.len(), "GA+APF cases"),
             g.cases.len()
         ),
     }

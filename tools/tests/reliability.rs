@@ -380,7 +380,10 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
     std::thread::sleep(Duration::from_secs(3));
     term(child.id());
     let o = child.wait_with_output().expect("ends");
-    refused(&o, &["interrupted by SIGTERM", "runs did not run", "without the bound"]);
+    refused(
+        &o,
+        &["interrupted by SIGTERM: ", " of the 768 runs did not run", "without the bound"],
+    );
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("the JSON is written")).expect("JSON");
     let (ran, not_run) = (
         v["cases"].as_array().expect("cases").len(),
@@ -398,7 +401,7 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
     assert!(v["bound"].as_array().is_some_and(|b| b.is_empty()));
     let md = std::fs::read_to_string(report.join("report.md")).expect("the report is written");
     assert!(
-        md.contains(&format!("Interrupted by SIGTERM: {not_run} of the plan's 768 runs did not run")),
+        md.contains(&format!("Interrupted by SIGTERM: {not_run} of the 768 runs did not run")),
         "{md}"
     );
     let mut c = ecam();
@@ -408,7 +411,7 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
         &[
             "--against",
             "c.json",
-            "the campaign was interrupted (SIGTERM)",
+            "the campaign was interrupted by SIGTERM",
             "run it again in full",
         ],
     );

@@ -63,8 +63,8 @@ impl Baseline {
             let g: GaCampaign = serde_json::from_value(v).map_err(|e| not("a GA campaign JSON", e))?;
             if let Some(i) = &g.interrupted {
                 return Err(bad(format!(
-                    "the GA campaign was interrupted ({}): {} of its cases did not run; run it again in full",
-                    i.signal, i.not_run
+                    "the GA campaign was interrupted by {}; run it again in full",
+                    i.what_ran(g.cases.len(), "GA+APF cases")
                 )));
             }
             let rows = g

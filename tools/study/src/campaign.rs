@@ -158,6 +158,14 @@ pub struct Interruption {
     pub not_run: usize,
 }
 
+impl Interruption {
+    /// "SIGINT: 578 of the 768 runs did not run", when `ran` of `what` ("runs", "sampled
+    /// runs", "GA+APF cases") did.
+    pub fn what_ran(&self, ran: usize, what: &str) -> String {
+        format!("{}: {} of the {} {what} did not run", self.signal, self.not_run, self.not_run + ran)
+    }
+}
+
 /// How many cases are avoidable at all (the offline search of [`crate::bound`]), for one
 /// model.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -386,10 +394,8 @@ impl CampaignJson {
                 flag,
                 path,
                 format!(
-                    "the campaign was interrupted ({}): {} of its {} runs did not run; run it again in full",
-                    i.signal,
-                    i.not_run,
-                    i.not_run + self.cases.len()
+                    "the campaign was interrupted by {}; run it again in full",
+                    i.what_ran(self.cases.len(), "runs")
                 ),
             )),
             _ => Ok(()),

@@ -39,7 +39,7 @@ fn an_interrupted_plan_runs_nothing_more_and_says_so() {
     let e = c.check_complete("--against", "c.json".as_ref()).expect_err("refused");
     assert_eq!(
         e.to_string(),
-        "--against c.json: the campaign was interrupted (SIGINT): 48 of its 48 runs did not run; run it again in full"
+        "--against c.json: the campaign was interrupted by SIGINT: 48 of the 48 runs did not run; run it again in full"
     );
     // the JSON says so, and reads back
     let back: CampaignJson = serde_json::from_str(&serde_json::to_string(&c).expect("json")).expect("reads");
@@ -85,7 +85,7 @@ fn an_interrupted_ga_campaign_is_no_baseline() {
     let e = ecam_study::baseline::Baseline::load(&f).expect_err("refused");
     assert!(
         e.to_string()
-            .contains("the GA campaign was interrupted (SIGINT): 24 of its cases did not run"),
+            .contains("the GA campaign was interrupted by SIGINT: 24 of the 24 GA+APF cases did not run"),
         "{e}"
     );
     std::fs::remove_dir_all(&dir).expect("cleanup");

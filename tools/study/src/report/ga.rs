@@ -57,10 +57,8 @@ pub fn write_ga_report(dir: &Path, g: &GaCampaign, command: &str) -> Result<Path
     );
     if let Some(i) = &g.interrupted {
         md += &format!(
-            "> **Interrupted by {}: {} of the {} GA+APF cases did not run.** The GA+APF figures are of the {} that ended; the APF+MPC comparison is of every case.\n\n",
-            i.signal,
-            i.not_run,
-            i.not_run + g.cases.len(),
+            "> **Interrupted by {}.** The GA+APF figures are of the {} that ended; the APF+MPC comparison is of every case.\n\n",
+            i.what_ran(g.cases.len(), "GA+APF cases"),
             g.cases.len()
         );
     }

@@ -92,10 +92,8 @@ fn interruption(c: &CampaignJson) -> String {
             i.signal
         ),
         Some(i) => format!(
-            "> **Interrupted by {}: {} of the plan's {} runs did not run.** Every count, rate and time below is of the {} runs that ended; there is no bound and no baseline.\n\n",
-            i.signal,
-            i.not_run,
-            i.not_run + c.cases.len(),
+            "> **Interrupted by {}.** Every count, rate and time below is of the {} runs that ended; there is no bound and no baseline.\n\n",
+            i.what_ran(c.cases.len(), "runs"),
             c.cases.len()
         ),
     }

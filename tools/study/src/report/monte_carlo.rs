@@ -26,10 +26,8 @@ pub fn monte_carlo_markdown(mc: &MonteCarloJson, command: &str) -> String {
     );
     if let Some(i) = &mc.interrupted {
         md += &format!(
-            "\n> **Interrupted by {}: {} of the {} sampled runs did not run.** The sampled rates are of the {} that ended (the grid's are whole).\n",
-            i.signal,
-            i.not_run,
-            i.not_run + mc.cases.len(),
+            "\n> **Interrupted by {}.** The sampled rates are of the {} that ended (the grid's are whole).\n",
+            i.what_ran(mc.cases.len(), "sampled runs"),
             mc.cases.len()
         );
     }
