@@ -217,9 +217,15 @@ fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
 
 fn print_campaign(out: &CampaignJson) {
     for r in &out.runs {
+        if r.counts.cases == 0 {
+            // an interrupted campaign: no rate of nothing
+            say!("{} model, protection {}: no run ended", r.model, r.protection);
+            continue;
+        }
         let per: Vec<String> = r
             .scenarios
             .iter()
+            .filter(|s| s.counts.cases > 0)
             .map(|s| format!("{}:{}/{}", s.id, s.counts.successes, s.counts.cases))
             .collect();
         say!(

@@ -398,8 +398,11 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
         .map(|r| r["cases"].as_u64().expect("cases"))
         .sum();
     assert_eq!(counted as usize, ran, "the counts are of the runs that ended");
+    let printed = stdout(&o);
+    assert!(!printed.contains("0/0"), "a rate of no run: {printed}");
     assert!(v["bound"].as_array().is_some_and(|b| b.is_empty()));
     let md = std::fs::read_to_string(report.join("report.md")).expect("the report is written");
+    assert!(!md.contains("(0/0)"), "a rate of no run in the report");
     assert!(
         md.contains(&format!("Interrupted by SIGTERM: {not_run} of the 768 runs did not run")),
         "{md}"

@@ -22,9 +22,11 @@ fn paper_at(model: &str, table: &[f64; 8], id: u32) -> String {
     }
 }
 
-/// "40.62 % (78/192)" of a scenario's rate, or "—" without the run.
+/// "40.62 % (78/192)" of a scenario's rate, or "—" without the run or any of its cases (an
+/// interrupted campaign).
 fn cell(r: Option<&RunSummary>, k: usize, rate: fn(&ScenarioSummary) -> (f64, usize)) -> String {
     r.and_then(|r| r.scenarios.get(k))
+        .filter(|s| s.counts.cases > 0)
         .map(|s| {
             let (v, n) = rate(s);
             format!("{} ({n}/{})", pct(v), s.counts.cases)
@@ -33,7 +35,7 @@ fn cell(r: Option<&RunSummary>, k: usize, rate: fn(&ScenarioSummary) -> (f64, us
 }
 
 fn total(r: Option<&RunSummary>, rate: fn(&RunSummary) -> f64) -> String {
-    r.map(|r| pct(rate(r))).unwrap_or_else(|| "—".into())
+    r.filter(|r| r.counts.cases > 0).map(|r| pct(rate(r))).unwrap_or_else(|| "—".into())
 }
 
 /// Tables 1 and 2 per model, the protection effect, and the bar charts (written into `dir`).
@@ -106,7 +108,10 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             pct(avg.driver_off)
         );
         md += &impact_speeds(dir, c, model)?;
-        if let (Some(on), Some(off)) = (on, off) {
+        fn ran(r: Option<&RunSummary>) -> Option<&RunSummary> {
+            r.filter(|r| r.counts.cases > 0)
+        }
+        if let (Some(on), Some(off)) = (ran(on), ran(off)) {
             md += &protection_effect(on, off);
             md += &charts(dir, model, &ids, on, off)?;
         }
