@@ -39,7 +39,7 @@ enum Cmd {
     /// protection mode, in parallel; write a JSON summary and a Markdown report with plots.
     ///
     /// SIGINT or SIGTERM (Ctrl-C) starts no new run: the JSON and the report are written with
-    /// the runs that ended (the others listed under `interrupted`, no bound) and the exit code
+    /// the runs that ended (the others counted under `interrupted`, no bound) and the exit code
     /// is 2; a second signal ends it at once.
     Campaign {
         /// Vehicle model(s): unicycle, bicycle, or both.
