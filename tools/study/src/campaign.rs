@@ -142,9 +142,9 @@ pub struct CampaignJson {
     /// The offline upper bound per model (when computed).
     #[serde(default)]
     pub bound: Vec<BoundSummary>,
-    /// Set when a signal stopped the campaign: the runs that did not run (the counts, rates
-    /// and times are of the others), or none when only the bound's search was cut short (the
-    /// JSON then has no bound). Absent for a campaign that ended.
+    /// Set when a signal stopped the campaign: how many runs did not run (the counts, rates
+    /// and times are of the others), 0 when only the bound's search was cut short (the JSON
+    /// then has no bound). Absent for a campaign that ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
 }
@@ -350,7 +350,7 @@ impl JobList {
 
 /// Run the plan (APF+MPC or HJ) in parallel and aggregate; without the bound (see
 /// [`crate::bound::bound`]). Once [`Plan::interrupt`] is set no new run starts, and the
-/// campaign is that of the runs that ended, the others named in
+/// campaign is that of the runs that ended, the others counted in
 /// [`CampaignJson::interrupted`].
 pub fn campaign(plan: &Plan) -> Result<CampaignJson, StudyError> {
     let jobs = JobList::of(plan)?;
