@@ -5,7 +5,7 @@ use anyhow::{anyhow, bail, Result};
 use ecam_core::geometry::Line;
 use ecam_core::model::NU;
 use ecam_core::mpc::Controller;
-use ecam_core::scene::{Boundary, Obstacle, Prediction, Road, Side};
+use ecam_core::scene::{Boundary, Obstacle, Prediction, Road};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Write};
@@ -102,8 +102,7 @@ pub fn road_lines(road: &Road) -> Result<Vec<[f64; 5]>> {
         .map(|(i, b)| match b {
             Boundary::Line { a, b, offroad } => {
                 let l = Line::through(ecam_core::geometry::v2(a[0], a[1]), ecam_core::geometry::v2(b[0], b[1]));
-                let sign = if *offroad == Side::Left { 1.0 } else { -1.0 };
-                Ok([l.origin.x, l.origin.y, l.dir.x, l.dir.y, sign])
+                Ok([l.origin.x, l.origin.y, l.dir.x, l.dir.y, offroad.sign()])
             }
             _ => Err(anyhow!(
                 "road {:?} boundary[{i}]: only kind = \"line\" is implemented in the CasADi peer",

@@ -40,6 +40,17 @@ pub enum Side {
     Right,
 }
 
+impl Side {
+    /// +1 when the left of the boundary's direction is off the road, −1 for the right: the
+    /// sign of the signed distances beyond it.
+    pub fn sign(self) -> f64 {
+        match self {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        }
+    }
+}
+
 /// One road structure.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
@@ -151,7 +162,7 @@ impl Road {
             .map(|b| match b {
                 Boundary::Line { a, b, offroad } => Prepared::Line {
                     line: Line::through(p2(*a), p2(*b)),
-                    sign: if *offroad == Side::Left { 1.0 } else { -1.0 },
+                    sign: offroad.sign(),
                 },
                 Boundary::Corner { origin, dir1, dir2 } => {
                     let o = p2(*origin);
@@ -168,7 +179,7 @@ impl Road {
                 }
                 Boundary::Polyline { points, offroad } => {
                     let pts: Vec<V2> = points.iter().map(|p| p2(*p)).collect();
-                    Prepared::Polyline(Polyline::new(&pts, if *offroad == Side::Left { 1.0 } else { -1.0 }))
+                    Prepared::Polyline(Polyline::new(&pts, offroad.sign()))
                 }
             })
             .collect();

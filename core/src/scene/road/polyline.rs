@@ -12,7 +12,7 @@ pub(super) struct Polyline {
     /// its (simplified) segments, in point order
     pub segs: Vec<(V2, V2)>,
     /// +1 when the left of the point order is off the road, −1 for the right
-    pub sign: f64,
+    sign: f64,
     /// the vertices where the off-road region is convex ([`convex_vertices`])
     convex: Vec<V2>,
 }
