@@ -10,10 +10,11 @@ use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::{BoundConfig, BoundRule};
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
 use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
-use ecam_study::campaign::{BoundSummary, CampaignJson, Interruption};
+use ecam_study::campaign::{BoundSummary, CampaignJson};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
 use ecam_study::output::{check_dir, check_file, write_json};
+use ecam_study::plan::Interruption;
 use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
 use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan, StudyError};
 use std::collections::BTreeSet;
@@ -145,12 +146,7 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if !a.no_bound && out.interrupted.is_none() {
         match bound::bound(plan, &out.cases) {
             Ok(b) => out.bound = b,
-            Err(StudyError::Interrupted { signal }) => {
-                out.interrupted = Some(Interruption {
-                    signal: signal.into(),
-                    not_run: 0,
-                })
-            }
+            Err(StudyError::Interrupted { signal }) => out.interrupted = Some(Interruption { signal, not_run: 0 }),
             Err(e) => return Err(e.into()),
         }
     }

@@ -296,11 +296,7 @@ fn campaign(
     // too, and write their reports), and the summary of what ran is written
     let stop = ecam_batch::Interrupt::catch();
     let bar = ecam_batch::progress_bar(!quiet, work.len(), "runs");
-    let results = ecam_batch::par_map(jobs, &work, &bar, |&(fi, case, coop)| {
-        if let Some(sig) = stop.signal() {
-            let why = format!("not run: the campaign was interrupted ({sig})");
-            return (fi, case, Err(why));
-        }
+    let ran = ecam_batch::par_map_until(jobs, &work, &bar, &stop, |&(fi, case, coop)| {
         let f = &files[fi];
         let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(fi.to_string());
         let out = tmp.join(match case {
@@ -335,8 +331,15 @@ fn campaign(
                 }
             });
         bar.set_message(format!("{stem}{}", case_label(case)));
-        (fi, case, r)
+        r
     })?;
+    // a run the interrupt did not start (the signal is set once one is left out)
+    let not_run = || format!("not run: the campaign was interrupted ({})", stop.signal().unwrap_or("a signal"));
+    let results: Vec<(usize, Option<usize>, Result<String, String>)> = work
+        .iter()
+        .zip(ran)
+        .map(|(&(fi, case, _), r)| (fi, case, r.unwrap_or_else(|| Err(not_run()))))
+        .collect();
     let mut rows = vec![];
     let (mut n, mut ok_sumo, mut ok_early, mut ok_alone, mut errors, mut void) = (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     println!(

@@ -1,5 +1,6 @@
 //! The worker pool: a map over items on `jobs` threads, in the items' order, with a progress bar.
 
+use crate::interrupt::Interrupt;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
@@ -75,6 +76,17 @@ pub fn par_map<T: Sync, R: Send>(
     Ok(out)
 }
 
+/// [`par_map`] that starts no item once `stop` is set: those items give `None`.
+pub fn par_map_until<T: Sync, R: Send>(
+    jobs: usize,
+    items: &[T],
+    bar: &ProgressBar,
+    stop: &Interrupt,
+    f: impl Fn(&T) -> R + Sync + Send,
+) -> Result<Vec<Option<R>>, JobsError> {
+    par_map(jobs, items, bar, |x| stop.signal().is_none().then(|| f(x)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,5 +107,27 @@ mod tests {
         let e = par_map(0, &items, &bar, |&x| x).expect_err("0 jobs");
         assert!(e.to_string().starts_with("--jobs 0: must be between 1 and"), "{e}");
         assert!(check_jobs(max_jobs() + 1).is_err());
+    }
+
+    /// Once the interrupt is set no item starts: the items under way end, the others are None.
+    #[test]
+    fn an_interrupt_starts_no_new_item() {
+        let items: Vec<usize> = (0..50).collect();
+        let bar = progress_bar(false, items.len(), "items");
+        let stop = Interrupt::default();
+        let out = par_map_until(1, &items, &bar, &stop, |&x| {
+            if x == 9 {
+                stop.raise(15);
+            }
+            x
+        })
+        .expect("runs");
+        let ran: Vec<usize> = out.iter().flatten().copied().collect();
+        assert_eq!(
+            ran,
+            (0..10).collect::<Vec<_>>(),
+            "one job: the items in order, up to the one that raised it"
+        );
+        assert!(out[10..].iter().all(Option::is_none));
     }
 }

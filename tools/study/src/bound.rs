@@ -4,7 +4,7 @@
 
 use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
-use crate::plan::Plan;
+use crate::plan::{Interruption, Plan};
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::sim::bound::{level_inputs, search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
@@ -38,14 +38,12 @@ pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, u
     let mut cases = plan.cases()?;
     cases.retain(|(id, c)| !except.contains(&(*id, c.grid_index.unwrap_or(0))));
     let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("first moves continued ({model})"));
-    let found = ecam_batch::par_map(plan.jobs, &cases, &bar, |(id, c)| {
-        plan.check_interrupt()?;
-        Ok((
+    let found = whole(plan.par_map(&cases, &bar, |(id, c)| {
+        (
             (*id, c.grid_index.unwrap_or(0)),
             first_move_seeds_of(&c.clone().with_model(model), cfg),
-        ))
-    })?;
-    let found = found.into_iter().collect::<Result<Vec<_>, StudyError>>()?;
+        )
+    })?)?;
     Ok(found.into_iter().filter(|(_, s)| !s.is_empty()).collect())
 }
 
@@ -82,6 +80,15 @@ pub fn first_move_seeds_of(c: &Case, cfg: &BoundConfig) -> Vec<Vec<[f64; 2]>> {
     seeds
 }
 
+/// The results of a search over every case, or [`StudyError::Interrupted`] when the plan's
+/// interrupt left some case unsearched (a bound of some cases is no bound).
+fn whole<R>((found, undone): (Vec<R>, Option<Interruption>)) -> Result<Vec<R>, StudyError> {
+    match undone {
+        Some(i) => Err(StudyError::Interrupted { signal: i.signal }),
+        None => Ok(found),
+    }
+}
+
 /// The search's result on one case.
 #[derive(Clone, Debug, Serialize)]
 pub struct BoundRecord {
@@ -113,21 +120,19 @@ fn search_cases(
     }
     let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
     let t0 = Instant::now();
-    let found = ecam_batch::par_map(plan.jobs, &cases, &bar, |(id, c)| {
-        plan.check_interrupt()?;
+    let found = whole(plan.par_map(&cases, &bar, |(id, c)| {
         let c = c.clone().with_model(model);
         let index = c.grid_index.unwrap_or(0);
         let mut own = seeds.get(&(*id, index)).cloned().unwrap_or_default();
         if let Some(p) = escapes.and_then(|e| e.get(&(*id, index))) {
             own.push(p.inputs(c.plant().dt));
         }
-        Ok(BoundRecord {
+        BoundRecord {
             scenario: *id,
             case: index,
             result: search_one(&c, &own, cfg),
-        })
-    })?;
-    let found = found.into_iter().collect::<Result<Vec<_>, StudyError>>()?;
+        }
+    })?)?;
     Ok((found, t0.elapsed().as_secs_f64()))
 }
 

@@ -6,7 +6,7 @@
 //! [`run_case`] makes one record, [`aggregate`] turns any order of records into the campaign.
 
 use crate::error::StudyError;
-use crate::plan::{Job, Plan};
+use crate::plan::{Interruption, Job, Plan};
 use crate::policies::Policies;
 use crate::sample::SampledJobs;
 use crate::stats::{percent, SolveTimes};
@@ -147,23 +147,6 @@ pub struct CampaignJson {
     /// then has no bound). Absent for a campaign that ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
-}
-
-/// What a signal left undone ([`CampaignJson::interrupted`]).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Interruption {
-    /// "SIGINT" or "SIGTERM".
-    pub signal: String,
-    /// How many of the plan's runs did not start: those absent from `cases`.
-    pub not_run: usize,
-}
-
-impl Interruption {
-    /// "SIGINT: 578 of the 768 runs did not run", when `ran` of `what` ("runs", "sampled
-    /// runs", "GA+APF cases") did.
-    pub fn what_ran(&self, ran: usize, what: &str) -> String {
-        format!("{}: {} of the {} {what} did not run", self.signal, self.not_run, self.not_run + ran)
-    }
 }
 
 /// How many cases are avoidable at all (the offline search of [`crate::bound`]), for one
@@ -358,20 +341,10 @@ pub fn campaign(plan: &Plan) -> Result<CampaignJson, StudyError> {
     let bar = ecam_batch::progress_bar(plan.progress, jobs.len(), "cases");
     let t0 = Instant::now();
     let index: Vec<usize> = (0..jobs.len()).collect();
-    let runs = ecam_batch::par_map(plan.jobs, &index, &bar, |&i| match plan.interrupt.signal() {
-        Some(_) => Ok(None),
-        None => run_case(&policies, &jobs.job(i)?).map(Some),
-    })?;
+    let (runs, interrupted) = plan.par_map(&index, &bar, |&i| run_case(&policies, &jobs.job(i)?))?;
     let wall = t0.elapsed().as_secs_f64();
-    let records: Vec<CaseRecord> = runs.into_iter().filter_map(Result::transpose).collect::<Result<_, _>>()?;
-    let not_run = jobs.len() - records.len();
-    let mut out = aggregate(plan, records, wall);
-    if let Some(signal) = plan.interrupt.signal().filter(|_| not_run > 0) {
-        out.interrupted = Some(Interruption {
-            signal: signal.into(),
-            not_run,
-        });
-    }
+    let mut out = aggregate(plan, runs.into_iter().collect::<Result<_, _>>()?, wall);
+    out.interrupted = interrupted;
     Ok(out)
 }
 

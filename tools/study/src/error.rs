@@ -37,7 +37,7 @@ pub enum StudyError {
     Path { flag: String, path: PathBuf, why: String },
     /// A signal asked the work to stop before it ended ([`crate::plan::Plan::interrupt`]).
     #[error("interrupted by {signal}")]
-    Interrupted { signal: &'static str },
+    Interrupted { signal: String },
     /// A plot that could not be drawn.
     #[error("{}: cannot draw the plot: {why}", path.display())]
     Plot { path: PathBuf, why: String },

@@ -7,7 +7,7 @@
 //! outcome is the closed loop of that choice. Cases run in parallel (`jobs`); the budget is
 //! per case, so with J jobs on J cores each case has about one core for its budget.
 
-use crate::campaign::{self, outcome_fields, CampaignJson, Interruption};
+use crate::campaign::{self, outcome_fields, CampaignJson};
 use crate::error::StudyError;
 use crate::plan::{ControllerKind, Job, Plan};
 use crate::stats::{mean, percent};
@@ -148,7 +148,7 @@ pub struct GaCampaign {
     /// Set when a signal stopped the GA: how many of its cases did not run (the summaries
     /// are of the others; the APF+MPC comparison is whole). Absent for a campaign that ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub interrupted: Option<Interruption>,
+    pub interrupted: Option<crate::plan::Interruption>,
 }
 
 /// GA+APF on one case (set to its model).
@@ -282,23 +282,14 @@ pub fn campaign(plan: &Plan, ga: &GaSettings) -> Result<(GaCampaign, CampaignJso
     let jobs = jobs(plan)?;
     let bar = ecam_batch::progress_bar(plan.progress, jobs.len(), "GA+APF cases");
     let t0 = Instant::now();
-    let results = ecam_batch::par_map(plan.jobs, &jobs, &bar, |job| match plan.interrupt.signal() {
-        Some(_) => Ok(None),
-        None => run_case(job, &cfg, ga.seed).map(Some),
-    })?;
+    let (results, interrupted) = plan.par_map(&jobs, &bar, |job| run_case(job, &cfg, ga.seed))?;
     let wall = t0.elapsed().as_secs_f64();
-    let cases: Vec<GaCase> = results.into_iter().filter_map(Result::transpose).collect::<Result<_, _>>()?;
-    let not_run = jobs.len() - cases.len();
+    let cases: Vec<GaCase> = results.into_iter().collect::<Result<_, _>>()?;
     let mpc = campaign::campaign(&Plan {
         interrupt: ecam_batch::Interrupt::default(),
         ..mpc_plan(plan)
     })?;
     let mut out = aggregate(plan, ga, cases, &mpc, wall);
-    if let Some(signal) = plan.interrupt.signal().filter(|_| not_run > 0) {
-        out.interrupted = Some(Interruption {
-            signal: signal.into(),
-            not_run,
-        });
-    }
+    out.interrupted = interrupted;
     Ok((out, mpc))
 }

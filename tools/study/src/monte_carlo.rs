@@ -3,9 +3,9 @@
 //! on the workers (no wall time, no solve times), so that equal seeds give the same bytes
 //! wherever the cases ran.
 
-use crate::campaign::{self, CampaignJson, CaseRecord, Interruption, RunSummary};
+use crate::campaign::{self, CampaignJson, CaseRecord, RunSummary};
 use crate::error::StudyError;
-use crate::plan::{Plan, Sampling};
+use crate::plan::{Interruption, Plan, Sampling};
 use crate::stats::{percent, wilson95};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;

@@ -2,6 +2,7 @@
 //! and the closed-loop runs it expands into ([`Job`]).
 
 use crate::error::StudyError;
+use ecam_batch::ProgressBar;
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Profile, Protection};
@@ -83,7 +84,7 @@ pub struct Plan {
     /// A parameter profile set on every case (`--profile paper`).
     pub profile: Option<Profile>,
     /// Once set (`ecam campaign` sets it on SIGINT and SIGTERM), no new run starts: a
-    /// campaign keeps the runs that ended ([`crate::campaign::Interruption`]), the bound's
+    /// campaign keeps the runs that ended ([`Interruption`]), the bound's
     /// search stops with [`StudyError::Interrupted`]. Never set by default.
     pub interrupt: ecam_batch::Interrupt,
 }
@@ -143,12 +144,40 @@ pub struct Job {
 }
 
 impl Plan {
-    /// [`StudyError::Interrupted`] once [`Plan::interrupt`] is set.
-    pub fn check_interrupt(&self) -> Result<(), StudyError> {
-        match self.interrupt.signal() {
-            Some(signal) => Err(StudyError::Interrupted { signal }),
-            None => Ok(()),
-        }
+    /// `f` over `items` on the plan's jobs, advancing `bar`, starting none once
+    /// [`Plan::interrupt`] is set: the results of the items that ran, in the items' order, and
+    /// what the interrupt left undone (None when every item ran).
+    pub(crate) fn par_map<T: Sync, R: Send>(
+        &self,
+        items: &[T],
+        bar: &ProgressBar,
+        f: impl Fn(&T) -> R + Sync + Send,
+    ) -> Result<(Vec<R>, Option<Interruption>), StudyError> {
+        let out = ecam_batch::par_map_until(self.jobs, items, bar, &self.interrupt, f)?;
+        let ran: Vec<R> = out.into_iter().flatten().collect();
+        let not_run = items.len() - ran.len();
+        let undone = self.interrupt.signal().filter(|_| not_run > 0).map(|signal| Interruption {
+            signal: signal.into(),
+            not_run,
+        });
+        Ok((ran, undone))
+    }
+}
+
+/// What a signal left undone ([`Plan::interrupt`]; a campaign's `interrupted`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Interruption {
+    /// "SIGINT" or "SIGTERM".
+    pub signal: String,
+    /// How many of the plan's runs did not start: those absent from `cases`.
+    pub not_run: usize,
+}
+
+impl Interruption {
+    /// "SIGINT: 578 of the 768 runs did not run", when `ran` of `what` ("runs", "sampled
+    /// runs", "GA+APF cases") did.
+    pub fn what_ran(&self, ran: usize, what: &str) -> String {
+        format!("{}: {} of the {} {what} did not run", self.signal, self.not_run, self.not_run + ran)
     }
 }
 
