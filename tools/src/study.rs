@@ -163,14 +163,29 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
         say!("wrote {}", p.display());
     }
     match &out.interrupted {
-        None => Ok(()),
         Some(i) if i.not_run == 0 => {
-            anyhow::bail!("interrupted by {} during the bound's search: every run ended; the outputs have no bound", i.signal)
+            anyhow::bail!(
+                "interrupted by {} during the bound's search: every run ended; the outputs have no bound",
+                i.signal
+            )
         }
+        _ => ended(
+            out.interrupted.as_ref(),
+            out.cases.len(),
+            "runs",
+            "the counts above and the outputs, without the bound,",
+        ),
+    }
+}
+
+/// The error of a study a signal cut short (`interrupted`), once its outputs are written:
+/// `figures` are of the `ran` items (`what`) that ended.
+fn ended(interrupted: Option<&Interruption>, ran: usize, what: &str, figures: &str) -> Result<()> {
+    match interrupted {
+        None => Ok(()),
         Some(i) => anyhow::bail!(
-            "interrupted by {} (the JSON's `cases` has those that ended); the counts above and the outputs are of those {}, without the bound",
-            i.what_ran(out.cases.len(), "runs"),
-            out.cases.len()
+            "interrupted by {} (the JSON's `cases` has those that ended); {figures} are of those {ran}",
+            i.what_ran(ran, what)
         ),
     }
 }
@@ -201,14 +216,12 @@ fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
         let p = report::write_monte_carlo_report(d, &mc, &command_line())?;
         say!("wrote {}", p.display());
     }
-    match &mc.interrupted {
-        None => Ok(()),
-        Some(i) => anyhow::bail!(
-            "interrupted by {} (the JSON's `cases` has those that ended); the sampled rates above and the outputs are of those {}",
-            i.what_ran(mc.cases.len(), "sampled runs"),
-            mc.cases.len()
-        ),
-    }
+    ended(
+        mc.interrupted.as_ref(),
+        mc.cases.len(),
+        "sampled runs",
+        "the sampled rates above and the outputs",
+    )
 }
 
 fn print_campaign(out: &CampaignJson) {
@@ -329,14 +342,12 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
         let p = report::write_ga_report(d, &g, &command_line())?;
         say!("wrote {}", p.display());
     }
-    match &g.interrupted {
-        None => Ok(()),
-        Some(i) => anyhow::bail!(
-            "interrupted by {} (the JSON's `cases` has those that ended); the GA+APF figures above and the outputs are of those {}",
-            i.what_ran(g.cases.len(), "GA+APF cases"),
-            g.cases.len()
-        ),
-    }
+    ended(
+        g.interrupted.as_ref(),
+        g.cases.len(),
+        "GA+APF cases",
+        "the GA+APF figures above and the outputs",
+    )
 }
 
 /// What `ecam bound` is asked.
