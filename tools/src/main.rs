@@ -135,6 +135,10 @@ enum Cmd {
     },
     /// Offline upper bound: for every case, search (no time limit) for any collision-free
     /// open-loop input sequence; report how many cases are avoidable at all.
+    ///
+    /// SIGINT or SIGTERM (Ctrl-C) starts no new case: the counts are printed and the JSON is
+    /// written for the cases searched (the others counted under `interrupted`, no comparison
+    /// with --against) and the exit code is 2; a second signal ends it at once.
     Bound {
         /// Vehicle model.
         #[arg(long, default_value = "unicycle")]

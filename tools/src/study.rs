@@ -390,19 +390,29 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
         rule,
         ..BoundConfig::default()
     };
+    // SIGINT / SIGTERM: no new case starts, and the cases searched are written (a second one
+    // kills)
+    let plan = &Plan {
+        interrupt: ecam_batch::Interrupt::catch(),
+        ..plan.clone()
+    };
     // the runs' own inputs only a campaign in the same process has; the controller's other
-    // first moves are run here when asked, on every case
+    // first moves are run here when asked, on every case (a signal there stops before the
+    // search: nothing to write)
     let t0 = std::time::Instant::now();
     let seeds = if first_moves {
         bound::first_move_seeds(plan, model, &BTreeSet::new(), &cfg)?
     } else {
         bound::Seeds::new()
     };
-    let (results, _) = bound::search(plan, model, &cfg, &seeds)?;
+    let searched = bound::search(plan, model, &cfg, &seeds)?;
     let secs = t0.elapsed().as_secs_f64();
-    let summary = BoundSummary::of(model, rule, &results, secs);
-    let doc = BoundJson::new(plan, model, cfg, results);
-    for s in &doc.scenarios {
+    let summary = BoundSummary::of(model, rule, &searched.cases, secs);
+    let doc = BoundJson::new(plan, model, cfg, searched);
+    // a search cut short is not compared (a campaign's successes on unsearched cases would
+    // count as the search's misses)
+    let campaign = campaign.filter(|_| doc.interrupted.is_none());
+    for s in doc.scenarios.iter().filter(|s| s.cases > 0) {
         let protectable = summary.protectable.iter().filter(|(id, _)| *id == s.id).count();
         let mut line = format!(
             "scenario {}: {}/{} avoidable, {protectable} of the others protectable",
@@ -428,20 +438,32 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
         }
         say!("{line}");
     }
-    say!(
-        "all: {}/{} cases avoidable{} ({:.2} %), {} of the {} others protectable (a first contact off the driver zone); search took {secs:.1} s",
-        doc.avoidable,
-        doc.cases,
-        if strict { " by the strict rule" } else { "" },
-        100.0 * doc.avoidable as f64 / doc.cases.max(1) as f64,
-        summary.protectable.len(),
-        doc.cases - doc.avoidable
-    );
+    if doc.cases == 0 {
+        say!("no case searched");
+    } else {
+        say!(
+            "all: {}/{} cases avoidable{} ({:.2} %), {} of the {} others protectable (a first contact off the driver zone); search took {secs:.1} s",
+            doc.avoidable,
+            doc.cases,
+            if strict { " by the strict rule" } else { "" },
+            100.0 * doc.avoidable as f64 / doc.cases as f64,
+            summary.protectable.len(),
+            doc.cases - doc.avoidable
+        );
+    }
     if let Some(j) = json {
         write_json(j, &doc)?;
         say!("wrote {}", j.display());
     }
-    Ok(())
+    match &doc.interrupted {
+        None => Ok(()),
+        Some(i) => anyhow::bail!(
+            "interrupted by {} (the JSON's `per_case` has those searched); the counts above are of those {}{}",
+            i.what_ran(doc.cases, "cases"),
+            doc.cases,
+            if against.is_some() { ", not compared with --against" } else { "" }
+        ),
+    }
 }
 
 /// `ecam sweep`.

@@ -429,3 +429,45 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
     assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
     assert!(!json.exists());
 }
+
+/// `ecam bound` stopped by a signal: the cases searched are written (the JSON says how many
+/// were not), the counts printed are of them, and the comparison with a campaign is left out.
+#[test]
+fn an_interrupted_bound_writes_the_cases_searched() {
+    let d = scratch("interrupt-bound");
+    let json = d.join("b.json");
+    let mut c = ecam();
+    c.args(["bound", "--scenarios", "5,4", "--jobs", "1", "--quiet", "--json"])
+        .arg(&json)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let child = c.spawn().expect("starts");
+    std::thread::sleep(Duration::from_secs(4));
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(ok.success());
+    let o = child.wait_with_output().expect("ends");
+    refused(
+        &o,
+        &[
+            "interrupted by SIGTERM: ",
+            " of the 48 cases did not run",
+            "the JSON's `per_case` has those searched",
+        ],
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("the JSON is written")).expect("JSON");
+    let searched = v["per_case"].as_array().expect("per_case").len();
+    let not_run = v["interrupted"]["not_run"].as_u64().expect("not_run") as usize;
+    assert_eq!(v["interrupted"]["signal"], "SIGTERM");
+    assert!(not_run > 0 && searched + not_run == 48, "{searched} searched, {not_run} not");
+    assert_eq!(v["cases"].as_u64(), Some(searched as u64));
+    let printed = stdout(&o);
+    assert!(!printed.contains("/0 avoidable"), "a scenario without a searched case: {printed}");
+    if searched > 0 {
+        assert!(printed.contains("cases avoidable"), "{printed}");
+    } else {
+        assert!(printed.contains("no case searched"), "{printed}");
+    }
+}

@@ -80,8 +80,8 @@ pub fn first_move_seeds_of(c: &Case, cfg: &BoundConfig) -> Vec<Vec<[f64; 2]>> {
     seeds
 }
 
-/// The results of a search over every case, or [`StudyError::Interrupted`] when the plan's
-/// interrupt left some case unsearched (a bound of some cases is no bound).
+/// The results of a map over every case, or [`StudyError::Interrupted`] when the plan's
+/// interrupt left some case undone.
 fn whole<R>((found, undone): (Vec<R>, Option<Interruption>)) -> Result<Vec<R>, StudyError> {
     match undone {
         Some(i) => Err(StudyError::Interrupted { signal: i.signal }),
@@ -98,9 +98,19 @@ pub struct BoundRecord {
     pub result: BoundResult,
 }
 
-/// Search every case of the plan's scenarios for `model`; the results and the wall time (s).
-/// [`StudyError::Interrupted`] once [`Plan::interrupt`] is set (no new case starts).
-pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -> Result<(Vec<BoundRecord>, f64), StudyError> {
+/// The cases a search covered, and what it took.
+#[derive(Debug)]
+pub struct Searched {
+    pub cases: Vec<BoundRecord>,
+    /// Wall time (s).
+    pub secs: f64,
+    /// Set when [`Plan::interrupt`] left cases unsearched (`cases` has those searched).
+    pub interrupted: Option<Interruption>,
+}
+
+/// Search every case of the plan's scenarios for `model`. Once [`Plan::interrupt`] is set no
+/// new case starts: the cases searched are kept, with the [`Interruption`].
+pub fn search(plan: &Plan, model: ModelKind, cfg: &BoundConfig, seeds: &Seeds) -> Result<Searched, StudyError> {
     search_cases(plan, model, cfg, seeds, None)
 }
 
@@ -112,7 +122,7 @@ fn search_cases(
     cfg: &BoundConfig,
     seeds: &Seeds,
     escapes: Option<&BTreeMap<(u32, usize), FreePlan>>,
-) -> Result<(Vec<BoundRecord>, f64), StudyError> {
+) -> Result<Searched, StudyError> {
     plan.validate()?;
     let mut cases = plan.cases()?;
     if let Some(e) = escapes {
@@ -120,7 +130,7 @@ fn search_cases(
     }
     let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("cases searched ({model})"));
     let t0 = Instant::now();
-    let found = whole(plan.par_map(&cases, &bar, |(id, c)| {
+    let (found, interrupted) = plan.par_map(&cases, &bar, |(id, c)| {
         let c = c.clone().with_model(model);
         let index = c.grid_index.unwrap_or(0);
         let mut own = seeds.get(&(*id, index)).cloned().unwrap_or_default();
@@ -132,8 +142,18 @@ fn search_cases(
             case: index,
             result: search_one(&c, &own, cfg),
         }
-    })?)?;
-    Ok((found, t0.elapsed().as_secs_f64()))
+    })?;
+    Ok(Searched {
+        cases: found,
+        secs: t0.elapsed().as_secs_f64(),
+        interrupted,
+    })
+}
+
+/// Every case of a search, or [`StudyError::Interrupted`] when it was cut short (the bound
+/// of a campaign covers all of its cases or none).
+fn all_of(s: Searched) -> Result<(Vec<BoundRecord>, f64), StudyError> {
+    whole((s.cases, s.interrupted)).map(|cases| (cases, s.secs))
 }
 
 /// The offline bound of one case (`ecam bound`): `seeds` are input sequences tried first.
@@ -207,7 +227,7 @@ pub fn bound(plan: &Plan, records: &[CaseRecord]) -> Result<Vec<BoundSummary>, S
                 seeds.entry(k).or_default().extend(s);
             }
         }
-        let (cases, _) = search(plan, m, &cfg, &seeds)?;
+        let (cases, _) = all_of(search(plan, m, &cfg, &seeds)?)?;
         // the time of the search with its seeding
         let secs = t0.elapsed().as_secs_f64();
         let mut summary = BoundSummary::of(m, BoundRule::Paper, &cases, secs);
@@ -219,7 +239,7 @@ pub fn bound(plan: &Plan, records: &[CaseRecord]) -> Result<Vec<BoundSummary>, S
             rule: BoundRule::Strict,
             ..cfg.clone()
         };
-        let (found, secs) = search_cases(plan, m, &strict, &seeds, Some(&escapes))?;
+        let (found, secs) = all_of(search_cases(plan, m, &strict, &seeds, Some(&escapes))?)?;
         summary.strict_avoidable = found.iter().filter(|c| c.result.avoidable).map(|c| (c.scenario, c.case)).collect();
         summary.strict_search_time_s = secs;
         out.push(summary);
@@ -321,10 +341,15 @@ pub struct BoundJson {
     pub avoidable: usize,
     pub cases: usize,
     pub per_case: Vec<BoundRecord>,
+    /// Set when a signal stopped the search: `cases`, `avoidable`, the scenarios and
+    /// `per_case` are of the cases searched.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<Interruption>,
 }
 
 impl BoundJson {
-    pub fn new(plan: &Plan, model: ModelKind, config: BoundConfig, per_case: Vec<BoundRecord>) -> BoundJson {
+    pub fn new(plan: &Plan, model: ModelKind, config: BoundConfig, searched: Searched) -> BoundJson {
+        let per_case = searched.cases;
         let scenarios: Vec<BoundScenario> = plan
             .scenarios
             .iter()
@@ -344,6 +369,7 @@ impl BoundJson {
             cases: per_case.len(),
             scenarios,
             per_case,
+            interrupted: searched.interrupted,
         }
     }
 }

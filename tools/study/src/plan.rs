@@ -84,8 +84,9 @@ pub struct Plan {
     /// A parameter profile set on every case (`--profile paper`).
     pub profile: Option<Profile>,
     /// Once set (`ecam campaign` sets it on SIGINT and SIGTERM), no new run starts: a
-    /// campaign keeps the runs that ended ([`Interruption`]), the bound's
-    /// search stops with [`StudyError::Interrupted`]. Never set by default.
+    /// campaign keeps the runs that ended ([`Interruption`]), `ecam bound`'s search the cases
+    /// searched, a campaign's bound stops with [`StudyError::Interrupted`]. Never set by
+    /// default.
     pub interrupt: ecam_batch::Interrupt,
 }
 
