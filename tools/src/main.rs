@@ -116,6 +116,9 @@ enum Cmd {
     },
     /// The charge sweep (paper Fig. SRDC): all cases with protection on at each driver
     /// charge; success and driver-position collision rate per charge.
+    ///
+    /// SIGINT or SIGTERM (Ctrl-C) stops the charge under way (left out) and writes the charges
+    /// whose campaign ended (the others counted under `interrupted`); exit code 2.
     Sweep {
         /// Driver charges (C).
         #[arg(long, value_delimiter = ',', default_value = "1,3,5,7")]

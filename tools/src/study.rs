@@ -471,9 +471,17 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
     sweep::check_charges(charges)?;
     plan.validate()?;
     check_outputs(json, report.map(|d| (d, SWEEP_MAIN)), &plan.input_files()?)?;
+    // SIGINT / SIGTERM: the charge under way stops (no new run starts) and is left out; the
+    // charges whose campaign ended are written (a second signal kills)
+    let plan = &Plan {
+        interrupt: ecam_batch::Interrupt::catch(),
+        ..plan.clone()
+    };
     let mut rows = vec![];
     for &q in charges {
-        let r = sweep::row(plan, q)?;
+        let Some(r) = sweep::row(plan, q)? else {
+            break;
+        };
         say!(
             "Q = {q} C: success {:.2} % ({}/{}), driver-position collisions {:.2} % ({}/{})",
             r.success_rate,
@@ -485,9 +493,21 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
         );
         rows.push(r);
     }
+    let interrupted = plan
+        .interrupt
+        .signal()
+        .filter(|_| rows.len() < charges.len())
+        .map(|signal| Interruption {
+            signal: signal.into(),
+            not_run: charges.len() - rows.len(),
+        });
+    if let (Some(i), true) = (&interrupted, rows.is_empty()) {
+        anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "charges"));
+    }
     let doc = sweep::SweepJson {
         model: plan.models[0].to_string(),
         sweep: rows,
+        interrupted,
     };
     if let Some(j) = json {
         write_json(j, &doc)?;
@@ -497,7 +517,14 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
         let p = report::write_sweep_report(d, &doc, &command_line())?;
         say!("wrote {}", p.display());
     }
-    Ok(())
+    match &doc.interrupted {
+        None => Ok(()),
+        Some(i) => anyhow::bail!(
+            "interrupted by {} (the charge under way left out); the outputs have the {} that ended",
+            i.what_ran(doc.sweep.len(), "charges"),
+            doc.sweep.len()
+        ),
+    }
 }
 
 /// `ecam cases`.

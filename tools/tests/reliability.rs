@@ -471,3 +471,28 @@ fn an_interrupted_bound_writes_the_cases_searched() {
         assert!(printed.contains("no case searched"), "{printed}");
     }
 }
+
+/// `ecam sweep` stopped by a signal during its first charge: that charge is left out, so
+/// nothing is written, and the exit code says so (the charges that ended are written:
+/// `tools/study/tests/interrupt.rs` and docs).
+#[test]
+fn a_sweep_stopped_in_its_first_charge_writes_nothing() {
+    let d = scratch("interrupt-sweep");
+    let json = d.join("s.json");
+    let mut c = ecam();
+    c.args(["sweep", "--charges", "1,3", "--jobs", "1", "--quiet", "--json"])
+        .arg(&json)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let child = c.spawn().expect("starts");
+    // 192 runs at the first charge take longer than this in any build
+    std::thread::sleep(Duration::from_secs(2));
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(ok.success());
+    let o = child.wait_with_output().expect("ends");
+    refused(&o, &["interrupted by SIGTERM: 2 of the 2 charges did not run: nothing written"]);
+    assert!(!json.exists());
+}

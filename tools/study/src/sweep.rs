@@ -3,7 +3,7 @@
 
 use crate::campaign::{self, ScenarioSummary};
 use crate::error::StudyError;
-use crate::plan::{check_charge, Plan};
+use crate::plan::{check_charge, Interruption, Plan};
 use ecam_core::scenario::Protection;
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +24,10 @@ pub struct SweepRow {
 pub struct SweepJson {
     pub model: String,
     pub sweep: Vec<SweepRow>,
+    /// Set when a signal stopped the sweep: `sweep` has the charges whose campaign ended,
+    /// `not_run` counts the others (the one under way included).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<Interruption>,
 }
 
 /// Check the charges: at least one, each finite and >= 0.
@@ -47,9 +51,14 @@ pub fn plan_at(plan: &Plan, q: f64) -> Plan {
     }
 }
 
-/// The campaign at charge `q`.
-pub fn row(plan: &Plan, q: f64) -> Result<SweepRow, StudyError> {
-    row_of(q, campaign::campaign(&plan_at(plan, q))?)
+/// The campaign at charge `q`; `None` when [`Plan::interrupt`] cut it short (the rates of
+/// part of the cases are no row).
+pub fn row(plan: &Plan, q: f64) -> Result<Option<SweepRow>, StudyError> {
+    let out = campaign::campaign(&plan_at(plan, q))?;
+    if out.interrupted.is_some() {
+        return Ok(None);
+    }
+    row_of(q, out).map(Some)
 }
 
 /// The row of charge `q` from the campaign of [`plan_at`] (run here or elsewhere).

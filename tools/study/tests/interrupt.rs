@@ -1,6 +1,6 @@
 //! A plan whose interrupt is set (`ecam campaign` sets it on SIGINT and SIGTERM) starts no
 //! new run, and each study says what did not run: the campaign, the bound's search, the Monte
-//! Carlo study and the GA+APF baseline.
+//! Carlo study, the GA+APF baseline and the charge sweep.
 
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::Protection;
@@ -44,6 +44,13 @@ fn an_interrupted_plan_runs_nothing_more_and_says_so() {
     // the JSON says so, and reads back
     let back: CampaignJson = serde_json::from_str(&serde_json::to_string(&c).expect("json")).expect("reads");
     assert_eq!(back.interrupted, c.interrupted);
+    // `ecam bound`'s search keeps what it searched (here nothing), and says what it did not
+    let cfg = ecam_core::sim::bound::BoundConfig::default();
+    let s = ecam_study::bound::search(&plan, ModelKind::Unicycle, &cfg, &Default::default()).expect("search");
+    assert!(s.cases.is_empty());
+    assert_eq!(s.interrupted.map(|i| i.not_run), Some(48));
+    // a charge of the sweep cut short is no row
+    assert!(ecam_study::sweep::row(&plan, 3.0).expect("row").is_none());
 }
 
 /// A Monte Carlo study interrupted: its grid campaign ends whole, its sampled runs are not run

@@ -177,10 +177,14 @@ fn every_case(cases: &[CaseRecord]) -> String {
 /// of sweep.md.
 pub fn write_sweep_report(dir: &Path, s: &SweepJson, command: &str) -> Result<PathBuf, StudyError> {
     write_dir(dir, |tmp| {
-        let mut md = format!(
-            "# Charge sweep ({} model, protection on)\n\nProduced by `{command}`.\n\n| Q [C] | success rate | driver-position collision rate |\n|---|---|---|\n",
-            s.model
-        );
+        let mut md = format!("# Charge sweep ({} model, protection on)\n\nProduced by `{command}`.\n\n", s.model);
+        if let Some(i) = &s.interrupted {
+            md += &format!(
+                "> **Interrupted by {}.** The charges below are those whose campaign ended.\n\n",
+                i.what_ran(s.sweep.len(), "charges")
+            );
+        }
+        md += "| Q [C] | success rate | driver-position collision rate |\n|---|---|---|\n";
         for r in &s.sweep {
             md += &format!("| {:?} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);
         }
