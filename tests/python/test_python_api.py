@@ -79,6 +79,31 @@ def test_run_equals_the_cli(ecam_cli, tmp_path):
     assert r.success == (doc["outcome"]["result"] == "success")
 
 
+def test_a_cooperative_case_runs_its_egos_as_the_cli_does(ecam_cli, tmp_path):
+    case_iv = ROOT / "networks" / "highway-2lane" / "case-iv.toml"
+    case = ecam.Scenario.load(case_iv).cases()[0]
+    assert case.cooperative == [1]
+    r = ecam.run(case)
+    assert isinstance(r, ecam.CoopResult) and r.ego_sources == [None, 1]
+    out = tmp_path / "coop.json"
+    cli = subprocess.run([ecam_cli, "run", str(case_iv), "--json", str(out)], cwd=ROOT, check=True,
+                         capture_output=True, text=True)
+    doc = json.loads(out.read_text())
+    assert without_times(json.loads(r.to_json())) == without_times(doc)
+    assert all(s in cli.stdout for s in r.summaries)
+    # paper Case IV: the two cooperating egos avoid the collision the ego alone cannot
+    assert r.success
+    steps = len(doc["samples"])
+    assert r.states.shape == (2, steps, 4) and r.inputs.shape == (2, steps, 2)
+    np.testing.assert_array_equal(r.states[1], [s["egos"][1] for s in doc["samples"]])
+    alone = ecam.run(case, cooperative=False)
+    assert isinstance(alone, ecam.Result) and alone.outcome["result"] == "collision"
+    assert alone.replay.endswith("--no-cooperative")
+    single = subprocess.run([ecam_cli, "run", str(case_iv), "--no-cooperative"], cwd=ROOT, check=True,
+                            capture_output=True, text=True)
+    assert alone.summary in single.stdout
+
+
 def test_road_from_a_sumo_net():
     net = CASE_II.parent / "highway-2lane.net.xml"
     whole = ecam.Road.from_net(net)

@@ -1,5 +1,5 @@
-//! `ecam run` (one case closed-loop: the outcome, its JSON and a plot) and `ecam field` (the
-//! potential field of a scene).
+//! `ecam run` (one case closed-loop: the outcome, its JSON and a plot; with `cooperative`
+//! vehicles the K egos of one MPC) and `ecam field` (the potential field of a scene).
 
 use crate::terminal::say;
 use anyhow::{bail, Context, Result};
@@ -60,6 +60,10 @@ pub struct RunArgs {
     /// sample, as `ecam campaign --set` does, so a campaign's replay command reproduces its run).
     #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
     pub set: Vec<(String, f64)>,
+    /// In a case with `cooperative` vehicles (which are run as egos of one shared MPC, paper
+    /// Case IV), control the ego alone: those vehicles drive on with their file inputs.
+    #[arg(long)]
+    pub no_cooperative: bool,
 }
 
 /// Case `case` of a scenario file, with the overrides `set`.
@@ -108,26 +112,62 @@ pub fn run(a: &RunArgs) -> Result<()> {
     if let Some(name) = &a.profile {
         Profile::load(&Profile::path("networks".as_ref(), name))?.apply(&mut c);
     }
+    if !c.file.cooperative.is_empty() && !a.no_cooperative {
+        return run_cooperative(a, &c);
+    }
     let run = c.run().with_context(|| a.file.display().to_string())?;
-    let times = SolveTimes::of(run.solve_times());
     say!(
         "{} [{} model, protection {}]: {}; {}",
         c.name,
         c.file.model,
         c.file.protection,
         run.outcome.summary(),
-        match &times {
-            Some(t) => format!("{} control steps, solve time {}", t.steps, t.summary()),
-            None => "no control step (the run ended at t = 0)".into(),
-        }
+        steps(run.solve_times())
     );
     if let Some(j) = &a.json {
-        let out = RunJson::of(&c, &run, a.sample_case.map(|_| a.seed));
-        write_json(j, &out)?;
+        write_json(j, &RunJson::of(&c, &run, a.sample_case.map(|_| a.seed)))?;
         say!("wrote {}", j.display());
     }
     if let Some(p) = &a.plot {
         plot::plot_run(p, &c, &run)?;
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// "N control steps, solve time median …" of a run's solve times.
+fn steps(times: Vec<f64>) -> String {
+    match SolveTimes::of(times) {
+        Some(t) => format!("{} control steps, solve time {}", t.steps, t.summary()),
+        None => "no control step (the run ended at t = 0)".into(),
+    }
+}
+
+/// `ecam run` on a case with `cooperative` vehicles: the ego and those vehicles as the egos of
+/// one MPC (`Case::run_cooperative`), an outcome line per ego.
+fn run_cooperative(a: &RunArgs, c: &Case) -> Result<()> {
+    let run = c.run_cooperative().with_context(|| a.file.display().to_string())?;
+    say!(
+        "{} [{} model, protection {}, {} cooperating egos]: {}",
+        c.name,
+        c.file.model,
+        c.file.protection,
+        run.outcomes.len(),
+        steps(run.solve_times())
+    );
+    for (e, (o, src)) in run.outcomes.iter().zip(&run.ego_sources).enumerate() {
+        let who = match src {
+            None => "the scenario's ego".to_string(),
+            Some(i) => format!("obstacle {i} of the file"),
+        };
+        say!("  ego {e} ({who}): {}", o.summary());
+    }
+    if let Some(j) = &a.json {
+        write_json(j, &RunJson::of_cooperative(c, &run, a.sample_case.map(|_| a.seed)))?;
+        say!("wrote {}", j.display());
+    }
+    if let Some(p) = &a.plot {
+        plot::plot_coop(p, c, &run)?;
         say!("wrote {}", p.display());
     }
     Ok(())

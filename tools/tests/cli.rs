@@ -55,6 +55,55 @@ fn run_case_i_writes_json_and_plots() {
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
 }
 
+/// A case with `cooperative` vehicles runs them as egos of one MPC (paper Case IV: the two
+/// egos avoid the collision the ego alone cannot), an outcome line per ego; the JSON and the
+/// plot are the cooperative run's; `--no-cooperative` controls the ego alone (it ran alone,
+/// silently, before).
+#[test]
+fn run_of_a_cooperative_case_controls_every_ego() {
+    let d = scratch("case-iv");
+    let (json, svg) = (d.join("iv.json"), d.join("iv.svg"));
+    let out = ecam()
+        .args(["run", "networks/highway-2lane/case-iv.toml", "--json"])
+        .arg(&json)
+        .arg("--plot")
+        .arg(&svg)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.starts_with("Case IV [unicycle model, protection on, 2 cooperating egos]: "),
+        "{stdout}"
+    );
+    assert!(stdout.contains("\n  ego 0 (the scenario's ego): success"), "{stdout}");
+    assert!(stdout.contains("\n  ego 1 (obstacle 1 of the file): success"), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    assert_eq!(v["ego_sources"], serde_json::json!([null, 1]));
+    assert_eq!(v["outcomes"].as_array().map(Vec::len), Some(2));
+    assert_eq!(v["samples"][0]["egos"][1][1].as_f64(), Some(1.8));
+    assert_eq!(
+        v["replay"],
+        "ecam run networks/highway-2lane/case-iv.toml --model unicycle --protection on"
+    );
+    assert!(std::fs::read_to_string(&svg)
+        .expect("svg written")
+        .contains("2 egos, cooperative MPC"));
+    let out = ecam()
+        .args(["run", "networks/highway-2lane/case-iv.toml", "--no-cooperative", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.starts_with("Case IV [unicycle model, protection on]: collision with obstacle 0"),
+        "{stdout}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    assert!(v["replay"].as_str().expect("replay").ends_with(" --no-cooperative"));
+}
+
 #[test]
 fn field_plot_is_written() {
     let d = scratch("field-plot");

@@ -1,4 +1,5 @@
-//! Scenario files, their cases, roads, one closed-loop run and the offline bound of one case.
+//! Scenario files, their cases, roads, one closed-loop run (of the ego, or of the K egos of a
+//! cooperative case) and the offline bound of one case.
 
 use crate::controller::{model_kind, Body, Model, Obstacle};
 use crate::{err, json};
@@ -178,6 +179,25 @@ impl Case {
         let c = &self.inner;
         let run = py.detach(|| c.run()).map_err(|e| err(format!("{}: {e}", c.source.display())))?;
         Ok((json(&RunJson::of(c, &run, None))?, run.outcome.summary()))
+    }
+    /// The indices of the file's obstacles that are controlled too (`cooperative`: egos of one
+    /// shared MPC, paper Case IV); empty for a one-ego case.
+    #[getter]
+    fn cooperative(&self) -> Vec<usize> {
+        self.inner.file.cooperative.clone()
+    }
+    /// Run the cooperative closed loop (the ego and the `cooperative` vehicles as the egos of
+    /// one MPC; GIL released): the `ecam run --json` document and each ego's one-line summary.
+    fn run_cooperative_json(&self, py: Python<'_>) -> PyResult<(String, Vec<String>)> {
+        let c = &self.inner;
+        if c.file.cooperative.is_empty() {
+            return Err(err(format!("{}: the case has no `cooperative` vehicles", c.source.display())));
+        }
+        let run = py
+            .detach(|| c.run_cooperative())
+            .map_err(|e| err(format!("{}: {e}", c.source.display())))?;
+        let summaries = run.outcomes.iter().map(|o| o.summary()).collect();
+        Ok((json(&RunJson::of_cooperative(c, &run, None))?, summaries))
     }
     /// The offline upper bound of this case (`ecam bound`): whether any collision-free open-loop
     /// input sequence exists, searched with `random` random sequences after the exhaustive part;

@@ -25,7 +25,7 @@ from . import _ecam
 from ._ecam import Body, Case, EcamError, Model, Obstacle, Road, Runner, check_collision, overlaps
 
 __all__ = [
-    "Body", "Case", "Controller", "EcamError", "Model", "Obstacle", "Plan", "Result", "Road",
+    "Body", "Case", "Controller", "CoopResult", "EcamError", "Model", "Obstacle", "Plan", "Result", "Road",
     "Runner", "Scenario", "Settings", "StepResult", "bound", "campaign", "check_collision",
     "overlaps", "run", "sampled_case",
 ]
@@ -218,8 +218,51 @@ class Result:
         return f"Result({self.summary!r})"
 
 
-def run(case: Case) -> Result:
-    """Run ``case`` closed-loop with the MPC (GIL released)."""
+class CoopResult:
+    """A cooperative closed-loop run of K egos (a case with ``cooperative`` vehicles; ego 0 is
+    the scenario's ego, then those vehicles in their order): ``outcomes`` and ``strict`` (a dict
+    per ego, as ``Result.outcome``), ``summaries`` (the CLI's line per ego), and the trajectory
+    with a first axis of K: ``states`` (K, steps, nx), ``inputs`` (K, steps, 2); ``t`` (steps),
+    ``obstacles`` (steps, M, 4: the uncontrolled ones), ``ego_distances`` (steps, pairs),
+    ``solve_times`` (steps)."""
+
+    def __init__(self, text: str, summaries: List[str]) -> None:
+        self._text = text
+        doc = json.loads(text)
+        self.outcomes: List[dict] = doc["outcomes"]
+        self.strict: List[dict] = doc["strict"]
+        self.summaries: List[str] = summaries
+        self.replay: str = doc["replay"]
+        self.ego_sources: List[Optional[int]] = doc["ego_sources"]
+        samples = doc["samples"]
+        self.t = np.asarray([s["t"] for s in samples], dtype=float)
+        self.states = np.asarray([s["egos"] for s in samples], dtype=float).transpose(1, 0, 2)
+        self.inputs = np.asarray([s["u"] for s in samples], dtype=float).transpose(1, 0, 2)
+        self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
+        self.ego_distances = np.asarray([s["ego_distances"] for s in samples], dtype=float)
+        self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
+        self.final_states = np.asarray(doc["final_egos"], dtype=float)
+
+    @property
+    def success(self) -> bool:
+        """Every ego without a collision."""
+        return all(o["result"] == "success" for o in self.outcomes)
+
+    def to_json(self) -> str:
+        """The ``ecam run --json`` document."""
+        return self._text
+
+    def __repr__(self) -> str:
+        return f"CoopResult({self.summaries!r})"
+
+
+def run(case: Case, cooperative: bool = True) -> Union[Result, CoopResult]:
+    """Run ``case`` closed-loop with the MPC (GIL released), as ``ecam run``: a case with
+    ``cooperative`` vehicles runs them as egos of one MPC (a ``CoopResult``) unless
+    ``cooperative=False`` (the ego alone, those vehicles driving on with their file inputs:
+    ``ecam run --no-cooperative``)."""
+    if case.cooperative and cooperative:
+        return CoopResult(*case.run_cooperative_json())
     return Result(*case.run_json())
 
 

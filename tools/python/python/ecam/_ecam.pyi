@@ -128,11 +128,18 @@ class Case:
     def substeps(self) -> int: ...
     @property
     def schedules(self) -> List[List[Tuple[float, List[float]]]]: ...
+    @property
+    def cooperative(self) -> List[int]:
+        """The obstacles controlled too, as egos of one shared MPC (empty: one ego)."""
     def settings_json(self) -> str: ...
     def with_(self, model: Optional[str] = None, protection: Optional[str] = None, q: Optional[float] = None) -> Case: ...
     def replay(self) -> str: ...
     def run_json(self) -> Tuple[str, str]:
-        """The closed loop (GIL released): the ``ecam run --json`` document and the summary."""
+        """The closed loop of the ego alone (GIL released): the ``ecam run --json`` document and
+        the summary."""
+    def run_cooperative_json(self) -> Tuple[str, List[str]]:
+        """The cooperative closed loop (GIL released): the ``ecam run --json`` document and each
+        ego's summary."""
     def bound_json(self, random: int = 2000, strict: bool = False, first_moves: bool = False) -> str:
         """The offline upper bound (``ecam bound``; by the strict rule when ``strict``; seeded with the
         controller's other first moves when ``first_moves``), GIL released."""

@@ -233,11 +233,7 @@ where
                 run.samples.iter().map(|s| (s.egos[e][0], s.egos[e][1])),
                 c.mix(0.7),
             ))?
-            .label(format!(
-                "ego {} centre path and footprints: {}",
-                e + 1,
-                short_outcome(&run.outcomes[e])
-            ))
+            .label(format!("ego {e} centre path and footprints: {}", short_outcome(&run.outcomes[e])))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
     }
     chart
@@ -257,7 +253,7 @@ where
     let series: Vec<InputSeries> = (0..k)
         .map(|e| {
             let steps = run.samples.iter().map(|s| (s.t, s.u[e])).collect();
-            (Some(format!("ego {}", e + 1)), EGO_COLOURS[e % EGO_COLOURS.len()], steps)
+            (Some(format!("ego {e}")), EGO_COLOURS[e % EGO_COLOURS.len()], steps)
         })
         .collect();
     input_panels(&bottom, case, run.dt, &series)
