@@ -23,3 +23,8 @@ pub mod sim;
 
 pub use ad::{Dual3, Real};
 pub use geometry::{v2, V2};
+
+/// The README's code, compiled by `cargo test --doc` so that it keeps up with the API.
+#[doc = include_str!("../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

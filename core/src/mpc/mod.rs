@@ -6,8 +6,9 @@
 //! the inputs U = (u_0 … u_{N−1}) are the only variables, the states follow by rollout. Per
 //! SQP iteration: rollout and Jacobians; exact stage gradients of the energy (forward-mode AD,
 //! [`crate::Dual3`]) and stage Hessians (finite differences of those gradients, clipped to be
-//! positive semidefinite: the potential is not convex); the gradient by an adjoint sweep; the
-//! Gauss–Newton-type Hessian Σ S_kᵀ H_k S_k (dynamics curvature dropped) plus a
+//! positive semidefinite: the potential is not convex, then damped BFGS); the gradient by an
+//! adjoint sweep; the Hessian Σ S_kᵀ H_k S_k plus, by default (`dynamics_curvature`), the
+//! dynamics' second derivatives weighted by the adjoint (clipped PSD per stage), and a
 //! Levenberg–Marquardt term; a box-constrained QP for the step; an Armijo line search on the
 //! merit (energy + ρ·collision penalty) that never moves a collision-free plan into collision.
 //! Warm start: the previous plan shifted by one step.

@@ -200,14 +200,15 @@ impl Case {
         Ok((json(&RunJson::of_cooperative(c, &run, None))?, summaries))
     }
     /// The offline upper bound of this case (`ecam bound`): whether any collision-free open-loop
-    /// input sequence exists, searched with `random` random sequences after the exhaustive part;
-    /// by the strict rule (no contact until `sim.strict_until`) when `strict`; seeded with the
-    /// controller's other first moves when `first_moves` (`ecam bound --first-moves`).
-    #[pyo3(signature = (random = 2000, strict = false, first_moves = false))]
-    fn bound_json(&self, py: Python<'_>, random: usize, strict: bool, first_moves: bool) -> PyResult<String> {
+    /// input sequence exists, searched with `random` random sequences after the exhaustive part
+    /// (default: `ecam bound`'s); by the strict rule (no contact until `sim.strict_until`) when
+    /// `strict`; seeded with the controller's other first moves when `first_moves` (`ecam bound
+    /// --first-moves`).
+    #[pyo3(signature = (random = None, strict = false, first_moves = false))]
+    fn bound_json(&self, py: Python<'_>, random: Option<usize>, strict: bool, first_moves: bool) -> PyResult<String> {
         let c = self.inner.clone();
         let cfg = BoundConfig {
-            random,
+            random: random.unwrap_or(BoundConfig::default().random),
             rule: if strict { BoundRule::Strict } else { BoundRule::Paper },
             ..BoundConfig::default()
         };

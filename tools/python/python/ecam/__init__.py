@@ -266,8 +266,9 @@ def run(case: Case, cooperative: bool = True) -> Union[Result, CoopResult]:
     return Result(*case.run_json())
 
 
-def bound(case: Case, random: int = 2000, strict: bool = False, first_moves: bool = False) -> dict:
-    """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found;
+def bound(case: Case, random: Optional[int] = None, strict: bool = False, first_moves: bool = False) -> dict:
+    """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found,
+    with ``random`` random sequences after the exhaustive part (default: ``ecam bound``'s 4000);
     with ``strict``, by the strict rule (no contact until ``sim.strict_until``, 3 s); with
     ``first_moves``, the search seeded with the controller's other first moves (each input of
     the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``)."""

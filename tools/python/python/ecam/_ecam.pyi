@@ -140,7 +140,7 @@ class Case:
     def run_cooperative_json(self) -> Tuple[str, List[str]]:
         """The cooperative closed loop (GIL released): the ``ecam run --json`` document and each
         ego's summary."""
-    def bound_json(self, random: int = 2000, strict: bool = False, first_moves: bool = False) -> str:
+    def bound_json(self, random: Optional[int] = None, strict: bool = False, first_moves: bool = False) -> str:
         """The offline upper bound (``ecam bound``; by the strict rule when ``strict``; seeded with the
         controller's other first moves when ``first_moves``), GIL released."""
 
