@@ -104,6 +104,16 @@ def test_a_cooperative_case_runs_its_egos_as_the_cli_does(ecam_cli, tmp_path):
     assert alone.summary in single.stdout
 
 
+def test_a_campaign_of_ones_own_files():
+    mine = ROOT / "networks" / "two-lane-two-way" / "case-wrong-way.toml"
+    doc = ecam.campaign(ecam.Plan(files=(str(mine),), models=("unicycle",), protections=("on",), jobs=1))
+    assert doc["files"] == [str(mine)]
+    assert [(c["scenario"], c["case"]) for c in doc["cases"]] == [(1, 0)]
+    assert doc["cases"][0]["replay"].startswith(f"ecam run {mine}")
+    with pytest.raises(ecam.EcamError, match="not with scenarios"):
+        ecam.Plan(files=(str(mine),), scenarios=(1,)).native()
+
+
 def test_road_from_a_sumo_net():
     net = CASE_II.parent / "highway-2lane.net.xml"
     whole = ecam.Road.from_net(net)

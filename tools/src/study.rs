@@ -46,8 +46,12 @@ fn parse_protections(s: &str) -> Result<Vec<Protection>> {
 #[derive(clap::Args, Debug)]
 pub struct StudyArgs {
     /// Scenarios to run, e.g. 1,2,5 (default: all 8; each at most once).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', conflicts_with = "file")]
     scenarios: Option<Vec<u32>>,
+    /// A scenario file of your own instead of the paper's scenarios (repeatable: scenario i is
+    /// the i-th file): every case of its grid, without the paper's values beside ours.
+    #[arg(long, value_name = "FILE.toml")]
+    file: Vec<PathBuf>,
     /// Parallel jobs (default: the number of cores; at most 4 per core).
     #[arg(long)]
     jobs: Option<usize>,
@@ -68,7 +72,7 @@ impl StudyArgs {
     /// scenario, one job per core).
     pub fn plan(&self, model: &str, protection: &str) -> Result<Plan> {
         let d = Plan::default();
-        Ok(Plan {
+        let plan = Plan {
             models: parse_models(model)?,
             protections: parse_protections(protection)?,
             scenarios: self.scenarios.clone().unwrap_or(d.scenarios),
@@ -81,6 +85,11 @@ impl StudyArgs {
                 .map(|name| Profile::load(&Profile::path(&self.networks, name)))
                 .transpose()?,
             ..Plan::default()
+        };
+        Ok(if self.file.is_empty() {
+            plan
+        } else {
+            plan.with_files(self.file.clone())
         })
     }
 }
@@ -113,6 +122,9 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     let ga = plan.controller == ControllerKind::Ga;
     if ga {
         a.ga.config()?;
+    }
+    if !plan.is_paper() && !a.baselines.is_empty() {
+        anyhow::bail!("--baseline with --file: the baselines run on the paper's scenarios only");
     }
     if plan.sample.is_some() && (ga || !a.baselines.is_empty()) {
         anyhow::bail!("--sample: runs APF+MPC or HJ on sampled cases, without --controller ga or --baseline");
@@ -508,6 +520,7 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
         model: plan.models[0].to_string(),
         sweep: rows,
         interrupted,
+        files: plan.files.clone(),
     };
     if let Some(j) = json {
         write_json(j, &doc)?;

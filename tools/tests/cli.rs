@@ -321,3 +321,65 @@ fn campaign_replay_commands_carry_the_set_overrides() {
     let without = run(&args[..args.len() - 2]);
     assert_eq!(without["outcome"]["result"], "success");
 }
+
+/// A study of one's own scenario files (`--file`): every case of each file's grid, the files
+/// named in the JSON and the report, no paper values beside ours; a file with `cooperative`
+/// vehicles, the baselines, and `--file` with `--scenarios` are refused.
+#[test]
+fn campaign_of_ones_own_files() {
+    let d = scratch("own-files");
+    std::fs::copy("../networks/two-lane-two-way/road.toml", d.join("road.toml")).expect("road");
+    let mine = d.join("oncoming.toml");
+    std::fs::write(
+        &mine,
+        "name = \"Oncoming drift\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.8, 0.0, 20.0]\n\
+         [[obstacle]]\nstate = [40.0, 5.4, 3.141592653589793, 15.0]\ninputs = [0.3, 0.0]\n\
+         [grid]\n[[grid.axis]]\nfield = \"ego.state.3\"\nvalues = [15.0, 25.0]\n",
+    )
+    .expect("scenario");
+    let (json, report) = (d.join("c.json"), d.join("report"));
+    let out = ecam()
+        .args(["campaign", "--no-bound", "--quiet", "--model", "unicycle", "--file"])
+        .arg(&mine)
+        .args(["--file", "networks/two-lane-two-way/case-wrong-way.toml", "--json"])
+        .arg(&json)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    assert_eq!(v["files"][0].as_str(), mine.to_str());
+    assert_eq!(v["files"][1], "networks/two-lane-two-way/case-wrong-way.toml");
+    let cases = v["cases"].as_array().expect("cases");
+    // 2 + 1 cases, protection on and off
+    assert_eq!(cases.len(), 6);
+    assert!(cases.iter().all(|c| c["scenario"] == 1 || c["scenario"] == 2));
+    assert!(cases[0]["replay"].as_str().expect("replay").contains("oncoming.toml --case 0"));
+    let md = std::fs::read_to_string(report.join("report.md")).expect("report written");
+    assert!(
+        md.contains("| 1 (`oncoming.toml`) |") && md.contains("| 2 (`case-wrong-way.toml`) |"),
+        "{md}"
+    );
+    assert!(!md.contains("paper, on"), "no paper values beside one's own scenarios: {md}");
+    let refused = |args: &[&str], words: &[&str]| {
+        let o = ecam().args(args).output().expect("runs");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        for w in words {
+            assert!(e.contains(w), "{w:?} not in {e}");
+        }
+    };
+    refused(
+        &["campaign", "--file", "networks/highway-2lane/case-iv.toml"],
+        &["--file networks/highway-2lane/case-iv.toml", "cooperative"],
+    );
+    refused(
+        &["campaign", "--file", "networks/highway-2lane/case-ii.toml", "--scenarios", "1"],
+        &["cannot be used with"],
+    );
+    refused(
+        &["campaign", "--file", "networks/highway-2lane/case-ii.toml", "--controller", "hj"],
+        &["--controller hj with --file", "paper's scenarios"],
+    );
+}

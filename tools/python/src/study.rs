@@ -26,7 +26,7 @@ pub struct Plan {
 #[pymethods]
 impl Plan {
     #[new]
-    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false, profile = None))]
+    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false, profile = None, files = vec![]))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         networks: PathBuf,
@@ -43,7 +43,13 @@ impl Plan {
         hj_cache: Option<PathBuf>,
         progress: bool,
         profile: Option<&str>,
+        files: Vec<PathBuf>,
     ) -> PyResult<Plan> {
+        if !files.is_empty() && scenarios.is_some() {
+            return Err(err(
+                "files: one's own scenario files replace the paper's scenarios; not with scenarios",
+            ));
+        }
         let d = ecam_study::Plan::default();
         let models = match models {
             None => d.models.clone(),
@@ -79,7 +85,9 @@ impl Plan {
             sample: sample.map(|n| Sampling { n, seed }),
             profile,
             interrupt: d.interrupt.clone(),
+            files: vec![],
         };
+        let inner = if files.is_empty() { inner } else { inner.with_files(files) };
         inner.validate().map_err(err)?;
         Ok(Plan { inner })
     }
@@ -283,6 +291,7 @@ fn write_sweep(plan: &Plan, rows: Vec<String>, json: Option<PathBuf>, report: Op
             .map(|r| serde_json::from_str(r).map_err(|e| err(format!("sweep row: {e}"))))
             .collect::<PyResult<_>>()?,
         interrupted: None,
+        files: plan.inner.files.clone(),
     };
     if let Some(j) = &json {
         write_json(j, &doc).map_err(err)?;

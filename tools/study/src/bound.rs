@@ -345,6 +345,10 @@ pub struct BoundJson {
     /// `per_case` are of the cases searched.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
+    /// The scenario files of a study of one's own (`--file`; scenario i is the i-th); absent
+    /// for the paper's scenarios.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<std::path::PathBuf>,
 }
 
 impl BoundJson {
@@ -370,6 +374,7 @@ impl BoundJson {
             scenarios,
             per_case,
             interrupted: searched.interrupted,
+            files: plan.files.clone(),
         }
     }
 }

@@ -13,6 +13,7 @@ use crate::stats::{percent, SolveTimes};
 use ecam_core::sim::bound::BoundRule;
 use ecam_core::sim::{Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// One run's result: the campaign JSON's `cases` element, and the JSON Lines record of a
@@ -147,6 +148,10 @@ pub struct CampaignJson {
     /// then has no bound). Absent for a campaign that ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
+    /// The scenario files of a study of one's own (`--file`; scenario i is the i-th); absent
+    /// for the paper's scenarios.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<PathBuf>,
 }
 
 /// How many cases are avoidable at all (the offline search of [`crate::bound`]), for one
@@ -289,6 +294,7 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
         cases: records,
         bound: vec![],
         interrupted: None,
+        files: plan.files.clone(),
     }
 }
 

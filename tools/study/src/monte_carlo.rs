@@ -85,6 +85,9 @@ pub struct MonteCarloJson {
     /// rates are of the others; the grid's are whole). Absent for a study that ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
+    /// The scenario files of a study of one's own (`--file`); absent for the paper's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<std::path::PathBuf>,
 }
 
 fn run_rates(r: &RunSummary) -> Rates {
@@ -128,6 +131,7 @@ pub fn monte_carlo(sampled: CampaignJson, grid: &CampaignJson, sample: Sampling)
         runs,
         cases: sampled.cases,
         interrupted: sampled.interrupted,
+        files: sampled.files,
     }
 }
 

@@ -67,7 +67,11 @@ pub struct Plan {
     pub networks: PathBuf,
     pub models: Vec<ModelKind>,
     pub protections: Vec<Protection>,
+    /// The scenarios by id: the paper's 1..=8 under `networks`, or with `files` 1..=n.
     pub scenarios: Vec<u32>,
+    /// A study of one's own scenario files instead of the paper's (`--file`): scenario i (from
+    /// 1) is the i-th file ([`Plan::with_files`]). Empty: the paper's scenarios.
+    pub files: Vec<PathBuf>,
     /// Driver charge when protection is on (None: the scenario file's, 3 C).
     pub q_on: Option<f64>,
     /// Parallel jobs (1 ..= [`ecam_batch::max_jobs`]).
@@ -99,6 +103,7 @@ impl Default for Plan {
             models: vec![ModelKind::Unicycle, ModelKind::Bicycle],
             protections: vec![Protection::On, Protection::Off],
             scenarios: SCENARIOS.iter().map(|(id, _)| *id).collect(),
+            files: vec![],
             q_on: None,
             jobs: ecam_batch::cores(),
             progress: false,
@@ -208,12 +213,35 @@ pub fn check_charge(q: f64) -> Result<f64, StudyError> {
 }
 
 impl Plan {
+    /// The plan over one's own scenario files (scenario i is the i-th), instead of the paper's.
+    pub fn with_files(self, files: Vec<PathBuf>) -> Plan {
+        Plan {
+            scenarios: (1..=files.len() as u32).collect(),
+            files,
+            ..self
+        }
+    }
+
+    /// Whether the study is the paper's (its scenarios, compared with its published rates).
+    pub fn is_paper(&self) -> bool {
+        self.files.is_empty()
+    }
+
+    /// The scenario file of scenario `id`.
+    pub fn scenario_file(&self, id: u32) -> Result<PathBuf, StudyError> {
+        scenario_file(&self.networks, &self.files, id)
+    }
+
     /// Check every setting before anything runs.
     pub fn validate(&self) -> Result<(), StudyError> {
         ecam_batch::check_jobs(self.jobs)?;
         check_list("--scenarios", &self.scenarios)?;
+        let files: Vec<String> = self.files.iter().map(|f| f.display().to_string()).collect();
+        if !files.is_empty() {
+            check_list("--file", &files)?;
+        }
         for id in &self.scenarios {
-            scenario_path(&self.networks, *id)?;
+            self.scenario_file(*id)?;
         }
         let models: Vec<String> = self.models.iter().map(|m| m.to_string()).collect();
         check_list("--model", &models)?;
@@ -225,13 +253,19 @@ impl Plan {
         if let Some(s) = self.sample {
             s.check()?;
         }
+        if !self.is_paper() && self.controller != ControllerKind::Mpc {
+            return Err(StudyError::invalid(
+                format!("--controller {} with --file", self.controller),
+                "the baselines run on the paper's scenarios only; one's own files run APF+MPC",
+            ));
+        }
         Ok(())
     }
 
     /// Every case of the plan's scenarios (in the file's model and protection), with the
     /// overrides and the QP backend applied.
     pub fn cases(&self) -> Result<Vec<(u32, Case)>, StudyError> {
-        let mut cases = load_cases(&self.networks, &self.scenarios, &self.overrides)?;
+        let mut cases = load_cases(&self.networks, &self.files, &self.scenarios, &self.overrides)?;
         for (_, c) in cases.iter_mut() {
             if let Some(p) = &self.profile {
                 p.apply(c);
@@ -270,7 +304,7 @@ impl Plan {
     /// hj`): no output may overwrite one of them.
     pub fn input_files(&self) -> Result<Vec<PathBuf>, StudyError> {
         let mut files = BTreeSet::new();
-        for (_, c) in load_cases(&self.networks, &self.scenarios, &[])? {
+        for (_, c) in load_cases(&self.networks, &self.files, &self.scenarios, &[])? {
             files.insert(road_file(&c));
             files.insert(c.source);
         }
@@ -297,11 +331,33 @@ pub fn scenario_path(networks: &Path, id: u32) -> Result<PathBuf, StudyError> {
     Ok(networks.join(rel))
 }
 
-/// Every case of the scenarios `ids`, with numeric overrides (`--set`).
-pub fn load_cases(networks: &Path, ids: &[u32], overrides: &[(String, f64)]) -> Result<Vec<(u32, Case)>, StudyError> {
+/// The scenario file of scenario `id`: the `id`-th of `files`, or without files the paper's
+/// scenario `id` under `networks`.
+pub fn scenario_file(networks: &Path, files: &[PathBuf], id: u32) -> Result<PathBuf, StudyError> {
+    if files.is_empty() {
+        return scenario_path(networks, id);
+    }
+    files.get((id as usize).wrapping_sub(1)).cloned().ok_or_else(|| {
+        StudyError::invalid(
+            format!("--scenarios {id}"),
+            format!("no such scenario (expected 1..={}, one per --file)", files.len()),
+        )
+    })
+}
+
+/// Every case of the scenarios `ids` ([`scenario_file`]), with numeric overrides (`--set`).
+pub fn load_cases(networks: &Path, files: &[PathBuf], ids: &[u32], overrides: &[(String, f64)]) -> Result<Vec<(u32, Case)>, StudyError> {
     let mut out = vec![];
     for &id in ids {
-        let cases = scenario::load_with(&scenario_path(networks, id)?, overrides)?;
+        let path = scenario_file(networks, files, id)?;
+        let cases = scenario::load_with(&path, overrides)?;
+        if cases.iter().any(|c| !c.file.cooperative.is_empty()) {
+            return Err(StudyError::path(
+                "--file",
+                path,
+                "names `cooperative` vehicles: a study runs one ego per case (`ecam run FILE` runs them as the egos of one MPC)",
+            ));
+        }
         out.extend(cases.into_iter().map(|c| (id, c)));
     }
     Ok(out)

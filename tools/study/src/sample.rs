@@ -23,7 +23,7 @@
 //! memory.
 
 use crate::error::StudyError;
-use crate::plan::{scenario_path, Job, Plan, Sampling, SCENARIOS};
+use crate::plan::{Job, Plan, Sampling, SCENARIOS};
 use ecam_core::limits::num;
 use ecam_core::model::ModelKind;
 use ecam_core::rng::Rng;
@@ -84,7 +84,10 @@ struct SampleTable {
 /// One scenario's ranges, ready to draw from.
 #[derive(Clone, Debug)]
 pub struct ScenarioSampler {
+    /// The scenario's id in the study.
     pub scenario: u32,
+    /// The key of its random streams (the id, except for one's own files: [`stream_key`]).
+    key: u32,
     template: Template,
     /// The linear axes as a zip grid of their two ends, in SI (for the units and the paths).
     ends: Grid,
@@ -118,7 +121,13 @@ impl ScenarioSampler {
     /// The sampler of scenario `id`'s file (with the plan's `--set` overrides); the error names
     /// the file and the `[sample]` field that is wrong.
     pub fn load(plan: &Plan, id: u32) -> Result<ScenarioSampler, StudyError> {
-        ScenarioSampler::of_file(&scenario_path(&plan.networks, id)?, id, &plan.overrides)
+        let path = plan.scenario_file(id)?;
+        let mut s = ScenarioSampler::of_file(&path, id, &plan.overrides)?;
+        if !plan.is_paper() {
+            // one's own files draw as their replay (`ecam run FILE --sample-case`) does
+            s.key = stream_key(&path);
+        }
+        Ok(s)
     }
 
     /// The sampler of the file at `path`, scenario `id` (its random streams' key).
@@ -188,6 +197,7 @@ impl ScenarioSampler {
         };
         let s = ScenarioSampler {
             scenario: id,
+            key: id,
             template,
             ends,
             arcs: table.arc,
@@ -243,7 +253,7 @@ impl ScenarioSampler {
     /// Case `index` of the sample of seed `seed`: every linear axis, then every arc's s and
     /// lateral offset, drawn in that order from the case's own stream.
     pub fn case(&self, seed: u64, index: usize) -> Result<Case, StudyError> {
-        let mut rng = Rng::new(stream(seed, self.scenario, index));
+        let mut rng = Rng::new(stream(seed, self.key, index));
         let [lo, hi] = self
             .ends
             .expand()
@@ -274,9 +284,14 @@ impl ScenarioSampler {
 /// (`SCENARIOS`, by its folder and name) draws from its scenario's streams, any other file
 /// from those of scenario 0. `overrides` as the campaign's `--set`.
 pub fn sampled_case(path: &Path, seed: u64, index: usize, overrides: &[(String, f64)]) -> Result<Case, StudyError> {
+    ScenarioSampler::of_file(path, stream_key(path), overrides)?.case(seed, index)
+}
+
+/// The key of a scenario file's random streams: the paper's scenario id for a file of
+/// `SCENARIOS` (by its folder and name), 0 for any other file.
+fn stream_key(path: &Path) -> u32 {
     let tail: PathBuf = path.iter().rev().take(2).collect::<Vec<_>>().into_iter().rev().collect();
-    let id = SCENARIOS.iter().find(|(_, rel)| Path::new(rel) == tail).map_or(0, |(id, _)| *id);
-    ScenarioSampler::of_file(path, id, overrides)?.case(seed, index)
+    SCENARIOS.iter().find(|(_, rel)| Path::new(rel) == tail).map_or(0, |(id, _)| *id)
 }
 
 /// The three axes that put obstacle `k` at `pose`.

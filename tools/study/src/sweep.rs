@@ -28,6 +28,9 @@ pub struct SweepJson {
     /// `not_run` counts the others (the one under way included).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
+    /// The scenario files of a study of one's own (`--file`); absent for the paper's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<std::path::PathBuf>,
 }
 
 /// Check the charges: at least one, each finite and >= 0.

@@ -294,6 +294,9 @@ class Plan:
     progress: bool = False
     #: a parameter profile set on every case (``--profile NAME``: networks/profiles/NAME.toml)
     profile: Optional[str] = None
+    #: scenario files of one's own instead of the paper's scenarios (``--file``; scenario i is
+    #: the i-th file)
+    files: Tuple[str, ...] = ()
 
     def native(self) -> "_ecam.Plan":
         """The checked plan of ecam-study."""
@@ -301,7 +304,7 @@ class Plan:
                  (("scenarios", self.scenarios), ("models", self.models), ("protections", self.protections))}
         return _ecam.Plan(self.networks, lists["scenarios"], lists["models"], lists["protections"], self.controller,
                           self.q, self.jobs, list(self.overrides), self.qp, self.sample, self.seed, self.hj_cache,
-                          self.progress, self.profile)
+                          self.progress, self.profile, [str(f) for f in self.files])
 
 
 def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, report: Optional[str] = None,

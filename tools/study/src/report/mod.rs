@@ -79,7 +79,15 @@ fn header(c: &CampaignJson, command: &str) -> String {
         ),
         None => "No run made a control step (every run ended at t = 0), so there are no solve times.\n\n".into(),
     };
-    md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
+    if c.files.is_empty() {
+        md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
+    } else {
+        md += "Scenarios of one's own (`--file`), by number:\n\n";
+        for (i, f) in c.files.iter().enumerate() {
+            md += &format!("{}. `{}`\n", i + 1, f.display());
+        }
+        md += "\n";
+    }
     md
 }
 
@@ -115,7 +123,7 @@ fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String,
         md += "No trajectories: this campaign's runs were read back from JSON, which keeps outcomes only; each case's replay command below plots it (`--plot`).\n\n";
         return Ok(md);
     }
-    let base = load_cases(networks, &c.scenario_ids(), &[])?;
+    let base = load_cases(networks, &c.files, &c.scenario_ids(), &[])?;
     for r in kept {
         let (Some(run), Some((_, case))) = (
             &r.run,
@@ -131,7 +139,7 @@ fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String,
         plot::plot_run(&dir.join(&name), &case, run)?;
         md += &format!(
             "### Scenario {}\n\n`{}` — {}\n\n![scenario {}]({name})\n\n",
-            r.scenario,
+            tables::scenario_label(c, r.scenario),
             r.replay,
             outcome_text(r, false),
             r.scenario

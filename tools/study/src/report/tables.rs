@@ -38,9 +38,23 @@ fn total(r: Option<&RunSummary>, rate: fn(&RunSummary) -> f64) -> String {
     r.filter(|r| r.counts.cases > 0).map(|r| pct(rate(r))).unwrap_or_else(|| "—".into())
 }
 
-/// Tables 1 and 2 per model, the protection effect, and the bar charts (written into `dir`).
+/// A scenario's name in the tables: its number, and for a study of one's own files the file.
+pub(super) fn scenario_label(c: &CampaignJson, id: u32) -> String {
+    match c.files.get((id as usize).wrapping_sub(1)) {
+        Some(f) => format!(
+            "{id} (`{}`)",
+            f.file_name()
+                .map_or_else(|| f.display().to_string(), |n| n.to_string_lossy().into_owned())
+        ),
+        None => id.to_string(),
+    }
+}
+
+/// Tables 1 and 2 per model, the protection effect, and the bar charts (written into `dir`);
+/// the paper's values beside ours for the paper's scenarios only.
 pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyError> {
     let mut md = String::new();
+    let paper = c.files.is_empty();
     for model in ["unicycle", "bicycle"] {
         let (on, off) = (c.run(model, "on"), c.run(model, "off"));
         let Some(any) = on.or(off) else { continue };
@@ -48,35 +62,58 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         let ids: Vec<u32> = any.scenarios.iter().map(|s| s.id).collect();
         let success: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.success_rate, s.counts.successes);
         let driver: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.driver_collision_rate, s.counts.driver_collisions);
-        md += &format!("## {model} model\n\n### Success rate (Table 1)\n\n");
-        md += "| scenario | ours, protection on | ours, protection off | paper, on | paper, off | paper, HJ |\n|---|---|---|---|---|---|\n";
+        // the paper's columns, per scenario and on the "all" row
+        let columns = |names: &str, per: &dyn Fn(u32) -> String, all: String| -> (String, Vec<String>, String) {
+            if paper {
+                let cells = ids.iter().map(|&id| format!(" {} |", per(id))).collect();
+                (format!(" {names} |"), cells, format!(" {all} |"))
+            } else {
+                (String::new(), vec![String::new(); ids.len()], String::new())
+            }
+        };
+        let hj = if model == "unicycle" {
+            pct(paper::HJ_SUCCESS)
+        } else {
+            "—".into()
+        };
+        let (head, per, all) = columns(
+            "paper, on | paper, off | paper, HJ",
+            &|id| {
+                format!(
+                    "{} | {} | {}",
+                    paper_at(model, &paper::SUCCESS_ON, id),
+                    paper_at(model, &paper::SUCCESS_OFF, id),
+                    paper_at(model, &paper::SUCCESS_HJ, id)
+                )
+            },
+            format!("{} | {} | {hj}", pct(avg.success_on), pct(avg.success_off)),
+        );
+        let rule = |n: usize| "---|".repeat(n);
+        md += &format!("## {model} model\n\n### Success rate{}\n\n", if paper { " (Table 1)" } else { "" });
+        md += &format!(
+            "| scenario | ours, protection on | ours, protection off |{head}\n|{}\n",
+            rule(if paper { 6 } else { 3 })
+        );
         for (k, id) in ids.iter().enumerate() {
             md += &format!(
-                "| {id} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} |{}\n",
+                scenario_label(c, *id),
                 cell(on, k, success),
                 cell(off, k, success),
-                paper_at(model, &paper::SUCCESS_ON, *id),
-                paper_at(model, &paper::SUCCESS_OFF, *id),
-                paper_at(model, &paper::SUCCESS_HJ, *id),
+                per[k]
             );
         }
         md += &format!(
-            "| **all** | **{}** | **{}** | {} | {} | {} |\n\n",
+            "| **all** | **{}** | **{}** |{all}\n\n",
             total(on, |r| r.counts.success_rate),
             total(off, |r| r.counts.success_rate),
-            pct(avg.success_on),
-            pct(avg.success_off),
-            if model == "unicycle" {
-                pct(paper::HJ_SUCCESS)
-            } else {
-                "—".into()
-            }
         );
         let strict: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.strict_success_rate, s.counts.strict_successes);
         md += "### Success by the strict rule\n\nThe paper's rule ends a run once no distance decreased for 0.25 s; the strict rule runs every case to 3 s and counts every obstacle and road contact before it.\n\n| scenario | on, paper's rule | on, strict | off, paper's rule | off, strict |\n|---|---|---|---|---|\n";
         for (k, id) in ids.iter().enumerate() {
             md += &format!(
-                "| {id} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} |\n",
+                scenario_label(c, *id),
                 cell(on, k, success),
                 cell(on, k, strict),
                 cell(off, k, success),
@@ -90,39 +127,52 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             total(off, |r| r.counts.success_rate),
             total(off, |r| r.counts.strict_success_rate)
         );
-        md += "### Collision rate at the driver's position (Table 2)\n\n| scenario | ours, protection on | ours, protection off | paper, on | paper, off |\n|---|---|---|---|---|\n";
+        let (head, per, all) = columns(
+            "paper, on | paper, off",
+            &|id| {
+                format!(
+                    "{} | {}",
+                    paper_at(model, &paper::DRIVER_ON, id),
+                    paper_at(model, &paper::DRIVER_OFF, id)
+                )
+            },
+            format!("{} | {}", pct(avg.driver_on), pct(avg.driver_off)),
+        );
+        md += &format!(
+            "### Collision rate at the driver's position{}\n\n| scenario | ours, protection on | ours, protection off |{head}\n|{}\n",
+            if paper { " (Table 2)" } else { "" },
+            rule(if paper { 5 } else { 3 })
+        );
         for (k, id) in ids.iter().enumerate() {
             md += &format!(
-                "| {id} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} |{}\n",
+                scenario_label(c, *id),
                 cell(on, k, driver),
                 cell(off, k, driver),
-                paper_at(model, &paper::DRIVER_ON, *id),
-                paper_at(model, &paper::DRIVER_OFF, *id),
+                per[k]
             );
         }
         md += &format!(
-            "| **all** | **{}** | **{}** | {} | {} |\n\n",
+            "| **all** | **{}** | **{}** |{all}\n\n",
             total(on, |r| r.counts.driver_collision_rate),
             total(off, |r| r.counts.driver_collision_rate),
-            pct(avg.driver_on),
-            pct(avg.driver_off)
         );
         md += &impact_speeds(dir, c, model)?;
         fn ran(r: Option<&RunSummary>) -> Option<&RunSummary> {
             r.filter(|r| r.counts.cases > 0)
         }
         if let (Some(on), Some(off)) = (ran(on), ran(off)) {
-            md += &protection_effect(on, off);
-            md += &charts(dir, model, &ids, on, off)?;
+            md += &protection_effect(on, off, paper);
+            md += &charts(dir, model, &ids, on, off, paper)?;
         }
     }
     Ok(md)
 }
 
-fn protection_effect(on: &RunSummary, off: &RunSummary) -> String {
+fn protection_effect(on: &RunSummary, off: &RunSummary, paper: bool) -> String {
     let reduction = 100.0 * (1.0 - on.counts.driver_collision_rate / off.counts.driver_collision_rate);
     format!(
-        "Protection changes the success rate by {:+.2} points and the driver-position collision rate by {:+.2} points ({}); the paper: {} (unicycle).\n\n",
+        "Protection changes the success rate by {:+.2} points and the driver-position collision rate by {:+.2} points ({}){}.\n\n",
         on.counts.success_rate - off.counts.success_rate,
         on.counts.driver_collision_rate - off.counts.driver_collision_rate,
         if off.counts.driver_collision_rate > 0.0 {
@@ -130,7 +180,11 @@ fn protection_effect(on: &RunSummary, off: &RunSummary) -> String {
         } else {
             "no driver-position collisions without protection".into()
         },
-        paper::PROTECTION_EFFECT
+        if paper {
+            format!("; the paper: {} (unicycle)", paper::PROTECTION_EFFECT)
+        } else {
+            String::new()
+        }
     )
 }
 
@@ -169,14 +223,14 @@ fn impact_speeds(dir: &Path, c: &CampaignJson, model: &str) -> Result<String, St
     ))
 }
 
-fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummary) -> Result<String, StudyError> {
+fn charts(dir: &Path, model: &str, ids: &[u32], on: &RunSummary, off: &RunSummary, paper: bool) -> Result<String, StudyError> {
     let ours = |f: fn(&ScenarioSummary) -> f64| {
         vec![
             ("ours, on", on.scenarios.iter().map(f).collect()),
             ("ours, off", off.scenarios.iter().map(f).collect()),
         ]
     };
-    let uni = model == "unicycle";
+    let uni = paper && model == "unicycle";
     let paper_success = if uni {
         vec![
             ("paper, on", paper::SUCCESS_ON.to_vec()),
