@@ -102,6 +102,12 @@ def test_a_cooperative_case_runs_its_egos_as_the_cli_does(ecam_cli, tmp_path):
     single = subprocess.run([ecam_cli, "run", str(case_iv), "--no-cooperative"], cwd=ROOT, check=True,
                             capture_output=True, text=True)
     assert alone.summary in single.stdout
+    # a run that ends at t = 0 (the ego starts on the still car) has no step, and K rows
+    (tmp_path / "road.toml").write_text((case_iv.parent / "road.toml").read_text())
+    start = tmp_path / "start-on-it.toml"
+    start.write_text(case_iv.read_text().replace("state = [4.0, 5.4, 0.0, 30.0]", "state = [19.0, 5.4, 0.0, 30.0]"))
+    r0 = ecam.run(ecam.Scenario.load(start).cases()[0])
+    assert r0.states.shape == (2, 0, 4) and r0.inputs.shape == (2, 0, 2) and not r0.success
 
 
 def test_a_campaign_of_ones_own_files():

@@ -141,7 +141,8 @@ enum Cmd {
     ///
     /// SIGINT or SIGTERM (Ctrl-C) starts no new case: the counts are printed and the JSON is
     /// written for the cases searched (the others counted under `interrupted`, no comparison
-    /// with --against) and the exit code is 2; a second signal ends it at once.
+    /// with --against; nothing when none was, as during --first-moves' seeding) and the exit
+    /// code is 2; a second signal ends it at once.
     Bound {
         /// Vehicle model.
         #[arg(long, default_value = "unicycle")]

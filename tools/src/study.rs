@@ -389,7 +389,7 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
         Some(p) => {
             let c = CampaignJson::read("--against", p)?;
             let cases: BTreeSet<(u32, usize)> = plan.cases()?.iter().map(|(id, c)| (*id, c.grid_index.unwrap_or(0))).collect();
-            check_same_cases(&c, p, model, &cases)?;
+            check_same_cases(&c, p, model, &plan.files, &cases)?;
             Some(c)
         }
     };
@@ -413,7 +413,12 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
     // search: nothing to write)
     let t0 = std::time::Instant::now();
     let seeds = if first_moves {
-        bound::first_move_seeds(plan, model, &BTreeSet::new(), &cfg)?
+        match bound::first_move_seeds(plan, model, &BTreeSet::new(), &cfg) {
+            Err(StudyError::Interrupted { signal }) => {
+                anyhow::bail!("interrupted by {signal} while seeding the search with the controller's first moves: nothing written")
+            }
+            s => s?,
+        }
     } else {
         bound::Seeds::new()
     };
@@ -463,6 +468,9 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
             doc.cases - doc.avoidable
         );
     }
+    if let (Some(i), 0) = (&doc.interrupted, doc.cases) {
+        anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "cases"));
+    }
     if let Some(j) = json {
         write_json(j, &doc)?;
         say!("wrote {}", j.display());
@@ -470,8 +478,13 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
     match &doc.interrupted {
         None => Ok(()),
         Some(i) => anyhow::bail!(
-            "interrupted by {} (the JSON's `per_case` has those searched); the counts above are of those {}{}",
+            "interrupted by {}{}; the counts above are of those {} searched{}",
             i.what_ran(doc.cases, "cases"),
+            if json.is_some() {
+                " (the JSON's `per_case` has those searched)"
+            } else {
+                ""
+            },
             doc.cases,
             if against.is_some() { ", not compared with --against" } else { "" }
         ),

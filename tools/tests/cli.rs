@@ -370,6 +370,12 @@ fn campaign_of_ones_own_files() {
             assert!(e.contains(w), "{w:?} not in {e}");
         }
     };
+    // a bound compared with a campaign of other files
+    let (mine_s, json_s) = (mine.to_str().expect("utf-8"), json.to_str().expect("utf-8"));
+    refused(
+        &["bound", "--quiet", "--random", "10", "--file", mine_s, "--against", json_s],
+        &["--against", "the bound", "run both on the same scenarios"],
+    );
     refused(
         &["campaign", "--file", "networks/highway-2lane/case-iv.toml"],
         &["--file networks/highway-2lane/case-iv.toml", "cooperative"],

@@ -288,10 +288,35 @@ pub fn missed<'a>(c: &'a CampaignJson, b: &BoundSummary, rule: BoundRule, protec
         .collect()
 }
 
-/// Check that the campaign `c` (read from `source`) ran exactly the bound's cases of `model`
-/// in every protection mode it has, scenario by scenario (other scenarios of the campaign are
-/// not compared).
-pub fn check_same_cases(c: &CampaignJson, source: &Path, model: ModelKind, cases: &BTreeSet<(u32, usize)>) -> Result<(), StudyError> {
+/// Check that the campaign `c` (read from `source`) ran the same scenario files as the bound's
+/// plan (`files`: the paper's scenarios when empty) and exactly its cases of `model` in every
+/// protection mode it has, scenario by scenario (other scenarios of the campaign are not
+/// compared).
+pub fn check_same_cases(
+    c: &CampaignJson,
+    source: &Path,
+    model: ModelKind,
+    files: &[std::path::PathBuf],
+    cases: &BTreeSet<(u32, usize)>,
+) -> Result<(), StudyError> {
+    if c.files != files {
+        let named = |f: &[std::path::PathBuf]| {
+            if f.is_empty() {
+                "the paper's scenarios".to_string()
+            } else {
+                f.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            }
+        };
+        return Err(StudyError::path(
+            "--against",
+            source,
+            format!(
+                "it ran {}, the bound {}; run both on the same scenarios",
+                named(&c.files),
+                named(files)
+            ),
+        ));
+    }
     let scenarios: BTreeSet<u32> = cases.iter().map(|(s, _)| *s).collect();
     let m = model.to_string();
     let runs: Vec<&str> = c.runs.iter().filter(|r| r.model == m).map(|r| r.protection.as_str()).collect();

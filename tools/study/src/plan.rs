@@ -345,19 +345,25 @@ pub fn scenario_file(networks: &Path, files: &[PathBuf], id: u32) -> Result<Path
     })
 }
 
+/// A study runs one ego per case: a scenario file with `cooperative` vehicles is refused.
+pub(crate) fn refuse_cooperative(path: &Path, cooperative: bool) -> Result<(), StudyError> {
+    if cooperative {
+        return Err(StudyError::path(
+            "--file",
+            path,
+            "names `cooperative` vehicles: a study runs one ego per case (`ecam run FILE` runs them as the egos of one MPC)",
+        ));
+    }
+    Ok(())
+}
+
 /// Every case of the scenarios `ids` ([`scenario_file`]), with numeric overrides (`--set`).
 pub fn load_cases(networks: &Path, files: &[PathBuf], ids: &[u32], overrides: &[(String, f64)]) -> Result<Vec<(u32, Case)>, StudyError> {
     let mut out = vec![];
     for &id in ids {
         let path = scenario_file(networks, files, id)?;
         let cases = scenario::load_with(&path, overrides)?;
-        if cases.iter().any(|c| !c.file.cooperative.is_empty()) {
-            return Err(StudyError::path(
-                "--file",
-                path,
-                "names `cooperative` vehicles: a study runs one ego per case (`ecam run FILE` runs them as the egos of one MPC)",
-            ));
-        }
+        refuse_cooperative(&path, cases.iter().any(|c| !c.file.cooperative.is_empty()))?;
         out.extend(cases.into_iter().map(|c| (id, c)));
     }
     Ok(out)

@@ -123,6 +123,7 @@ impl ScenarioSampler {
     pub fn load(plan: &Plan, id: u32) -> Result<ScenarioSampler, StudyError> {
         let path = plan.scenario_file(id)?;
         let mut s = ScenarioSampler::of_file(&path, id, &plan.overrides)?;
+        crate::plan::refuse_cooperative(&path, !s.template.base.cooperative.is_empty())?;
         if !plan.is_paper() {
             // one's own files draw as their replay (`ecam run FILE --sample-case`) does
             s.key = stream_key(&path);
@@ -282,16 +283,28 @@ impl ScenarioSampler {
 /// Case `index` of the sample of seed `seed` of the scenario file at `path` (`ecam run FILE
 /// --sample-case I --seed S`, the replay of a sampled run): a file of the paper's scenarios
 /// (`SCENARIOS`, by its folder and name) draws from its scenario's streams, any other file
-/// from those of scenario 0. `overrides` as the campaign's `--set`.
+/// from its own ([`stream_key`]). `overrides` as the campaign's `--set`.
 pub fn sampled_case(path: &Path, seed: u64, index: usize, overrides: &[(String, f64)]) -> Result<Case, StudyError> {
     ScenarioSampler::of_file(path, stream_key(path), overrides)?.case(seed, index)
 }
 
 /// The key of a scenario file's random streams: the paper's scenario id for a file of
-/// `SCENARIOS` (by its folder and name), 0 for any other file.
+/// `SCENARIOS`, for any other file a hash of the same "folder/name" tail above the paper's
+/// ids (so that two files of one study draw apart, and a file draws alike wherever it is run
+/// from).
 fn stream_key(path: &Path) -> u32 {
     let tail: PathBuf = path.iter().rev().take(2).collect::<Vec<_>>().into_iter().rev().collect();
-    SCENARIOS.iter().find(|(_, rel)| Path::new(rel) == tail).map_or(0, |(id, _)| *id)
+    match SCENARIOS.iter().find(|(_, rel)| Path::new(rel) == tail) {
+        Some((id, _)) => *id,
+        None => {
+            // FNV-1a of the tail, into [256, 2^23): `stream` shifts the key by 40 bits
+            let h = tail
+                .to_string_lossy()
+                .bytes()
+                .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+            256 + (h % ((1 << 23) - 256)) as u32
+        }
+    }
 }
 
 /// The three axes that put obstacle `k` at `pose`.
@@ -499,6 +512,49 @@ mod tests {
         let e =
             try_with("[sample]\n[[sample.arc]]\nobstacle = 3\ncentre = [0.0, 0.0]\nradius = 40.0\ns = [1.0, 2.0]\nlateral = [0.0, 0.0]\n");
         assert!(e.contains("sample.arc[0]") && e.contains("obstacle 3"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// One's own files (`--file`) draw from streams of their own: two copies of one scenario
+    /// in other folders draw apart, each as its replay (`sampled_case`) draws; a paper
+    /// scenario's file given as one's own draws as its scenario does.
+    #[test]
+    fn ones_own_files_draw_apart_and_as_their_replay() {
+        let dir = std::env::temp_dir().join(format!("ecam-own-sample-{}", std::process::id()));
+        let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../networks/highway-3lane");
+        let mut files = vec![];
+        for name in ["a", "b"] {
+            let d = dir.join(name);
+            std::fs::create_dir_all(&d).expect("dir");
+            std::fs::copy(src.join("road.toml"), d.join("road.toml")).expect("road");
+            std::fs::copy(src.join("scenario-1.toml"), d.join("mine.toml")).expect("scenario");
+            files.push(d.join("mine.toml"));
+        }
+        let own = plan(vec![], 4, 3).with_files(files.clone());
+        let jobs = SampledJobs::new(&own).expect("sampled");
+        let params = |scenario: u32| -> Vec<Vec<(String, f64)>> {
+            (0..jobs.len())
+                .map(|i| jobs.job(i).expect("job"))
+                .filter(|j| j.scenario == scenario)
+                .map(|j| j.case.params.clone())
+                .collect()
+        };
+        let (a, b) = (params(1), params(2));
+        assert_eq!(a.len(), b.len());
+        assert_ne!(a, b, "the two files draw apart");
+        let j = (0..jobs.len())
+            .map(|i| jobs.job(i).expect("job"))
+            .find(|j| j.scenario == 2)
+            .expect("job");
+        let again = sampled_case(&files[1], 3, j.case.grid_index.expect("index"), &[]).expect("replay");
+        assert_eq!(again.params, j.case.params, "the replay draws the same case");
+        // the paper's file as one's own: the paper's scenario 1 draws
+        let paper_file = plan(vec![], 4, 3).with_files(vec![src.join("scenario-1.toml")]);
+        let (p, q) = (
+            SampledJobs::new(&paper_file).expect("own"),
+            SampledJobs::new(&plan(vec![1], 4, 3)).expect("paper"),
+        );
+        assert_eq!(p.job(0).expect("job").case.params, q.job(0).expect("job").case.params);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

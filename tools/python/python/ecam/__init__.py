@@ -235,9 +235,11 @@ class CoopResult:
         self.replay: str = doc["replay"]
         self.ego_sources: List[Optional[int]] = doc["ego_sources"]
         samples = doc["samples"]
+        k, nx = len(self.ego_sources), len(doc["final_egos"][0])
         self.t = np.asarray([s["t"] for s in samples], dtype=float)
-        self.states = np.asarray([s["egos"] for s in samples], dtype=float).transpose(1, 0, 2)
-        self.inputs = np.asarray([s["u"] for s in samples], dtype=float).transpose(1, 0, 2)
+        # (K, steps, …); a run that ended at t = 0 (the egos overlapping something) has no step
+        self.states = np.asarray([s["egos"] for s in samples], dtype=float).reshape(-1, k, nx).transpose(1, 0, 2)
+        self.inputs = np.asarray([s["u"] for s in samples], dtype=float).reshape(-1, k, 2).transpose(1, 0, 2)
         self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
         self.ego_distances = np.asarray([s["ego_distances"] for s in samples], dtype=float)
         self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
@@ -300,11 +302,12 @@ class Plan:
 
     def native(self) -> "_ecam.Plan":
         """The checked plan of ecam-study."""
+        files = (self.files,) if isinstance(self.files, (str, os.PathLike)) else self.files
         lists = {k: (list(v) if v is not None else None) for k, v in
                  (("scenarios", self.scenarios), ("models", self.models), ("protections", self.protections))}
         return _ecam.Plan(self.networks, lists["scenarios"], lists["models"], lists["protections"], self.controller,
                           self.q, self.jobs, list(self.overrides), self.qp, self.sample, self.seed, self.hj_cache,
-                          self.progress, self.profile, [str(f) for f in self.files])
+                          self.progress, self.profile, [str(f) for f in files])
 
 
 def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, report: Optional[str] = None,

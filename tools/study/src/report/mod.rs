@@ -82,13 +82,21 @@ fn header(c: &CampaignJson, command: &str) -> String {
     if c.files.is_empty() {
         md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
     } else {
-        md += "Scenarios of one's own (`--file`), by number:\n\n";
-        for (i, f) in c.files.iter().enumerate() {
-            md += &format!("{}. `{}`\n", i + 1, f.display());
-        }
-        md += "\n";
+        md += &own_files(&c.files);
     }
     md
+}
+
+/// The list of a study's own scenario files (`--file`), by number; empty for the paper's.
+pub(super) fn own_files(files: &[PathBuf]) -> String {
+    if files.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("Scenarios of one's own (`--file`), by number:\n\n");
+    for (i, f) in files.iter().enumerate() {
+        md += &format!("{}. `{}`\n", i + 1, f.display());
+    }
+    md + "\n"
 }
 
 /// The warning of a campaign a signal cut short: what did not run, what the numbers are of.
@@ -192,11 +200,15 @@ pub fn write_sweep_report(dir: &Path, s: &SweepJson, command: &str) -> Result<Pa
                 i.what_ran(s.sweep.len(), "charges")
             );
         }
+        md += &own_files(&s.files);
         md += "| Q [C] | success rate | driver-position collision rate |\n|---|---|---|\n";
         for r in &s.sweep {
             md += &format!("| {:?} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);
         }
-        md += "\nThe paper (Fig. SRDC) finds 3 C the better trade-off: a much lower driver-position collision rate than 1 C and a higher success rate than 5 C and 7 C.\n\n![sweep](sweep.png)\n";
+        if s.files.is_empty() {
+            md += "\nThe paper (Fig. SRDC) finds 3 C the better trade-off: a much lower driver-position collision rate than 1 C and a higher success rate than 5 C and 7 C.\n";
+        }
+        md += "\n![sweep](sweep.png)\n";
         let charges: Vec<f64> = s.sweep.iter().map(|r| r.q).collect();
         let success: Vec<f64> = s.sweep.iter().map(|r| r.success_rate).collect();
         let driver: Vec<f64> = s.sweep.iter().map(|r| r.driver_collision_rate).collect();

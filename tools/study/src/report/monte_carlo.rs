@@ -16,14 +16,26 @@ fn cells(r: &Rates) -> [String; 2] {
 
 /// The report's Markdown.
 pub fn monte_carlo_markdown(mc: &MonteCarloJson, command: &str) -> String {
-    let mut md = format!(
-        "# Monte Carlo study ({} cases per scenario, seed {})\n\nProduced by `{command}`.\n\n\
-         Each case is drawn uniformly from its scenario's ranges (the `[sample]` table of the \
-         scenario file: Table 1's ranges as read in docs/scenarios.md); the grid study's 24 cases \
-         per scenario are beside. Every rate: percent, its 95 % Wilson interval [low, high], and \
-         the counts.\n",
-        mc.sample.n, mc.sample.seed
-    );
+    let mut md = if mc.files.is_empty() {
+        format!(
+            "# Monte Carlo study ({} cases per scenario, seed {})\n\nProduced by `{command}`.\n\n\
+             Each case is drawn uniformly from its scenario's ranges (the `[sample]` table of the \
+             scenario file: Table 1's ranges as read in docs/scenarios.md); the grid study's 24 cases \
+             per scenario are beside. Every rate: percent, its 95 % Wilson interval [low, high], and \
+             the counts.\n",
+            mc.sample.n, mc.sample.seed
+        )
+    } else {
+        format!(
+            "# Monte Carlo study ({} cases per scenario, seed {})\n\nProduced by `{command}`.\n\n\
+             Each case is drawn uniformly from its scenario's ranges (the `[sample]` table of the \
+             scenario file); the cases of the file's grid are beside. Every rate: percent, its 95 % \
+             Wilson interval [low, high], and the counts.\n\n{}",
+            mc.sample.n,
+            mc.sample.seed,
+            super::own_files(&mc.files)
+        )
+    };
     if let Some(i) = &mc.interrupted {
         md += &format!(
             "\n> **Interrupted by {}.** The sampled rates are of the {} that ended (the grid's are whole).\n",

@@ -333,7 +333,12 @@ pub(super) fn bound(c: &CampaignJson) -> String {
             b.model, tot.0, b.cases, tot.1, tot.2, tot.0, tot.3
         );
     }
-    md += "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable, and with the controller driving after other first moves).\n\n";
+    md += if c.files.is_empty() {
+        "\nWhere a scenario has few or no avoidable cases, no controller can reach the paper's success rate on our grid; successes"
+    } else {
+        "\nWhere a scenario has few or no avoidable cases, no controller can do better there; successes"
+    };
+    md += " the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable, and with the controller driving after other first moves).\n\n";
     md += "### The bound by the strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
     for b in &c.bound {
         let on = solved(c, b, BoundRule::Strict, "on", None);
