@@ -430,6 +430,22 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
     assert!(!json.exists());
 }
 
+/// The output of `c` sent SIGTERM once `after` has passed.
+fn terminated_after(mut c: std::process::Command, after: Duration) -> Output {
+    let child = c
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("starts");
+    std::thread::sleep(after);
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(ok.success());
+    child.wait_with_output().expect("ends")
+}
+
 /// `ecam bound` stopped by a signal: the cases searched are written (the JSON says how many
 /// were not), the counts printed are of them, and the comparison with a campaign is left out.
 #[test]
@@ -438,17 +454,8 @@ fn an_interrupted_bound_writes_the_cases_searched() {
     let json = d.join("b.json");
     let mut c = ecam();
     c.args(["bound", "--scenarios", "5,4", "--jobs", "1", "--quiet", "--json"])
-        .arg(&json)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
-    let child = c.spawn().expect("starts");
-    std::thread::sleep(Duration::from_secs(4));
-    let ok = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(ok.success());
-    let o = child.wait_with_output().expect("ends");
+        .arg(&json);
+    let o = terminated_after(c, Duration::from_secs(4));
     refused(
         &o,
         &[
@@ -480,19 +487,9 @@ fn a_sweep_stopped_in_its_first_charge_writes_nothing() {
     let d = scratch("interrupt-sweep");
     let json = d.join("s.json");
     let mut c = ecam();
-    c.args(["sweep", "--charges", "1,3", "--jobs", "1", "--quiet", "--json"])
-        .arg(&json)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
-    let child = c.spawn().expect("starts");
+    c.args(["sweep", "--charges", "1,3", "--jobs", "1", "--quiet", "--json"]).arg(&json);
     // 192 runs at the first charge take longer than this in any build
-    std::thread::sleep(Duration::from_secs(2));
-    let ok = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(ok.success());
-    let o = child.wait_with_output().expect("ends");
+    let o = terminated_after(c, Duration::from_secs(2));
     refused(&o, &["interrupted by SIGTERM: 2 of the 2 charges did not run: nothing written"]);
     assert!(!json.exists());
 }
