@@ -149,11 +149,8 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if plan.sample.is_some() {
         return sampled_campaign(plan, a);
     }
-    // SIGINT / SIGTERM: no new run starts, and what ended is written (a second one kills)
-    let plan = &Plan {
-        interrupt: ecam_batch::Interrupt::catch(),
-        ..plan.clone()
-    };
+    // no new run starts, and what ended is written
+    let plan = &catching_signals(plan);
     let mut out = ecam_study::campaign(plan)?;
     if !a.no_bound && out.interrupted.is_none() {
         match bound::bound(plan, &out.cases) {
@@ -190,6 +187,15 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     }
 }
 
+/// `plan` with SIGINT and SIGTERM caught: the first sets its interrupt (no new run starts,
+/// what ended is written), a second ends the process at once.
+fn catching_signals(plan: &Plan) -> Plan {
+    Plan {
+        interrupt: ecam_batch::Interrupt::catch(),
+        ..plan.clone()
+    }
+}
+
 /// The error of a study a signal cut short (`interrupted`), once its outputs are written:
 /// `figures` are of the `ran` items (`what`) that ended.
 fn ended(interrupted: Option<&Interruption>, ran: usize, what: &str, figures: &str) -> Result<()> {
@@ -205,10 +211,7 @@ fn ended(interrupted: Option<&Interruption>, ran: usize, what: &str, figures: &s
 /// `ecam campaign --sample N`: the sampled cases and the grid's, their rates with Wilson
 /// intervals printed, the JSON and the report written.
 fn sampled_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
-    let plan = &Plan {
-        interrupt: ecam_batch::Interrupt::catch(),
-        ..plan.clone()
-    };
+    let plan = &catching_signals(plan);
     let (mc, wall) = monte_carlo::run(plan)?;
     for l in mc.summary_lines() {
         say!("{l}");
@@ -307,10 +310,7 @@ fn print_campaign(out: &CampaignJson) {
 
 /// `ecam campaign --controller ga`: run, print Table 3, write the JSON and the report.
 fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
-    let plan = &Plan {
-        interrupt: ecam_batch::Interrupt::catch(),
-        ..plan.clone()
-    };
+    let plan = &catching_signals(plan);
     let (g, _mpc) = ga::campaign(plan, &a.ga)?;
     for s in &g.summaries {
         say!(
@@ -402,12 +402,8 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
         rule,
         ..BoundConfig::default()
     };
-    // SIGINT / SIGTERM: no new case starts, and the cases searched are written (a second one
-    // kills)
-    let plan = &Plan {
-        interrupt: ecam_batch::Interrupt::catch(),
-        ..plan.clone()
-    };
+    // no new case starts, and the cases searched are written
+    let plan = &catching_signals(plan);
     // the runs' own inputs only a campaign in the same process has; the controller's other
     // first moves are run here when asked, on every case (a signal there stops before the
     // search: nothing to write)
@@ -496,12 +492,9 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
     sweep::check_charges(charges)?;
     plan.validate()?;
     check_outputs(json, report.map(|d| (d, SWEEP_MAIN)), &plan.input_files()?)?;
-    // SIGINT / SIGTERM: the charge under way stops (no new run starts) and is left out; the
-    // charges whose campaign ended are written (a second signal kills)
-    let plan = &Plan {
-        interrupt: ecam_batch::Interrupt::catch(),
-        ..plan.clone()
-    };
+    // the charge under way stops (no new run starts) and is left out; the charges whose
+    // campaign ended are written
+    let plan = &catching_signals(plan);
     let mut rows = vec![];
     for &q in charges {
         let Some(r) = sweep::row(plan, q)? else {
@@ -518,14 +511,7 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
         );
         rows.push(r);
     }
-    let interrupted = plan
-        .interrupt
-        .signal()
-        .filter(|_| rows.len() < charges.len())
-        .map(|signal| Interruption {
-            signal: signal.into(),
-            not_run: charges.len() - rows.len(),
-        });
+    let interrupted = Interruption::of(&plan.interrupt, charges.len() - rows.len());
     if let (Some(i), true) = (&interrupted, rows.is_empty()) {
         anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "charges"));
     }

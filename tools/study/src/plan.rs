@@ -161,11 +161,7 @@ impl Plan {
     ) -> Result<(Vec<R>, Option<Interruption>), StudyError> {
         let out = ecam_batch::par_map_until(self.jobs, items, bar, &self.interrupt, f)?;
         let ran: Vec<R> = out.into_iter().flatten().collect();
-        let not_run = items.len() - ran.len();
-        let undone = self.interrupt.signal().filter(|_| not_run > 0).map(|signal| Interruption {
-            signal: signal.into(),
-            not_run,
-        });
+        let undone = Interruption::of(&self.interrupt, items.len() - ran.len());
         Ok((ran, undone))
     }
 }
@@ -180,6 +176,14 @@ pub struct Interruption {
 }
 
 impl Interruption {
+    /// What `interrupt` left undone: `not_run` items, when it is set and some did not run.
+    pub fn of(interrupt: &ecam_batch::Interrupt, not_run: usize) -> Option<Interruption> {
+        interrupt.signal().filter(|_| not_run > 0).map(|signal| Interruption {
+            signal: signal.into(),
+            not_run,
+        })
+    }
+
     /// "SIGINT: 578 of the 768 runs did not run", when `ran` of `what` ("runs", "sampled
     /// runs", "GA+APF cases") did.
     pub fn what_ran(&self, ran: usize, what: &str) -> String {
