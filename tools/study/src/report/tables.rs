@@ -50,6 +50,53 @@ pub(super) fn scenario_label(c: &CampaignJson, id: u32) -> String {
     }
 }
 
+/// The paper's columns of a table beside ours: their header, a cell per scenario, the "all"
+/// row's (`|`-separated, without the outer bars).
+struct PaperColumns {
+    names: &'static str,
+    per: Vec<String>,
+    all: String,
+}
+
+/// A table of one rate per scenario, ours with protection on and off, and the paper's
+/// columns beside them when given; the "all" row last.
+fn on_off_table(
+    c: &CampaignJson,
+    ids: &[u32],
+    (on, off): (Option<&RunSummary>, Option<&RunSummary>),
+    rate: fn(&ScenarioSummary) -> (f64, usize),
+    total_rate: fn(&RunSummary) -> f64,
+    paper: Option<PaperColumns>,
+) -> String {
+    let (head, per, all) = match paper {
+        Some(p) => (
+            format!(" {} |", p.names),
+            p.per.iter().map(|x| format!(" {x} |")).collect(),
+            format!(" {} |", p.all),
+        ),
+        None => (String::new(), vec![String::new(); ids.len()], String::new()),
+    };
+    let columns = 3 + head.matches('|').count();
+    let mut md = format!(
+        "| scenario | ours, protection on | ours, protection off |{head}\n|{}\n",
+        "---|".repeat(columns)
+    );
+    for (k, id) in ids.iter().enumerate() {
+        md += &format!(
+            "| {} | {} | {} |{}\n",
+            scenario_label(c, *id),
+            cell(on, k, rate),
+            cell(off, k, rate),
+            per[k]
+        );
+    }
+    md + &format!(
+        "| **all** | **{}** | **{}** |{all}\n\n",
+        total(on, total_rate),
+        total(off, total_rate)
+    )
+}
+
 /// Tables 1 and 2 per model, the protection effect, and the bar charts (written into `dir`);
 /// the paper's values beside ours for the paper's scenarios only.
 pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyError> {
@@ -62,51 +109,34 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         let ids: Vec<u32> = any.scenarios.iter().map(|s| s.id).collect();
         let success: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.success_rate, s.counts.successes);
         let driver: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.driver_collision_rate, s.counts.driver_collisions);
-        // the paper's columns, per scenario and on the "all" row
-        let columns = |names: &str, per: &dyn Fn(u32) -> String, all: String| -> (String, Vec<String>, String) {
-            if paper {
-                let cells = ids.iter().map(|&id| format!(" {} |", per(id))).collect();
-                (format!(" {names} |"), cells, format!(" {all} |"))
-            } else {
-                (String::new(), vec![String::new(); ids.len()], String::new())
-            }
-        };
         let hj = if model == "unicycle" {
             pct(paper::HJ_SUCCESS)
         } else {
             "—".into()
         };
-        let (head, per, all) = columns(
-            "paper, on | paper, off | paper, HJ",
-            &|id| {
-                format!(
-                    "{} | {} | {}",
-                    paper_at(model, &paper::SUCCESS_ON, id),
-                    paper_at(model, &paper::SUCCESS_OFF, id),
-                    paper_at(model, &paper::SUCCESS_HJ, id)
-                )
-            },
-            format!("{} | {} | {hj}", pct(avg.success_on), pct(avg.success_off)),
-        );
-        let rule = |n: usize| "---|".repeat(n);
+        let paper_success = PaperColumns {
+            names: "paper, on | paper, off | paper, HJ",
+            per: ids
+                .iter()
+                .map(|&id| {
+                    format!(
+                        "{} | {} | {}",
+                        paper_at(model, &paper::SUCCESS_ON, id),
+                        paper_at(model, &paper::SUCCESS_OFF, id),
+                        paper_at(model, &paper::SUCCESS_HJ, id)
+                    )
+                })
+                .collect(),
+            all: format!("{} | {} | {hj}", pct(avg.success_on), pct(avg.success_off)),
+        };
         md += &format!("## {model} model\n\n### Success rate{}\n\n", if paper { " (Table 1)" } else { "" });
-        md += &format!(
-            "| scenario | ours, protection on | ours, protection off |{head}\n|{}\n",
-            rule(if paper { 6 } else { 3 })
-        );
-        for (k, id) in ids.iter().enumerate() {
-            md += &format!(
-                "| {} | {} | {} |{}\n",
-                scenario_label(c, *id),
-                cell(on, k, success),
-                cell(off, k, success),
-                per[k]
-            );
-        }
-        md += &format!(
-            "| **all** | **{}** | **{}** |{all}\n\n",
-            total(on, |r| r.counts.success_rate),
-            total(off, |r| r.counts.success_rate),
+        md += &on_off_table(
+            c,
+            &ids,
+            (on, off),
+            success,
+            |r| r.counts.success_rate,
+            paper.then_some(paper_success),
         );
         let strict: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.strict_success_rate, s.counts.strict_successes);
         md += "### Success by the strict rule\n\nThe paper's rule ends a run once no distance decreased for 0.25 s; the strict rule runs every case to 3 s and counts every obstacle and road contact before it.\n\n| scenario | on, paper's rule | on, strict | off, paper's rule | off, strict |\n|---|---|---|---|---|\n";
@@ -127,35 +157,31 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             total(off, |r| r.counts.success_rate),
             total(off, |r| r.counts.strict_success_rate)
         );
-        let (head, per, all) = columns(
-            "paper, on | paper, off",
-            &|id| {
-                format!(
-                    "{} | {}",
-                    paper_at(model, &paper::DRIVER_ON, id),
-                    paper_at(model, &paper::DRIVER_OFF, id)
-                )
-            },
-            format!("{} | {}", pct(avg.driver_on), pct(avg.driver_off)),
-        );
+        let paper_driver = PaperColumns {
+            names: "paper, on | paper, off",
+            per: ids
+                .iter()
+                .map(|&id| {
+                    format!(
+                        "{} | {}",
+                        paper_at(model, &paper::DRIVER_ON, id),
+                        paper_at(model, &paper::DRIVER_OFF, id)
+                    )
+                })
+                .collect(),
+            all: format!("{} | {}", pct(avg.driver_on), pct(avg.driver_off)),
+        };
         md += &format!(
-            "### Collision rate at the driver's position{}\n\n| scenario | ours, protection on | ours, protection off |{head}\n|{}\n",
-            if paper { " (Table 2)" } else { "" },
-            rule(if paper { 5 } else { 3 })
+            "### Collision rate at the driver's position{}\n\n",
+            if paper { " (Table 2)" } else { "" }
         );
-        for (k, id) in ids.iter().enumerate() {
-            md += &format!(
-                "| {} | {} | {} |{}\n",
-                scenario_label(c, *id),
-                cell(on, k, driver),
-                cell(off, k, driver),
-                per[k]
-            );
-        }
-        md += &format!(
-            "| **all** | **{}** | **{}** |{all}\n\n",
-            total(on, |r| r.counts.driver_collision_rate),
-            total(off, |r| r.counts.driver_collision_rate),
+        md += &on_off_table(
+            c,
+            &ids,
+            (on, off),
+            driver,
+            |r| r.counts.driver_collision_rate,
+            paper.then_some(paper_driver),
         );
         md += &impact_speeds(dir, c, model)?;
         fn ran(r: Option<&RunSummary>) -> Option<&RunSummary> {
