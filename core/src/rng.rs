@@ -1,7 +1,16 @@
 //! The workspace's one pseudo-random generator: xoshiro256** (Blackman & Vigna) seeded through
 //! SplitMix64, used by the GA (`ecam-ga`) and by the tests' random configurations.
 //! Self-contained so that a seed means the same stream on every platform and every dependency
-//! version.
+//! version. Beside it, the workspace's one string hash ([`fnv1a`]).
+
+/// The FNV-1a offset basis: [`fnv1a`]'s usual seed.
+pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a, 64 bit, of `data` from `seed` (the FMUs' GUIDs, the random-stream keys of one's own
+/// scenario files): stable on every platform and version.
+pub fn fnv1a(seed: u64, data: &[u8]) -> u64 {
+    data.iter().fold(seed, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
 
 /// xoshiro256** state.
 #[derive(Clone, Debug)]

@@ -9,6 +9,7 @@
 
 pub mod describe;
 
+use ecam_core::rng::{fnv1a, FNV_OFFSET};
 use std::fmt::Write as _;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -205,16 +206,6 @@ impl TableBuilder {
     }
 }
 
-/// FNV-1a, 64 bit, from a seed.
-fn fnv1a(seed: u64, data: &[u8]) -> u64 {
-    let mut h = seed;
-    for &b in data {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 /// A UUID-formatted 128-bit hash of everything the XML says about the variables.
 fn guid_of(t: &Table) -> String {
     let mut s = format!("{}|{}|{}\n", t.model_identifier, env!("CARGO_PKG_VERSION"), t.description);
@@ -225,7 +216,7 @@ fn guid_of(t: &Table) -> String {
             v.vr, v.name, v.ty, v.causality, v.variability, v.unit, v.start, v.min, v.max, v.description, v.initial_dependencies
         );
     }
-    let a = fnv1a(0xcbf2_9ce4_8422_2325, s.as_bytes());
+    let a = fnv1a(FNV_OFFSET, s.as_bytes());
     let b = fnv1a(0x8422_2325_cbf2_9ce4 ^ a.rotate_left(17), s.as_bytes());
     let x = ((a as u128) << 64) | b as u128;
     let h = format!("{x:032x}");

@@ -26,7 +26,7 @@ use crate::error::StudyError;
 use crate::plan::{Job, Plan, Sampling, SCENARIOS};
 use ecam_core::limits::num;
 use ecam_core::model::ModelKind;
-use ecam_core::rng::Rng;
+use ecam_core::rng::{fnv1a, Rng, FNV_OFFSET};
 use ecam_core::scenario::{Axis, Case, Grid, Protection, ScenarioError, Template};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -298,10 +298,7 @@ fn stream_key(path: &Path) -> u32 {
         Some((id, _)) => *id,
         None => {
             // FNV-1a of the tail, into [256, 2^23): `stream` shifts the key by 40 bits
-            let h = tail
-                .to_string_lossy()
-                .bytes()
-                .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+            let h = fnv1a(FNV_OFFSET, tail.to_string_lossy().as_bytes());
             256 + (h % ((1 << 23) - 256)) as u32
         }
     }
