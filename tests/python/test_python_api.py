@@ -4,6 +4,7 @@ during solves and runs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -118,6 +119,17 @@ def test_a_campaign_of_ones_own_files():
     assert doc["cases"][0]["replay"].startswith(f"ecam run {mine}")
     with pytest.raises(ecam.EcamError, match="not with scenarios"):
         ecam.Plan(files=(str(mine),), scenarios=(1,)).native()
+
+
+def test_a_cooperative_study_of_case_iv():
+    iv = str(ROOT / "networks" / "highway-2lane" / "case-iv.toml")
+    plan = ecam.Plan(files=(iv,), models=("unicycle",), protections=("on",), jobs=1)
+    both = ecam.campaign(plan)["cases"][0]
+    # the two egos of Case IV avoid the still car; each ego's record is there
+    assert both["success"] and [e["source"] for e in both["egos"]] == [None, 1], both
+    alone = ecam.campaign(dataclasses.replace(plan, cooperative=False))["cases"][0]
+    assert "egos" not in alone and not alone["success"], alone
+    assert alone["replay"].endswith("--no-cooperative")
 
 
 def test_road_from_a_sumo_net():

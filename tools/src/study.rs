@@ -65,6 +65,11 @@ pub struct StudyArgs {
     /// the values fitted to the paper's case outcomes, docs/scenarios.md).
     #[arg(long, value_name = "NAME")]
     profile: Option<String>,
+    /// With a file naming `cooperative` vehicles: control the ego alone, those vehicles driven
+    /// as the file scripts them (default: they and the ego are the egos of one MPC, each case a
+    /// cooperative run, docs/cooperative.md).
+    #[arg(long)]
+    no_cooperative: bool,
 }
 
 impl StudyArgs {
@@ -84,6 +89,7 @@ impl StudyArgs {
                 .as_deref()
                 .map(|name| Profile::load(&Profile::path(&self.networks, name)))
                 .transpose()?,
+            cooperative: !self.no_cooperative,
             ..Plan::default()
         };
         Ok(if self.file.is_empty() {
@@ -152,7 +158,11 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     // no new run starts, and what ended is written
     let plan = &catching_signals(plan);
     let mut out = ecam_study::campaign(plan)?;
-    if !a.no_bound && out.interrupted.is_none() {
+    let cooperative = out.cases.iter().any(|c| !c.egos.is_empty());
+    if cooperative && !a.no_bound {
+        say!("no offline bound: it searches one ego's inputs, and these cases run several egos (--no-cooperative: the ego alone, with its bound)");
+    }
+    if !a.no_bound && !cooperative && out.interrupted.is_none() {
         match bound::bound(plan, &out.cases) {
             Ok(b) => out.bound = b,
             Err(StudyError::Interrupted { signal }) => out.interrupted = Some(Interruption { signal, not_run: 0 }),

@@ -325,6 +325,68 @@ fn campaign_replay_commands_carry_the_set_overrides() {
 /// A study of one's own scenario files (`--file`): every case of each file's grid, the files
 /// named in the JSON and the report, no paper values beside ours; a file with `cooperative`
 /// vehicles, the baselines, and `--file` with `--scenarios` are refused.
+/// A study of a file with `cooperative` vehicles runs each case with its egos (paper Case IV):
+/// per-ego records, the case a success only when every ego's run is, the report ego by ego,
+/// no bound; `--no-cooperative` runs the ego alone (Case II), with its replay saying so.
+#[test]
+fn a_cooperative_study_runs_each_case_with_its_egos() {
+    let d = scratch("cooperative-study");
+    let (json, report, alone) = (d.join("c.json"), d.join("report"), d.join("alone.json"));
+    let run = |extra: &[&str], json: &std::path::Path| {
+        let out = ecam()
+            .args([
+                "campaign",
+                "--quiet",
+                "--model",
+                "unicycle",
+                "--file",
+                "networks/highway-2lane/case-iv.toml",
+            ])
+            .args(extra)
+            .arg("--json")
+            .arg(json)
+            .output()
+            .expect("runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(json).expect("json written")).expect("valid json");
+        (v, String::from_utf8_lossy(&out.stdout).into_owned())
+    };
+    let (v, said) = run(&["--report", report.to_str().expect("utf-8")], &json);
+    assert!(said.contains("no offline bound"), "{said}");
+    assert_eq!(v["bound"].as_array().map(|b| b.len()), Some(0));
+    let cases = v["cases"].as_array().expect("cases");
+    assert_eq!(cases.len(), 2, "protection on and off");
+    for c in cases {
+        let egos = c["egos"].as_array().expect("per-ego records");
+        assert_eq!(egos.len(), 2);
+        assert_eq!(
+            (egos[0]["source"].clone(), egos[1]["source"].clone()),
+            (serde_json::Value::Null, 1.into())
+        );
+        let all = egos.iter().all(|e| e["success"] == true);
+        assert_eq!(c["success"], all, "{c}");
+        assert!(c["replay"]
+            .as_str()
+            .expect("replay")
+            .starts_with("ecam run networks/highway-2lane/case-iv.toml"));
+        assert!(!c["replay"].as_str().expect("replay").contains("--no-cooperative"));
+    }
+    // Case IV: the two egos avoid what the ego alone (Case II) hits
+    assert_eq!(cases[0]["protection"], "on");
+    assert_eq!(cases[0]["success"], true, "{}", cases[0]);
+    let md = std::fs::read_to_string(report.join("report.md")).expect("report written");
+    assert!(
+        md.contains("## Cooperative runs, ego by ego") && md.contains("| 1 (obstacle 1) |"),
+        "{md}"
+    );
+    assert!(report.join("scenario-1.png").is_file(), "the egos' trajectory plot");
+    let (v, _) = run(&["--no-cooperative", "--no-bound"], &alone);
+    let c = &v["cases"][0];
+    assert!(c.get("egos").is_none(), "{c}");
+    assert_eq!(c["success"], false, "the ego alone is Case II: {c}");
+    assert!(c["replay"].as_str().expect("replay").ends_with("--no-cooperative"), "{c}");
+}
+
 #[test]
 fn campaign_of_ones_own_files() {
     let d = scratch("own-files");
@@ -377,8 +439,15 @@ fn campaign_of_ones_own_files() {
         &["--against", "the bound", "run both on the same scenarios"],
     );
     refused(
-        &["campaign", "--file", "networks/highway-2lane/case-iv.toml"],
-        &["--file networks/highway-2lane/case-iv.toml", "cooperative"],
+        &[
+            "bound",
+            "--quiet",
+            "--random",
+            "10",
+            "--file",
+            "networks/highway-2lane/case-iv.toml",
+        ],
+        &["--file networks/highway-2lane/case-iv.toml", "cooperative", "--no-cooperative"],
     );
     refused(
         &["campaign", "--file", "networks/highway-2lane/case-ii.toml", "--scenarios", "1"],

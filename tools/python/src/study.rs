@@ -26,7 +26,7 @@ pub struct Plan {
 #[pymethods]
 impl Plan {
     #[new]
-    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false, profile = None, files = vec![]))]
+    #[pyo3(signature = (networks = PathBuf::from("networks"), scenarios = None, models = None, protections = None, controller = "mpc", q = None, jobs = None, overrides = vec![], qp = None, sample = None, seed = 0, hj_cache = None, progress = false, profile = None, files = vec![], cooperative = true))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         networks: PathBuf,
@@ -44,6 +44,7 @@ impl Plan {
         progress: bool,
         profile: Option<&str>,
         files: Vec<PathBuf>,
+        cooperative: bool,
     ) -> PyResult<Plan> {
         if !files.is_empty() && scenarios.is_some() {
             return Err(err(
@@ -86,6 +87,7 @@ impl Plan {
             profile,
             interrupt: d.interrupt.clone(),
             files: vec![],
+            cooperative,
         };
         let inner = if files.is_empty() { inner } else { inner.with_files(files) };
         inner.validate().map_err(err)?;
@@ -223,6 +225,7 @@ fn write_campaign(
                     .find(|r| (r.scenario, r.case, &r.model, &r.protection) == (run.scenario, run.case, &run.model, &run.protection))
                 {
                     r.run = run.run;
+                    r.coop_run = run.coop_run;
                 }
             }
             report::write_report(d, &c, command, &plan.inner.networks, &[])?;

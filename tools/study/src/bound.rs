@@ -35,7 +35,7 @@ pub const FIRST_MOVES: [f64; 2] = [0.1, 0.25];
 /// Seeds from the controller's other first moves: on each case of the plan not in `except`
 /// (scenario, case), [`first_move_seeds_of`].
 pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, usize)>, cfg: &BoundConfig) -> Result<Seeds, StudyError> {
-    let mut cases = plan.cases()?;
+    let mut cases = plan.one_ego_cases("the bound")?;
     cases.retain(|(id, c)| !except.contains(&(*id, c.grid_index.unwrap_or(0))));
     let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("first moves continued ({model})"));
     let found = whole(plan.par_map(&cases, &bar, |(id, c)| {
@@ -124,7 +124,7 @@ fn search_cases(
     escapes: Option<&BTreeMap<(u32, usize), FreePlan>>,
 ) -> Result<Searched, StudyError> {
     plan.validate()?;
-    let mut cases = plan.cases()?;
+    let mut cases = plan.one_ego_cases("the bound")?;
     if let Some(e) = escapes {
         cases.retain(|(id, c)| e.contains_key(&(*id, c.grid_index.unwrap_or(0))));
     }

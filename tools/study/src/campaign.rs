@@ -10,8 +10,9 @@ use crate::plan::{Interruption, Job, Plan};
 use crate::policies::Policies;
 use crate::sample::SampledJobs;
 use crate::stats::{percent, SolveTimes};
+use ecam_core::mpc::Mode;
 use ecam_core::sim::bound::BoundRule;
-use ecam_core::sim::{Hit, Outcome, RunResult};
+use ecam_core::sim::{CoopRunResult, Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -62,9 +63,63 @@ pub struct CaseRecord {
     /// not serialised).
     #[serde(skip)]
     pub inputs: Vec<[f64; 2]>,
+    /// A cooperative run's egos (the scenario's ego, then the file's `cooperative` vehicles),
+    /// each with its own outcome; the record's fields are then of them all: success when
+    /// every ego's, a driver-position collision when any ego's, what the first colliding ego
+    /// hit ("ego 1: obstacle 0"), the highest impact speed. Absent for a run of one ego.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub egos: Vec<EgoRecord>,
+    /// The whole cooperative trajectory (case 0, for the report's plots; not serialised).
+    #[serde(skip)]
+    pub coop_run: Option<CoopRunResult>,
+}
+
+/// One ego's outcome in a cooperative run: the [`CaseRecord`] fields of that ego. The run
+/// stops at the first collision of any ego: an ego that was not in it has `success` false and
+/// no `collided_with` (stopped).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EgoRecord {
+    /// Null for the scenario's ego, i for the file's obstacle i.
+    pub source: Option<usize>,
+    pub success: bool,
+    pub driver_collision: bool,
+    /// "obstacle 0" (the file's index), "road boundary 1", "ego 0" (another ego), or null.
+    pub collided_with: Option<String>,
+    pub strict_success: bool,
+    pub strict_driver_collision: bool,
+    pub impact_speed: Option<f64>,
 }
 
 impl CaseRecord {
+    /// The record of `job` before it runs: its case, settings and replay; no outcome.
+    fn of_job(policies: &Policies, job: &Job) -> CaseRecord {
+        let case = &job.case;
+        CaseRecord {
+            scenario: job.scenario,
+            case: case.grid_index.unwrap_or(0),
+            model: case.file.model.to_string(),
+            protection: case.file.protection.to_string(),
+            q_driver: case.mpc_settings().charges.q_driver,
+            success: false,
+            driver_collision: false,
+            collided_with: None,
+            t_end: 0.0,
+            strict_success: false,
+            strict_driver_collision: false,
+            impact_speed: None,
+            steps: 0,
+            mitigation_steps: 0,
+            params: case.params.clone(),
+            replay: policies.replay(job),
+            solve_times_s: vec![],
+            solve_cpu_times_s: vec![],
+            run: None,
+            inputs: vec![],
+            egos: vec![],
+            coop_run: None,
+        }
+    }
+
     /// Whether the run succeeded by `rule` (the paper's, or the strict one).
     pub fn succeeded_by(&self, rule: BoundRule) -> bool {
         match rule {
@@ -203,17 +258,15 @@ pub fn impact_speed_of(o: &Outcome) -> Option<f64> {
 
 /// Run one job with the loaded controller; the record keeps the trajectory of case 0.
 pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
+    if job.cooperative {
+        return run_cooperative_case(policies, job);
+    }
     let run = policies.run(&job.case)?;
-    let case = &job.case;
     let (success, driver_collision, collided_with, t_end) = outcome_fields(&run.outcome);
     let (strict_success, strict_driver_collision, _, _) = outcome_fields(&run.strict);
-    let index = case.grid_index.unwrap_or(0);
-    Ok(CaseRecord {
-        scenario: job.scenario,
-        case: index,
-        model: case.file.model.to_string(),
-        protection: case.file.protection.to_string(),
-        q_driver: case.mpc_settings().charges.q_driver,
+    // a sampled record keeps no per-step solve times or inputs (a million cases would carry 10^8)
+    let full = job.sample_seed.is_none();
+    let mut r = CaseRecord {
         success,
         driver_collision,
         collided_with,
@@ -223,14 +276,69 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
         impact_speed: impact_speed_of(&run.strict),
         steps: run.samples.len(),
         mitigation_steps: run.mitigation_steps(),
-        params: case.params.clone(),
-        replay: policies.replay(job),
-        // a sampled record keeps no per-step solve times or inputs (a million cases would carry 10^8)
-        solve_times_s: if job.sample_seed.is_some() { vec![] } else { run.solve_times() },
-        solve_cpu_times_s: if job.sample_seed.is_some() { vec![] } else { run.cpu_times() },
-        inputs: if job.sample_seed.is_some() { vec![] } else { run.inputs() },
-        run: (index == 0).then_some(run),
-    })
+        solve_times_s: if full { run.solve_times() } else { vec![] },
+        solve_cpu_times_s: if full { run.cpu_times() } else { vec![] },
+        inputs: if full { run.inputs() } else { vec![] },
+        ..CaseRecord::of_job(policies, job)
+    };
+    r.run = (r.case == 0).then_some(run);
+    Ok(r)
+}
+
+/// [`run_case`] of a job whose `cooperative` vehicles are egos: the record of all egos, each
+/// ego's in [`CaseRecord::egos`].
+fn run_cooperative_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
+    let case = &job.case;
+    if !matches!(policies, Policies::Mpc) {
+        return Err(StudyError::invalid(
+            format!("{} with `cooperative` vehicles", case.source.display()),
+            "only APF+MPC controls several egos",
+        ));
+    }
+    let run = case.run_cooperative().map_err(|source| StudyError::Run {
+        case: case.name.clone(),
+        source,
+    })?;
+    let egos: Vec<EgoRecord> = run
+        .outcomes
+        .iter()
+        .zip(&run.strict)
+        .zip(&run.ego_sources)
+        .map(|((paper, strict), &source)| {
+            let (success, driver_collision, collided_with, _) = outcome_fields(paper);
+            let (strict_success, strict_driver_collision, _, _) = outcome_fields(strict);
+            EgoRecord {
+                source,
+                success,
+                driver_collision,
+                collided_with,
+                strict_success,
+                strict_driver_collision,
+                impact_speed: impact_speed_of(strict),
+            }
+        })
+        .collect();
+    let t_end = run.outcomes.iter().map(|o| outcome_fields(o).3).fold(0.0, f64::max);
+    let full = job.sample_seed.is_none();
+    let mut r = CaseRecord {
+        success: egos.iter().all(|e| e.success),
+        driver_collision: egos.iter().any(|e| e.driver_collision),
+        collided_with: egos
+            .iter()
+            .enumerate()
+            .find_map(|(i, e)| e.collided_with.as_ref().map(|w| format!("ego {i}: {w}"))),
+        t_end,
+        strict_success: egos.iter().all(|e| e.strict_success),
+        strict_driver_collision: egos.iter().any(|e| e.strict_driver_collision),
+        impact_speed: egos.iter().filter_map(|e| e.impact_speed).reduce(f64::max),
+        steps: run.samples.len(),
+        mitigation_steps: run.samples.iter().filter(|s| s.modes.contains(&Mode::Mitigate)).count(),
+        solve_times_s: if full { run.solve_times() } else { vec![] },
+        egos,
+        ..CaseRecord::of_job(policies, job)
+    };
+    r.coop_run = (r.case == 0).then_some(run);
+    Ok(r)
 }
 
 /// The campaign JSON of a plan's records, in any order (they are put into the plan's order:
@@ -432,6 +540,8 @@ mod tests {
             solve_cpu_times_s: times.to_vec(),
             run: None,
             inputs: vec![],
+            egos: vec![],
+            coop_run: None,
         }
     }
 

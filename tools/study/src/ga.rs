@@ -188,11 +188,8 @@ pub fn jobs(plan: &Plan) -> Result<Vec<Job>, StudyError> {
         .models
         .iter()
         .flat_map(|&m| {
-            base.iter().map(move |(id, c)| Job {
-                scenario: *id,
-                case: c.clone().with_model(m),
-                sample_seed: None,
-            })
+            base.iter()
+                .map(move |(id, c)| Job::new(*id, c.clone().with_model(m), None, plan.cooperative))
         })
         .collect())
 }

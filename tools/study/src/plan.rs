@@ -87,6 +87,10 @@ pub struct Plan {
     pub sample: Option<Sampling>,
     /// A parameter profile set on every case (`--profile paper`).
     pub profile: Option<Profile>,
+    /// Run a file's `cooperative` vehicles as egos of one MPC with the scenario's ego (each
+    /// case a cooperative run of K egos, paper Case IV); false (`--no-cooperative`): the ego
+    /// alone, those vehicles driven as the file scripts them.
+    pub cooperative: bool,
     /// Once set (`ecam campaign` sets it on SIGINT and SIGTERM), no new run starts: a
     /// campaign keeps the runs that ended ([`Interruption`]), `ecam bound`'s search the cases
     /// searched, a campaign's bound stops with [`StudyError::Interrupted`]. Never set by
@@ -111,6 +115,7 @@ impl Default for Plan {
             qp: None,
             sample: None,
             profile: None,
+            cooperative: true,
             interrupt: ecam_batch::Interrupt::default(),
         }
     }
@@ -147,7 +152,35 @@ pub struct Job {
     pub case: Case,
     /// The seed of a sampled case (its grid index is then its index in the sample).
     pub sample_seed: Option<u64>,
+    /// The case's `cooperative` vehicles run as egos of one MPC with its ego (it has some and
+    /// the plan is [`Plan::cooperative`]).
+    pub cooperative: bool,
 }
+
+impl Job {
+    /// The job of `case` of `scenario` in a plan that is [`Plan::cooperative`] or not.
+    pub fn new(scenario: u32, case: Case, sample_seed: Option<u64>, cooperative: bool) -> Job {
+        Job {
+            scenario,
+            cooperative: cooperative && !case.file.cooperative.is_empty(),
+            case,
+            sample_seed,
+        }
+    }
+
+    /// The command that replays this run alone with APF+MPC.
+    pub fn replay(&self) -> String {
+        let mut s = replay_command(&self.case, self.sample_seed);
+        if !self.cooperative && !self.case.file.cooperative.is_empty() {
+            s += &format!(" {NO_COOPERATIVE}");
+        }
+        s
+    }
+}
+
+/// The flag of `ecam run` and the study commands that controls the ego alone in a case with
+/// `cooperative` vehicles.
+pub const NO_COOPERATIVE: &str = "--no-cooperative";
 
 impl Plan {
     /// `f` over `items` on the plan's jobs, advancing `bar`, starting none once
@@ -281,6 +314,22 @@ impl Plan {
         Ok(cases)
     }
 
+    /// [`Plan::cases`] for `what` (the offline bound), which controls one ego: refused, naming
+    /// the file, when the plan runs a file's `cooperative` vehicles as egos.
+    pub fn one_ego_cases(&self, what: &str) -> Result<Vec<(u32, Case)>, StudyError> {
+        let cases = self.cases()?;
+        if let Some((_, c)) = cases.iter().find(|(_, c)| self.cooperative && !c.file.cooperative.is_empty()) {
+            return Err(StudyError::path(
+                "--file",
+                &c.source,
+                format!(
+                    "names `cooperative` vehicles, and {what} searches one ego's inputs: {NO_COOPERATIVE} gives the ego alone's, those vehicles driven as the file scripts them"
+                ),
+            ));
+        }
+        Ok(cases)
+    }
+
     /// The runs of the plan, model by model, protection by protection, then scenario and case.
     pub fn jobs(&self) -> Result<Vec<Job>, StudyError> {
         self.validate()?;
@@ -293,11 +342,7 @@ impl Plan {
                     if let Some(q) = self.q_on {
                         case.file.protection_q = q;
                     }
-                    jobs.push(Job {
-                        scenario: *id,
-                        case,
-                        sample_seed: None,
-                    });
+                    jobs.push(Job::new(*id, case, None, self.cooperative));
                 }
             }
         }
@@ -349,25 +394,12 @@ pub fn scenario_file(networks: &Path, files: &[PathBuf], id: u32) -> Result<Path
     })
 }
 
-/// A study runs one ego per case: a scenario file with `cooperative` vehicles is refused.
-pub(crate) fn refuse_cooperative(path: &Path, cooperative: bool) -> Result<(), StudyError> {
-    if cooperative {
-        return Err(StudyError::path(
-            "--file",
-            path,
-            "names `cooperative` vehicles: a study runs one ego per case (`ecam run FILE` runs them as the egos of one MPC)",
-        ));
-    }
-    Ok(())
-}
-
 /// Every case of the scenarios `ids` ([`scenario_file`]), with numeric overrides (`--set`).
 pub fn load_cases(networks: &Path, files: &[PathBuf], ids: &[u32], overrides: &[(String, f64)]) -> Result<Vec<(u32, Case)>, StudyError> {
     let mut out = vec![];
     for &id in ids {
         let path = scenario_file(networks, files, id)?;
         let cases = scenario::load_with(&path, overrides)?;
-        refuse_cooperative(&path, cases.iter().any(|c| !c.file.cooperative.is_empty()))?;
         out.extend(cases.into_iter().map(|c| (id, c)));
     }
     Ok(out)

@@ -56,7 +56,7 @@ impl Policies {
     /// The command that replays a run of this controller.
     pub fn replay(&self, job: &Job) -> String {
         match self {
-            Policies::Mpc => crate::plan::replay_command(&job.case, job.sample_seed),
+            Policies::Mpc => job.replay(),
             Policies::Hj(_) => format!(
                 "ecam campaign --controller hj --model unicycle --protection on --scenarios {}",
                 job.scenario

@@ -2,15 +2,12 @@
 //! how to replay it, its solve times and the run itself (of the ego alone, or of the K egos of
 //! a cooperative case).
 
-use crate::plan::replay_command;
+use crate::plan::{replay_command, NO_COOPERATIVE};
 use crate::stats::SolveTimes;
 use ecam_core::model::VehicleModel;
 use ecam_core::scenario::Case;
 use ecam_core::sim::{CoopRunResult, RunResult};
 use serde::Serialize;
-
-/// The flag of `ecam run` that controls the ego alone in a case with `cooperative` vehicles.
-pub const NO_COOPERATIVE: &str = "--no-cooperative";
 
 /// `ecam run --json`: `R` is the run, [`RunResult`] or [`CoopRunResult`].
 #[derive(Debug, Serialize)]

@@ -123,7 +123,6 @@ impl ScenarioSampler {
     pub fn load(plan: &Plan, id: u32) -> Result<ScenarioSampler, StudyError> {
         let path = plan.scenario_file(id)?;
         let mut s = ScenarioSampler::of_file(&path, id, &plan.overrides)?;
-        crate::plan::refuse_cooperative(&path, !s.template.base.cooperative.is_empty())?;
         if !plan.is_paper() {
             // one's own files draw as their replay (`ecam run FILE --sample-case`) does
             s.key = stream_key(&path);
@@ -333,6 +332,7 @@ pub struct SampledJobs {
     scenarios: Vec<ScenarioSampler>,
     q_on: Option<f64>,
     qp: Option<ecam_core::mpc::QpBackend>,
+    cooperative: bool,
 }
 
 impl SampledJobs {
@@ -359,6 +359,7 @@ impl SampledJobs {
             scenarios,
             q_on: plan.q_on,
             qp: plan.qp,
+            cooperative: plan.cooperative,
         })
     }
 
@@ -387,11 +388,7 @@ impl SampledJobs {
         if let Some(qp) = self.qp {
             case.file.mpc.qp = qp;
         }
-        Ok(Job {
-            scenario: s.scenario,
-            case,
-            sample_seed: Some(self.sampling.seed),
-        })
+        Ok(Job::new(s.scenario, case, Some(self.sampling.seed), self.cooperative))
     }
 }
 

@@ -299,6 +299,9 @@ class Plan:
     #: scenario files of one's own instead of the paper's scenarios (``--file``; scenario i is
     #: the i-th file)
     files: Tuple[str, ...] = ()
+    #: a file's ``cooperative`` vehicles run as egos of one MPC with the scenario's ego (each
+    #: case a cooperative run; False: ``--no-cooperative``, the ego alone)
+    cooperative: bool = True
 
     def native(self) -> "_ecam.Plan":
         """The checked plan of ecam-study."""
@@ -307,7 +310,7 @@ class Plan:
                  (("scenarios", self.scenarios), ("models", self.models), ("protections", self.protections))}
         return _ecam.Plan(self.networks, lists["scenarios"], lists["models"], lists["protections"], self.controller,
                           self.q, self.jobs, list(self.overrides), self.qp, self.sample, self.seed, self.hj_cache,
-                          self.progress, self.profile, [str(f) for f in files])
+                          self.progress, self.profile, [str(f) for f in files], self.cooperative)
 
 
 def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, report: Optional[str] = None,

@@ -199,7 +199,8 @@ def plan_of(a: argparse.Namespace, **more) -> ecam.Plan:
                      protections=both(getattr(a, "protection", "on"), ("on", "off")),
                      controller=getattr(a, "controller", "mpc"), q=getattr(a, "q", None),
                      overrides=tuple(a.set), qp=a.qp, sample=getattr(a, "sample", None), seed=getattr(a, "seed", 0),
-                     hj_cache=getattr(a, "hj_cache", None), profile=a.profile, files=tuple(a.file), **more)
+                     hj_cache=getattr(a, "hj_cache", None), profile=a.profile, files=tuple(a.file),
+                     cooperative=not a.no_cooperative, **more)
 
 
 def study_remote():
@@ -372,6 +373,8 @@ def parser() -> argparse.ArgumentParser:
             s.add_argument("--scenarios", type=lambda v: [int(x) for x in v.split(",")], default=None)
             s.add_argument("--file", action="append", default=[], metavar="FILE.toml",
                            help="a scenario file of your own instead of the paper's scenarios (repeatable)")
+            s.add_argument("--no-cooperative", action="store_true",
+                           help="with a file naming cooperative vehicles: control the ego alone")
             s.add_argument("--set", action="append", default=[], type=_override, metavar="FIELD=VALUE")
             s.add_argument("--qp", default=None)
             s.add_argument("--profile", default=None, metavar="NAME", help="a parameter profile (networks/profiles/NAME.toml)")

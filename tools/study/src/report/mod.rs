@@ -44,6 +44,7 @@ pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path
         let mut md = header(c, command);
         md += &tables::per_model(tmp, c)?;
         md += &baselines::section(baselines, c);
+        md += &tables::egos(c);
         md += &tables::bound(c);
         md += &trajectories(tmp, c, networks)?;
         md += &every_case(&c.cases);
@@ -125,7 +126,7 @@ fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String,
     let kept: Vec<&CaseRecord> = c
         .cases
         .iter()
-        .filter(|r| r.case == 0 && r.run.is_some() && r.model == first.model && r.protection == first.protection)
+        .filter(|r| r.case == 0 && (r.run.is_some() || r.coop_run.is_some()) && r.model == first.model && r.protection == first.protection)
         .collect();
     if kept.is_empty() {
         md += "No trajectories: this campaign's runs were read back from JSON, which keeps outcomes only; each case's replay command below plots it (`--plot`).\n\n";
@@ -133,10 +134,7 @@ fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String,
     }
     let base = load_cases(networks, &c.files, &c.scenario_ids(), &[])?;
     for r in kept {
-        let (Some(run), Some((_, case))) = (
-            &r.run,
-            base.iter().find(|(id, cs)| *id == r.scenario && cs.grid_index.unwrap_or(0) == 0),
-        ) else {
+        let Some((_, case)) = base.iter().find(|(id, cs)| *id == r.scenario && cs.grid_index.unwrap_or(0) == 0) else {
             continue;
         };
         let case = case
@@ -144,7 +142,11 @@ fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String,
             .with_model(r.model.parse().unwrap_or_default())
             .with_protection(r.protection.parse().unwrap_or_default());
         let name = format!("scenario-{}.png", r.scenario);
-        plot::plot_run(&dir.join(&name), &case, run)?;
+        match (&r.run, &r.coop_run) {
+            (Some(run), _) => plot::plot_run(&dir.join(&name), &case, run)?,
+            (None, Some(run)) => plot::plot_coop(&dir.join(&name), &case, run)?,
+            (None, None) => continue,
+        }
         md += &format!(
             "### Scenario {}\n\n`{}` — {}\n\n![scenario {}]({name})\n\n",
             tables::scenario_label(c, r.scenario),

@@ -400,3 +400,47 @@ pub(super) fn bound(c: &CampaignJson) -> String {
     md += "\n";
     md
 }
+
+/// The cooperative runs ego by ego (cases of a file with `cooperative` vehicles, run as egos of
+/// one MPC): per model, protection mode, scenario and ego, its own collisions by the paper's
+/// rule (with the driver zone hit, with another ego) and the runs another ego's collision
+/// stopped. Empty without such runs.
+pub(super) fn egos(c: &CampaignJson) -> String {
+    if c.cases.iter().all(|r| r.egos.is_empty()) {
+        return String::new();
+    }
+    let mut md = String::from("## Cooperative runs, ego by ego\n\n");
+    md += "The cases of a file with `cooperative` vehicles ran those vehicles and the scenario's ego as the egos of one MPC (the system's total potential energy, docs/cooperative.md). In the tables above such a case is a success when every ego's run is, and a driver-position collision when any ego's is. There is no offline bound for them: it searches one ego's inputs (`--no-cooperative` runs the ego alone, with its bound).\n\n";
+    md += "Each ego's own collisions, by the paper's rule (a run stops at the first collision of any ego: the others' runs are *stopped*):\n\n";
+    md += "| model | protection | scenario | ego | collisions | driver zone hit | with another ego | stopped |\n|---|---|---|---|---|---|---|---|\n";
+    for run in &c.runs {
+        for id in c.scenario_ids() {
+            let sel: Vec<&CaseRecord> = c
+                .cases
+                .iter()
+                .filter(|r| r.model == run.model && r.protection == run.protection && r.scenario == id && !r.egos.is_empty())
+                .collect();
+            let k = sel.iter().map(|r| r.egos.len()).max().unwrap_or(0);
+            for e in 0..k {
+                let mine: Vec<_> = sel.iter().filter_map(|r| r.egos.get(e)).collect();
+                let count = |f: &dyn Fn(&crate::campaign::EgoRecord) -> bool| mine.iter().filter(|x| f(x)).count();
+                let n = mine.len();
+                let from = match mine.first().and_then(|x| x.source) {
+                    None => "the scenario's ego".to_string(),
+                    Some(i) => format!("obstacle {i}"),
+                };
+                md += &format!(
+                    "| {} | {} | {} | {e} ({from}) | {}/{n} | {}/{n} | {}/{n} | {}/{n} |\n",
+                    run.model,
+                    run.protection,
+                    scenario_label(c, id),
+                    count(&|x| x.collided_with.is_some()),
+                    count(&|x| x.driver_collision),
+                    count(&|x| x.collided_with.as_deref().is_some_and(|w| w.starts_with("ego "))),
+                    count(&|x| !x.success && x.collided_with.is_none()),
+                );
+            }
+        }
+    }
+    md + "\n"
+}
