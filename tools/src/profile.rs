@@ -13,7 +13,9 @@ pub enum ProfileCmd {
     /// Fit the values the paper does not state (vehicle size, the unicycle's input limits) to
     /// its seven published case outcomes: every profile of a grid (4.0–5.0 m × 1.6–1.9 m,
     /// |r| ≤ π/4 … 2 rad/s, a_min −6 … −10, a_max 3 … 6 m/s²) on the seven cases; the best is
-    /// printed and, with --write, written as a profile file (minutes on two cores).
+    /// printed and, with --write, written as a profile file (minutes on two cores). SIGINT or
+    /// SIGTERM (Ctrl-C) tries no new profile: the best of those tried is printed, nothing is
+    /// written, and the exit code is 2.
     Fit {
         /// Write the fitted profile here (e.g. networks/profiles/paper.toml).
         #[arg(long, value_name = "OUT.toml")]
@@ -52,7 +54,9 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
             if let Some(w) = write {
                 check_file("--write", w, &[])?;
             }
-            let f = fit(networks, &FitGrid::default(), jobs.unwrap_or_else(ecam_batch::cores), true)?;
+            // a signal tries no new profile: the best of those tried is printed, not written
+            let stop = ecam_batch::Interrupt::catch();
+            let f = fit(networks, &FitGrid::default(), jobs.unwrap_or_else(ecam_batch::cores), true, &stop)?;
             say!(
                 "best of {} profiles ({} as good; the nearest to the defaults kept): {}",
                 f.tried,
@@ -60,6 +64,13 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
                 f.profile.description
             );
             print(&f.matched);
+            if let Some(i) = &f.interrupted {
+                anyhow::bail!(
+                    "interrupted by {}: the best above is of the profiles tried, not the fit{}",
+                    i.what_ran(f.tried, "profiles"),
+                    if write.is_some() { "; --write not written" } else { "" }
+                );
+            }
             if let Some(w) = write {
                 ecam_core::output::write_atomic(w, profile_toml(&f)?)?;
                 say!("wrote {}", w.display());

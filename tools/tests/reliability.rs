@@ -493,3 +493,25 @@ fn a_sweep_stopped_in_its_first_charge_writes_nothing() {
     refused(&o, &["interrupted by SIGTERM: 2 of the 2 charges did not run: nothing written"]);
     assert!(!json.exists());
 }
+
+/// `ecam profile fit` stopped by a signal: the best of the profiles tried is not the fit, so
+/// `--write` writes nothing, and the exit code says so.
+#[test]
+fn an_interrupted_profile_fit_writes_no_profile() {
+    let d = scratch("interrupt-fit");
+    let out = d.join("paper.toml");
+    let mut c = ecam();
+    c.args(["profile", "fit", "--jobs", "1", "--write"]).arg(&out);
+    // 1620 profiles of 7 cases take minutes in any build
+    let o = terminated_after(c, Duration::from_secs(3));
+    refused(&o, &["interrupted by SIGTERM"]);
+    // some profiles tried: how many were not, and nothing written; none: the signal alone
+    let e = stderr(&o);
+    if e.contains("did not run") {
+        assert!(
+            e.contains("of the 1620 profiles did not run") && e.contains("--write not written"),
+            "{e}"
+        );
+    }
+    assert!(!out.exists(), "a fit of part of the grid was written");
+}

@@ -7,6 +7,8 @@
 //! seven cases and keeps the one matching most of them, the nearest to today's defaults on a tie.
 
 use crate::error::StudyError;
+use crate::plan::Interruption;
+use ecam_batch::Interrupt;
 use ecam_core::model::Unicycle;
 use ecam_core::scenario::{self, Case, Profile, Protection};
 use ecam_core::scene::EgoBody;
@@ -170,20 +172,32 @@ pub struct Fit {
     /// Profiles of the grid tried, and how many matched as many cases.
     pub tried: usize,
     pub as_good: usize,
+    /// Set when a signal stopped the fit: the profiles not tried (the fit is then the best of
+    /// those tried, not of the grid).
+    pub interrupted: Option<Interruption>,
 }
 
 /// A profile, how many paper cases it matches, and which.
 type Scored<'a> = (usize, &'a Profile, Vec<(PaperCase, bool)>);
 
-/// The grid's profile matching most paper cases, the nearest to the defaults on a tie.
-pub fn fit(networks: &Path, grid: &FitGrid, jobs: usize, progress: bool) -> Result<Fit, StudyError> {
+/// The grid's profile matching most paper cases, the nearest to the defaults on a tie. Once
+/// `stop` is set no new profile is tried: the fit is of those tried
+/// ([`Fit::interrupted`]; [`StudyError::Interrupted`] when none was).
+pub fn fit(networks: &Path, grid: &FitGrid, jobs: usize, progress: bool, stop: &Interrupt) -> Result<Fit, StudyError> {
     let profiles = grid.profiles();
     let bar = ecam_batch::progress_bar(progress, profiles.len(), "profiles");
-    let scores = ecam_batch::par_map(jobs, &profiles, &bar, |p| check(networks, Some(p)))?;
+    let scores = ecam_batch::par_map_until(jobs, &profiles, &bar, stop, |p| check(networks, Some(p)))?;
     let mut scored: Vec<Scored> = vec![];
     for (p, s) in profiles.iter().zip(scores) {
-        let s = s?;
-        scored.push((s.iter().filter(|(_, ok)| *ok).count(), p, s));
+        if let Some(s) = s {
+            let s = s?;
+            scored.push((s.iter().filter(|(_, ok)| *ok).count(), p, s));
+        }
+    }
+    let tried = scored.len();
+    let interrupted = Interruption::of(stop, profiles.len() - tried);
+    if let (Some(i), 0) = (&interrupted, tried) {
+        return Err(StudyError::Interrupted { signal: i.signal.clone() });
     }
     let top = scored.iter().map(|s| s.0).max().unwrap_or(0);
     let as_good = scored.iter().filter(|s| s.0 == top).count();
@@ -205,8 +219,9 @@ pub fn fit(networks: &Path, grid: &FitGrid, jobs: usize, progress: bool) -> Resu
     Ok(Fit {
         profile,
         matched,
-        tried: profiles.len(),
+        tried,
         as_good,
+        interrupted,
     })
 }
 
@@ -258,7 +273,15 @@ mod tests {
             a_min: vec![p.unicycle.a_min],
             a_max: vec![p.unicycle.a_max],
         };
-        let f = fit(&n, &grid, 1, false).expect("fits");
+        let f = fit(&n, &grid, 1, false, &Interrupt::default()).expect("fits");
+        assert!(f.interrupted.is_none());
+        // stopped before any profile was tried: no fit, the signal named
+        let stop = Interrupt::default();
+        stop.raise(15);
+        match fit(&n, &grid, 1, false, &stop) {
+            Err(StudyError::Interrupted { signal }) => assert_eq!(signal, "SIGTERM"),
+            other => panic!("expected Interrupted, got {other:?}"),
+        }
         assert_eq!(f.profile.unicycle, p.unicycle);
         assert_eq!((f.profile.length, f.profile.width), (p.length, p.width));
     }
