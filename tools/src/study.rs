@@ -65,9 +65,10 @@ pub struct StudyArgs {
     /// the values fitted to the paper's case outcomes, docs/scenarios.md).
     #[arg(long, value_name = "NAME")]
     profile: Option<String>,
-    /// With a file naming `cooperative` vehicles: control the ego alone, those vehicles driven
-    /// as the file scripts them (default: they and the ego are the egos of one MPC, each case a
-    /// cooperative run, docs/cooperative.md).
+    /// With a file naming `cooperative` vehicles: the ego alone, those vehicles driven as the
+    /// file scripts them (without it `campaign` and `sweep` run them and the ego as the egos of
+    /// one MPC, each case a cooperative run, docs/cooperative.md; `bound`, which searches one
+    /// ego's inputs, refuses the file).
     #[arg(long)]
     no_cooperative: bool,
 }
@@ -158,11 +159,14 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     // no new run starts, and what ended is written
     let plan = &catching_signals(plan);
     let mut out = ecam_study::campaign(plan)?;
-    let cooperative = out.cases.iter().any(|c| !c.egos.is_empty());
-    if cooperative && !a.no_bound {
-        say!("no offline bound: it searches one ego's inputs, and these cases run several egos (--no-cooperative: the ego alone, with its bound)");
+    let cooperative = plan.cooperative_scenarios()?;
+    if let (Some((_, f)), false) = (cooperative.first(), a.no_bound) {
+        say!(
+            "no offline bound: {} runs several egos per case, and the bound searches one ego's inputs (--no-cooperative: the ego alone, with its bound)",
+            f.display()
+        );
     }
-    if !a.no_bound && !cooperative && out.interrupted.is_none() {
+    if !a.no_bound && cooperative.is_empty() && out.interrupted.is_none() {
         match bound::bound(plan, &out.cases) {
             Ok(b) => out.bound = b,
             Err(StudyError::Interrupted { signal }) => out.interrupted = Some(Interruption { signal, not_run: 0 }),
@@ -525,12 +529,7 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
     if let (Some(i), true) = (&interrupted, rows.is_empty()) {
         anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "charges"));
     }
-    let doc = sweep::SweepJson {
-        model: plan.models[0].to_string(),
-        sweep: rows,
-        interrupted,
-        files: plan.files.clone(),
-    };
+    let doc = sweep::SweepJson::of(plan, rows, interrupted)?;
     if let Some(j) = json {
         write_json(j, &doc)?;
         say!("wrote {}", j.display());

@@ -322,12 +322,10 @@ fn campaign_replay_commands_carry_the_set_overrides() {
     assert_eq!(without["outcome"]["result"], "success");
 }
 
-/// A study of one's own scenario files (`--file`): every case of each file's grid, the files
-/// named in the JSON and the report, no paper values beside ours; a file with `cooperative`
-/// vehicles, the baselines, and `--file` with `--scenarios` are refused.
 /// A study of a file with `cooperative` vehicles runs each case with its egos (paper Case IV):
-/// per-ego records, the case a success only when every ego's run is, the report ego by ego,
-/// no bound; `--no-cooperative` runs the ego alone (Case II), with its replay saying so.
+/// per-ego records, the report ego by ego with the egos' plot, no bound (a bound against it is
+/// refused); `--no-cooperative` runs the ego alone (Case II), with its replay saying so. (How
+/// the egos' outcomes make the record's: `campaign::tests`.)
 #[test]
 fn a_cooperative_study_runs_each_case_with_its_egos() {
     let d = scratch("cooperative-study");
@@ -363,8 +361,6 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
             (egos[0]["source"].clone(), egos[1]["source"].clone()),
             (serde_json::Value::Null, 1.into())
         );
-        let all = egos.iter().all(|e| e["success"] == true);
-        assert_eq!(c["success"], all, "{c}");
         assert!(c["replay"]
             .as_str()
             .expect("replay")
@@ -380,6 +376,22 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
         "{md}"
     );
     assert!(report.join("scenario-1.png").is_file(), "the egos' trajectory plot");
+    let o = ecam()
+        .args([
+            "bound",
+            "--quiet",
+            "--random",
+            "10",
+            "--no-cooperative",
+            "--file",
+            "networks/highway-2lane/case-iv.toml",
+            "--against",
+        ])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(2) && e.contains("several cooperating egos"), "{e}");
     let (v, _) = run(&["--no-cooperative", "--no-bound"], &alone);
     let c = &v["cases"][0];
     assert!(c.get("egos").is_none(), "{c}");
@@ -387,6 +399,10 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
     assert!(c["replay"].as_str().expect("replay").ends_with("--no-cooperative"), "{c}");
 }
 
+/// A study of one's own scenario files (`--file`): every case of each file's grid, the files
+/// named in the JSON and the report, no paper values beside ours; the bound of a file with
+/// `cooperative` vehicles, a bound against a campaign of other files, the baselines, and
+/// `--file` with `--scenarios` are refused.
 #[test]
 fn campaign_of_ones_own_files() {
     let d = scratch("own-files");

@@ -501,17 +501,22 @@ fn an_interrupted_profile_fit_writes_no_profile() {
     let d = scratch("interrupt-fit");
     let out = d.join("paper.toml");
     let mut c = ecam();
-    c.args(["profile", "fit", "--jobs", "1", "--write"]).arg(&out);
-    // 1620 profiles of 7 cases take minutes in any build
-    let o = terminated_after(c, Duration::from_secs(3));
-    refused(&o, &["interrupted by SIGTERM"]);
-    // some profiles tried: how many were not, and nothing written; none: the signal alone
-    let e = stderr(&o);
-    if e.contains("did not run") {
-        assert!(
-            e.contains("of the 1620 profiles did not run") && e.contains("--write not written"),
-            "{e}"
-        );
-    }
+    c.args(["profile", "fit", "--jobs", "2", "--write"]).arg(&out);
+    // 1620 profiles of 7 cases take minutes in any build; a few end in 10 s (a test build
+    // tries one in about 3 s per job)
+    let o = terminated_after(c, Duration::from_secs(10));
+    refused(
+        &o,
+        &[
+            "interrupted by SIGTERM: ",
+            " of the 1620 profiles did not run",
+            "--write not written",
+        ],
+    );
+    let said = stdout(&o);
+    assert!(
+        said.contains("best of ") && said.contains("profiles tried before SIGTERM (not the fit)"),
+        "{said}"
+    );
     assert!(!out.exists(), "a fit of part of the grid was written");
 }

@@ -85,6 +85,10 @@ impl CoopRunResult {
     pub fn solve_times(&self) -> Vec<f64> {
         self.samples.iter().map(|s| s.solve_time).collect()
     }
+    /// The thread CPU times of the steps that measured one (s).
+    pub fn cpu_times(&self) -> Vec<f64> {
+        self.samples.iter().filter_map(|s| s.solver?.cpu_time).collect()
+    }
     /// The state trajectory of ego `e` (one state per control period, then the final state).
     pub fn ego_trajectory(&self, e: usize) -> Vec<Vec<f64>> {
         let mut v: Vec<Vec<f64>> = self.samples.iter().map(|s| s.egos[e].clone()).collect();

@@ -171,7 +171,7 @@ impl Case {
     }
     /// The `ecam run` command that replays it.
     fn replay(&self) -> String {
-        replay_command(&self.inner, None)
+        replay_command(&self.inner, None, true)
     }
     /// Run the closed loop with the MPC (GIL released): the `ecam run --json` document and the
     /// outcome's one-line summary (what `ecam run` prints).

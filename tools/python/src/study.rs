@@ -287,15 +287,11 @@ fn sweep_row(plan: &Plan, q: f64, lines: Vec<String>) -> PyResult<String> {
 #[pyfunction]
 #[pyo3(signature = (plan, rows, json = None, report = None, command = ""))]
 fn write_sweep(plan: &Plan, rows: Vec<String>, json: Option<PathBuf>, report: Option<PathBuf>, command: &str) -> PyResult<()> {
-    let doc = SweepJson {
-        model: plan.inner.models[0].to_string(),
-        sweep: rows
-            .iter()
-            .map(|r| serde_json::from_str(r).map_err(|e| err(format!("sweep row: {e}"))))
-            .collect::<PyResult<_>>()?,
-        interrupted: None,
-        files: plan.inner.files.clone(),
-    };
+    let rows = rows
+        .iter()
+        .map(|r| serde_json::from_str(r).map_err(|e| err(format!("sweep row: {e}"))))
+        .collect::<PyResult<_>>()?;
+    let doc = SweepJson::of(&plan.inner, rows, None).map_err(err)?;
     if let Some(j) = &json {
         write_json(j, &doc).map_err(err)?;
     }

@@ -317,6 +317,13 @@ pub fn check_same_cases(
             ),
         ));
     }
+    if c.cases.iter().any(|r| !r.egos.is_empty()) {
+        return Err(StudyError::path(
+            "--against",
+            source,
+            "its cases ran several cooperating egos, the bound one ego: compare with the campaign run with --no-cooperative",
+        ));
+    }
     let scenarios: BTreeSet<u32> = cases.iter().map(|(s, _)| *s).collect();
     let m = model.to_string();
     let runs: Vec<&str> = c.runs.iter().filter(|r| r.model == m).map(|r| r.protection.as_str()).collect();

@@ -43,7 +43,8 @@ pub struct CaseRecord {
     #[serde(default)]
     pub impact_speed: Option<f64>,
     pub steps: usize,
-    /// Control steps in mitigation mode (the collision was unavoidable).
+    /// Control steps in mitigation mode (the collision was unavoidable; in a cooperative run,
+    /// steps in which any ego was).
     #[serde(default)]
     pub mitigation_steps: usize,
     pub params: Vec<(String, f64)>,
@@ -256,24 +257,40 @@ pub fn impact_speed_of(o: &Outcome) -> Option<f64> {
     }
 }
 
+impl EgoRecord {
+    /// The record of one ego's outcomes, by the paper's rule and the strict one.
+    pub fn of(paper: &Outcome, strict: &Outcome, source: Option<usize>) -> EgoRecord {
+        let (success, driver_collision, collided_with, _) = outcome_fields(paper);
+        let (strict_success, strict_driver_collision, _, _) = outcome_fields(strict);
+        EgoRecord {
+            source,
+            success,
+            driver_collision,
+            collided_with,
+            strict_success,
+            strict_driver_collision,
+            impact_speed: impact_speed_of(strict),
+        }
+    }
+}
+
 /// Run one job with the loaded controller; the record keeps the trajectory of case 0.
 pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
     if job.cooperative {
         return run_cooperative_case(policies, job);
     }
     let run = policies.run(&job.case)?;
-    let (success, driver_collision, collided_with, t_end) = outcome_fields(&run.outcome);
-    let (strict_success, strict_driver_collision, _, _) = outcome_fields(&run.strict);
+    let ego = EgoRecord::of(&run.outcome, &run.strict, None);
     // a sampled record keeps no per-step solve times or inputs (a million cases would carry 10^8)
     let full = job.sample_seed.is_none();
     let mut r = CaseRecord {
-        success,
-        driver_collision,
-        collided_with,
-        t_end,
-        strict_success,
-        strict_driver_collision,
-        impact_speed: impact_speed_of(&run.strict),
+        success: ego.success,
+        driver_collision: ego.driver_collision,
+        collided_with: ego.collided_with,
+        t_end: outcome_fields(&run.outcome).3,
+        strict_success: ego.strict_success,
+        strict_driver_collision: ego.strict_driver_collision,
+        impact_speed: ego.impact_speed,
         steps: run.samples.len(),
         mitigation_steps: run.mitigation_steps(),
         solve_times_s: if full { run.solve_times() } else { vec![] },
@@ -288,36 +305,11 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
 /// [`run_case`] of a job whose `cooperative` vehicles are egos: the record of all egos, each
 /// ego's in [`CaseRecord::egos`].
 fn run_cooperative_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
-    let case = &job.case;
-    if !matches!(policies, Policies::Mpc) {
-        return Err(StudyError::invalid(
-            format!("{} with `cooperative` vehicles", case.source.display()),
-            "only APF+MPC controls several egos",
-        ));
-    }
-    let run = case.run_cooperative().map_err(|source| StudyError::Run {
-        case: case.name.clone(),
-        source,
-    })?;
-    let egos: Vec<EgoRecord> = run
-        .outcomes
-        .iter()
-        .zip(&run.strict)
-        .zip(&run.ego_sources)
-        .map(|((paper, strict), &source)| {
-            let (success, driver_collision, collided_with, _) = outcome_fields(paper);
-            let (strict_success, strict_driver_collision, _, _) = outcome_fields(strict);
-            EgoRecord {
-                source,
-                success,
-                driver_collision,
-                collided_with,
-                strict_success,
-                strict_driver_collision,
-                impact_speed: impact_speed_of(strict),
-            }
-        })
+    let run = policies.run_cooperative(&job.case)?;
+    let egos: Vec<EgoRecord> = (run.outcomes.iter().zip(&run.strict).zip(&run.ego_sources))
+        .map(|((paper, strict), &source)| EgoRecord::of(paper, strict, source))
         .collect();
+    // the run stops for every ego at once: one end time
     let t_end = run.outcomes.iter().map(|o| outcome_fields(o).3).fold(0.0, f64::max);
     let full = job.sample_seed.is_none();
     let mut r = CaseRecord {
@@ -334,6 +326,7 @@ fn run_cooperative_case(policies: &Policies, job: &Job) -> Result<CaseRecord, St
         steps: run.samples.len(),
         mitigation_steps: run.samples.iter().filter(|s| s.modes.contains(&Mode::Mitigate)).count(),
         solve_times_s: if full { run.solve_times() } else { vec![] },
+        solve_cpu_times_s: if full { run.cpu_times() } else { vec![] },
         egos,
         ..CaseRecord::of_job(policies, job)
     };
@@ -543,6 +536,53 @@ mod tests {
             egos: vec![],
             coop_run: None,
         }
+    }
+
+    /// A cooperative record is of all its egos: what the first colliding ego hit (prefixed
+    /// with the ego), a driver-position collision when any ego's is, the highest impact speed,
+    /// the run's end time; an ego whose run the others' collision stopped has no success and
+    /// nothing hit. Scenario 3 cooperative (`networks/highway-2lane/scenario-3-cooperative.toml`):
+    /// unicycle, protection off, case 22 (the egos collide, a driver zone hit) and bicycle,
+    /// protection on, case 19 (ego 0 hits the still car, ego 1 is stopped).
+    #[test]
+    fn a_cooperative_record_is_of_all_its_egos() {
+        use ecam_core::model::ModelKind;
+        use ecam_core::scenario::Protection;
+        let networks = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../networks");
+        let file = networks.join("highway-2lane/scenario-3-cooperative.toml");
+        let record = |model, protection, case: usize| {
+            let plan = Plan {
+                networks: networks.clone(),
+                models: vec![model],
+                protections: vec![protection],
+                ..Plan::default()
+            }
+            .with_files(vec![file.clone()]);
+            let job = plan.jobs().expect("jobs").swap_remove(case);
+            assert!(job.cooperative);
+            run_case(&Policies::Mpc, &job).expect("runs")
+        };
+        let highest = |r: &CaseRecord| r.egos.iter().filter_map(|e| e.impact_speed).fold(f64::NEG_INFINITY, f64::max);
+        let r = record(ModelKind::Unicycle, Protection::Off, 22);
+        assert_eq!(r.egos.len(), 2);
+        assert_eq!(r.collided_with.as_deref(), Some("ego 0: ego 1"), "{r:?}");
+        assert_eq!(r.egos[1].collided_with.as_deref(), Some("ego 0"));
+        assert!(r.driver_collision && r.egos.iter().any(|e| e.driver_collision), "{:?}", r.egos);
+        assert_eq!(r.impact_speed, Some(highest(&r)));
+        assert!(!r.success && !r.strict_success && r.t_end > 0.0);
+        assert_eq!(r.steps, r.solve_times_s.len());
+        assert_eq!(r.solve_cpu_times_s.len(), r.steps, "every step's CPU time");
+        let r = record(ModelKind::Bicycle, Protection::On, 19);
+        assert_eq!(r.collided_with.as_deref(), Some("ego 0: obstacle 0"), "{r:?}");
+        let stopped = &r.egos[1];
+        assert!(
+            !stopped.success && stopped.collided_with.is_none() && stopped.impact_speed.is_none(),
+            "{stopped:?}"
+        );
+        assert_eq!((r.egos[0].source, stopped.source), (None, Some(1)));
+        assert!(!r.driver_collision && r.egos.iter().all(|e| !e.driver_collision));
+        assert_eq!(r.impact_speed, r.egos[0].impact_speed);
+        assert!(r.coop_run.is_none() && r.run.is_none(), "no trajectory kept but for case 0");
     }
 
     /// Records arriving in any order (streamed) give the campaign JSON of the plan's order; a

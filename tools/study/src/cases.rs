@@ -6,7 +6,7 @@
 use crate::error::StudyError;
 use crate::output::{write_dir, write_text};
 use crate::plot;
-use crate::policies::Policies;
+use crate::policies::{run_cooperative, Policies};
 use ecam_core::scenario::{self, Case, Protection};
 use ecam_core::sim::RunResult;
 use ecam_hj::set::ValueSet;
@@ -57,14 +57,6 @@ pub fn input_files(networks: &Path) -> Vec<PathBuf> {
 
 /// Case IV's files: Case II with obstacle two controlled too, and the same with |r| <= 1 rad/s.
 const CASE_IV: [&str; 2] = ["highway-2lane/case-iv.toml", "highway-2lane/case-iv-r1.toml"];
-
-/// The cooperative closed loop of Case IV.
-fn cooperative(case: &Case) -> Result<ecam_core::sim::CoopRunResult, StudyError> {
-    case.run_cooperative().map_err(|source| StudyError::Run {
-        case: case.name.clone(),
-        source,
-    })
-}
 
 fn outcome(r: &RunResult) -> String {
     r.outcome.summary()
@@ -155,7 +147,7 @@ fn case_iv(dir: &Path, networks: &Path) -> Result<String, StudyError> {
     let single = load(networks, "highway-2lane/case-ii.toml")?;
     let r_single = Policies::Mpc.run(&single)?;
     let coop = load(networks, CASE_IV[0])?;
-    let r_coop = cooperative(&coop)?;
+    let r_coop = run_cooperative(&coop)?;
     let mut md = String::from("## Case IV (cooperative control)\n\nThe paper: controlling obstacle vehicle two too, the collision that is inevitable with one controlled ego is avoided. `networks/highway-2lane/case-iv.toml` (docs/cooperative.md).\n\n| run | outcome |\n|---|---|\n");
     md += &format!("| one controlled ego (`case-ii.toml`) | {} |\n", outcome(&r_single));
     for (i, o) in r_coop.outcomes.iter().enumerate() {
@@ -166,7 +158,7 @@ fn case_iv(dir: &Path, networks: &Path) -> Result<String, StudyError> {
     // the same with |r| <= 1 rad/s, where the manoeuvre has room
     let r1 = load(networks, CASE_IV[1])?;
     let r_single1 = Policies::Mpc.run(&r1)?;
-    let r_coop1 = cooperative(&r1)?;
+    let r_coop1 = run_cooperative(&r1)?;
     md += "\nWith our default yaw-rate limit |r| ≤ π/4 rad/s the paper's manoeuvre has millimetres of room (docs/cooperative.md). With |r| ≤ 1 rad/s (`case-iv-r1.toml`; the paper states no limits):\n\n| run | outcome |\n|---|---|\n";
     md += &format!("| one controlled ego | {} |\n", outcome(&r_single1));
     for (i, o) in r_coop1.outcomes.iter().enumerate() {

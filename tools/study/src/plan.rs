@@ -168,13 +168,9 @@ impl Job {
         }
     }
 
-    /// The command that replays this run alone with APF+MPC.
+    /// The command that replays this run on its own with APF+MPC.
     pub fn replay(&self) -> String {
-        let mut s = replay_command(&self.case, self.sample_seed);
-        if !self.cooperative && !self.case.file.cooperative.is_empty() {
-            s += &format!(" {NO_COOPERATIVE}");
-        }
-        s
+        replay_command(&self.case, self.sample_seed, self.cooperative)
     }
 }
 
@@ -314,20 +310,34 @@ impl Plan {
         Ok(cases)
     }
 
+    /// The scenarios whose `cooperative` vehicles the plan runs as egos, with their files (none
+    /// when the plan is not [`Plan::cooperative`]).
+    pub fn cooperative_scenarios(&self) -> Result<Vec<(u32, PathBuf)>, StudyError> {
+        if !self.cooperative {
+            return Ok(vec![]);
+        }
+        let mut out: Vec<(u32, PathBuf)> = vec![];
+        for (id, c) in load_cases(&self.networks, &self.files, &self.scenarios, &self.overrides)? {
+            if !c.file.cooperative.is_empty() && out.last().is_none_or(|(last, _)| *last != id) {
+                out.push((id, c.source));
+            }
+        }
+        Ok(out)
+    }
+
     /// [`Plan::cases`] for `what` (the offline bound), which controls one ego: refused, naming
     /// the file, when the plan runs a file's `cooperative` vehicles as egos.
     pub fn one_ego_cases(&self, what: &str) -> Result<Vec<(u32, Case)>, StudyError> {
-        let cases = self.cases()?;
-        if let Some((_, c)) = cases.iter().find(|(_, c)| self.cooperative && !c.file.cooperative.is_empty()) {
+        if let Some((_, f)) = self.cooperative_scenarios()?.first() {
             return Err(StudyError::path(
                 "--file",
-                &c.source,
+                f,
                 format!(
                     "names `cooperative` vehicles, and {what} searches one ego's inputs: {NO_COOPERATIVE} gives the ego alone's, those vehicles driven as the file scripts them"
                 ),
             ));
         }
-        Ok(cases)
+        self.cases()
     }
 
     /// The runs of the plan, model by model, protection by protection, then scenario and case.
@@ -405,10 +415,11 @@ pub fn load_cases(networks: &Path, files: &[PathBuf], ids: &[u32], overrides: &[
     Ok(out)
 }
 
-/// The `ecam run` command that replays a case alone (its grid index, or its index in the
+/// The `ecam run` command that replays a case on its own (its grid index, or its index in the
 /// sample of seed `sample_seed`, model, protection, the charge and QP backend when they are
-/// not the defaults, the overrides it was loaded with, and its profile).
-pub fn replay_command(case: &Case, sample_seed: Option<u64>) -> String {
+/// not the defaults, the overrides it was loaded with, its profile, and [`NO_COOPERATIVE`]
+/// when the case has `cooperative` vehicles and the run is not `cooperative`).
+pub fn replay_command(case: &Case, sample_seed: Option<u64>, cooperative: bool) -> String {
     let mut s = format!("ecam run {}", case.source.display());
     match (case.grid_index, sample_seed) {
         (Some(i), Some(seed)) => s += &format!(" --sample-case {i} --seed {seed}"),
@@ -428,6 +439,9 @@ pub fn replay_command(case: &Case, sample_seed: Option<u64>) -> String {
     }
     if let Some(p) = &case.profile {
         s += &format!(" --profile {p}");
+    }
+    if !cooperative && !case.file.cooperative.is_empty() {
+        s += &format!(" {NO_COOPERATIVE}");
     }
     s
 }

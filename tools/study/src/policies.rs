@@ -5,7 +5,7 @@
 use crate::error::StudyError;
 use crate::plan::{ControllerKind, Job, Plan};
 use ecam_core::scenario::Case;
-use ecam_core::sim::RunResult;
+use ecam_core::sim::{CoopRunResult, RunResult};
 use ecam_hj::controller::HjController;
 use ecam_hj::set::ValueSet;
 use std::sync::Arc;
@@ -53,6 +53,18 @@ impl Policies {
         }
     }
 
+    /// The cooperative closed loop of `case`: its ego and `cooperative` vehicles as the egos of
+    /// one APF+MPC (the only controller of several egos).
+    pub fn run_cooperative(&self, case: &Case) -> Result<CoopRunResult, StudyError> {
+        match self {
+            Policies::Mpc => run_cooperative(case),
+            Policies::Hj(_) => Err(StudyError::invalid(
+                format!("{} with `cooperative` vehicles and --controller hj", case.source.display()),
+                "only APF+MPC controls several egos",
+            )),
+        }
+    }
+
     /// The command that replays a run of this controller.
     pub fn replay(&self, job: &Job) -> String {
         match self {
@@ -71,4 +83,12 @@ impl Policies {
             Policies::Hj(_) => ControllerKind::Hj,
         }
     }
+}
+
+/// The cooperative closed loop of `case` with APF+MPC ([`Case::run_cooperative`]).
+pub fn run_cooperative(case: &Case) -> Result<CoopRunResult, StudyError> {
+    case.run_cooperative().map_err(|source| StudyError::Run {
+        case: case.name.clone(),
+        source,
+    })
 }

@@ -207,8 +207,12 @@ pub fn fit(networks: &Path, grid: &FitGrid, jobs: usize, progress: bool, stop: &
         .min_by(|a, b| distance_from_defaults(a.1).total_cmp(&distance_from_defaults(b.1)))
         .ok_or_else(|| StudyError::invalid("the fit grid", "has no profile"))?;
     let mut profile = best.clone();
+    let how = match &interrupted {
+        None => "fitted by `ecam profile fit` to the paper's case outcomes".to_string(),
+        Some(i) => format!("the best of the {tried} profiles tried before {} (not the fit)", i.signal),
+    };
     profile.description = format!(
-        "fitted by `ecam profile fit` to the paper's case outcomes ({top} of {} matched): {} m x {} m, |r| <= {} rad/s, a in [{}, {}] m/s^2",
+        "{how} ({top} of {} matched): {} m x {} m, |r| <= {} rad/s, a in [{}, {}] m/s^2",
         PAPER_CASES.len(),
         profile.length,
         profile.width,

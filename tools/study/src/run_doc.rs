@@ -2,7 +2,7 @@
 //! how to replay it, its solve times and the run itself (of the ego alone, or of the K egos of
 //! a cooperative case).
 
-use crate::plan::{replay_command, NO_COOPERATIVE};
+use crate::plan::replay_command;
 use crate::stats::SolveTimes;
 use ecam_core::model::VehicleModel;
 use ecam_core::scenario::Case;
@@ -24,7 +24,7 @@ pub struct RunJson<'a, R> {
     /// Per-step solve times; absent when the run ended at t = 0 without a control step.
     #[serde(skip_serializing_if = "Option::is_none")]
     solve_time: Option<SolveTimes>,
-    /// The same steps' thread CPU times (not recorded for a cooperative run).
+    /// The same steps' thread CPU times.
     #[serde(skip_serializing_if = "Option::is_none")]
     solve_cpu_time: Option<SolveTimes>,
     #[serde(flatten)]
@@ -55,11 +55,13 @@ impl<'a> RunJson<'a, RunResult> {
     /// The document of `run`, the closed loop of `case`'s ego alone (`sample_seed`: the case is
     /// of the Monte Carlo sample of that seed).
     pub fn of(case: &'a Case, run: &'a RunResult, sample_seed: Option<u64>) -> Self {
-        let mut replay = replay_command(case, sample_seed);
-        if !case.file.cooperative.is_empty() {
-            replay += &format!(" {NO_COOPERATIVE}");
-        }
-        RunJson::new(case, run, replay, run.solve_times(), run.cpu_times())
+        RunJson::new(
+            case,
+            run,
+            replay_command(case, sample_seed, false),
+            run.solve_times(),
+            run.cpu_times(),
+        )
     }
 }
 
@@ -67,6 +69,12 @@ impl<'a> RunJson<'a, CoopRunResult> {
     /// The document of `run`, the cooperative closed loop of `case` (its ego and `cooperative`
     /// vehicles as the egos of one MPC).
     pub fn of_cooperative(case: &'a Case, run: &'a CoopRunResult, sample_seed: Option<u64>) -> Self {
-        RunJson::new(case, run, replay_command(case, sample_seed), run.solve_times(), vec![])
+        RunJson::new(
+            case,
+            run,
+            replay_command(case, sample_seed, true),
+            run.solve_times(),
+            run.cpu_times(),
+        )
     }
 }

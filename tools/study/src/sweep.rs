@@ -31,6 +31,22 @@ pub struct SweepJson {
     /// The scenario files of a study of one's own (`--file`); absent for the paper's.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub files: Vec<std::path::PathBuf>,
+    /// The scenarios whose `cooperative` vehicles ran as egos (absent: none did).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cooperative: Vec<u32>,
+}
+
+impl SweepJson {
+    /// The sweep of `plan` (its first model) with these rows.
+    pub fn of(plan: &Plan, sweep: Vec<SweepRow>, interrupted: Option<Interruption>) -> Result<SweepJson, StudyError> {
+        Ok(SweepJson {
+            model: plan.models[0].to_string(),
+            sweep,
+            interrupted,
+            files: plan.files.clone(),
+            cooperative: plan.cooperative_scenarios()?.into_iter().map(|(id, _)| id).collect(),
+        })
+    }
 }
 
 /// Check the charges: at least one, each finite and >= 0.

@@ -83,21 +83,35 @@ fn header(c: &CampaignJson, command: &str) -> String {
     if c.files.is_empty() {
         md += "Our case grids are drawn from the paper's Table 1 ranges as documented in `docs/scenarios.md`; they are not the paper's cases, so equal numbers are not expected. Values marked *paper* are copied from the paper (Tables 1 and 2; for the bicycle model the paper gives averages only).\n\n";
     } else {
-        md += &own_files(&c.files);
+        md += &own_files(&c.files, &cooperative_ids(&c.cases));
     }
     md
 }
 
-/// The list of a study's own scenario files (`--file`), by number; empty for the paper's.
-pub(super) fn own_files(files: &[PathBuf]) -> String {
+/// The list of a study's own scenario files (`--file`), by number, those whose `cooperative`
+/// vehicles ran as egos marked; empty for the paper's.
+pub(super) fn own_files(files: &[PathBuf], cooperative: &[u32]) -> String {
     if files.is_empty() {
         return String::new();
     }
     let mut md = String::from("Scenarios of one's own (`--file`), by number:\n\n");
     for (i, f) in files.iter().enumerate() {
-        md += &format!("{}. `{}`\n", i + 1, f.display());
+        let coop = if cooperative.contains(&(i as u32 + 1)) {
+            " — cooperative: each case run with the file's `cooperative` vehicles as egos of one MPC"
+        } else {
+            ""
+        };
+        md += &format!("{}. `{}`{coop}\n", i + 1, f.display());
     }
     md + "\n"
+}
+
+/// The scenarios of `cases` that ran cooperatively (records with egos), in order.
+pub(super) fn cooperative_ids(cases: &[CaseRecord]) -> Vec<u32> {
+    let mut ids: Vec<u32> = cases.iter().filter(|r| !r.egos.is_empty()).map(|r| r.scenario).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids
 }
 
 /// The warning of a campaign a signal cut short: what did not run, what the numbers are of.
@@ -202,7 +216,7 @@ pub fn write_sweep_report(dir: &Path, s: &SweepJson, command: &str) -> Result<Pa
                 i.what_ran(s.sweep.len(), "charges")
             );
         }
-        md += &own_files(&s.files);
+        md += &own_files(&s.files, &s.cooperative);
         md += "| Q [C] | success rate | driver-position collision rate |\n|---|---|---|\n";
         for r in &s.sweep {
             md += &format!("| {:?} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);

@@ -410,7 +410,7 @@ pub(super) fn egos(c: &CampaignJson) -> String {
         return String::new();
     }
     let mut md = String::from("## Cooperative runs, ego by ego\n\n");
-    md += "The cases of a file with `cooperative` vehicles ran those vehicles and the scenario's ego as the egos of one MPC (the system's total potential energy, docs/cooperative.md). In the tables above such a case is a success when every ego's run is, and a driver-position collision when any ego's is. There is no offline bound for them: it searches one ego's inputs (`--no-cooperative` runs the ego alone, with its bound).\n\n";
+    md += "The cases of a file with `cooperative` vehicles ran those vehicles and the scenario's ego as the egos of one MPC (the system's total potential energy, docs/cooperative.md). In the tables above such a case is a success when every ego's run is, and a driver-position collision when any ego's is. A study with such a file has no offline bound: it searches one ego's inputs (`--no-cooperative` runs the ego alone, with its bound).\n\n";
     md += "Each ego's own collisions, by the paper's rule (a run stops at the first collision of any ego: the others' runs are *stopped*):\n\n";
     md += "| model | protection | scenario | ego | collisions | driver zone hit | with another ego | stopped |\n|---|---|---|---|---|---|---|---|\n";
     for run in &c.runs {
