@@ -10,7 +10,7 @@ use ecam_core::scenario::Protection;
 use ecam_core::sim::bound::{BoundConfig, BoundRule};
 use ecam_study::baseline::{plan_keys, summary_lines, Baseline};
 use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
-use ecam_study::campaign::{BoundSummary, CampaignJson};
+use ecam_study::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
 use ecam_study::output::{check_dir, check_file, write_json};
@@ -280,6 +280,20 @@ fn print_campaign(out: &CampaignJson) {
             r.counts.driver_collision_rate,
             per.join(" ")
         );
+        let coop: Vec<&CaseRecord> = out
+            .cases
+            .iter()
+            .filter(|c| c.model == r.model && c.protection == r.protection && !c.egos.is_empty())
+            .collect();
+        if !coop.is_empty() {
+            let between = coop.iter().filter(|c| c.egos.iter().any(|e| e.hit_an_ego())).count();
+            say!(
+                "  {} of the {} cases run cooperatively (up to {} egos each): {between} with a collision between egos (the report: ego by ego)",
+                coop.len(),
+                r.counts.cases,
+                coop.iter().map(|c| c.egos.len()).max().unwrap_or(0)
+            );
+        }
     }
     for b in &out.bound {
         say!(

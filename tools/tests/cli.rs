@@ -350,7 +350,10 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
         (v, String::from_utf8_lossy(&out.stdout).into_owned())
     };
     let (v, said) = run(&["--report", report.to_str().expect("utf-8")], &json);
-    assert!(said.contains("no offline bound"), "{said}");
+    assert!(
+        said.contains("no offline bound") && said.contains("1 of the 1 cases run cooperatively (up to 2 egos each)"),
+        "{said}"
+    );
     assert_eq!(v["bound"].as_array().map(|b| b.len()), Some(0));
     let cases = v["cases"].as_array().expect("cases");
     assert_eq!(cases.len(), 2, "protection on and off");

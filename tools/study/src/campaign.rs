@@ -258,6 +258,16 @@ pub fn impact_speed_of(o: &Outcome) -> Option<f64> {
 }
 
 impl EgoRecord {
+    /// Whether the ego collided with another ego.
+    pub fn hit_an_ego(&self) -> bool {
+        self.collided_with.as_deref().is_some_and(|w| w.starts_with("ego "))
+    }
+
+    /// Whether another ego's collision stopped the ego's run (it collided with nothing).
+    pub fn stopped(&self) -> bool {
+        !self.success && self.collided_with.is_none()
+    }
+
     /// The record of one ego's outcomes, by the paper's rule and the strict one.
     pub fn of(paper: &Outcome, strict: &Outcome, source: Option<usize>) -> EgoRecord {
         let (success, driver_collision, collided_with, _) = outcome_fields(paper);

@@ -436,8 +436,8 @@ pub(super) fn egos(c: &CampaignJson) -> String {
                     scenario_label(c, id),
                     count(&|x| x.collided_with.is_some()),
                     count(&|x| x.driver_collision),
-                    count(&|x| x.collided_with.as_deref().is_some_and(|w| w.starts_with("ego "))),
-                    count(&|x| !x.success && x.collided_with.is_none()),
+                    count(&|x| x.hit_an_ego()),
+                    count(&|x| x.stopped()),
                 );
             }
         }
