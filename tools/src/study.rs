@@ -49,7 +49,8 @@ pub struct StudyArgs {
     #[arg(long, value_delimiter = ',', conflicts_with = "file")]
     scenarios: Option<Vec<u32>>,
     /// A scenario file of your own instead of the paper's scenarios (repeatable: scenario i is
-    /// the i-th file): every case of its grid, without the paper's values beside ours.
+    /// the i-th file): every case of its grid, without the paper's values beside ours; a file
+    /// naming `cooperative` vehicles runs each case with them as egos (see --no-cooperative).
     #[arg(long, value_name = "FILE.toml")]
     file: Vec<PathBuf>,
     /// Parallel jobs (default: the number of cores; at most 4 per core).
