@@ -130,6 +130,11 @@ def test_a_cooperative_study_of_case_iv():
     alone = ecam.campaign(dataclasses.replace(plan, cooperative=False))["cases"][0]
     assert "egos" not in alone and not alone["success"], alone
     assert alone["replay"].endswith("--no-cooperative")
+    # the bound searches one ego: refused on the cooperative case, the ego alone's on request
+    case = ecam.Scenario.load(iv).cases()[0]
+    with pytest.raises(ecam.EcamError, match="cooperative=False"):
+        ecam.bound(case, random=10)
+    assert ecam.bound(case, random=10, cooperative=False)["tried"] > 10
 
 
 def test_road_from_a_sumo_net():

@@ -268,12 +268,20 @@ def run(case: Case, cooperative: bool = True) -> Union[Result, CoopResult]:
     return Result(*case.run_json())
 
 
-def bound(case: Case, random: Optional[int] = None, strict: bool = False, first_moves: bool = False) -> dict:
+def bound(case: Case, random: Optional[int] = None, strict: bool = False, first_moves: bool = False,
+          cooperative: bool = True) -> dict:
     """The offline upper bound of ``case`` (``ecam bound``): ``avoidable`` and the plan found,
     with ``random`` random sequences after the exhaustive part (default: ``ecam bound``'s 4000);
     with ``strict``, by the strict rule (no contact until ``sim.strict_until``, 3 s); with
     ``first_moves``, the search seeded with the controller's other first moves (each input of
-    the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``)."""
+    the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``). The
+    search is of one ego's inputs: a case with ``cooperative`` vehicles is refused unless
+    ``cooperative=False`` (the ego alone, those vehicles driving on with their file inputs:
+    ``ecam bound --no-cooperative``), as ``ecam.run`` would run them as egos."""
+    if case.cooperative and cooperative:
+        raise EcamError(f"{case.source}: names `cooperative` vehicles {case.cooperative}, and the bound searches one "
+                        "ego's inputs: cooperative=False gives the ego alone's, those vehicles driven as the file "
+                        "scripts them")
     return json.loads(case.bound_json(random, strict, first_moves))
 
 
