@@ -219,6 +219,12 @@ pub fn run(cmd: HjCmd) -> Result<()> {
             let inputs = [file.clone(), ecam_study::plan::road_file(&c)];
             check_plot("--plot", plot.as_ref(), &inputs)?;
             check_plot("--compare", compare.as_ref(), &inputs)?;
+            if !c.file.cooperative.is_empty() {
+                say!(
+                    "note: the HJ controller controls one ego; the file's cooperative vehicles {:?} drive as the file scripts them (as ecam run --no-cooperative)",
+                    c.file.cooperative
+                );
+            }
             let run = Policies::Hj(ValueSet::load(&cache)?).run(&c)?;
             let switches = run.samples.windows(2).filter(|w| w[0].u[0] != w[1].u[0]).count();
             say!(
