@@ -117,7 +117,6 @@ pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError
         if old.exists() {
             fs::remove_dir_all(&old).map_err(StudyError::io(&old, "cannot remove the old report"))?;
         }
-        ecam_core::output::remove_stale_siblings(dir);
         Ok(value)
     });
     if result.is_err() {
