@@ -221,7 +221,7 @@ pub fn run(cmd: HjCmd) -> Result<()> {
             check_plot("--compare", compare.as_ref(), &inputs)?;
             if !c.file.cooperative.is_empty() {
                 say!(
-                    "note: the HJ controller controls one ego; the file's cooperative vehicles {:?} drive as the file scripts them (as ecam run --no-cooperative)",
+                    "note: the HJ controller controls one ego; the file's cooperative vehicles {:?} drive as the file scripts them (as ecam run --no-cooperative; so does --compare's APF+MPC run)",
                     c.file.cooperative
                 );
             }

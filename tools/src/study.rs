@@ -49,8 +49,9 @@ pub struct StudyArgs {
     #[arg(long, value_delimiter = ',', conflicts_with = "file")]
     scenarios: Option<Vec<u32>>,
     /// A scenario file of your own instead of the paper's scenarios (repeatable: scenario i is
-    /// the i-th file): every case of its grid, without the paper's values beside ours; a file
-    /// naming `cooperative` vehicles runs each case with them as egos (see --no-cooperative).
+    /// the i-th file): every case of its grid, without the paper's values beside ours; with a
+    /// file naming `cooperative` vehicles `campaign` and `sweep` run each case with them as egos
+    /// (see --no-cooperative).
     #[arg(long, value_name = "FILE.toml")]
     file: Vec<PathBuf>,
     /// Parallel jobs (default: the number of cores; at most 4 per core).
@@ -160,11 +161,12 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     // no new run starts, and what ended is written
     let plan = &catching_signals(plan);
     let mut out = ecam_study::campaign(plan)?;
-    let cooperative = plan.cooperative_scenarios()?;
-    if let (Some((_, f)), false) = (cooperative.first(), a.no_bound) {
+    // from the records: the scenario files are not read again after the runs
+    let cooperative = ecam_study::campaign::cooperative_ids(&out.cases);
+    if let (Some(&id), false) = (cooperative.first(), a.no_bound) {
         say!(
             "no offline bound: {} runs several egos per case, and the bound searches one ego's inputs (--no-cooperative: the ego alone, with its bound)",
-            f.display()
+            plan.scenario_file(id)?.display()
         );
     }
     if !a.no_bound && cooperative.is_empty() && out.interrupted.is_none() {
@@ -544,7 +546,7 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
     if let (Some(i), true) = (&interrupted, rows.is_empty()) {
         anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "charges"));
     }
-    let doc = sweep::SweepJson::of(plan, rows, interrupted)?;
+    let doc = sweep::SweepJson::of(plan, rows, interrupted);
     if let Some(j) = json {
         write_json(j, &doc)?;
         say!("wrote {}", j.display());

@@ -291,7 +291,7 @@ fn write_sweep(plan: &Plan, rows: Vec<String>, json: Option<PathBuf>, report: Op
         .iter()
         .map(|r| serde_json::from_str(r).map_err(|e| err(format!("sweep row: {e}"))))
         .collect::<PyResult<_>>()?;
-    let doc = SweepJson::of(&plan.inner, rows, None).map_err(err)?;
+    let doc = SweepJson::of(&plan.inner, rows, None);
     if let Some(j) = &json {
         write_json(j, &doc).map_err(err)?;
     }

@@ -284,6 +284,14 @@ impl EgoRecord {
     }
 }
 
+/// The scenarios of `cases` that ran cooperatively (records with egos), in order.
+pub fn cooperative_ids(cases: &[CaseRecord]) -> Vec<u32> {
+    let mut ids: Vec<u32> = cases.iter().filter(|r| !r.egos.is_empty()).map(|r| r.scenario).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids
+}
+
 /// Run one job with the loaded controller; the record keeps the trajectory of case 0.
 pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError> {
     if job.cooperative {

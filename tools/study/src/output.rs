@@ -113,7 +113,13 @@ pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError
         if dir.exists() {
             fs::rename(dir, &old).map_err(StudyError::io(dir, "cannot move the old report aside"))?;
         }
-        fs::rename(&tmp, dir).map_err(StudyError::io(dir, "cannot move the new report into place"))?;
+        if let Err(e) = fs::rename(&tmp, dir) {
+            // the old report goes back where it was
+            if old.exists() {
+                let _ = fs::rename(&old, dir);
+            }
+            return Err(StudyError::io(dir, "cannot move the new report into place")(e));
+        }
         if old.exists() {
             fs::remove_dir_all(&old).map_err(StudyError::io(&old, "cannot remove the old report"))?;
         }

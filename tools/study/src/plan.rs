@@ -310,34 +310,20 @@ impl Plan {
         Ok(cases)
     }
 
-    /// The scenarios whose `cooperative` vehicles the plan runs as egos, with their files (none
-    /// when the plan is not [`Plan::cooperative`]).
-    pub fn cooperative_scenarios(&self) -> Result<Vec<(u32, PathBuf)>, StudyError> {
-        if !self.cooperative {
-            return Ok(vec![]);
-        }
-        let mut out: Vec<(u32, PathBuf)> = vec![];
-        for (id, c) in load_cases(&self.networks, &self.files, &self.scenarios, &self.overrides)? {
-            if !c.file.cooperative.is_empty() && out.last().is_none_or(|(last, _)| *last != id) {
-                out.push((id, c.source));
-            }
-        }
-        Ok(out)
-    }
-
     /// [`Plan::cases`] for `what` (the offline bound), which controls one ego: refused, naming
     /// the file, when the plan runs a file's `cooperative` vehicles as egos.
     pub fn one_ego_cases(&self, what: &str) -> Result<Vec<(u32, Case)>, StudyError> {
-        if let Some((_, f)) = self.cooperative_scenarios()?.first() {
+        let cases = self.cases()?;
+        if let Some((_, c)) = cases.iter().find(|(_, c)| self.cooperative && !c.file.cooperative.is_empty()) {
             return Err(StudyError::path(
                 "--file",
-                f,
+                &c.source,
                 format!(
                     "names `cooperative` vehicles, and {what} searches one ego's inputs: {NO_COOPERATIVE} gives the ego alone's, those vehicles driven as the file scripts them"
                 ),
             ));
         }
-        self.cases()
+        Ok(cases)
     }
 
     /// The runs of the plan, model by model, protection by protection, then scenario and case.

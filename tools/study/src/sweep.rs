@@ -17,6 +17,10 @@ pub struct SweepRow {
     pub success_rate: f64,
     pub driver_collision_rate: f64,
     pub scenarios: Vec<ScenarioSummary>,
+    /// The scenarios whose cases ran cooperatively (their `cooperative` vehicles as egos;
+    /// absent: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cooperative: Vec<u32>,
 }
 
 /// The sweep JSON (`ecam sweep --json`).
@@ -31,21 +35,17 @@ pub struct SweepJson {
     /// The scenario files of a study of one's own (`--file`); absent for the paper's.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub files: Vec<std::path::PathBuf>,
-    /// The scenarios whose `cooperative` vehicles ran as egos (absent: none did).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub cooperative: Vec<u32>,
 }
 
 impl SweepJson {
     /// The sweep of `plan` (its first model) with these rows.
-    pub fn of(plan: &Plan, sweep: Vec<SweepRow>, interrupted: Option<Interruption>) -> Result<SweepJson, StudyError> {
-        Ok(SweepJson {
+    pub fn of(plan: &Plan, sweep: Vec<SweepRow>, interrupted: Option<Interruption>) -> SweepJson {
+        SweepJson {
             model: plan.models[0].to_string(),
             sweep,
             interrupted,
             files: plan.files.clone(),
-            cooperative: plan.cooperative_scenarios()?.into_iter().map(|(id, _)| id).collect(),
-        })
+        }
     }
 }
 
@@ -82,6 +82,7 @@ pub fn row(plan: &Plan, q: f64) -> Result<Option<SweepRow>, StudyError> {
 
 /// The row of charge `q` from the campaign of [`plan_at`] (run here or elsewhere).
 pub fn row_of(q: f64, out: campaign::CampaignJson) -> Result<SweepRow, StudyError> {
+    let cooperative = campaign::cooperative_ids(&out.cases);
     let r = out
         .runs
         .into_iter()
@@ -95,5 +96,6 @@ pub fn row_of(q: f64, out: campaign::CampaignJson) -> Result<SweepRow, StudyErro
         success_rate: r.counts.success_rate,
         driver_collision_rate: r.counts.driver_collision_rate,
         scenarios: r.scenarios,
+        cooperative,
     })
 }

@@ -276,8 +276,8 @@ def bound(case: Case, random: Optional[int] = None, strict: bool = False, first_
     ``first_moves``, the search seeded with the controller's other first moves (each input of
     the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``). The
     search is of one ego's inputs: a case with ``cooperative`` vehicles is refused unless
-    ``cooperative=False`` (the ego alone, those vehicles driving on with their file inputs:
-    ``ecam bound --no-cooperative``), as ``ecam.run`` would run them as egos."""
+    ``cooperative=False`` (the ego alone, those vehicles driving on with their file inputs and
+    schedules: ``ecam bound --no-cooperative``), as ``ecam.run`` would run them as egos."""
     if case.cooperative and cooperative:
         raise EcamError(f"{case.source}: names `cooperative` vehicles {case.cooperative}, and the bound searches one "
                         "ego's inputs: cooperative=False gives the ego alone's, those vehicles driven as the file "

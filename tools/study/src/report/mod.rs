@@ -13,7 +13,7 @@ pub use ga::{table3, write_ga_report, GA_MAIN};
 pub use monte_carlo::{monte_carlo_markdown, write_monte_carlo_report, MONTE_CARLO_MAIN};
 
 use crate::baseline::{campaign_keys, Baseline};
-use crate::campaign::{CampaignJson, CaseRecord};
+use crate::campaign::{cooperative_ids, CampaignJson, CaseRecord};
 use crate::error::StudyError;
 use crate::output::{write_dir, write_text};
 use crate::plan::load_cases;
@@ -104,14 +104,6 @@ pub(super) fn own_files(files: &[PathBuf], cooperative: &[u32]) -> String {
         md += &format!("{}. `{}`{coop}\n", i + 1, f.display());
     }
     md + "\n"
-}
-
-/// The scenarios of `cases` that ran cooperatively (records with egos), in order.
-pub(super) fn cooperative_ids(cases: &[CaseRecord]) -> Vec<u32> {
-    let mut ids: Vec<u32> = cases.iter().filter(|r| !r.egos.is_empty()).map(|r| r.scenario).collect();
-    ids.sort_unstable();
-    ids.dedup();
-    ids
 }
 
 /// The warning of a campaign a signal cut short: what did not run, what the numbers are of.
@@ -216,7 +208,7 @@ pub fn write_sweep_report(dir: &Path, s: &SweepJson, command: &str) -> Result<Pa
                 i.what_ran(s.sweep.len(), "charges")
             );
         }
-        md += &own_files(&s.files, &s.cooperative);
+        md += &own_files(&s.files, &s.sweep.first().map(|r| r.cooperative.clone()).unwrap_or_default());
         md += "| Q [C] | success rate | driver-position collision rate |\n|---|---|---|\n";
         for r in &s.sweep {
             md += &format!("| {:?} | {:.2} % | {:.2} % |\n", r.q, r.success_rate, r.driver_collision_rate);

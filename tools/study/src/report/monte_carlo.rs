@@ -33,7 +33,7 @@ pub fn monte_carlo_markdown(mc: &MonteCarloJson, command: &str) -> String {
              Wilson interval [low, high], and the counts.\n\n{}",
             mc.sample.n,
             mc.sample.seed,
-            super::own_files(&mc.files, &super::cooperative_ids(&mc.cases))
+            super::own_files(&mc.files, &crate::campaign::cooperative_ids(&mc.cases))
         )
     };
     if let Some(i) = &mc.interrupted {
