@@ -74,7 +74,8 @@ enum Cmd {
         no_bound: bool,
         /// Put a baseline's results beside ours in the report (Tables 1 and 3): the JSON of an
         /// earlier `ecam campaign --controller hj --json …` or `--controller ga --json …` on the
-        /// same cases (repeatable; checked case by case before any case runs).
+        /// same cases, or beside a cooperative study (`--file`) that of `--no-cooperative` on
+        /// the same files, the ego alone (repeatable; checked case by case before any case runs).
         #[arg(long, value_name = "BASELINE.json")]
         baseline: Vec<PathBuf>,
         /// Controller: mpc (APF+MPC), hj (HJ reachability baseline; run `ecam hj build` first;

@@ -132,9 +132,6 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if ga {
         a.ga.config()?;
     }
-    if !plan.is_paper() && !a.baselines.is_empty() {
-        anyhow::bail!("--baseline with --file: the baselines run on the paper's scenarios only");
-    }
     if plan.sample.is_some() && (ga || !a.baselines.is_empty()) {
         anyhow::bail!("--sample: runs APF+MPC or HJ on sampled cases, without --controller ga or --baseline");
     }
@@ -142,7 +139,7 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     let baselines = a.baselines.iter().map(|p| Baseline::load(p)).collect::<Result<Vec<_>, _>>()?;
     let keys = plan_keys(plan)?;
     for b in &baselines {
-        b.check(&keys)?;
+        b.check(&plan.files, &keys)?;
     }
     let mut inputs = plan.input_files()?;
     inputs.extend(a.baselines.iter().cloned());

@@ -218,7 +218,8 @@ fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
 }
 
 /// `--baseline`: a baseline's JSON on the same cases becomes a column of the report; one that
-/// misses cases, or a JSON of something else, is refused with the file named.
+/// misses cases, a JSON of something else, or of APF+MPC itself, is refused with the file
+/// named.
 #[test]
 fn campaign_report_takes_baselines_on_the_same_cases_only() {
     let d = scratch("baselines");
@@ -267,7 +268,14 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     let out = base(&["--baseline", other.to_str().expect("path")]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("base-other.json") && err.contains("controller"), "{err}");
+    assert!(err.contains("base-other.json") && err.contains("not a campaign JSON"), "{err}");
+    // APF+MPC beside itself: a baseline only as the ego alone of a cooperative study
+    let out = base(&["--baseline", ours.to_str().expect("path")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("base-ours.json") && err.contains("--no-cooperative"),
+        "{err}"
+    );
 }
 
 /// A campaign run with `--set` records a replay command that reproduces the run: `ecam run`
@@ -324,8 +332,9 @@ fn campaign_replay_commands_carry_the_set_overrides() {
 
 /// A study of a file with `cooperative` vehicles runs each case with its egos (paper Case IV):
 /// per-ego records, the report ego by ego with the egos' plot, no bound (a bound against it is
-/// refused); `--no-cooperative` runs the ego alone (Case II), with its replay saying so. (How
-/// the egos' outcomes make the record's: `campaign::tests`.)
+/// refused); `--no-cooperative` runs the ego alone (Case II), with its replay saying so, and
+/// its JSON is a baseline of the cooperative study. (How the egos' outcomes make the record's:
+/// `campaign::tests`.)
 #[test]
 fn a_cooperative_study_runs_each_case_with_its_egos() {
     let d = scratch("cooperative-study");
@@ -400,12 +409,36 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
     assert!(c.get("egos").is_none(), "{c}");
     assert_eq!(c["success"], false, "the ego alone is Case II: {c}");
     assert!(c["replay"].as_str().expect("replay").ends_with("--no-cooperative"), "{c}");
+    // the ego alone beside the cooperative run in one report; not beside another study
+    let beside = d.join("beside");
+    run(
+        &[
+            "--baseline",
+            alone.to_str().expect("utf-8"),
+            "--report",
+            beside.to_str().expect("utf-8"),
+        ],
+        &json,
+    );
+    let md = std::fs::read_to_string(beside.join("report.md")).expect("report written");
+    assert!(
+        md.contains("| scenario | APF+MPC, cooperative, protection on | APF+MPC, the ego alone (ours) |")
+            && md.contains("| 1 (`case-iv.toml`) | 100.00 % / 0.00 % (1, 0 of 1) | 0.00 % / 0.00 % (0, 0 of 1) |"),
+        "{md}"
+    );
+    let o = ecam()
+        .args(["campaign", "--quiet", "--scenarios", "3", "--model", "unicycle", "--baseline"])
+        .arg(&alone)
+        .output()
+        .expect("runs");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("run both on the same scenarios"), "{e}");
 }
 
 /// A study of one's own scenario files (`--file`): every case of each file's grid, the files
 /// named in the JSON and the report, no paper values beside ours; the bound of a file with
-/// `cooperative` vehicles, a bound against a campaign of other files, the baselines, and
-/// `--file` with `--scenarios` are refused.
+/// `cooperative` vehicles, a bound against a campaign of other files, the baseline controllers
+/// (`--controller hj`), and `--file` with `--scenarios` are refused.
 #[test]
 fn campaign_of_ones_own_files() {
     let d = scratch("own-files");

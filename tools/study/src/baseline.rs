@@ -1,8 +1,9 @@
 //! The baselines beside APF+MPC in the study report: `--baseline FILE.json` reads the JSON of
-//! an HJ-reachability campaign (`ecam campaign --controller hj --json …`) or of a GA+APF
-//! campaign (`ecam campaign --controller ga --json …`), and is checked to cover exactly the
-//! campaign's cases (Tables 1 and 3 of the paper; the report section is
-//! `report::baselines`).
+//! an HJ-reachability campaign (`ecam campaign --controller hj --json …`), of a GA+APF
+//! campaign (`ecam campaign --controller ga --json …`; Tables 1 and 3 of the paper), or, beside
+//! a cooperative study, of APF+MPC on the ego alone (`ecam campaign --file … --no-cooperative
+//! --json …`), and is checked to cover exactly the campaign's cases and scenario files (the
+//! report section is `report::baselines`).
 
 use crate::campaign::CampaignJson;
 use crate::error::StudyError;
@@ -17,6 +18,8 @@ use std::path::{Path, PathBuf};
 pub enum BaselineKind {
     Hj,
     Ga,
+    /// APF+MPC controlling the ego alone (`--no-cooperative`), beside a cooperative study.
+    EgoAlone,
 }
 
 impl BaselineKind {
@@ -24,6 +27,7 @@ impl BaselineKind {
         match self {
             BaselineKind::Hj => "HJ reachability",
             BaselineKind::Ga => "GA+APF",
+            BaselineKind::EgoAlone => "APF+MPC, the ego alone",
         }
     }
 }
@@ -46,6 +50,8 @@ pub struct Baseline {
     /// The GA's budget, as its JSON states it.
     pub budget: Option<String>,
     pub rows: Vec<Row>,
+    /// Its scenario files of one's own (empty: the paper's scenarios).
+    pub files: Vec<PathBuf>,
 }
 
 /// (model, scenario, case) of a run.
@@ -83,25 +89,32 @@ impl Baseline {
                 source: path.to_path_buf(),
                 budget: Some(g.budget),
                 rows,
+                files: vec![],
             });
         }
-        match v.get("controller").and_then(Value::as_str) {
-            Some("hj") => {}
+        let kind = match v.get("controller").and_then(Value::as_str) {
+            Some("hj") => BaselineKind::Hj,
+            Some("mpc") => BaselineKind::EgoAlone,
             Some(o) => {
                 return Err(bad(format!(
-                    "field `controller` is {o:?}; expected the JSON of `ecam campaign --controller hj` or `--controller ga`"
+                    "field `controller` is {o:?}; expected the JSON of `ecam campaign --controller hj`, `--controller ga` or `--no-cooperative`"
                 )))
             }
             None => {
                 return Err(bad(
-                    "neither an HJ campaign (field `controller` = \"hj\") nor a GA campaign (fields `budget`, `summaries`)".into(),
+                    "neither an HJ campaign (field `controller` = \"hj\"), a GA campaign (fields `budget`, `summaries`) nor an APF+MPC one".into(),
                 ))
             }
-        }
-        let c: CampaignJson = serde_json::from_value(v).map_err(|e| not("an HJ campaign JSON", e))?;
+        };
+        let c: CampaignJson = serde_json::from_value(v).map_err(|e| not("a campaign JSON", e))?;
         c.check_complete("--baseline", path)?;
+        if kind == BaselineKind::EgoAlone && (c.files.is_empty() || c.cases.iter().any(|r| !r.egos.is_empty())) {
+            return Err(bad(
+                "an APF+MPC campaign is a baseline only as the ego alone beside a cooperative study: the JSON of `ecam campaign --file … --no-cooperative`".into(),
+            ));
+        }
         // an HJ campaign may hold both protection modes; the HJ controller ignores the mode, so
-        // the "on" rows are the run
+        // the "on" rows are the run (and APF+MPC is compared with protection on)
         let rows = c
             .cases
             .iter()
@@ -115,16 +128,32 @@ impl Baseline {
             })
             .collect();
         Ok(Baseline {
-            kind: BaselineKind::Hj,
+            kind,
             source: path.to_path_buf(),
             budget: None,
             rows,
+            files: c.files,
         })
     }
 
-    /// Check that the baseline covers exactly `want` (the campaign's runs with protection on)
-    /// for each model it has runs of.
-    pub fn check(&self, want: &BTreeSet<CaseKey>) -> Result<(), StudyError> {
+    /// Check that the baseline is of the scenario `files` (empty: the paper's) and covers
+    /// exactly `want` (the campaign's runs with protection on) for each model it has runs of.
+    pub fn check(&self, files: &[PathBuf], want: &BTreeSet<CaseKey>) -> Result<(), StudyError> {
+        if self.files != files {
+            let named = |f: &[PathBuf]| match f {
+                [] => "the paper's scenarios".to_string(),
+                f => f.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
+            };
+            return Err(StudyError::path(
+                "--baseline",
+                &self.source,
+                format!(
+                    "it ran {}, the campaign {}; run both on the same scenarios",
+                    named(&self.files),
+                    named(files)
+                ),
+            ));
+        }
         for model in ["unicycle", "bicycle"] {
             let have: BTreeSet<CaseKey> = self
                 .rows

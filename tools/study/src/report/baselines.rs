@@ -11,7 +11,8 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
     if baselines.is_empty() {
         return String::new();
     }
-    let mut md = String::from("## Baselines on the same cases (Tables 1 and 3)\n\n");
+    let paper = c.files.is_empty();
+    let mut md = format!("## Baselines on the same cases{}\n\n", if paper { " (Tables 1 and 3)" } else { "" });
     md += "Success rate / driver-position collision rate, APF+MPC with protection on beside the baselines, each computed by our implementation on exactly these cases (checked case by case):\n\n";
     for b in baselines {
         md += &format!(
@@ -34,8 +35,13 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
             continue;
         }
         let run = c.run(model, "on");
-        let has_hj = model == "unicycle" && cols.iter().any(|b| b.kind == BaselineKind::Hj);
-        md += &format!("### {model} model\n\n| scenario | APF+MPC, protection on |");
+        let has_hj = paper && model == "unicycle" && cols.iter().any(|b| b.kind == BaselineKind::Hj);
+        let ours = if c.cases.iter().any(|r| !r.egos.is_empty()) {
+            "APF+MPC, cooperative, protection on"
+        } else {
+            "APF+MPC, protection on"
+        };
+        md += &format!("### {model} model\n\n| scenario | {ours} |");
         for b in &cols {
             md += &format!(" {} (ours) |", b.kind.label());
         }
@@ -46,7 +52,8 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
         for id in &ids {
             let s = run.and_then(|r| r.scenarios.iter().find(|s| s.id == *id));
             md += &format!(
-                "| {id} | {} |",
+                "| {} | {} |",
+                super::tables::scenario_label(c, *id),
                 s.map(|s| cell(s.counts.successes, s.counts.driver_collisions, s.counts.cases))
                     .unwrap_or_else(|| "—".into())
             );
@@ -72,7 +79,7 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
             md += &format!(" {:.2} % |", paper::HJ_SUCCESS);
         }
         md += "\n\n";
-        if model == "unicycle" {
+        if paper && model == "unicycle" {
             md += &format!(
                 "The paper (unicycle): APF+MPC protection on {:.2} % / {:.2} %, HJ reachability {:.2} % success, GA+APF (60 s per case) {:.2} % / {:.2} %.\n\n",
                 paper::UNICYCLE.success_on,

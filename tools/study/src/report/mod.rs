@@ -38,7 +38,7 @@ pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path
     };
     let keys = campaign_keys(c);
     for b in baselines {
-        b.check(&keys)?;
+        b.check(&c.files, &keys)?;
     }
     write_dir(dir, |tmp| {
         let mut md = header(c, command);
