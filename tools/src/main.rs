@@ -72,10 +72,11 @@ enum Cmd {
         /// rule and by the strict rule; how many of the others are protectable).
         #[arg(long)]
         no_bound: bool,
-        /// Put a baseline's results beside ours in the report (Tables 1 and 3): the JSON of an
-        /// earlier `ecam campaign --controller hj --json …` or `--controller ga --json …` on the
-        /// same cases, or beside a cooperative study (`--file`) that of `--no-cooperative` on
-        /// the same files, the ego alone (repeatable; checked case by case before any case runs).
+        /// Put a baseline's results beside ours in the report: the JSON of an earlier `ecam
+        /// campaign --controller hj --json …` or `--controller ga --json …` on the same cases
+        /// (Tables 1 and 3), or beside a cooperative study (`--file`) that of `--no-cooperative`
+        /// on the same files and settings, the ego alone (repeatable; checked case by case before
+        /// any case runs).
         #[arg(long, value_name = "BASELINE.json")]
         baseline: Vec<PathBuf>,
         /// Controller: mpc (APF+MPC), hj (HJ reachability baseline; run `ecam hj build` first;

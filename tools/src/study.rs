@@ -132,6 +132,9 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if ga {
         a.ga.config()?;
     }
+    if ga && !a.baselines.is_empty() {
+        anyhow::bail!("--baseline with --controller ga: the GA+APF report compares with APF+MPC itself; give the GA JSON as --baseline to an APF+MPC campaign");
+    }
     if plan.sample.is_some() && (ga || !a.baselines.is_empty()) {
         anyhow::bail!("--sample: runs APF+MPC or HJ on sampled cases, without --controller ga or --baseline");
     }
@@ -160,6 +163,7 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     let mut out = ecam_study::campaign(plan)?;
     // from the records: the scenario files are not read again after the runs
     let cooperative = ecam_study::campaign::cooperative_ids(&out.cases);
+    let mut bound_error = None;
     if let (Some(&id), false) = (cooperative.first(), a.no_bound) {
         say!(
             "no offline bound: {} runs several egos per case, and the bound searches one ego's inputs (--no-cooperative: the ego alone, with its bound)",
@@ -170,7 +174,8 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
         match bound::bound(plan, &out.cases) {
             Ok(b) => out.bound = b,
             Err(StudyError::Interrupted { signal }) => out.interrupted = Some(Interruption { signal, not_run: 0 }),
-            Err(e) => return Err(e.into()),
+            // the runs are written all the same (a scenario file edited meanwhile, ...)
+            Err(e) => bound_error = Some(e),
         }
     }
     print_campaign(&out);
@@ -184,6 +189,9 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     if let Some(d) = &a.report {
         let p = report::write_report(d, &out, &command_line(), &plan.networks, &baselines)?;
         say!("wrote {}", p.display());
+    }
+    if let Some(e) = bound_error {
+        anyhow::bail!("the offline bound failed, so the outputs above have none: {e}");
     }
     match &out.interrupted {
         Some(i) if i.not_run == 0 => {

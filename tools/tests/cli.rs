@@ -433,6 +433,23 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
         .expect("runs");
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("run both on the same scenarios"), "{e}");
+    // nor beside other settings
+    let o = ecam()
+        .args([
+            "campaign",
+            "--quiet",
+            "--no-bound",
+            "--model",
+            "unicycle",
+            "--file",
+            "networks/highway-2lane/case-iv.toml",
+        ])
+        .args(["--set", "mpc.horizon=10", "--baseline"])
+        .arg(&alone)
+        .output()
+        .expect("runs");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("run both with the same settings"), "{e}");
 }
 
 /// A study of one's own scenario files (`--file`): every case of each file's grid, the files

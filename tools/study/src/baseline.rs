@@ -8,9 +8,9 @@
 use crate::campaign::CampaignJson;
 use crate::error::StudyError;
 use crate::ga::GaCampaign;
-use crate::plan::Plan;
+use crate::plan::{scenarios_named, Plan, NO_COOPERATIVE};
 use serde_json::Value;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// Which baseline a file holds.
@@ -40,6 +40,8 @@ pub struct Row {
     pub case: usize,
     pub success: bool,
     pub driver: bool,
+    /// The command that replays it (compared, for the ego alone, with the campaign's run).
+    pub replay: String,
 }
 
 /// A baseline's results, read from its campaign JSON.
@@ -57,9 +59,14 @@ pub struct Baseline {
 /// (model, scenario, case) of a run.
 pub type CaseKey = (String, u32, usize);
 
+/// The campaign's runs with protection on, as baselines are checked against them: each with
+/// the command that replays it.
+pub type CaseKeys = BTreeMap<CaseKey, String>;
+
 impl Baseline {
     /// Read a baseline JSON (HJ: a campaign JSON with `"controller": "hj"`; GA: the GA campaign
-    /// JSON with `summaries` and `budget`).
+    /// JSON with `summaries` and `budget`; the ego alone: an APF+MPC campaign JSON of one's own
+    /// files run with `--no-cooperative`).
     pub fn load(path: &Path) -> Result<Baseline, StudyError> {
         let bad = |why: String| StudyError::path("--baseline", path, why);
         let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
@@ -82,6 +89,7 @@ impl Baseline {
                     case: c.case,
                     success: c.success,
                     driver: c.driver_collision,
+                    replay: String::new(),
                 })
                 .collect();
             return Ok(Baseline {
@@ -108,10 +116,21 @@ impl Baseline {
         };
         let c: CampaignJson = serde_json::from_value(v).map_err(|e| not("a campaign JSON", e))?;
         c.check_complete("--baseline", path)?;
-        if kind == BaselineKind::EgoAlone && (c.files.is_empty() || c.cases.iter().any(|r| !r.egos.is_empty())) {
-            return Err(bad(
-                "an APF+MPC campaign is a baseline only as the ego alone beside a cooperative study: the JSON of `ecam campaign --file … --no-cooperative`".into(),
-            ));
+        if kind == BaselineKind::EgoAlone {
+            let why = if c.is_cooperative() {
+                Some("its runs are cooperative")
+            } else if c.files.is_empty() {
+                Some("it is of the paper's scenarios")
+            } else if !c.cases.iter().all(|r| r.replay.ends_with(NO_COOPERATIVE)) {
+                Some("its files name no `cooperative` vehicles, or it was not run with --no-cooperative")
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                return Err(bad(format!(
+                    "{why}: an APF+MPC campaign is a baseline only as the ego alone beside a cooperative study (`ecam campaign --file … {NO_COOPERATIVE} --json …`)"
+                )));
+            }
         }
         // an HJ campaign may hold both protection modes; the HJ controller ignores the mode, so
         // the "on" rows are the run (and APF+MPC is compared with protection on)
@@ -125,6 +144,7 @@ impl Baseline {
                 case: r.case,
                 success: r.success,
                 driver: r.driver_collision,
+                replay: r.replay.clone(),
             })
             .collect();
         Ok(Baseline {
@@ -137,23 +157,19 @@ impl Baseline {
     }
 
     /// Check that the baseline is of the scenario `files` (empty: the paper's) and covers
-    /// exactly `want` (the campaign's runs with protection on) for each model it has runs of.
-    pub fn check(&self, files: &[PathBuf], want: &BTreeSet<CaseKey>) -> Result<(), StudyError> {
+    /// exactly `want` (the campaign's runs with protection on) for each model it has runs of
+    /// (the ego alone: for every model, each run replayed as the campaign's with
+    /// `--no-cooperative`, so with the same settings).
+    pub fn check(&self, files: &[PathBuf], want: &CaseKeys) -> Result<(), StudyError> {
+        let refuse = |why: String| Err(StudyError::path("--baseline", &self.source, why));
         if self.files != files {
-            let named = |f: &[PathBuf]| match f {
-                [] => "the paper's scenarios".to_string(),
-                f => f.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
-            };
-            return Err(StudyError::path(
-                "--baseline",
-                &self.source,
-                format!(
-                    "it ran {}, the campaign {}; run both on the same scenarios",
-                    named(&self.files),
-                    named(files)
-                ),
+            return refuse(format!(
+                "it ran {}, the campaign {}; run both on the same scenarios",
+                scenarios_named(&self.files),
+                scenarios_named(files)
             ));
         }
+        let alone = self.kind == BaselineKind::EgoAlone;
         for model in ["unicycle", "bicycle"] {
             let have: BTreeSet<CaseKey> = self
                 .rows
@@ -161,19 +177,31 @@ impl Baseline {
                 .filter(|r| r.model == model)
                 .map(|r| (r.model.clone(), r.scenario, r.case))
                 .collect();
-            let want: BTreeSet<CaseKey> = want.iter().filter(|k| k.0 == model).cloned().collect();
-            if have.is_empty() || want.is_empty() || have == want {
+            let want: BTreeSet<CaseKey> = want.keys().filter(|k| k.0 == model).cloned().collect();
+            if have == want || (!alone && (have.is_empty() || want.is_empty())) {
                 continue;
             }
-            return Err(StudyError::path(
-                "--baseline",
-                &self.source,
-                format!(
-                    "its {model} cases are not the campaign's ({} of the campaign's cases missing, {} others); run both on the same scenarios",
-                    want.difference(&have).count(),
-                    have.difference(&want).count()
-                ),
+            return refuse(format!(
+                "its {model} cases (protection on) are not the campaign's ({} of the campaign's cases missing, {} others); run both on the same scenarios",
+                want.difference(&have).count(),
+                have.difference(&want).count()
             ));
+        }
+        if alone {
+            if want.values().any(|ours| ours.ends_with(NO_COOPERATIVE)) {
+                return refuse(format!(
+                    "the ego alone is a baseline of the cooperative runs; this campaign runs the ego alone as well ({NO_COOPERATIVE})"
+                ));
+            }
+            for r in &self.rows {
+                let ours = &want[&(r.model.clone(), r.scenario, r.case)];
+                if r.replay != format!("{ours} {NO_COOPERATIVE}") {
+                    return refuse(format!(
+                        "its {} scenario {} case {} is `{}`, the campaign's `{ours}`: run both with the same settings, the baseline with {NO_COOPERATIVE}",
+                        r.model, r.scenario, r.case, r.replay
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -195,24 +223,26 @@ impl Baseline {
 }
 
 /// The runs with protection on of a plan, as baselines are checked against them.
-pub fn plan_keys(plan: &Plan) -> Result<BTreeSet<CaseKey>, StudyError> {
-    if !plan.protections.contains(&ecam_core::scenario::Protection::On) {
-        return Ok(BTreeSet::new());
-    }
-    let base = plan.cases()?;
+pub fn plan_keys(plan: &Plan) -> Result<CaseKeys, StudyError> {
     Ok(plan
-        .models
+        .jobs()?
         .iter()
-        .flat_map(|m| base.iter().map(move |(id, c)| (m.to_string(), *id, c.grid_index.unwrap_or(0))))
+        .filter(|j| j.case.file.protection == ecam_core::scenario::Protection::On)
+        .map(|j| {
+            (
+                (j.case.file.model.to_string(), j.scenario, j.case.grid_index.unwrap_or(0)),
+                j.replay(),
+            )
+        })
         .collect())
 }
 
 /// The runs with protection on of a campaign.
-pub fn campaign_keys(c: &CampaignJson) -> BTreeSet<CaseKey> {
+pub fn campaign_keys(c: &CampaignJson) -> CaseKeys {
     c.cases
         .iter()
         .filter(|r| r.protection == "on")
-        .map(|r| (r.model.clone(), r.scenario, r.case))
+        .map(|r| ((r.model.clone(), r.scenario, r.case), r.replay.clone()))
         .collect()
 }
 

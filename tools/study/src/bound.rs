@@ -4,7 +4,7 @@
 
 use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
-use crate::plan::{Interruption, Plan};
+use crate::plan::{scenarios_named, Interruption, Plan};
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::sim::bound::{level_inputs, search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
@@ -300,24 +300,17 @@ pub fn check_same_cases(
     cases: &BTreeSet<(u32, usize)>,
 ) -> Result<(), StudyError> {
     if c.files != files {
-        let named = |f: &[std::path::PathBuf]| {
-            if f.is_empty() {
-                "the paper's scenarios".to_string()
-            } else {
-                f.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
-            }
-        };
         return Err(StudyError::path(
             "--against",
             source,
             format!(
                 "it ran {}, the bound {}; run both on the same scenarios",
-                named(&c.files),
-                named(files)
+                scenarios_named(&c.files),
+                scenarios_named(files)
             ),
         ));
     }
-    if c.cases.iter().any(|r| !r.egos.is_empty()) {
+    if c.is_cooperative() {
         return Err(StudyError::path(
             "--against",
             source,

@@ -505,6 +505,11 @@ impl CampaignJson {
         self.runs.iter().find(|r| r.model == model && r.protection == protection)
     }
 
+    /// Whether some of its cases ran cooperatively (their `cooperative` vehicles as egos).
+    pub fn is_cooperative(&self) -> bool {
+        !cooperative_ids(&self.cases).is_empty()
+    }
+
     /// The scenario ids of the campaign, in its order.
     pub fn scenario_ids(&self) -> Vec<u32> {
         self.runs

@@ -110,17 +110,21 @@ pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError
     fs::create_dir(&tmp).map_err(StudyError::io(&tmp, "cannot create directory"))?;
     let result = fill(&tmp).and_then(|value| {
         let old = old_sibling(dir);
-        if dir.exists() {
+        let moved = dir.exists();
+        if moved {
             fs::rename(dir, &old).map_err(StudyError::io(dir, "cannot move the old report aside"))?;
         }
         if let Err(e) = fs::rename(&tmp, dir) {
-            // the old report goes back where it was
-            if old.exists() {
-                let _ = fs::rename(&old, dir);
+            // the old report goes back where it was (or stays named in the error)
+            if moved && fs::rename(&old, dir).is_err() {
+                return Err(StudyError::io(
+                    &old,
+                    "cannot move the new report into place, and the old one is left here",
+                )(e));
             }
             return Err(StudyError::io(dir, "cannot move the new report into place")(e));
         }
-        if old.exists() {
+        if moved {
             fs::remove_dir_all(&old).map_err(StudyError::io(&old, "cannot remove the old report"))?;
         }
         Ok(value)

@@ -289,7 +289,7 @@ impl Plan {
         if !self.is_paper() && self.controller != ControllerKind::Mpc {
             return Err(StudyError::invalid(
                 format!("--controller {} with --file", self.controller),
-                "the baselines run on the paper's scenarios only; one's own files run APF+MPC",
+                "HJ and GA+APF run on the paper's scenarios only; one's own files run APF+MPC",
             ));
         }
         Ok(())
@@ -365,6 +365,14 @@ impl Plan {
 /// The road file a case was read with.
 pub fn road_file(case: &Case) -> PathBuf {
     case.source.parent().unwrap_or(Path::new("")).join(&case.file.road)
+}
+
+/// "the paper's scenarios", or the scenario files of a study of one's own, for messages.
+pub fn scenarios_named(files: &[PathBuf]) -> String {
+    match files {
+        [] => "the paper's scenarios".to_string(),
+        f => f.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
+    }
 }
 
 /// The scenario file of scenario `id` under `networks`.

@@ -36,7 +36,7 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
         }
         let run = c.run(model, "on");
         let has_hj = paper && model == "unicycle" && cols.iter().any(|b| b.kind == BaselineKind::Hj);
-        let ours = if c.cases.iter().any(|r| !r.egos.is_empty()) {
+        let ours = if c.is_cooperative() {
             "APF+MPC, cooperative, protection on"
         } else {
             "APF+MPC, protection on"
