@@ -58,6 +58,18 @@ struct PaperColumns {
     all: String,
 }
 
+impl PaperColumns {
+    /// The columns `names` of the paper's per-scenario `tables` of `model` for the scenarios
+    /// `ids`, with the "all" row's cells `all`.
+    fn of(names: &'static str, model: &str, ids: &[u32], tables: &[&[f64; 8]], all: String) -> PaperColumns {
+        let per = ids
+            .iter()
+            .map(|&id| tables.iter().map(|t| paper_at(model, t, id)).collect::<Vec<_>>().join(" | "))
+            .collect();
+        PaperColumns { names, per, all }
+    }
+}
+
 /// A table of one rate per scenario, ours with protection on and off, and the paper's
 /// columns beside them when given; the "all" row last.
 fn on_off_table(
@@ -114,21 +126,13 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         } else {
             "—".into()
         };
-        let paper_success = PaperColumns {
-            names: "paper, on | paper, off | paper, HJ",
-            per: ids
-                .iter()
-                .map(|&id| {
-                    format!(
-                        "{} | {} | {}",
-                        paper_at(model, &paper::SUCCESS_ON, id),
-                        paper_at(model, &paper::SUCCESS_OFF, id),
-                        paper_at(model, &paper::SUCCESS_HJ, id)
-                    )
-                })
-                .collect(),
-            all: format!("{} | {} | {hj}", pct(avg.success_on), pct(avg.success_off)),
-        };
+        let paper_success = PaperColumns::of(
+            "paper, on | paper, off | paper, HJ",
+            model,
+            &ids,
+            &[&paper::SUCCESS_ON, &paper::SUCCESS_OFF, &paper::SUCCESS_HJ],
+            format!("{} | {} | {hj}", pct(avg.success_on), pct(avg.success_off)),
+        );
         md += &format!("## {model} model\n\n### Success rate{}\n\n", if paper { " (Table 1)" } else { "" });
         md += &on_off_table(
             c,
@@ -157,20 +161,13 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             total(off, |r| r.counts.success_rate),
             total(off, |r| r.counts.strict_success_rate)
         );
-        let paper_driver = PaperColumns {
-            names: "paper, on | paper, off",
-            per: ids
-                .iter()
-                .map(|&id| {
-                    format!(
-                        "{} | {}",
-                        paper_at(model, &paper::DRIVER_ON, id),
-                        paper_at(model, &paper::DRIVER_OFF, id)
-                    )
-                })
-                .collect(),
-            all: format!("{} | {}", pct(avg.driver_on), pct(avg.driver_off)),
-        };
+        let paper_driver = PaperColumns::of(
+            "paper, on | paper, off",
+            model,
+            &ids,
+            &[&paper::DRIVER_ON, &paper::DRIVER_OFF],
+            format!("{} | {}", pct(avg.driver_on), pct(avg.driver_off)),
+        );
         md += &format!(
             "### Collision rate at the driver's position{}\n\n",
             if paper { " (Table 2)" } else { "" }
