@@ -175,7 +175,9 @@ pub(super) fn cholesky(h: &[f64], n: usize, idx: &[usize], l: &mut [f64]) -> boo
     true
 }
 
-/// Solve L Lᵀ x = b in place (L lower, row-major m × m).
+/// Solve L Lᵀ x = b in place (L lower, row-major m × m). Inlined, so that the Riccati
+/// recursion's stage solves (m a compile-time constant there) unroll.
+#[inline(always)]
 pub(super) fn chol_solve(l: &[f64], m: usize, b: &mut [f64]) {
     for i in 0..m {
         let mut s = b[i];

@@ -370,6 +370,7 @@ fn stage_wise(q: &QpData, lq: &mut BoxLq) {
     let (nxs, nus) = (ne * nx, ne * NU);
     let w = q.input_weight;
     lq.resize(n, nxs, nus);
+    lq.set_blocks(ne);
     for k in 1..=n {
         let qm = &mut lq.q_mat[k * nxs * nxs..(k + 1) * nxs * nxs];
         qm.fill(0.0);

@@ -16,7 +16,8 @@
 //! problems: 8–12 from N = 10 to 160). A primal active-set method with Riccati subproblem solves was tried first;
 //! its iterates change one bound at a time, so a cold start with ~N bounds to fix takes ~N
 //! iterations, O(N²) in all. All buffers are sized by [`BoxLq::resize`]; a solve allocates
-//! nothing.
+//! nothing. The cooperative controller's stacked problem has block-diagonal A_k and B_k (one
+//! block per ego; only Q_k couples them): [`BoxLq::set_blocks`] skips the zero blocks.
 
 use super::boxqp::{chol_solve, cholesky};
 
@@ -37,6 +38,8 @@ pub struct BoxLq {
     n: usize,
     nx: usize,
     nu: usize,
+    /// A_k and B_k are block diagonal with this many equal blocks (see [`BoxLq::set_blocks`]).
+    blocks: usize,
     /// A_k, row-major nx×nx, k = 0..N−1.
     pub a: Vec<f64>,
     /// B_k, row-major nx×nu, k = 0..N−1.
@@ -90,6 +93,7 @@ impl BoxLq {
         self.n = n;
         self.nx = nx;
         self.nu = nu;
+        self.blocks = 1;
         let fit = |v: &mut Vec<f64>, len: usize| {
             if v.len() < len {
                 v.resize(len, 0.0);
@@ -128,11 +132,22 @@ impl BoxLq {
         (self.n, self.nx, self.nu)
     }
 
+    /// Declare A_k and B_k block diagonal with `blocks` equal blocks (nx/blocks states and
+    /// nu/blocks inputs each; the cooperative controller's egos, whose dynamics are
+    /// independent): the recursions then skip the zero blocks, summing the others in the same
+    /// order, so the solution is the same to the bit. `blocks` must divide nx and nu (else 1 is
+    /// kept); [`BoxLq::resize`] resets it to 1. The entries outside the blocks are not read.
+    pub fn set_blocks(&mut self, blocks: usize) {
+        let fits = blocks >= 1 && self.nx % blocks == 0 && self.nu % blocks == 0;
+        self.blocks = if fits { blocks } else { 1 };
+    }
+
     /// Largest diagonal entry of the condensed Hessian Σ_k S_kᵀ Q_k S_k (without R), by the
     /// backward recursion P_N = Q_N, P_k = Q_k + A_kᵀ P_{k+1} A_k: the entry of input j at
     /// stage t is b_jᵀ P_{t+1} b_j (b_j the j-th column of B_t). O(N·nx³).
     pub fn condensed_max_diag(&mut self) -> f64 {
         let (n, nx, nu) = (self.n, self.nx, self.nu);
+        let dim = Dyn(nx, nu, self.blocks);
         let mut best: f64 = 0.0;
         // P lives in vmat[k]
         self.vmat[n * nx * nx..(n + 1) * nx * nx].copy_from_slice(&self.q_mat[n * nx * nx..(n + 1) * nx * nx]);
@@ -141,9 +156,9 @@ impl BoxLq {
             let b = &self.b[t * nx * nu..(t + 1) * nx * nu];
             for j in 0..nu {
                 let mut s = 0.0;
-                for r in 0..nx {
+                for r in dim.states_of_input(j) {
                     let mut pr = 0.0;
-                    for c in 0..nx {
+                    for c in dim.states_of_input(j) {
                         pr += p_next[r * nx + c] * b[c * nu + j];
                     }
                     s += b[r * nu + j] * pr;
@@ -158,7 +173,7 @@ impl BoxLq {
             for r in 0..nx {
                 for c in 0..nx {
                     let mut s = 0.0;
-                    for l in 0..nx {
+                    for l in dim.states_with(c) {
                         s += p_next[r * nx + l] * a[l * nx + c];
                     }
                     self.va[r * nx + c] = s;
@@ -170,7 +185,7 @@ impl BoxLq {
             for r in 0..nx {
                 for c in 0..nx {
                     let mut s = self.q_mat[t * nx * nx + r * nx + c];
-                    for l in 0..nx {
+                    for l in dim.states_with(r) {
                         s += a[l * nx + r] * self.va[l * nx + c];
                     }
                     pt[r * nx + c] = s;
@@ -182,14 +197,14 @@ impl BoxLq {
 
     /// Roll out e from `d` into `self.e` and return J(d).
     fn objective(&mut self, d: &[f64]) -> f64 {
-        match (self.nx, self.nu) {
-            (4, 2) => self.objective_impl(Fixed::<4, 2>, d),
-            (6, 2) => self.objective_impl(Fixed::<6, 2>, d),
+        match (self.nx, self.nu, self.blocks) {
+            (4, 2, 1) => self.objective_impl(Fixed::<4, 2, 1>, d),
+            (6, 2, 1) => self.objective_impl(Fixed::<6, 2, 1>, d),
             // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4) => self.objective_impl(Fixed::<8, 4>, d),
-            (12, 4) => self.objective_impl(Fixed::<12, 4>, d),
-            (12, 6) => self.objective_impl(Fixed::<12, 6>, d),
-            (nx, nu) => self.objective_impl(Dyn(nx, nu), d),
+            (8, 4, 2) => self.objective_impl(Fixed::<8, 4, 2>, d),
+            (12, 4, 2) => self.objective_impl(Fixed::<12, 4, 2>, d),
+            (12, 6, 3) => self.objective_impl(Fixed::<12, 6, 3>, d),
+            (nx, nu, nb) => self.objective_impl(Dyn(nx, nu, nb), d),
         }
     }
 
@@ -207,10 +222,10 @@ impl BoxLq {
             let en = &mut tail[..nx];
             for r in 0..nx {
                 let mut s = 0.0;
-                for c in 0..nx {
+                for c in dim.states_with(r) {
                     s += a[r * nx + c] * ek[c];
                 }
-                for c in 0..nu {
+                for c in dim.inputs_of_state(r) {
                     s += b[r * nu + c] * dk[c];
                 }
                 en[r] = s;
@@ -234,14 +249,14 @@ impl BoxLq {
     /// ∇J at `d` (whose rollout is in `self.e`) into `self.g`, by the adjoint sweep; `lam`
     /// holds the costates λ_k = ∂J/∂e_k.
     fn gradient(&mut self, d: &[f64]) {
-        match (self.nx, self.nu) {
-            (4, 2) => self.gradient_impl(Fixed::<4, 2>, d),
-            (6, 2) => self.gradient_impl(Fixed::<6, 2>, d),
+        match (self.nx, self.nu, self.blocks) {
+            (4, 2, 1) => self.gradient_impl(Fixed::<4, 2, 1>, d),
+            (6, 2, 1) => self.gradient_impl(Fixed::<6, 2, 1>, d),
             // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4) => self.gradient_impl(Fixed::<8, 4>, d),
-            (12, 4) => self.gradient_impl(Fixed::<12, 4>, d),
-            (12, 6) => self.gradient_impl(Fixed::<12, 6>, d),
-            (nx, nu) => self.gradient_impl(Dyn(nx, nu), d),
+            (8, 4, 2) => self.gradient_impl(Fixed::<8, 4, 2>, d),
+            (12, 4, 2) => self.gradient_impl(Fixed::<12, 4, 2>, d),
+            (12, 6, 3) => self.gradient_impl(Fixed::<12, 6, 3>, d),
+            (nx, nu, nb) => self.gradient_impl(Dyn(nx, nu, nb), d),
         }
     }
 
@@ -258,7 +273,7 @@ impl BoxLq {
                 }
                 if k < n {
                     let a = &self.a[k * nx * nx..(k + 1) * nx * nx];
-                    for l in 0..nx {
+                    for l in dim.states_with(r) {
                         s += a[l * nx + r] * self.lam[(k + 1) * nx + l];
                     }
                 }
@@ -269,7 +284,7 @@ impl BoxLq {
             let b = &self.b[k * nx * nu..(k + 1) * nx * nu];
             for c in 0..nu {
                 let mut s = self.r_diag[k * nu + c] * d[k * nu + c] + self.r_vec[k * nu + c];
-                for r in 0..nx {
+                for r in dim.states_of_input(c) {
                     s += b[r * nu + c] * self.lam[(k + 1) * nx + r];
                 }
                 self.g[k * nu + c] = s;
@@ -281,14 +296,14 @@ impl BoxLq {
     /// V_k = Q_k + AᵀVA − (BᵀVA)ᵀ(R + Σ + BᵀVB)⁻¹(BᵀVA), keeping V_k, the feedback K_k and the
     /// Cholesky factor of each stage's input Hessian. False if one is not positive definite.
     fn factor(&mut self) -> bool {
-        match (self.nx, self.nu) {
-            (4, 2) => self.factor_impl(Fixed::<4, 2>),
-            (6, 2) => self.factor_impl(Fixed::<6, 2>),
+        match (self.nx, self.nu, self.blocks) {
+            (4, 2, 1) => self.factor_impl(Fixed::<4, 2, 1>),
+            (6, 2, 1) => self.factor_impl(Fixed::<6, 2, 1>),
             // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4) => self.factor_impl(Fixed::<8, 4>),
-            (12, 4) => self.factor_impl(Fixed::<12, 4>),
-            (12, 6) => self.factor_impl(Fixed::<12, 6>),
-            (nx, nu) => self.factor_impl(Dyn(nx, nu)),
+            (8, 4, 2) => self.factor_impl(Fixed::<8, 4, 2>),
+            (12, 4, 2) => self.factor_impl(Fixed::<12, 4, 2>),
+            (12, 6, 3) => self.factor_impl(Fixed::<12, 6, 3>),
+            (nx, nu, nb) => self.factor_impl(Dyn(nx, nu, nb)),
         }
     }
 
@@ -307,14 +322,14 @@ impl BoxLq {
             for r in 0..nx {
                 for c in 0..nx {
                     let mut s = 0.0;
-                    for l in 0..nx {
+                    for l in dim.states_with(c) {
                         s += vn[r * nx + l] * a[l * nx + c];
                     }
                     va[r * nx + c] = s;
                 }
                 for c in 0..nu {
                     let mut s = 0.0;
-                    for l in 0..nx {
+                    for l in dim.states_of_input(c) {
                         s += vn[r * nx + l] * b[l * nu + c];
                     }
                     vb[r * nu + c] = s;
@@ -329,14 +344,14 @@ impl BoxLq {
                     } else {
                         0.0
                     };
-                    for l in 0..nx {
+                    for l in dim.states_of_input(i) {
                         s += b[l * nu + i] * vb[l * nu + j];
                     }
                     quu[i * nu + j] = s;
                 }
                 for c in 0..nx {
                     let mut s = 0.0;
-                    for l in 0..nx {
+                    for l in dim.states_of_input(i) {
                         s += b[l * nu + i] * va[l * nx + c];
                     }
                     qux[i * nx + c] = s;
@@ -369,7 +384,7 @@ impl BoxLq {
             for r in 0..nx {
                 for c in r..nx {
                     let mut s = q[r * nx + c];
-                    for l in 0..nx {
+                    for l in dim.states_with(r) {
                         s += a[l * nx + r] * va[l * nx + c];
                     }
                     for i in 0..nu {
@@ -387,14 +402,14 @@ impl BoxLq {
     /// the LQ problem in the step whose linear terms are the gradients at `d` plus `rlin` on
     /// the inputs. The input step into `self.p`, its state rollout into `self.f`.
     fn solve_step(&mut self, d: &[f64]) {
-        match (self.nx, self.nu) {
-            (4, 2) => self.solve_step_impl(Fixed::<4, 2>, d),
-            (6, 2) => self.solve_step_impl(Fixed::<6, 2>, d),
+        match (self.nx, self.nu, self.blocks) {
+            (4, 2, 1) => self.solve_step_impl(Fixed::<4, 2, 1>, d),
+            (6, 2, 1) => self.solve_step_impl(Fixed::<6, 2, 1>, d),
             // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4) => self.solve_step_impl(Fixed::<8, 4>, d),
-            (12, 4) => self.solve_step_impl(Fixed::<12, 4>, d),
-            (12, 6) => self.solve_step_impl(Fixed::<12, 6>, d),
-            (nx, nu) => self.solve_step_impl(Dyn(nx, nu), d),
+            (8, 4, 2) => self.solve_step_impl(Fixed::<8, 4, 2>, d),
+            (12, 4, 2) => self.solve_step_impl(Fixed::<12, 4, 2>, d),
+            (12, 6, 3) => self.solve_step_impl(Fixed::<12, 6, 3>, d),
+            (nx, nu, nb) => self.solve_step_impl(Dyn(nx, nu, nb), d),
         }
     }
 
@@ -417,7 +432,7 @@ impl BoxLq {
             for (i, kvi) in kv.iter_mut().enumerate() {
                 let j = k * nu + i;
                 let mut s = self.r_diag[j] * d[j] + self.r_vec[j] + self.rlin[j];
-                for l in 0..nx {
+                for l in dim.states_of_input(i) {
                     s += b[l * nu + i] * self.vvec[(k + 1) * nx + l];
                 }
                 *kvi = -s;
@@ -430,7 +445,7 @@ impl BoxLq {
             let vn = &self.vmat[(k + 1) * nx * nx..(k + 2) * nx * nx];
             let mut bk = [0.0; MAX_NX];
             for (l, bl) in bk.iter_mut().enumerate().take(nx) {
-                for c in 0..nu {
+                for c in dim.inputs_of_state(l) {
                     *bl += b[l * nu + c] * kv[c];
                 }
             }
@@ -445,8 +460,10 @@ impl BoxLq {
             let q = &self.q_mat[k * nx * nx..(k + 1) * nx * nx];
             for r in 0..nx {
                 let mut s = self.q_vec[k * nx + r];
+                let block = dim.states_with(r);
                 for c in 0..nx {
-                    s += q[r * nx + c] * self.e[k * nx + c] + a[c * nx + r] * w[c];
+                    let qe = q[r * nx + c] * self.e[k * nx + c];
+                    s += if block.contains(&c) { qe + a[c * nx + r] * w[c] } else { qe };
                 }
                 self.vvec[k * nx + r] = s;
             }
@@ -468,10 +485,10 @@ impl BoxLq {
             let fk = &head[k * nx..];
             for r in 0..nx {
                 let mut s = 0.0;
-                for l in 0..nx {
+                for l in dim.states_with(r) {
                     s += a[r * nx + l] * fk[l];
                 }
-                for c in 0..nu {
+                for c in dim.inputs_of_state(r) {
                     s += b[r * nu + c] * self.p[k * nu + c];
                 }
                 tail[r] = s;
@@ -623,17 +640,45 @@ impl BoxLq {
 /// 3-ego scenario; measured: 6–16 iterations).
 const IP_ITERS: usize = 60;
 
-/// Problem dimensions: compile-time for the single-ego models (the loops unroll), run-time
-/// otherwise; one code path for both.
+/// Problem dimensions: compile-time for the single-ego models and the cooperative stacks
+/// (the loops unroll), run-time otherwise; one code path for both. The states and inputs
+/// come in `nb` equal blocks (egos) and A_k, B_k are block diagonal: the ranges below are the
+/// nonzero entries of a row or column.
 trait Dim: Copy {
     fn nx(self) -> usize;
     fn nu(self) -> usize;
+    fn nb(self) -> usize;
+
+    /// The states of state `i`'s block (the nonzero rows of A's column i and columns of its
+    /// row i).
+    #[inline(always)]
+    fn states_with(self, i: usize) -> std::ops::Range<usize> {
+        let bx = self.nx() / self.nb();
+        let lo = i / bx * bx;
+        lo..lo + bx
+    }
+
+    /// The states of input `j`'s block (the nonzero rows of B's column j).
+    #[inline(always)]
+    fn states_of_input(self, j: usize) -> std::ops::Range<usize> {
+        let (bx, bu) = (self.nx() / self.nb(), self.nu() / self.nb());
+        let lo = j / bu * bx;
+        lo..lo + bx
+    }
+
+    /// The inputs of state `i`'s block (the nonzero columns of B's row i).
+    #[inline(always)]
+    fn inputs_of_state(self, i: usize) -> std::ops::Range<usize> {
+        let (bx, bu) = (self.nx() / self.nb(), self.nu() / self.nb());
+        let lo = i / bx * bu;
+        lo..lo + bu
+    }
 }
 
 #[derive(Clone, Copy)]
-struct Fixed<const NX: usize, const NU: usize>;
+struct Fixed<const NX: usize, const NU: usize, const NB: usize>;
 
-impl<const NX: usize, const NU: usize> Dim for Fixed<NX, NU> {
+impl<const NX: usize, const NU: usize, const NB: usize> Dim for Fixed<NX, NU, NB> {
     #[inline(always)]
     fn nx(self) -> usize {
         NX
@@ -642,10 +687,14 @@ impl<const NX: usize, const NU: usize> Dim for Fixed<NX, NU> {
     fn nu(self) -> usize {
         NU
     }
+    #[inline(always)]
+    fn nb(self) -> usize {
+        NB
+    }
 }
 
 #[derive(Clone, Copy)]
-struct Dyn(usize, usize);
+struct Dyn(usize, usize, usize);
 
 impl Dim for Dyn {
     #[inline(always)]
@@ -655,6 +704,10 @@ impl Dim for Dyn {
     #[inline(always)]
     fn nu(self) -> usize {
         self.1
+    }
+    #[inline(always)]
+    fn nb(self) -> usize {
+        self.2
     }
 }
 
@@ -795,6 +848,50 @@ mod tests {
             assert!(dmax < 1e-3 * scale, "trial {trial}: steps differ by {dmax}");
         }
         assert!(worst_iters <= 20, "interior point: {worst_iters} iterations");
+    }
+
+    /// K egos: A_k and B_k block diagonal, Q_k coupling the blocks (the pairs' energy). With
+    /// the blocks declared, the solution, its iteration count and the condensed diagonal are
+    /// those of the dense recursions to the bit (the zero blocks are skipped, the rest summed
+    /// in the same order), on the cooperative stacks and on a run-time shape.
+    #[test]
+    fn block_diagonal_dynamics_give_the_dense_solution_to_the_bit() {
+        let mut rng = Rng::new(29);
+        for &(n, nx, nu, blocks) in &[(12, 8, 4, 2), (20, 12, 4, 2), (10, 12, 6, 3), (8, 10, 4, 2)] {
+            let (mut dense, _, _) = random_problem(&mut rng, n, nx, nu, nx);
+            let (bx, bu) = (nx / blocks, nu / blocks);
+            for k in 0..n {
+                for r in 0..nx {
+                    for c in 0..nx {
+                        if r / bx != c / bx {
+                            dense.a[k * nx * nx + r * nx + c] = 0.0;
+                        }
+                    }
+                    for c in 0..nu {
+                        if r / bx != c / bu {
+                            dense.b[k * nx * nu + r * nu + c] = 0.0;
+                        }
+                    }
+                }
+            }
+            let mut blocked = dense.clone();
+            blocked.set_blocks(blocks);
+            assert_eq!(blocked.blocks, blocks);
+            assert_eq!(dense.condensed_max_diag().to_bits(), blocked.condensed_max_diag().to_bits());
+            let (mut d1, mut d2) = (vec![0.0; n * nu], vec![0.0; n * nu]);
+            let (s1, it1) = dense.solve(&mut d1);
+            let (s2, it2) = blocked.solve(&mut d2);
+            assert_eq!((s1, it1), (s2, it2), "{nx}×{nu} in {blocks} blocks");
+            assert_eq!(s1, BoxLqStatus::Converged);
+            assert!(
+                d1.iter().zip(&d2).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{nx}×{nu}: {d1:?} vs {d2:?}"
+            );
+        }
+        // blocks that do not divide the dimensions are refused (dense kept)
+        let mut lq = BoxLq::new(4, 12, 4);
+        lq.set_blocks(3);
+        assert_eq!(lq.blocks, 1);
     }
 
     #[test]
