@@ -130,11 +130,13 @@ def test_a_cooperative_study_of_case_iv():
     alone = ecam.campaign(dataclasses.replace(plan, cooperative=False))["cases"][0]
     assert "egos" not in alone and not alone["success"], alone
     assert alone["replay"].endswith("--no-cooperative")
-    # the bound searches one ego: refused on the cooperative case, the ego alone's on request
+    # the bound searches both egos' inputs (each ego's first moves continued by the cooperative
+    # MPC), the ego alone's on request: together they avoid what the ego alone cannot
     case = ecam.Scenario.load(iv).cases()[0]
-    with pytest.raises(ecam.EcamError, match="cooperative=False"):
-        ecam.bound(case, random=10)
-    assert ecam.bound(case, random=10, cooperative=False)["tried"] > 10
+    both = ecam.bound(case, random=10, first_moves=True)
+    assert both["avoidable"] and len(both["plan"]["others"]) == 1, both
+    alone = ecam.bound(case, random=10, cooperative=False)
+    assert not alone["avoidable"] and "others" not in (alone["protecting"] or {}), alone
 
 
 def test_road_from_a_sumo_net():

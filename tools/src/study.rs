@@ -69,8 +69,8 @@ pub struct StudyArgs {
     profile: Option<String>,
     /// With a file naming `cooperative` vehicles: the ego alone, those vehicles driven as the
     /// file scripts them (without it `campaign` and `sweep` run them and the ego as the egos of
-    /// one MPC, each case a cooperative run, docs/cooperative.md; `bound`, which searches one
-    /// ego's inputs, refuses the file).
+    /// one MPC, each case a cooperative run, and `bound` searches all the egos' inputs together,
+    /// docs/cooperative.md).
     #[arg(long)]
     no_cooperative: bool,
 }
@@ -161,16 +161,8 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
     // no new run starts, and what ended is written
     let plan = &catching_signals(plan);
     let mut out = ecam_study::campaign(plan)?;
-    // from the records: the scenario files are not read again after the runs
-    let cooperative = ecam_study::campaign::cooperative_ids(&out.cases);
     let mut bound_error = None;
-    if let (Some(&id), false) = (cooperative.first(), a.no_bound) {
-        say!(
-            "no offline bound: {} runs several egos per case, and the bound searches one ego's inputs (--no-cooperative: the ego alone, with its bound)",
-            plan.scenario_file(id)?.display()
-        );
-    }
-    if !a.no_bound && cooperative.is_empty() && out.interrupted.is_none() {
+    if !a.no_bound && out.interrupted.is_none() {
         match bound::bound(plan, &out.cases) {
             Ok(b) => out.bound = b,
             Err(StudyError::Interrupted { signal }) => out.interrupted = Some(Interruption { signal, not_run: 0 }),
@@ -303,9 +295,15 @@ fn print_campaign(out: &CampaignJson) {
             );
         }
     }
+    // the cases run cooperatively are searched over their egos' joint inputs, without first moves
+    let seeding = if out.is_cooperative() {
+        "over all egos' inputs on the cooperative cases, seeded with the runs and with the controller after each ego's other first moves"
+    } else {
+        "seeded with the runs and with the controller after other first moves"
+    };
     for b in &out.bound {
         say!(
-            "{} model: {}/{} cases avoidable at all (offline search seeded with the runs and with the controller after other first moves, {:.1} s); the MPC (protection on) solved {} of them ({}); {} of the {} others protectable",
+            "{} model: {}/{} cases avoidable at all (offline search {seeding}, {:.1} s); the MPC (protection on) solved {} of them ({}); {} of the {} others protectable",
             b.model,
             b.avoidable.len(),
             b.cases,
@@ -424,8 +422,10 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
         None => None,
         Some(p) => {
             let c = CampaignJson::read("--against", p)?;
-            let cases: BTreeSet<(u32, usize)> = plan.cases()?.iter().map(|(id, c)| (*id, c.grid_index.unwrap_or(0))).collect();
-            check_same_cases(&c, p, model, &plan.files, &cases)?;
+            let all = plan.cases()?;
+            let cases: BTreeSet<(u32, usize)> = all.iter().map(|(id, c)| (*id, c.grid_index.unwrap_or(0))).collect();
+            let egos = all.iter().any(|(_, c)| bound::runs_egos(plan, c));
+            check_same_cases(&c, p, model, &plan.files, egos, &cases)?;
             Some(c)
         }
     };

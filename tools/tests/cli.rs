@@ -360,10 +360,14 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
     };
     let (v, said) = run(&["--report", report.to_str().expect("utf-8")], &json);
     assert!(
-        said.contains("no offline bound") && said.contains("1 of the 1 cases run cooperatively (up to 2 egos each)"),
+        said.contains("1 of the 1 cases run cooperatively (up to 2 egos each)")
+            && said.contains("over all egos' inputs on the cooperative cases"),
         "{said}"
     );
-    assert_eq!(v["bound"].as_array().map(|b| b.len()), Some(0));
+    // the bound searched both egos' inputs: the case they avoid together is avoidable
+    let bound = v["bound"].as_array().expect("bound");
+    assert_eq!(bound.len(), 1, "{bound:?}");
+    assert_eq!(bound[0]["avoidable"], serde_json::json!([[1, 0]]), "{bound:?}");
     let cases = v["cases"].as_array().expect("cases");
     assert_eq!(cases.len(), 2, "protection on and off");
     for c in cases {
@@ -404,6 +408,24 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
         .expect("runs");
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(2) && e.contains("several cooperating egos"), "{e}");
+    // searched cooperatively too, the bound compares: the cooperative run solved its case
+    let o = ecam()
+        .args([
+            "bound",
+            "--quiet",
+            "--random",
+            "10",
+            "--first-moves",
+            "--file",
+            "networks/highway-2lane/case-iv.toml",
+            "--against",
+        ])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(said.contains("1/1 avoidable"), "{said}");
     let (v, _) = run(&["--no-cooperative", "--no-bound"], &alone);
     let c = &v["cases"][0];
     assert!(c.get("egos").is_none(), "{c}");

@@ -2,7 +2,20 @@
 
 use super::Case;
 use crate::mpc::{CoopController, MpcError, PairHessian};
+use crate::scene::Obstacle;
 use crate::sim::{self, CoopRunResult, SimError};
+
+/// The controlled egos of a case and the obstacles among them ([`Case::parties`]).
+#[derive(Clone, Debug)]
+pub struct Parties {
+    /// The egos' initial states: the scenario's ego first.
+    pub egos: Vec<Vec<f64>>,
+    /// The uncontrolled obstacles, and the scenario index of each.
+    pub obstacles: Vec<Obstacle>,
+    pub obstacle_ids: Vec<usize>,
+    /// Where each ego comes from: `None` for the scenario's ego, `Some(i)` for obstacle i.
+    pub sources: Vec<Option<usize>>,
+}
 
 impl Case {
     /// The closed loop with the scenario's ego and its `cooperative` obstacles as egos of one
@@ -14,27 +27,51 @@ impl Case {
 
     /// [`Case::run_cooperative`] with a chosen approximation of the ego–ego Hessian blocks.
     pub fn run_cooperative_with(&self, pair_hessian: PairHessian) -> Result<CoopRunResult, SimError> {
-        let policy_err = |e: MpcError| SimError::Policy(e.into());
-        let all = self.obstacles();
-        let coop = self.cooperative_indices().map_err(policy_err)?;
-        let model = self.model();
-        let mut ctrl =
-            CoopController::new(model.clone(), self.mpc_settings(), self.body(), self.road.clone(), 1 + coop.len()).map_err(policy_err)?;
+        let mut ctrl = self.cooperative_controller().map_err(|e| SimError::Policy(e.into()))?;
         ctrl.set_pair_hessian(pair_hessian);
-        let mut egos = vec![self.ego_state()];
-        egos.extend(coop.iter().map(|&i| model.state_from_unicycle(all[i].state)));
-        let ids: Vec<usize> = (0..all.len()).filter(|i| !coop.contains(i)).collect();
-        let obstacles: Vec<_> = ids.iter().map(|&i| all[i].clone()).collect();
+        self.run_cooperative_policy(&mut ctrl)
+    }
+
+    /// The [`CoopController`] of the case's egos ([`Case::parties`] with its cooperative
+    /// vehicles): the case's model, settings, body and road.
+    pub fn cooperative_controller(&self) -> Result<CoopController, MpcError> {
+        let k = self.parties(true)?.egos.len();
+        CoopController::new(self.model(), self.mpc_settings(), self.body(), self.road.clone(), k)
+    }
+
+    /// The closed loop of the case's egos (the scenario's ego and its `cooperative` vehicles)
+    /// driven by `policy` among the other obstacles, which follow their inputs and schedules.
+    pub fn run_cooperative_policy(&self, policy: &mut dyn sim::Policy) -> Result<CoopRunResult, SimError> {
+        let p = self.parties(true).map_err(|e| SimError::Policy(e.into()))?;
         let schedule = self.schedule();
         let start = sim::Start {
-            egos: &egos,
-            obstacles: &obstacles,
-            obstacle_ids: &ids,
+            egos: &p.egos,
+            obstacles: &p.obstacles,
+            obstacle_ids: &p.obstacle_ids,
             schedule: &schedule,
         };
-        let mut r = sim::run_egos(&mut ctrl, &self.plant(), start, &self.file.sim)?;
-        r.ego_sources = std::iter::once(None).chain(coop.iter().map(|&i| Some(i))).collect();
+        let mut r = sim::run_egos(policy, &self.plant(), start, &self.file.sim)?;
+        r.ego_sources = p.sources;
         Ok(r)
+    }
+
+    /// Who is controlled and who is not: with `cooperative` the scenario's ego and the file's
+    /// `cooperative` vehicles as egos (same model as the ego; the vehicles' states as initial
+    /// states, their inputs ignored) among the other obstacles; without, or when the file
+    /// names none, the ego alone among all obstacles.
+    pub fn parties(&self, cooperative: bool) -> Result<Parties, MpcError> {
+        let all = self.obstacles();
+        let coop = if cooperative { self.cooperative_indices()? } else { vec![] };
+        let model = self.model();
+        let mut egos = vec![self.ego_state()];
+        egos.extend(coop.iter().map(|&i| model.state_from_unicycle(all[i].state)));
+        let obstacle_ids: Vec<usize> = (0..all.len()).filter(|i| !coop.contains(i)).collect();
+        Ok(Parties {
+            egos,
+            obstacles: obstacle_ids.iter().map(|&i| all[i].clone()).collect(),
+            obstacle_ids,
+            sources: std::iter::once(None).chain(coop.iter().map(|&i| Some(i))).collect(),
+        })
     }
 
     /// The `cooperative` obstacle indices, checked (as loading does): distinct indices of

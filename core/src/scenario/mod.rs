@@ -31,6 +31,7 @@ mod profile;
 mod template;
 
 pub use check::{ranges_table, road_path};
+pub use cooperative::Parties;
 pub use paths::{parse_override, Axis, Grid};
 pub use profile::Profile;
 pub use template::Template;

@@ -11,6 +11,15 @@
 //!
 //! A collision-free sequence proves the case avoidable; a first contact off the driver zone
 //! proves the driver protectable. Not finding one is evidence, not proof, of the opposite.
+//!
+//! **K egos** (a case's `cooperative` vehicles, paper Case IV): the search is over the egos'
+//! joint inputs, each candidate one input per ego, and a sequence is free when no ego touches
+//! an obstacle, the road or another ego (the closed loop's own checks and rule, for all egos).
+//! A joint input of K egos has (levels²)^K values, so the tree switches at
+//! [`BoundConfig::joint_switches`] instead (K = 2: two phases, 81² = 6561 sequences like the
+//! single ego's 9⁴; K ≥ 3: one phase), and the strict rule's recovery continuations are
+//! searched for one ego only. Sequences are flat, period-major: the K inputs of period 0,
+//! then of period 1, ...
 
 use super::motion::{Event, Motion};
 use super::outcome::Outcome;
@@ -35,6 +44,14 @@ pub struct BoundConfig {
     /// The rule a collision-free sequence must satisfy.
     #[serde(default)]
     pub rule: BoundRule,
+    /// Phase switch times (s) of the exhaustive part for K ≥ 2 egos, of which the first
+    /// 4/K − 1 are used (K = 2: one switch, two phases; K ≥ 3: one phase).
+    #[serde(default = "default_joint_switches")]
+    pub joint_switches: Vec<f64>,
+}
+
+fn default_joint_switches() -> Vec<f64> {
+    vec![0.3]
 }
 
 /// When a sequence counts as collision-free: the closed loop's two rules.
@@ -58,6 +75,7 @@ impl Default for BoundConfig {
             random_phase: 0.05,
             seed: 0x5eed,
             rule: BoundRule::Paper,
+            joint_switches: default_joint_switches(),
         }
     }
 }
@@ -69,23 +87,40 @@ pub const RECOVERY_PHASE: f64 = 0.25;
 /// An open-loop plan: inputs held from each start time.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FreePlan {
+    /// The (first) ego's phases.
     pub phases: Vec<(f64, [f64; NU])>,
+    /// With K ≥ 2 egos, the phases of egos 1 … K − 1 (absent for one ego).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub others: Vec<Vec<(f64, [f64; NU])>>,
     /// When the run ended (success) or the first contact happened (protecting plan).
     pub t_end: f64,
 }
 
 impl FreePlan {
-    /// Its inputs, one per control period of `dt` until `t_end` (a seed of another search).
+    /// The plan of `joint` phases (K consecutive entries, one per ego, for each start time).
+    fn of(joint: &[(f64, [f64; NU])], k: usize, t_end: f64) -> FreePlan {
+        let ego = |e: usize| joint.iter().skip(e).step_by(k).copied().collect::<Vec<_>>();
+        FreePlan {
+            phases: ego(0),
+            others: (1..k).map(ego).collect(),
+            t_end,
+        }
+    }
+
+    /// How many egos it drives.
+    pub fn n_egos(&self) -> usize {
+        1 + self.others.len()
+    }
+
+    /// Its inputs, one per control period of `dt` until `t_end`, each period's K inputs in ego
+    /// order (a seed of another search).
     pub fn inputs(&self, dt: f64) -> Vec<[f64; NU]> {
         let periods = ((self.t_end / dt).round() as usize).max(1);
+        let at = |phases: &[(f64, [f64; NU])], t: f64| phases.iter().rev().find(|(start, _)| *start <= t).map_or(phases[0].1, |(_, u)| *u);
         (0..periods)
-            .map(|k| {
+            .flat_map(|k| {
                 let t = k as f64 * dt + 1e-9;
-                self.phases
-                    .iter()
-                    .rev()
-                    .find(|(start, _)| *start <= t)
-                    .map_or(self.phases[0].1, |(_, u)| *u)
+                std::iter::once(at(&self.phases, t)).chain(self.others.iter().map(move |p| at(p, t)))
             })
             .collect()
     }
@@ -109,13 +144,16 @@ pub struct BoundResult {
     pub tried: usize,
 }
 
-/// The case to search: the plant, the ego's start and the obstacles with their schedule.
+/// The case to search: the plant, the egos' starts and the obstacles with their schedule.
 #[derive(Clone, Copy)]
 pub struct BoundCase<'a> {
     pub plant: &'a Plant,
     pub sim: &'a SimConfig,
-    pub ego0: &'a [f64],
+    /// The egos' initial states (one ego, or the K egos of a cooperative case).
+    pub egos: &'a [Vec<f64>],
     pub obstacles: &'a [Obstacle],
+    /// The scenario index of each obstacle (what the schedule and the outcomes name).
+    pub obstacle_ids: &'a [usize],
     /// `schedule(t, i)`: obstacle i's inputs from time t on (None keeps them).
     pub schedule: &'a dyn Fn(f64, usize) -> Option<[f64; 2]>,
 }
@@ -123,7 +161,7 @@ pub struct BoundCase<'a> {
 impl std::fmt::Debug for BoundCase<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BoundCase")
-            .field("ego0", &self.ego0)
+            .field("egos", &self.egos)
             .field("obstacles", &self.obstacles)
             .finish_non_exhaustive()
     }
@@ -141,26 +179,26 @@ struct Search<'a> {
     case: BoundCase<'a>,
     rule: BoundRule,
     found: Found,
+    /// Egos (inputs per period and per phase start).
+    k: usize,
 }
 
 impl<'a> Search<'a> {
-    /// Continue `m` under `u` for `periods` periods (None: until the run ends). Returns the
-    /// motion when the run goes on, None when it ended (recorded in `found`).
-    fn hold(&mut self, mut m: Motion<'a>, u: [f64; NU], periods: Option<usize>, phases: &[(f64, [f64; NU])]) -> Option<Motion<'a>> {
+    /// Continue `m` under the egos' inputs `u` for `periods` periods (None: until the run
+    /// ends). Returns the motion when the run goes on, None when it ended (recorded in
+    /// `found`).
+    fn hold(&mut self, mut m: Motion<'a>, u: &[[f64; NU]], periods: Option<usize>, phases: &[(f64, [f64; NU])]) -> Option<Motion<'a>> {
         let mut k = 0;
         loop {
             if periods.is_some_and(|p| k >= p) {
                 return Some(m);
             }
             m.schedule(self.case.schedule);
-            match m.period(&[u]) {
+            match m.period(u) {
                 Some(Event::Collision(hits)) => {
                     let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
                     if off_zone && self.found.protecting.is_none() {
-                        self.found.protecting = Some(FreePlan {
-                            phases: phases.to_vec(),
-                            t_end: m.t,
-                        });
+                        self.found.protecting = Some(FreePlan::of(phases, self.k, m.t));
                     }
                     return None;
                 }
@@ -170,10 +208,7 @@ impl<'a> Search<'a> {
                         BoundRule::Strict => m.t >= self.case.sim.strict_until - 1e-9 || m.at_time_limit(),
                     };
                     if free {
-                        self.found.free = Some(FreePlan {
-                            phases: phases.to_vec(),
-                            t_end: m.t,
-                        });
+                        self.found.free = Some(FreePlan::of(phases, self.k, m.t));
                         return None;
                     }
                 }
@@ -182,40 +217,46 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// The tree of the exhaustive part from phase `p` on.
-    fn tree(&mut self, m: &Motion<'a>, p: usize, bounds: &[usize], inputs: &[[f64; NU]], phases: &mut Vec<(f64, [f64; NU])>) {
-        for &u in inputs {
+    /// The tree of the exhaustive part from phase `p` on (`joint`: the candidates, K inputs
+    /// each).
+    fn tree(&mut self, m: &Motion<'a>, p: usize, bounds: &[usize], joint: &[[f64; NU]], phases: &mut Vec<(f64, [f64; NU])>) {
+        let k = self.k;
+        for u in joint.chunks(k) {
             if self.found.free.is_some() {
                 return;
             }
-            phases.push((bounds[p] as f64 * self.case.plant.dt, u));
+            let t = bounds[p] as f64 * self.case.plant.dt;
+            phases.extend(u.iter().map(|ue| (t, *ue)));
             let last = p + 1 == bounds.len();
             let len = if last { None } else { Some(bounds[p + 1] - bounds[p]) };
             if last {
                 self.found.tried += 1;
             }
             if let Some(next) = self.hold(m.clone(), u, len, phases) {
-                self.tree(&next, p + 1, bounds, inputs, phases);
+                self.tree(&next, p + 1, bounds, joint, phases);
             } else if !last {
                 // the prefix ended the run: every sequence below it ends alike
-                self.found.tried += inputs.len().pow((bounds.len() - p - 1) as u32);
+                self.found.tried += (joint.len() / k).pow((bounds.len() - p - 1) as u32);
             }
-            phases.pop();
+            phases.truncate(phases.len() - k);
         }
     }
 
-    /// One sequence: one input per period from period 0, the last held until the run ends.
+    /// One sequence: the K inputs of each period from period 0 (flat, period-major), the last
+    /// held until the run ends.
     fn sequence(&mut self, start: &Motion<'a>, per_period: &[[f64; NU]]) {
-        if self.found.free.is_some() || per_period.is_empty() {
+        let k = self.k;
+        if self.found.free.is_some() || per_period.len() < k {
             return;
         }
         self.found.tried += 1;
         let dt = self.case.plant.dt;
-        let phases: Vec<(f64, [f64; NU])> = per_period.iter().enumerate().map(|(k, u)| (k as f64 * dt, *u)).collect();
+        let phases: Vec<(f64, [f64; NU])> = per_period.iter().enumerate().map(|(i, u)| ((i / k) as f64 * dt, *u)).collect();
+        let periods = per_period.len() / k;
         let mut m = start.clone();
-        for (k, u) in per_period.iter().enumerate() {
-            let periods = if k + 1 == per_period.len() { None } else { Some(1) };
-            match self.hold(m, *u, periods, &phases[..=k]) {
+        for j in 0..periods {
+            let hold = if j + 1 == periods { None } else { Some(1) };
+            match self.hold(m, &per_period[j * k..(j + 1) * k], hold, &phases[..(j + 1) * k]) {
                 Some(next) => m = next,
                 None => return,
             }
@@ -232,21 +273,34 @@ pub fn level_inputs(model: &AnyModel, levels: usize) -> Vec<[f64; NU]> {
     (0..lv * lv).map(|k| [level(0, k % lv), level(1, k / lv)]).collect()
 }
 
+/// The joint inputs of `k` egos: every combination of one of `inputs` per ego, flat (K
+/// entries per candidate, ego 0 first; ego 0 varies slowest).
+pub fn joint_inputs(inputs: &[[f64; NU]], k: usize) -> Vec<[f64; NU]> {
+    let n = inputs.len().pow(k as u32);
+    let mut out = Vec::with_capacity(n * k);
+    for c in 0..n {
+        out.extend((0..k).map(|e| inputs[c / inputs.len().pow((k - 1 - e) as u32) % inputs.len()]));
+    }
+    out
+}
+
 /// Search for a collision-free open-loop input sequence, and for a protecting one when none
-/// is found (module docs). `seeds` are per-period input sequences to try besides.
+/// is found (module docs). `seeds` are sequences to try besides: the K egos' inputs of each
+/// period, flat (one input per period for one ego).
 pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> BoundResult {
-    let ids: Vec<usize> = (0..case.obstacles.len()).collect();
+    let k = case.egos.len().max(1);
     let dt = case.plant.dt;
     let model = &case.plant.model;
     let (lo, hi) = model.input_bounds();
     let inputs = level_inputs(model, cfg.levels);
+    let joint = joint_inputs(&inputs, k);
     let mut s = Search {
         case,
         rule: cfg.rule,
         found: Found::default(),
+        k,
     };
-    let egos = [case.ego0.to_vec()];
-    let start = match Motion::start(case.plant, case.sim, &egos, case.obstacles, &ids) {
+    let start = match Motion::start(case.plant, case.sim, case.egos, case.obstacles, case.obstacle_ids) {
         Ok(m) => m,
         Err(_) => {
             return BoundResult {
@@ -259,28 +313,34 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
         }
     };
     // 1. the exhaustive tree
+    let switches = if k == 1 {
+        &cfg.switches[..]
+    } else {
+        &cfg.joint_switches[..cfg.joint_switches.len().min((4 / k).saturating_sub(1))]
+    };
     let mut bounds: Vec<usize> = vec![0];
-    for &t in &cfg.switches {
-        let k = (t / dt).round() as usize;
-        if k > *bounds.last().unwrap_or(&0) {
-            bounds.push(k);
+    for &t in switches {
+        let b = (t / dt).round() as usize;
+        if b > *bounds.last().unwrap_or(&0) {
+            bounds.push(b);
         }
     }
-    s.tree(&start, 0, &bounds, &inputs, &mut vec![]);
+    s.tree(&start, 0, &bounds, &joint, &mut vec![]);
     // 2. the seeds, whole and as prefixes continued by each constant input; by the strict
-    //    rule also every fifth prefix continued by two phases (a recovery: one input for
-    //    `RECOVERY_PHASE`, then another held)
+    //    rule (one ego) also every fifth prefix continued by two phases (a recovery: one input
+    //    for `RECOVERY_PHASE`, then another held)
     let recovery = ((RECOVERY_PHASE / dt).round() as usize).max(1);
     for seed in seeds {
         s.sequence(&start, seed);
-        for j in 0..seed.len() {
-            for &u in &inputs {
-                let mut q = seed[..j].to_vec();
-                q.push(u);
+        let periods = seed.len() / k;
+        for j in 0..periods {
+            for u in joint.chunks(k) {
+                let mut q = seed[..j * k].to_vec();
+                q.extend_from_slice(u);
                 s.sequence(&start, &q);
             }
         }
-        if cfg.rule == BoundRule::Strict {
+        if cfg.rule == BoundRule::Strict && k == 1 {
             for j in (0..seed.len()).step_by(recovery) {
                 for &u1 in &inputs {
                     for &u2 in &inputs {
@@ -302,28 +362,32 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
         BoundRule::Strict => case.sim.strict_until.min(case.sim.t_max),
     };
     let periods = (horizon / dt).ceil() as usize;
+    let mut phase = vec![[0.0; NU]; k];
     for _ in 0..cfg.random {
         if s.found.free.is_some() {
             break;
         }
-        let mut seq = Vec::with_capacity(periods);
-        while seq.len() < periods {
-            let mut u = [0.0; NU];
-            for (j, uj) in u.iter_mut().enumerate() {
-                let (r, r2) = (rnd(), rnd());
-                *uj = if r2 < 0.6 {
-                    if r < 0.5 {
-                        lo[j]
+        let mut seq = Vec::with_capacity(periods * k);
+        while seq.len() < periods * k {
+            for u in phase.iter_mut() {
+                for (j, uj) in u.iter_mut().enumerate() {
+                    let (r, r2) = (rnd(), rnd());
+                    *uj = if r2 < 0.6 {
+                        if r < 0.5 {
+                            lo[j]
+                        } else {
+                            hi[j]
+                        }
                     } else {
-                        hi[j]
-                    }
-                } else {
-                    lo[j] + (hi[j] - lo[j]) * r
-                };
+                        lo[j] + (hi[j] - lo[j]) * r
+                    };
+                }
             }
-            seq.extend(std::iter::repeat_n(u, per_phase));
+            for _ in 0..per_phase {
+                seq.extend_from_slice(&phase);
+            }
         }
-        seq.truncate(periods);
+        seq.truncate(periods * k);
         s.sequence(&start, &seq);
     }
     let f = s.found;
@@ -387,7 +451,8 @@ mod tests {
         let c = BoundCase {
             plant: &plant,
             sim: &sim,
-            ego0: &[0.0, 5.4, 0.0, 20.0],
+            egos: &[vec![0.0, 5.4, 0.0, 20.0]],
+            obstacle_ids: &[0],
             obstacles: &far,
             schedule: &keep,
         };
@@ -426,7 +491,8 @@ mod tests {
         let c = BoundCase {
             plant: &plant,
             sim: &sim,
-            ego0: &[0.0, 5.4, -0.45, 40.0],
+            egos: &[vec![0.0, 5.4, -0.45, 40.0]],
+            obstacle_ids: &[0],
             obstacles: &behind,
             schedule: &keep,
         };
@@ -437,7 +503,7 @@ mod tests {
         assert!(!strict.avoidable, "{strict:?}");
         let straight = search(
             BoundCase {
-                ego0: &[0.0, 5.4, 0.0, 40.0],
+                egos: &[vec![0.0, 5.4, 0.0, 40.0]],
                 ..c
             },
             &[],
@@ -455,7 +521,7 @@ mod tests {
         let straight = search(
             BoundCase {
                 sim: &road,
-                ego0: &[0.0, 5.4, 0.0, 40.0],
+                egos: &[vec![0.0, 5.4, 0.0, 40.0]],
                 ..c
             },
             &[],
@@ -481,7 +547,8 @@ mod tests {
         let c = BoundCase {
             plant: &plant,
             sim: &sim,
-            ego0: &[0.0, 3.6, 0.0, 25.0],
+            egos: &[vec![0.0, 3.6, 0.0, 25.0]],
+            obstacle_ids: &[0],
             obstacles: &wall,
             schedule: &keep,
         };
@@ -511,5 +578,83 @@ mod tests {
         let strict = search(c, std::slice::from_ref(&seed), &cfg(BoundRule::Strict));
         assert!(!strict.avoidable);
         assert_eq!(strict.tried, 9usize.pow(4) + 1 + 20 * 9 + 4 * 81);
+    }
+
+    /// Two egos head-on in one lane, 60 m apart at 20 m/s: the ego alone, the other driving
+    /// on, cannot avoid it (it can only stop); both braking can. The joint plan found drives
+    /// both egos, and replayed by the plant it touches nothing before its end.
+    #[test]
+    fn two_egos_avoid_together_what_one_cannot() {
+        let lane = Road::new(
+            "1lane",
+            vec![
+                Boundary::Line {
+                    a: [0.0, 0.0],
+                    b: [1.0, 0.0],
+                    offroad: Side::Right,
+                },
+                Boundary::Line {
+                    a: [0.0, 3.6],
+                    b: [1.0, 3.6],
+                    offroad: Side::Left,
+                },
+            ],
+        )
+        .expect("road");
+        let plant = Plant { road: lane, ..plant() };
+        let sim = SimConfig::default();
+        let keep = |_: f64, _: usize| None;
+        let (ego, other) = (vec![0.0, 1.8, 0.0, 20.0], vec![60.0, 1.8, std::f64::consts::PI, 20.0]);
+        let cfg = BoundConfig {
+            random: 20,
+            ..BoundConfig::default()
+        };
+        let driving_on = [Obstacle {
+            state: [other[0], other[1], other[2], other[3]],
+            inputs: [0.0, 0.0],
+            length: 4.5,
+            width: 1.8,
+            weight: 1.0,
+        }];
+        let alone = BoundCase {
+            plant: &plant,
+            sim: &sim,
+            egos: std::slice::from_ref(&ego),
+            obstacles: &driving_on,
+            obstacle_ids: &[1],
+            schedule: &keep,
+        };
+        assert!(!search(alone, &[], &cfg).avoidable);
+        let egos = [ego.clone(), other.clone()];
+        let both = BoundCase {
+            egos: &egos,
+            obstacles: &[],
+            obstacle_ids: &[],
+            ..alone
+        };
+        let r = search(both, &[], &cfg);
+        assert!(r.avoidable, "{r:?}");
+        let plan = r.plan.expect("the joint plan");
+        assert_eq!(plan.n_egos(), 2);
+        // the plan replayed: no contact of either ego before the run ends
+        let inputs = plan.inputs(plant.dt);
+        assert_eq!(inputs.len() % 2, 0);
+        let mut m = Motion::start(&plant, &sim, &egos, &[], &[]).expect("start");
+        for (j, u) in inputs.chunks(2).enumerate() {
+            match m.period(u) {
+                Some(Event::Collision(hits)) => panic!("period {j}: {hits:?}"),
+                Some(Event::Settled(_)) => break,
+                None => {}
+            }
+        }
+        // K = 2 egos: a tree of two phases, 81 joint inputs each
+        let cfg = BoundConfig {
+            random: 0,
+            ..BoundConfig::default()
+        };
+        let jammed = [ego.clone(), vec![3.0, 1.8, std::f64::consts::PI, 20.0]];
+        let r = search(BoundCase { egos: &jammed, ..both }, &[], &cfg);
+        assert_eq!((r.avoidable, r.tried), (false, 0), "overlapping egos from the start");
+        assert_eq!(joint_inputs(&level_inputs(&plant.model, 3), 2).len(), 81 * 2);
     }
 }

@@ -83,20 +83,21 @@ impl Policy for CoopController {
     }
 }
 
-/// A policy whose first periods are given: every ego holds `first` (one input per ego) for
-/// `periods` control periods, then `inner` drives. `inner` decides at every period, so that
-/// it is warm when it takes over. The offline bound uses it to continue other first moves with
-/// the controller (`ecam bound`'s seeds).
+/// A policy whose first periods are given: each ego with an input in `first` (one entry per
+/// ego, None: `inner`'s) holds it for `periods` control periods, then `inner` drives. `inner`
+/// decides at every period, so that it is warm when it takes over (and drives the other egos
+/// meanwhile). The offline bound uses it to continue other first moves with the controller
+/// (`ecam bound`'s seeds).
 #[derive(Clone, Debug)]
 pub struct Prefixed<P> {
     pub inner: P,
-    pub first: Vec<[f64; NU]>,
+    pub first: Vec<Option<[f64; NU]>>,
     pub periods: usize,
     done: usize,
 }
 
 impl<P: Policy> Prefixed<P> {
-    pub fn new(inner: P, first: Vec<[f64; NU]>, periods: usize) -> Self {
+    pub fn new(inner: P, first: Vec<Option<[f64; NU]>>, periods: usize) -> Self {
         Prefixed {
             inner,
             first,
@@ -111,7 +112,9 @@ impl<P: Policy> Policy for Prefixed<P> {
         let mut d = self.inner.decide(egos, obstacles)?;
         if self.done < self.periods {
             for (u, f) in d.u.iter_mut().zip(&self.first) {
-                *u = *f;
+                if let Some(f) = f {
+                    *u = *f;
+                }
             }
         }
         self.done += 1;
@@ -140,12 +143,16 @@ mod tests {
 
     #[test]
     fn a_prefixed_policy_holds_its_first_inputs_then_defers() {
-        let mut p = Prefixed::new(Constant([1.0, 2.0]), vec![[-1.0, 0.0], [3.0, 4.0]], 2);
+        let mut p = Prefixed::new(Constant([1.0, 2.0]), vec![Some([-1.0, 0.0]), Some([3.0, 4.0])], 2);
         let egos = vec![vec![0.0; 4]; 2];
         let us: Vec<Vec<[f64; NU]>> = (0..4).map(|_| p.decide(&egos, &[]).expect("decide").u).collect();
         assert_eq!(us[0], vec![[-1.0, 0.0], [3.0, 4.0]]);
         assert_eq!(us[1], us[0]);
         assert_eq!(us[2], vec![[1.0, 2.0]; 2]);
         assert_eq!(us[3], us[2]);
+        // one ego's first move: the other is the inner policy's from the start
+        let mut p = Prefixed::new(Constant([1.0, 2.0]), vec![None, Some([3.0, 4.0])], 1);
+        assert_eq!(p.decide(&egos, &[]).expect("decide").u, vec![[1.0, 2.0], [3.0, 4.0]]);
+        assert_eq!(p.decide(&egos, &[]).expect("decide").u, vec![[1.0, 2.0]; 2]);
     }
 }

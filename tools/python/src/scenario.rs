@@ -203,9 +203,10 @@ impl Case {
     /// input sequence exists, searched with `random` random sequences after the exhaustive part
     /// (default: `ecam bound`'s); by the strict rule (no contact until `sim.strict_until`) when
     /// `strict`; seeded with the controller's other first moves when `first_moves` (`ecam bound
-    /// --first-moves`).
-    #[pyo3(signature = (random = None, strict = false, first_moves = false))]
-    fn bound_json(&self, py: Python<'_>, random: Option<usize>, strict: bool, first_moves: bool) -> PyResult<String> {
+    /// --first-moves`); over all egos' inputs of a case with `cooperative` vehicles unless
+    /// `cooperative` is false (`--no-cooperative`).
+    #[pyo3(signature = (random = None, strict = false, first_moves = false, cooperative = true))]
+    fn bound_json(&self, py: Python<'_>, random: Option<usize>, strict: bool, first_moves: bool, cooperative: bool) -> PyResult<String> {
         let c = self.inner.clone();
         let cfg = BoundConfig {
             random: random.unwrap_or(BoundConfig::default().random),
@@ -214,13 +215,13 @@ impl Case {
         };
         let r = py.detach(|| {
             let seeds = if first_moves {
-                ecam_study::bound::first_move_seeds_of(&c, &cfg)
+                ecam_study::bound::first_move_seeds_of(&c, cooperative && !c.file.cooperative.is_empty(), &cfg)
             } else {
                 vec![]
             };
-            ecam_study::bound::search_one(&c, &seeds, &cfg)
+            ecam_study::bound::search_one(&c, cooperative, &seeds, &cfg)
         });
-        json(&r)
+        json(&r.map_err(err)?)
     }
     fn __repr__(&self) -> String {
         format!(

@@ -1,6 +1,8 @@
 //! The offline upper bound of the study: for every case, a search without time limit for any
 //! collision-free open-loop input sequence (`ecam_core::sim::bound`); how many cases are
-//! avoidable at all, and how many of those a campaign solved.
+//! avoidable at all, and how many of those a campaign solved. A case with `cooperative`
+//! vehicles is searched over all its egos' inputs (unless the plan runs the ego alone,
+//! `--no-cooperative`), as the campaign runs it.
 
 use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
@@ -15,11 +17,11 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Per (scenario, case): input sequences to seed the search with (the controller's own, one
-/// input per control period).
+/// input per control period; the K egos' inputs of each period, flat, for a cooperative case).
 pub type Seeds = BTreeMap<(u32, usize), Vec<Vec<[f64; 2]>>>;
 
 /// The seeds of a campaign's records of `model`: each run's applied inputs (both protection
-/// modes).
+/// modes; all egos' in a cooperative run).
 pub fn seeds_of(records: &[CaseRecord], model: ModelKind) -> Seeds {
     let mut s = Seeds::new();
     for r in records.iter().filter(|r| r.model == model.to_string() && !r.inputs.is_empty()) {
@@ -33,15 +35,16 @@ pub fn seeds_of(records: &[CaseRecord], model: ModelKind) -> Seeds {
 pub const FIRST_MOVES: [f64; 2] = [0.1, 0.25];
 
 /// Seeds from the controller's other first moves: on each case of the plan not in `except`
-/// (scenario, case), [`first_move_seeds_of`].
+/// (scenario, case), [`first_move_seeds_of`] (of all its egos when the plan runs the case
+/// cooperatively).
 pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, usize)>, cfg: &BoundConfig) -> Result<Seeds, StudyError> {
-    let mut cases = plan.one_ego_cases("the bound")?;
+    let mut cases = plan.cases()?;
     cases.retain(|(id, c)| !except.contains(&(*id, c.grid_index.unwrap_or(0))));
     let bar = ecam_batch::progress_bar(plan.progress, cases.len(), &format!("first moves continued ({model})"));
     let found = whole(plan.par_map(&cases, &bar, |(id, c)| {
         (
             (*id, c.grid_index.unwrap_or(0)),
-            first_move_seeds_of(&c.clone().with_model(model), cfg),
+            first_move_seeds_of(&c.clone().with_model(model), runs_egos(plan, c), cfg),
         )
     })?)?;
     Ok(found.into_iter().filter(|(_, s)| !s.is_empty()).collect())
@@ -51,29 +54,51 @@ pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, u
 /// held for each of [`FIRST_MOVES`], then the MPC (protection on) driving, closed loop. The
 /// applied inputs of the first of those runs that succeeds by the paper's rule and of the
 /// first that succeeds by the strict rule (the runs stop there) are the seeds. A campaign's
-/// MPC commits to its first move; these say whether another one would have led it out. A case
-/// the controller cannot run gives none (its campaign run reports why).
-pub fn first_move_seeds_of(c: &Case, cfg: &BoundConfig) -> Vec<Vec<[f64; 2]>> {
+/// MPC commits to its first move; these say whether another one would have led it out. With
+/// `cooperative` (and the case's `cooperative` vehicles) the cooperative MPC drives all egos,
+/// and each ego in turn makes the other first moves while the MPC drives the others; the
+/// seeds are then all egos' inputs, flat. A case the controller cannot run gives none (its
+/// campaign run reports why).
+pub fn first_move_seeds_of(c: &Case, cooperative: bool, cfg: &BoundConfig) -> Vec<Vec<[f64; 2]>> {
     let c = c.clone().with_protection(Protection::On);
     let dt = c.plant().dt;
+    let k = if cooperative { 1 + c.file.cooperative.len() } else { 1 };
+    // one closed-loop run after `first` (per ego: its held input, or the MPC's): its applied
+    // inputs (flat) and whether it succeeds by the paper's rule and by the strict one
+    let run = |first: Vec<Option<[f64; 2]>>, periods: usize| -> Option<(Vec<[f64; 2]>, bool, bool)> {
+        if k == 1 {
+            let r = c.run_policy(&mut Prefixed::new(c.controller().ok()?, first, periods)).ok()?;
+            Some((
+                r.samples.iter().map(|s| s.u).collect(),
+                r.outcome.is_success(),
+                r.strict.is_success(),
+            ))
+        } else {
+            let r = c
+                .run_cooperative_policy(&mut Prefixed::new(c.cooperative_controller().ok()?, first, periods))
+                .ok()?;
+            let flat = r.samples.iter().flat_map(|s| s.u.iter().copied()).collect();
+            Some((flat, r.all_success(), r.strict.iter().all(|o| o.is_success())))
+        }
+    };
     let mut seeds = vec![];
     let mut paper = false;
     for hold in FIRST_MOVES {
         let periods = ((hold / dt).round() as usize).max(1);
-        for u in level_inputs(&c.model(), cfg.levels) {
-            let Ok(ctrl) = c.controller() else {
-                return seeds;
-            };
-            let Ok(r) = c.run_policy(&mut Prefixed::new(ctrl, vec![u], periods)) else {
-                continue;
-            };
-            let strict = r.strict.is_success();
-            if strict || (!paper && r.outcome.is_success()) {
-                paper |= r.outcome.is_success();
-                seeds.push(r.samples.iter().map(|s| s.u).collect());
-            }
-            if strict {
-                return seeds;
+        for e in 0..k {
+            for u in level_inputs(&c.model(), cfg.levels) {
+                let mut first = vec![None; k];
+                first[e] = Some(u);
+                let Some((inputs, paper_ok, strict)) = run(first, periods) else {
+                    continue;
+                };
+                if strict || (!paper && paper_ok) {
+                    paper |= paper_ok;
+                    seeds.push(inputs);
+                }
+                if strict {
+                    return seeds;
+                }
             }
         }
     }
@@ -124,7 +149,7 @@ fn search_cases(
     escapes: Option<&BTreeMap<(u32, usize), FreePlan>>,
 ) -> Result<Searched, StudyError> {
     plan.validate()?;
-    let mut cases = plan.one_ego_cases("the bound")?;
+    let mut cases = plan.cases()?;
     if let Some(e) = escapes {
         cases.retain(|(id, c)| e.contains_key(&(*id, c.grid_index.unwrap_or(0))));
     }
@@ -137,17 +162,22 @@ fn search_cases(
         if let Some(p) = escapes.and_then(|e| e.get(&(*id, index))) {
             own.push(p.inputs(c.plant().dt));
         }
-        BoundRecord {
+        search_one(&c, plan.cooperative, &own, cfg).map(|result| BoundRecord {
             scenario: *id,
             case: index,
-            result: search_one(&c, &own, cfg),
-        }
+            result,
+        })
     })?;
     Ok(Searched {
-        cases: found,
+        cases: found.into_iter().collect::<Result<_, _>>()?,
         secs: t0.elapsed().as_secs_f64(),
         interrupted,
     })
+}
+
+/// Whether the plan runs case `c` with several egos (its `cooperative` vehicles).
+pub fn runs_egos(plan: &Plan, c: &Case) -> bool {
+    plan.cooperative && !c.file.cooperative.is_empty()
 }
 
 /// Every case of a search, or [`StudyError::Interrupted`] when it was cut short (the bound
@@ -156,17 +186,24 @@ fn all_of(s: Searched) -> Result<(Vec<BoundRecord>, f64), StudyError> {
     whole((s.cases, s.interrupted)).map(|cases| (cases, s.secs))
 }
 
-/// The offline bound of one case (`ecam bound`): `seeds` are input sequences tried first.
-pub fn search_one(c: &Case, seeds: &[Vec<[f64; 2]>], cfg: &BoundConfig) -> BoundResult {
-    let (plant, ego0, obstacles, schedule) = (c.plant(), c.ego_state(), c.obstacles(), c.schedule());
+/// The offline bound of one case (`ecam bound`): with `cooperative`, over the inputs of the
+/// scenario's ego and the file's `cooperative` vehicles, as `ecam run` runs the case (else, or
+/// without such vehicles, the ego's alone); `seeds` are input sequences tried first (flat, all
+/// egos' inputs of each period).
+pub fn search_one(c: &Case, cooperative: bool, seeds: &[Vec<[f64; 2]>], cfg: &BoundConfig) -> Result<BoundResult, StudyError> {
+    let p = c
+        .parties(cooperative)
+        .map_err(|e| StudyError::path("--file", &c.source, e.to_string()))?;
+    let (plant, schedule) = (c.plant(), c.schedule());
     let case = BoundCase {
         plant: &plant,
         sim: &c.file.sim,
-        ego0: &ego0,
-        obstacles: &obstacles,
+        egos: &p.egos,
+        obstacles: &p.obstacles,
+        obstacle_ids: &p.obstacle_ids,
         schedule: &schedule,
     };
-    search_case(case, seeds, cfg)
+    Ok(search_case(case, seeds, cfg))
 }
 
 impl BoundSummary {
@@ -289,14 +326,15 @@ pub fn missed<'a>(c: &'a CampaignJson, b: &BoundSummary, rule: BoundRule, protec
 }
 
 /// Check that the campaign `c` (read from `source`) ran the same scenario files as the bound's
-/// plan (`files`: the paper's scenarios when empty) and exactly its cases of `model` in every
-/// protection mode it has, scenario by scenario (other scenarios of the campaign are not
-/// compared).
+/// plan (`files`: the paper's scenarios when empty), with several egos exactly when the bound
+/// searched several (`egos`), and exactly its cases of `model` in every protection mode it
+/// has, scenario by scenario (other scenarios of the campaign are not compared).
 pub fn check_same_cases(
     c: &CampaignJson,
     source: &Path,
     model: ModelKind,
     files: &[std::path::PathBuf],
+    egos: bool,
     cases: &BTreeSet<(u32, usize)>,
 ) -> Result<(), StudyError> {
     if c.files != files {
@@ -310,12 +348,13 @@ pub fn check_same_cases(
             ),
         ));
     }
-    if c.is_cooperative() {
-        return Err(StudyError::path(
-            "--against",
-            source,
-            "its cases ran several cooperating egos, the bound one ego: compare with the campaign run with --no-cooperative",
-        ));
+    if c.is_cooperative() != egos {
+        let why = if egos {
+            "its cases ran the ego alone, the bound searched the cooperating egos' inputs together: run both with --no-cooperative or both without"
+        } else {
+            "its cases ran several cooperating egos, the bound searched the ego's inputs alone: run both with --no-cooperative or both without"
+        };
+        return Err(StudyError::path("--against", source, why));
     }
     let scenarios: BTreeSet<u32> = cases.iter().map(|(s, _)| *s).collect();
     let m = model.to_string();

@@ -60,8 +60,9 @@ pub struct CaseRecord {
     /// serialised).
     #[serde(skip)]
     pub run: Option<RunResult>,
-    /// The inputs the controller applied, one per control period (seeds of the bound's search;
-    /// not serialised).
+    /// The inputs the controller applied, one per control period (all egos' of a cooperative
+    /// run, flat: the K inputs of each period in ego order; seeds of the bound's search; not
+    /// serialised).
     #[serde(skip)]
     pub inputs: Vec<[f64; 2]>,
     /// A cooperative run's egos (the scenario's ego, then the file's `cooperative` vehicles),
@@ -345,6 +346,11 @@ fn run_cooperative_case(policies: &Policies, job: &Job) -> Result<CaseRecord, St
         mitigation_steps: run.samples.iter().filter(|s| s.modes.contains(&Mode::Mitigate)).count(),
         solve_times_s: if full { run.solve_times() } else { vec![] },
         solve_cpu_times_s: if full { run.cpu_times() } else { vec![] },
+        inputs: if full {
+            run.samples.iter().flat_map(|s| s.u.iter().copied()).collect()
+        } else {
+            vec![]
+        },
         egos,
         ..CaseRecord::of_job(policies, job)
     };

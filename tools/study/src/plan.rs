@@ -310,22 +310,6 @@ impl Plan {
         Ok(cases)
     }
 
-    /// [`Plan::cases`] for `what` (the offline bound), which controls one ego: refused, naming
-    /// the file, when the plan runs a file's `cooperative` vehicles as egos.
-    pub fn one_ego_cases(&self, what: &str) -> Result<Vec<(u32, Case)>, StudyError> {
-        let cases = self.cases()?;
-        if let Some((_, c)) = cases.iter().find(|(_, c)| self.cooperative && !c.file.cooperative.is_empty()) {
-            return Err(StudyError::path(
-                "--file",
-                &c.source,
-                format!(
-                    "names `cooperative` vehicles, and {what} searches one ego's inputs: {NO_COOPERATIVE} gives the ego alone's, those vehicles driven as the file scripts them"
-                ),
-            ));
-        }
-        Ok(cases)
-    }
-
     /// The runs of the plan, model by model, protection by protection, then scenario and case.
     pub fn jobs(&self) -> Result<Vec<Job>, StudyError> {
         self.validate()?;

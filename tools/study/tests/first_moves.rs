@@ -24,7 +24,7 @@ fn another_first_move_leads_the_controller_out_of_a_case_it_loses() {
     let case = case.with_model(ModelKind::Bicycle).with_protection(Protection::On);
     assert_eq!(case.grid_index, Some(11));
     assert!(!case.run().expect("run").strict.is_success());
-    let own = first_move_seeds_of(&case, &BoundConfig::default());
+    let own = first_move_seeds_of(&case, false, &BoundConfig::default());
     assert!(!own.is_empty());
     // a small search (each constant input, no random sequences) finds the case strictly
     // avoidable only with those seeds
@@ -34,8 +34,8 @@ fn another_first_move_leads_the_controller_out_of_a_case_it_loses() {
         rule: BoundRule::Strict,
         ..BoundConfig::default()
     };
-    let with = search_one(&case, &own, &cfg);
+    let with = search_one(&case, true, &own, &cfg).expect("search");
     assert!(with.avoidable, "{with:?}");
     assert!(with.plan.expect("plan").t_end >= case.file.sim.strict_until - 1e-9);
-    assert!(!search_one(&case, &[], &cfg).avoidable);
+    assert!(!search_one(&case, true, &[], &cfg).expect("search").avoidable);
 }

@@ -274,15 +274,13 @@ def bound(case: Case, random: Optional[int] = None, strict: bool = False, first_
     with ``random`` random sequences after the exhaustive part (default: ``ecam bound``'s 4000);
     with ``strict``, by the strict rule (no contact until ``sim.strict_until``, 3 s); with
     ``first_moves``, the search seeded with the controller's other first moves (each input of
-    the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``). The
-    search is of one ego's inputs: a case with ``cooperative`` vehicles is refused unless
-    ``cooperative=False`` (the ego alone, those vehicles driving on with their file inputs and
-    schedules: ``ecam bound --no-cooperative``), as ``ecam.run`` would run them as egos."""
-    if case.cooperative and cooperative:
-        raise EcamError(f"{case.source}: names `cooperative` vehicles {case.cooperative}, and the bound searches one "
-                        "ego's inputs: cooperative=False gives the ego alone's, those vehicles driven as the file "
-                        "scripts them")
-    return json.loads(case.bound_json(random, strict, first_moves))
+    the search's levels held 0.1 or 0.25 s, then the MPC: ``ecam bound --first-moves``). A case
+    with ``cooperative`` vehicles is searched over all its egos' inputs, as ``ecam.run`` runs
+    them (the plan's ``others``: the phases of egos 1 … K − 1), unless ``cooperative=False``
+    (the ego alone, those vehicles driving on with their file inputs and schedules: ``ecam
+    bound --no-cooperative``); there ``first_moves`` are each ego's in turn, the cooperative MPC
+    driving the others."""
+    return json.loads(case.bound_json(random, strict, first_moves, cooperative))
 
 
 @dataclass(frozen=True)

@@ -330,7 +330,11 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         return String::new();
     }
     let mut md = String::from("## Offline upper bound: how many cases are avoidable at all\n\n");
-    md += "For every case, `ecam bound` searches without a time limit for any collision-free open-loop input sequence (every combination of bound and middle inputs over a few phases, then fixed-seed random sequences), simulated with the closed loop's plant, obstacles and their schedules, collision checks and termination rule. A found sequence proves the case avoidable; a miss is evidence, not proof.\n\n";
+    md += "For every case, `ecam bound` searches without a time limit for any collision-free open-loop input sequence (every combination of bound and middle inputs over a few phases, then fixed-seed random sequences), simulated with the closed loop's plant, obstacles and their schedules, collision checks and termination rule. A found sequence proves the case avoidable; a miss is evidence, not proof.";
+    if c.is_cooperative() {
+        md += " A case run cooperatively is searched over all its egos' inputs together (free when no ego touches an obstacle, the road or another ego), seeded with the runs' inputs of all egos and with the cooperative controller after each ego's other first moves (docs/cooperative.md).";
+    }
+    md += "\n\n";
     md += "| model | scenario | avoidable | MPC success, on | MPC success on avoidable cases, on | MPC success, off |\n|---|---|---|---|---|---|\n";
     for b in &c.bound {
         let mut tot = (0, 0, 0, 0);
@@ -407,7 +411,7 @@ pub(super) fn egos(c: &CampaignJson) -> String {
         return String::new();
     }
     let mut md = String::from("## Cooperative runs, ego by ego\n\n");
-    md += "The cases of a file with `cooperative` vehicles ran those vehicles and the scenario's ego as the egos of one MPC (the system's total potential energy, docs/cooperative.md). In the tables above such a case is a success when every ego's run is, and a driver-position collision when any ego's is. A study with such a file has no offline bound: it searches one ego's inputs (`--no-cooperative` runs the ego alone, with its bound).\n\n";
+    md += "The cases of a file with `cooperative` vehicles ran those vehicles and the scenario's ego as the egos of one MPC (the system's total potential energy, docs/cooperative.md). In the tables above such a case is a success when every ego's run is, and a driver-position collision when any ego's is. The offline bound searches such a case over all its egos' inputs (`--no-cooperative` runs and searches the ego alone).\n\n";
     md += "Each ego's own collisions, by the paper's rule (a run stops at the first collision of any ego: the others' runs are *stopped*):\n\n";
     md += "| model | protection | scenario | ego | collisions | driver zone hit | with another ego | stopped |\n|---|---|---|---|---|---|---|---|\n";
     for run in &c.runs {
