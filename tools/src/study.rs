@@ -295,7 +295,7 @@ fn print_campaign(out: &CampaignJson) {
             );
         }
     }
-    // the cases run cooperatively are searched over their egos' joint inputs, without first moves
+    // the cases run cooperatively are searched over their egos' joint inputs
     let seeding = if out.is_cooperative() {
         "over all egos' inputs on the cooperative cases, seeded with the runs and with the controller after each ego's other first moves"
     } else {

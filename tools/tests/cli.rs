@@ -331,9 +331,10 @@ fn campaign_replay_commands_carry_the_set_overrides() {
 }
 
 /// A study of a file with `cooperative` vehicles runs each case with its egos (paper Case IV):
-/// per-ego records, the report ego by ego with the egos' plot, no bound (a bound against it is
-/// refused); `--no-cooperative` runs the ego alone (Case II), with its replay saying so, and
-/// its JSON is a baseline of the cooperative study. (How the egos' outcomes make the record's:
+/// per-ego records, the report ego by ego with the egos' plot, the bound over both egos' inputs
+/// (a bound of the ego alone against it is refused, the egos' is compared); `--no-cooperative`
+/// runs the ego alone (Case II), with its replay saying so, and its JSON is a baseline of the
+/// cooperative study. (How the egos' outcomes make the record's:
 /// `campaign::tests`.)
 #[test]
 fn a_cooperative_study_runs_each_case_with_its_egos() {
@@ -392,37 +393,27 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
         "{md}"
     );
     assert!(report.join("scenario-1.png").is_file(), "the egos' trajectory plot");
-    let o = ecam()
-        .args([
-            "bound",
-            "--quiet",
-            "--random",
-            "10",
-            "--no-cooperative",
-            "--file",
-            "networks/highway-2lane/case-iv.toml",
-            "--against",
-        ])
-        .arg(&json)
-        .output()
-        .expect("runs");
+    let bound_against = |how: &str| {
+        ecam()
+            .args([
+                "bound",
+                "--quiet",
+                "--random",
+                "10",
+                how,
+                "--file",
+                "networks/highway-2lane/case-iv.toml",
+                "--against",
+            ])
+            .arg(&json)
+            .output()
+            .expect("runs")
+    };
+    let o = bound_against("--no-cooperative");
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(2) && e.contains("several cooperating egos"), "{e}");
     // searched cooperatively too, the bound compares: the cooperative run solved its case
-    let o = ecam()
-        .args([
-            "bound",
-            "--quiet",
-            "--random",
-            "10",
-            "--first-moves",
-            "--file",
-            "networks/highway-2lane/case-iv.toml",
-            "--against",
-        ])
-        .arg(&json)
-        .output()
-        .expect("runs");
+    let o = bound_against("--first-moves");
     let said = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(said.contains("1/1 avoidable"), "{said}");
@@ -475,9 +466,9 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
 }
 
 /// A study of one's own scenario files (`--file`): every case of each file's grid, the files
-/// named in the JSON and the report, no paper values beside ours; the bound of a file with
-/// `cooperative` vehicles, a bound against a campaign of other files, the baseline controllers
-/// (`--controller hj`), and `--file` with `--scenarios` are refused.
+/// named in the JSON and the report, no paper values beside ours; a bound against a campaign of
+/// other files, the baseline controllers (`--controller hj`), and `--file` with `--scenarios`
+/// are refused.
 #[test]
 fn campaign_of_ones_own_files() {
     let d = scratch("own-files");
@@ -528,17 +519,6 @@ fn campaign_of_ones_own_files() {
     refused(
         &["bound", "--quiet", "--random", "10", "--file", mine_s, "--against", json_s],
         &["--against", "the bound", "run both on the same scenarios"],
-    );
-    refused(
-        &[
-            "bound",
-            "--quiet",
-            "--random",
-            "10",
-            "--file",
-            "networks/highway-2lane/case-iv.toml",
-        ],
-        &["--file networks/highway-2lane/case-iv.toml", "cooperative", "--no-cooperative"],
     );
     refused(
         &["campaign", "--file", "networks/highway-2lane/case-ii.toml", "--scenarios", "1"],

@@ -80,6 +80,10 @@ impl Default for BoundConfig {
     }
 }
 
+/// The most egos whose joint inputs the search takes: each period of a seed is continued by
+/// every joint input, (levels²)^K of them (729 for K = 3, 6561 for K = 4).
+pub const MAX_JOINT_EGOS: usize = 3;
+
 /// The first phase of the strict rule's recovery continuations of a seed (s, rounded to
 /// control periods).
 pub const RECOVERY_PHASE: f64 = 0.25;
@@ -407,27 +411,21 @@ mod tests {
     use crate::model::{AnyModel, Unicycle};
     use crate::scene::{Boundary, EgoBody, Road, Side};
 
+    /// A straight road along x from y = 0 to y = `width`.
+    fn straight_road(width: f64) -> Road {
+        let edge = |y: f64, offroad| Boundary::Line {
+            a: [0.0, y],
+            b: [1.0, y],
+            offroad,
+        };
+        Road::new("straight", vec![edge(0.0, Side::Right), edge(width, Side::Left)]).expect("road")
+    }
+
     fn plant() -> Plant {
-        let road = Road::new(
-            "2lane",
-            vec![
-                Boundary::Line {
-                    a: [0.0, 0.0],
-                    b: [1.0, 0.0],
-                    offroad: Side::Right,
-                },
-                Boundary::Line {
-                    a: [0.0, 7.2],
-                    b: [1.0, 7.2],
-                    offroad: Side::Left,
-                },
-            ],
-        )
-        .expect("road");
         Plant {
             model: AnyModel::Unicycle(Unicycle::default()),
             body: EgoBody::default(),
-            road,
+            road: straight_road(7.2),
             dt: 0.05,
         }
     }
@@ -585,23 +583,10 @@ mod tests {
     /// both egos, and replayed by the plant it touches nothing before its end.
     #[test]
     fn two_egos_avoid_together_what_one_cannot() {
-        let lane = Road::new(
-            "1lane",
-            vec![
-                Boundary::Line {
-                    a: [0.0, 0.0],
-                    b: [1.0, 0.0],
-                    offroad: Side::Right,
-                },
-                Boundary::Line {
-                    a: [0.0, 3.6],
-                    b: [1.0, 3.6],
-                    offroad: Side::Left,
-                },
-            ],
-        )
-        .expect("road");
-        let plant = Plant { road: lane, ..plant() };
+        let plant = Plant {
+            road: straight_road(3.6),
+            ..plant()
+        };
         let sim = SimConfig::default();
         let keep = |_: f64, _: usize| None;
         let (ego, other) = (vec![0.0, 1.8, 0.0, 20.0], vec![60.0, 1.8, std::f64::consts::PI, 20.0]);

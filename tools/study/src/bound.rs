@@ -9,7 +9,9 @@ use crate::error::StudyError;
 use crate::plan::{scenarios_named, Interruption, Plan};
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::{Case, Protection};
-use ecam_core::sim::bound::{level_inputs, search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan};
+use ecam_core::sim::bound::{
+    level_inputs, search as search_case, BoundCase, BoundConfig, BoundResult, BoundRule, FreePlan, MAX_JOINT_EGOS,
+};
 use ecam_core::sim::Prefixed;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -194,6 +196,16 @@ pub fn search_one(c: &Case, cooperative: bool, seeds: &[Vec<[f64; 2]>], cfg: &Bo
     let p = c
         .parties(cooperative)
         .map_err(|e| StudyError::path("--file", &c.source, e.to_string()))?;
+    if p.egos.len() > MAX_JOINT_EGOS {
+        return Err(StudyError::path(
+            "--file",
+            &c.source,
+            format!(
+                "runs {} egos, and the bound searches the joint inputs of at most {MAX_JOINT_EGOS} ((levels²)^K of them per period); --no-cooperative searches the ego alone",
+                p.egos.len()
+            ),
+        ));
+    }
     let (plant, schedule) = (c.plant(), c.schedule());
     let case = BoundCase {
         plant: &plant,

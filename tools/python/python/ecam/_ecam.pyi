@@ -140,9 +140,11 @@ class Case:
     def run_cooperative_json(self) -> Tuple[str, List[str]]:
         """The cooperative closed loop (GIL released): the ``ecam run --json`` document and each
         ego's summary."""
-    def bound_json(self, random: Optional[int] = None, strict: bool = False, first_moves: bool = False) -> str:
+    def bound_json(self, random: Optional[int] = None, strict: bool = False, first_moves: bool = False,
+                   cooperative: bool = True) -> str:
         """The offline upper bound (``ecam bound``; by the strict rule when ``strict``; seeded with the
-        controller's other first moves when ``first_moves``), GIL released."""
+        controller's other first moves when ``first_moves``; over all egos' inputs of a case with
+        ``cooperative`` vehicles unless ``cooperative`` is false), GIL released."""
 
 def load_cases(path: _Path, overrides: Sequence[Tuple[str, float]] = ...) -> List[Case]: ...
 def sampled_case(path: _Path, seed: int, index: int) -> Case: ...
