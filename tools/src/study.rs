@@ -51,7 +51,7 @@ pub struct StudyArgs {
     /// A scenario file of your own instead of the paper's scenarios (repeatable: scenario i is
     /// the i-th file): every case of its grid, without the paper's values beside ours; with a
     /// file naming `cooperative` vehicles `campaign` and `sweep` run each case with them as egos
-    /// (see --no-cooperative).
+    /// and `bound` searches all the egos' inputs (see --no-cooperative).
     #[arg(long, value_name = "FILE.toml")]
     file: Vec<PathBuf>,
     /// Parallel jobs (default: the number of cores; at most 4 per core).
