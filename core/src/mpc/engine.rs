@@ -506,7 +506,9 @@ impl Engine {
 
     /// The single-ego start plans (steering {left, straight, right} × longitudinal {brake,
     /// hold, accelerate} held over the horizon, then four two-phase swerves), tried one ego at
-    /// a time while the others keep the best plan so far: 13·K candidates.
+    /// a time while the others keep the best plan so far: 13 candidates for one ego; for K ≥ 2
+    /// two passes over the egos (26·K), so that the first egos' choice is made again against
+    /// the others' chosen plans rather than their neutral ones (docs/cooperative.md).
     fn multi_start(&mut self, mut best: PlanValue) -> PlanValue {
         let (n, nx) = (self.settings.horizon, self.model.nx());
         let (lo, hi) = self.model.input_bounds();
@@ -517,7 +519,9 @@ impl Engine {
             AnyModel::Bicycle(_) => (1, 0),
         };
         let switch = (n / 3).max(1);
-        for e in 0..self.n_egos {
+        let passes = if self.n_egos > 1 { 2 } else { 1 };
+        let ne = self.n_egos;
+        for e in (0..passes).flat_map(|_| 0..ne) {
             let neutral = self.model.neutral_input(&self.ws.x0[e * nx..(e + 1) * nx]);
             let mut cands = [(neutral, neutral); 13];
             let mut c = 0;
