@@ -35,7 +35,7 @@ impl Case {
     /// The [`CoopController`] of the case's egos ([`Case::parties`] with its cooperative
     /// vehicles): the case's model, settings, body and road.
     pub fn cooperative_controller(&self) -> Result<CoopController, MpcError> {
-        let k = self.parties(true)?.egos.len();
+        let k = 1 + self.cooperative_indices()?.len();
         CoopController::new(self.model(), self.mpc_settings(), self.body(), self.road.clone(), k)
     }
 

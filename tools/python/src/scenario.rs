@@ -215,7 +215,7 @@ impl Case {
         };
         let r = py.detach(|| {
             let seeds = if first_moves {
-                ecam_study::bound::first_move_seeds_of(&c, cooperative && !c.file.cooperative.is_empty(), &cfg)
+                ecam_study::bound::first_move_seeds_of(&c, cooperative, &cfg)
             } else {
                 vec![]
             };

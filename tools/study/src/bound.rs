@@ -46,7 +46,7 @@ pub fn first_move_seeds(plan: &Plan, model: ModelKind, except: &BTreeSet<(u32, u
     let found = whole(plan.par_map(&cases, &bar, |(id, c)| {
         (
             (*id, c.grid_index.unwrap_or(0)),
-            first_move_seeds_of(&c.clone().with_model(model), runs_egos(plan, c), cfg),
+            first_move_seeds_of(&c.clone().with_model(model), plan.cooperative, cfg),
         )
     })?)?;
     Ok(found.into_iter().filter(|(_, s)| !s.is_empty()).collect())
