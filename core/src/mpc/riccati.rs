@@ -21,6 +21,22 @@
 
 use super::boxqp::{chol_solve, cholesky};
 
+/// Call `self.$f(dim, args…)` with the problem's dimensions: compile-time for the shapes that
+/// run (one ego; the cooperative stacks of 2 unicycles, 2 bicycles, 3 unicycles, one block per
+/// ego), run-time otherwise.
+macro_rules! by_dim {
+    ($self:ident, $f:ident $(, $arg:expr)*) => {
+        match ($self.nx, $self.nu, $self.blocks) {
+            (4, 2, 1) => $self.$f(Fixed::<4, 2, 1> $(, $arg)*),
+            (6, 2, 1) => $self.$f(Fixed::<6, 2, 1> $(, $arg)*),
+            (8, 4, 2) => $self.$f(Fixed::<8, 4, 2> $(, $arg)*),
+            (12, 4, 2) => $self.$f(Fixed::<12, 4, 2> $(, $arg)*),
+            (12, 6, 3) => $self.$f(Fixed::<12, 6, 3> $(, $arg)*),
+            (nx, nu, nb) => $self.$f(Dyn(nx, nu, nb) $(, $arg)*),
+        }
+    };
+}
+
 /// Result of a solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BoxLqStatus {
@@ -197,15 +213,7 @@ impl BoxLq {
 
     /// Roll out e from `d` into `self.e` and return J(d).
     fn objective(&mut self, d: &[f64]) -> f64 {
-        match (self.nx, self.nu, self.blocks) {
-            (4, 2, 1) => self.objective_impl(Fixed::<4, 2, 1>, d),
-            (6, 2, 1) => self.objective_impl(Fixed::<6, 2, 1>, d),
-            // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4, 2) => self.objective_impl(Fixed::<8, 4, 2>, d),
-            (12, 4, 2) => self.objective_impl(Fixed::<12, 4, 2>, d),
-            (12, 6, 3) => self.objective_impl(Fixed::<12, 6, 3>, d),
-            (nx, nu, nb) => self.objective_impl(Dyn(nx, nu, nb), d),
-        }
+        by_dim!(self, objective_impl, d)
     }
 
     #[inline(always)]
@@ -249,15 +257,7 @@ impl BoxLq {
     /// ∇J at `d` (whose rollout is in `self.e`) into `self.g`, by the adjoint sweep; `lam`
     /// holds the costates λ_k = ∂J/∂e_k.
     fn gradient(&mut self, d: &[f64]) {
-        match (self.nx, self.nu, self.blocks) {
-            (4, 2, 1) => self.gradient_impl(Fixed::<4, 2, 1>, d),
-            (6, 2, 1) => self.gradient_impl(Fixed::<6, 2, 1>, d),
-            // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4, 2) => self.gradient_impl(Fixed::<8, 4, 2>, d),
-            (12, 4, 2) => self.gradient_impl(Fixed::<12, 4, 2>, d),
-            (12, 6, 3) => self.gradient_impl(Fixed::<12, 6, 3>, d),
-            (nx, nu, nb) => self.gradient_impl(Dyn(nx, nu, nb), d),
-        }
+        by_dim!(self, gradient_impl, d)
     }
 
     #[inline(always)]
@@ -296,15 +296,7 @@ impl BoxLq {
     /// V_k = Q_k + AᵀVA − (BᵀVA)ᵀ(R + Σ + BᵀVB)⁻¹(BᵀVA), keeping V_k, the feedback K_k and the
     /// Cholesky factor of each stage's input Hessian. False if one is not positive definite.
     fn factor(&mut self) -> bool {
-        match (self.nx, self.nu, self.blocks) {
-            (4, 2, 1) => self.factor_impl(Fixed::<4, 2, 1>),
-            (6, 2, 1) => self.factor_impl(Fixed::<6, 2, 1>),
-            // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4, 2) => self.factor_impl(Fixed::<8, 4, 2>),
-            (12, 4, 2) => self.factor_impl(Fixed::<12, 4, 2>),
-            (12, 6, 3) => self.factor_impl(Fixed::<12, 6, 3>),
-            (nx, nu, nb) => self.factor_impl(Dyn(nx, nu, nb)),
-        }
+        by_dim!(self, factor_impl)
     }
 
     #[inline(always)]
@@ -402,15 +394,7 @@ impl BoxLq {
     /// the LQ problem in the step whose linear terms are the gradients at `d` plus `rlin` on
     /// the inputs. The input step into `self.p`, its state rollout into `self.f`.
     fn solve_step(&mut self, d: &[f64]) {
-        match (self.nx, self.nu, self.blocks) {
-            (4, 2, 1) => self.solve_step_impl(Fixed::<4, 2, 1>, d),
-            (6, 2, 1) => self.solve_step_impl(Fixed::<6, 2, 1>, d),
-            // the cooperative controller's stacks: 2 unicycles, 2 bicycles, 3 unicycles
-            (8, 4, 2) => self.solve_step_impl(Fixed::<8, 4, 2>, d),
-            (12, 4, 2) => self.solve_step_impl(Fixed::<12, 4, 2>, d),
-            (12, 6, 3) => self.solve_step_impl(Fixed::<12, 6, 3>, d),
-            (nx, nu, nb) => self.solve_step_impl(Dyn(nx, nu, nb), d),
-        }
+        by_dim!(self, solve_step_impl, d)
     }
 
     #[inline(always)]
