@@ -358,10 +358,11 @@ fn road_window_takes_the_helps_form() {
 fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
     let d = scratch("interrupt");
     let (json, report) = (d.join("c.json"), d.join("report"));
-    let start = || {
+    let start = |extra: &[&str]| {
         let mut c = ecam();
         c.args(["campaign", "--no-bound", "--jobs", "1", "--json"])
             .arg(&json)
+            .args(extra)
             .arg("--report")
             .arg(&report)
             .stdout(std::process::Stdio::piped())
@@ -376,7 +377,7 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
         assert!(ok.success());
     };
     // the 768 runs of the default plan take minutes on one job: the signal lands among them
-    let child = start();
+    let child = start(&[]);
     std::thread::sleep(Duration::from_secs(3));
     term(child.id());
     let o = child.wait_with_output().expect("ends");
@@ -418,9 +419,12 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
             "run it again in full",
         ],
     );
-    // two signals: the second ends the process at once (128 + 15), before anything is written
+    // two signals: the second ends the process at once (128 + 15), before anything is written.
+    // The two must land in the same run: a cooperative bicycle run takes ~5 s in a test build
+    // (a paper run ~0.3 s: one ended within the 20 ms between the signals once, and its JSON
+    // was written before the second)
     std::fs::remove_file(&json).expect("rm");
-    let child = start();
+    let child = start(&["--file", "networks/highway-2lane/scenario-3-cooperative.toml", "--model", "bicycle"]);
     std::thread::sleep(Duration::from_secs(3));
     term(child.id());
     std::thread::sleep(Duration::from_millis(20));
