@@ -4,9 +4,10 @@
 use crate::terminal::say;
 use anyhow::{bail, Context, Result};
 use clap::Subcommand;
+use ecam_core::model::ModelKind;
 use ecam_hj::cache;
 use ecam_hj::problems::{build, Kind, Spec};
-use ecam_hj::set::{cache_path, ego_box, spec_of, ValueSet, DEFAULT_CACHE, DEFAULT_HORIZON, KINDS};
+use ecam_hj::set::{cache_path, ego_box, spec_of, DEFAULT_CACHE, DEFAULT_HORIZON, KINDS};
 use ecam_hj::systems::{InputBox, Relative6d, Road4d};
 use ecam_hj::{Grid, Settings};
 use ecam_study::output::check_file;
@@ -39,14 +40,12 @@ pub enum HjCmd {
         #[arg(long)]
         quiet: bool,
     },
-    /// Run one case closed-loop with the HJ controller (the paper's Figs. COMPHJ1–3): print the
-    /// outcome, plot the trajectory and inputs, optionally beside the APF+MPC inputs.
+    /// Run one case closed-loop with the HJ controller (the paper's Figs. COMPHJ1–3; the unicycle
+    /// model, whatever the file's): print the outcome, plot the trajectory and inputs, optionally
+    /// beside the APF+MPC inputs. A campaign's `--controller hj` records replay with it.
     Run {
-        /// Scenario file.
-        file: PathBuf,
-        /// Case index in the file's grid.
-        #[arg(long, default_value_t = 0)]
-        case: usize,
+        #[command(flatten)]
+        pick: crate::run::CaseArgs,
         /// The value-function cache.
         #[arg(long, default_value = DEFAULT_CACHE)]
         cache: PathBuf,
@@ -201,22 +200,13 @@ pub fn run(cmd: HjCmd) -> Result<()> {
             Ok(())
         }
         HjCmd::Run {
-            file,
-            case,
+            pick,
             cache,
             plot,
             compare,
         } => {
-            let mut cases = ecam_core::scenario::load(&file)?;
-            if case >= cases.len() {
-                bail!(
-                    "{}: --case {case} out of range: the file has {} case(s)",
-                    file.display(),
-                    cases.len()
-                );
-            }
-            let c = cases.swap_remove(case);
-            let inputs = [file.clone(), ecam_study::plan::road_file(&c)];
+            let c = pick.load()?.with_model(ModelKind::Unicycle);
+            let inputs = [c.source.clone(), ecam_study::plan::road_file(&c)];
             check_plot("--plot", plot.as_ref(), &inputs)?;
             check_plot("--compare", compare.as_ref(), &inputs)?;
             if !c.file.cooperative.is_empty() {
@@ -225,7 +215,7 @@ pub fn run(cmd: HjCmd) -> Result<()> {
                     c.file.cooperative
                 );
             }
-            let run = Policies::Hj(ValueSet::load(&cache)?).run(&c)?;
+            let run = Policies::hj(&cache)?.run(&c)?;
             let switches = run.samples.windows(2).filter(|w| w[0].u[0] != w[1].u[0]).count();
             say!(
                 "{} (HJ): {} — {} steps, yaw-rate input switched {switches} times",

@@ -80,10 +80,12 @@ enum Cmd {
         #[arg(long, value_name = "BASELINE.json")]
         baseline: Vec<PathBuf>,
         /// Controller: mpc (APF+MPC), hj (HJ reachability baseline; run `ecam hj build` first;
-        /// unicycle only; docs/hj.md) or ga (GA+APF: NSGA-II tunes the obstacle and road
+        /// needs --model unicycle; docs/hj.md) or ga (GA+APF: NSGA-II tunes the obstacle and road
         /// weights and Q per case, then runs APF+MPC with its choice; reported beside APF+MPC
         /// with protection on, Table 3; see docs/ga.md). With ga, --protection and --no-bound do
         /// not apply (Q is one of the GA's genes; --q sets the APF+MPC comparison's charge).
+        /// Both baselines control one ego: on files of one's own (--file) naming `cooperative`
+        /// vehicles they need --no-cooperative.
         #[arg(long, default_value = "mpc")]
         controller: ControllerKind,
         /// GA: wall-clock budget per case (s); the paper: 60.

@@ -16,17 +16,12 @@ use std::path::{Path, PathBuf};
 /// The longest time `ecam field --t` advances the obstacles by (s).
 const FIELD_T_MAX: f64 = 3600.0;
 
-/// The flags of `ecam run`.
+/// Which case of which scenario file, with which settings: the flags `ecam run` and `ecam hj
+/// run` share, so that a campaign's replay command picks its run's case as the campaign did.
 #[derive(clap::Args, Debug)]
-pub struct RunArgs {
+pub struct CaseArgs {
     /// Scenario file (TOML): one case, or a grid (then --case picks one).
     pub file: PathBuf,
-    /// Vehicle model, overriding the file's.
-    #[arg(long)]
-    pub model: Option<ModelKind>,
-    /// Driver protection (point charge at the driver's seat), overriding the file's.
-    #[arg(long)]
-    pub protection: Option<Protection>,
     /// Which case of a grid file (0-based).
     #[arg(long, default_value_t = 0)]
     pub case: usize,
@@ -37,6 +32,48 @@ pub struct RunArgs {
     /// The seed of --sample-case.
     #[arg(long, default_value_t = 0, requires = "sample_case")]
     pub seed: u64,
+    /// A parameter profile set on the case: NAME reads networks/profiles/NAME.toml (`paper`:
+    /// fitted to the paper's case outcomes, docs/scenarios.md).
+    #[arg(long, value_name = "NAME")]
+    pub profile: Option<String>,
+    /// Override a numeric scenario field, e.g. --set mpc.horizon=30 (a switch takes 0 or 1;
+    /// repeatable; dotted paths as in scenario grids; applied to the file before its grid or
+    /// sample, as `ecam campaign --set` does, so a campaign's replay command reproduces its run).
+    #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
+    pub set: Vec<(String, f64)>,
+}
+
+impl CaseArgs {
+    /// The case: the file's case --case (or its sample's --sample-case), with the overrides
+    /// and the profile.
+    pub fn load(&self) -> Result<Case> {
+        let mut c = match self.sample_case {
+            None => pick(&self.file, self.case, &self.set)?,
+            Some(i) => ecam_study::sample::sampled_case(&self.file, self.seed, i, &self.set)?,
+        };
+        if let Some(name) = &self.profile {
+            Profile::load(&Profile::path("networks".as_ref(), name))?.apply(&mut c);
+        }
+        Ok(c)
+    }
+
+    /// The seed of the sample the case was drawn from, if it was.
+    pub fn sample_seed(&self) -> Option<u64> {
+        self.sample_case.map(|_| self.seed)
+    }
+}
+
+/// The flags of `ecam run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub pick: CaseArgs,
+    /// Vehicle model, overriding the file's.
+    #[arg(long)]
+    pub model: Option<ModelKind>,
+    /// Driver protection (point charge at the driver's seat), overriding the file's.
+    #[arg(long)]
+    pub protection: Option<Protection>,
     /// QP backend of the SQP: auto (default: boxqp up to 64 condensed variables, i.e. N ≤ 32,
     /// riccati above), riccati (interior point on the stage-wise QP, O(N)), boxqp (dense
     /// active set on the condensed QP, O(N³)) or clarabel (condensed).
@@ -51,15 +88,6 @@ pub struct RunArgs {
     /// Plot the footprints over time and the inputs over time (.svg or .png).
     #[arg(long, value_name = "OUT.svg")]
     pub plot: Option<PathBuf>,
-    /// A parameter profile set on the case: NAME reads networks/profiles/NAME.toml (`paper`:
-    /// fitted to the paper's case outcomes, docs/scenarios.md).
-    #[arg(long, value_name = "NAME")]
-    pub profile: Option<String>,
-    /// Override a numeric scenario field, e.g. --set mpc.horizon=30 (a switch takes 0 or 1;
-    /// repeatable; dotted paths as in scenario grids; applied to the file before its grid or
-    /// sample, as `ecam campaign --set` does, so a campaign's replay command reproduces its run).
-    #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
-    pub set: Vec<(String, f64)>,
     /// In a case with `cooperative` vehicles (which are run as egos of one shared MPC, paper
     /// Case IV), control the ego alone: those vehicles drive on with their file inputs.
     #[arg(long)]
@@ -92,10 +120,7 @@ fn check_outputs(case: &Case, json: Option<&Path>, plot_out: Option<&Path>) -> R
 
 /// `ecam run`.
 pub fn run(a: &RunArgs) -> Result<()> {
-    let mut c = match a.sample_case {
-        None => pick(&a.file, a.case, &a.set)?,
-        Some(i) => ecam_study::sample::sampled_case(&a.file, a.seed, i, &a.set)?,
-    };
+    let mut c = a.pick.load()?;
     check_outputs(&c, a.json.as_deref(), a.plot.as_deref())?;
     if let Some(m) = a.model {
         c = c.with_model(m);
@@ -109,13 +134,10 @@ pub fn run(a: &RunArgs) -> Result<()> {
     if let Some(q) = a.q {
         c.file.protection_q = check_charge(q)?;
     }
-    if let Some(name) = &a.profile {
-        Profile::load(&Profile::path("networks".as_ref(), name))?.apply(&mut c);
-    }
     if !c.file.cooperative.is_empty() && !a.no_cooperative {
         return run_cooperative(a, &c);
     }
-    let run = c.run().with_context(|| a.file.display().to_string())?;
+    let run = c.run().with_context(|| a.pick.file.display().to_string())?;
     say!(
         "{} [{} model, protection {}]: {}; {}",
         c.name,
@@ -125,7 +147,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         steps(run.solve_times())
     );
     if let Some(j) = &a.json {
-        write_json(j, &RunJson::of(&c, &run, a.sample_case.map(|_| a.seed)))?;
+        write_json(j, &RunJson::of(&c, &run, a.pick.sample_seed()))?;
         say!("wrote {}", j.display());
     }
     if let Some(p) = &a.plot {
@@ -146,7 +168,7 @@ fn steps(times: Vec<f64>) -> String {
 /// `ecam run` on a case with `cooperative` vehicles: the ego and those vehicles as the egos of
 /// one MPC (`Case::run_cooperative`), an outcome line per ego.
 fn run_cooperative(a: &RunArgs, c: &Case) -> Result<()> {
-    let run = c.run_cooperative().with_context(|| a.file.display().to_string())?;
+    let run = c.run_cooperative().with_context(|| a.pick.file.display().to_string())?;
     say!(
         "{} [{} model, protection {}, {} cooperating egos]: {}",
         c.name,
@@ -163,7 +185,7 @@ fn run_cooperative(a: &RunArgs, c: &Case) -> Result<()> {
         say!("  ego {e} ({who}): {}", o.summary());
     }
     if let Some(j) = &a.json {
-        write_json(j, &RunJson::of_cooperative(c, &run, a.sample_case.map(|_| a.seed)))?;
+        write_json(j, &RunJson::of_cooperative(c, &run, a.pick.sample_seed()))?;
         say!("wrote {}", j.display());
     }
     if let Some(p) = &a.plot {

@@ -347,8 +347,19 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
     let plan = &catching_signals(plan);
     let (g, _mpc) = ga::campaign(plan, &a.ga)?;
     for s in &g.summaries {
+        let paper = if plan.is_paper() && s.model == "unicycle" {
+            format!(
+                "; paper (60 s): GA+APF {:.2} %, {:.2} %, APF+MPC on {:.2} %, {:.2} %",
+                paper::GA[0],
+                paper::GA[1],
+                paper::UNICYCLE.success_on,
+                paper::UNICYCLE.driver_on
+            )
+        } else {
+            String::new()
+        };
         say!(
-            "{} model, GA+APF ({}): success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %; APF+MPC protection on: {:.2} %, {:.2} %; paper (unicycle, 60 s): GA+APF {:.2} %, {:.2} %, APF+MPC on {:.2} %, {:.2} %",
+            "{} model, GA+APF ({}): success {}/{} = {:.2} %, driver-position collisions {}/{} = {:.2} %; APF+MPC protection on: {:.2} %, {:.2} %{paper}",
             s.model,
             g.budget,
             s.successes,
@@ -359,10 +370,6 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
             s.driver_collision_rate,
             s.mpc_on_success_rate,
             s.mpc_on_driver_collision_rate,
-            paper::GA[0],
-            paper::GA[1],
-            paper::UNICYCLE.success_on,
-            paper::UNICYCLE.driver_on
         );
         say!(
             "  budget used per case: {:.1} evaluations (min {}, max {}), {:.1} generations, GA time mean {:.2} s, max {:.2} s",

@@ -467,8 +467,7 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
 
 /// A study of one's own scenario files (`--file`): every case of each file's grid, the files
 /// named in the JSON and the report, no paper values beside ours; a bound against a campaign of
-/// other files, the baseline controllers (`--controller hj`), and `--file` with `--scenarios`
-/// are refused.
+/// other files and `--file` with `--scenarios` are refused.
 #[test]
 fn campaign_of_ones_own_files() {
     let d = scratch("own-files");
@@ -524,8 +523,190 @@ fn campaign_of_ones_own_files() {
         &["campaign", "--file", "networks/highway-2lane/case-ii.toml", "--scenarios", "1"],
         &["cannot be used with"],
     );
+}
+
+/// The baselines on one's own files: `--controller hj` (with a small cache built here) and
+/// `--controller ga` run a file's cases, their JSON names the file, an HJ record's replay
+/// command (`ecam hj run`) gives its outcome, the GA prints and reports no paper values, and
+/// both become the report's columns beside APF+MPC on the same file. HJ with the bicycle model,
+/// either baseline on a cooperative file without --no-cooperative, and a GA JSON of one's own
+/// file beside the paper's study are refused.
+#[test]
+fn baselines_run_on_ones_own_files() {
+    let d = scratch("own-baselines");
+    std::fs::copy("../networks/two-lane-two-way/road.toml", d.join("road.toml")).expect("road");
+    let mine = d.join("oncoming.toml");
+    std::fs::write(
+        &mine,
+        "name = \"Oncoming drift\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.8, 0.0, 20.0]\n\
+         [[obstacle]]\nstate = [40.0, 5.4, 3.141592653589793, 15.0]\ninputs = [0.3, 0.0]\n\
+         [grid]\n[[grid.axis]]\nfield = \"ego.state.3\"\nvalues = [15.0, 25.0]\n",
+    )
+    .expect("scenario");
+    let ok = |args: &[&std::ffi::OsStr]| -> String {
+        let o = ecam().args(args).output().expect("runs");
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let os = |s: &'static str| std::ffi::OsStr::new(s);
+    let cache = d.join("hj-cache");
+    let grid = ["--grid", "6d=7,7,6,6,6,6", "--grid", "4d=11,11,11,11"];
+    let mut build = vec![
+        os("hj"),
+        os("build"),
+        os("--horizon"),
+        os("0.5"),
+        os("--scheme"),
+        os("first"),
+        os("--quiet"),
+    ];
+    build.extend(grid.map(os));
+    build.extend([os("--out"), cache.as_os_str()]);
+    ok(&build);
+    let (hj, ga) = (d.join("hj.json"), d.join("ga.json"));
+    let (cache_s, mine_s) = (cache.to_str().expect("utf-8"), mine.to_str().expect("utf-8"));
+    let hj_campaign = [
+        "campaign",
+        "--controller",
+        "hj",
+        "--model",
+        "unicycle",
+        "--protection",
+        "on",
+        "--no-bound",
+        "--quiet",
+    ];
+    let mut args: Vec<&std::ffi::OsStr> = hj_campaign.map(os).to_vec();
+    args.extend([
+        os("--hj-cache"),
+        cache.as_os_str(),
+        os("--file"),
+        mine.as_os_str(),
+        os("--json"),
+        hj.as_os_str(),
+    ]);
+    ok(&args);
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&hj).expect("HJ JSON")).expect("JSON");
+    assert_eq!(v["files"][0].as_str(), Some(mine_s));
+    let cases = v["cases"].as_array().expect("cases");
+    assert_eq!(cases.len(), 2);
+    for c in cases {
+        let replay = c["replay"].as_str().expect("replay");
+        assert_eq!(
+            replay,
+            format!("ecam hj run {mine_s} --case {} --cache {cache_s}", c["case"]),
+            "the HJ record replays with `ecam hj run`"
+        );
+        let words: Vec<&std::ffi::OsStr> = replay.split(' ').skip(1).map(std::ffi::OsStr::new).collect();
+        let printed = ok(&words);
+        let t = format!("t = {:.2} s", c["t_end"].as_f64().expect("t_end"));
+        match c["collided_with"].as_str() {
+            Some(what) => assert!(printed.contains(&format!("collision with {what} at {t}")), "{c}: {printed}"),
+            None => assert!(
+                c["success"].as_bool().expect("success") && printed.contains(&format!("success (no collision; ended at {t}")),
+                "{c}: {printed}"
+            ),
+        }
+    }
+    let printed = ok(&[
+        os("campaign"),
+        os("--controller"),
+        os("ga"),
+        os("--model"),
+        os("unicycle"),
+        os("--ga-evals"),
+        os("4"),
+        os("--ga-pop"),
+        os("4"),
+        os("--quiet"),
+        os("--file"),
+        mine.as_os_str(),
+        os("--json"),
+        ga.as_os_str(),
+        os("--report"),
+        d.join("ga-report").as_os_str(),
+    ]);
+    assert!(
+        printed.contains("GA+APF (4 closed-loop evaluations per case)") && !printed.contains("paper"),
+        "{printed}"
+    );
+    let g: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&ga).expect("GA JSON")).expect("JSON");
+    assert_eq!(g["files"][0].as_str(), Some(mine_s));
+    let md = std::fs::read_to_string(d.join("ga-report/ga-report.md")).expect("GA report");
+    assert!(!md.contains("paper") && md.contains("| 1 (`oncoming.toml`) | 2 |"), "{md}");
+    let report = d.join("report");
+    ok(&[
+        os("campaign"),
+        os("--model"),
+        os("unicycle"),
+        os("--no-bound"),
+        os("--quiet"),
+        os("--file"),
+        mine.as_os_str(),
+        os("--baseline"),
+        hj.as_os_str(),
+        os("--baseline"),
+        ga.as_os_str(),
+        os("--report"),
+        report.as_os_str(),
+    ]);
+    let md = std::fs::read_to_string(report.join("report.md")).expect("report");
+    assert!(
+        md.contains("| scenario | APF+MPC, protection on | HJ reachability (ours) | GA+APF (ours) |")
+            && md.contains("| 1 (`oncoming.toml`) |"),
+        "{md}"
+    );
+    assert!(!md.contains("paper, HJ"), "{md}");
+    let refused = |args: &[&str], words: &[&str]| {
+        let o = ecam().args(args).output().expect("runs");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        for w in words {
+            assert!(e.contains(w), "{w:?} not in {e}");
+        }
+    };
     refused(
-        &["campaign", "--file", "networks/highway-2lane/case-ii.toml", "--controller", "hj"],
-        &["--controller hj with --file", "paper's scenarios"],
+        &["campaign", "--controller", "hj", "--hj-cache", cache_s, "--file", mine_s, "--quiet"],
+        &["--controller hj with --model both", "unicycle model only", "give --model unicycle"],
+    );
+    for controller in ["hj", "ga"] {
+        refused(
+            &[
+                "campaign",
+                "--controller",
+                controller,
+                "--model",
+                "unicycle",
+                "--hj-cache",
+                cache_s,
+                "--quiet",
+                "--file",
+                "networks/highway-2lane/case-iv.toml",
+            ],
+            &[
+                &format!("--controller {controller} with networks/highway-2lane/case-iv.toml"),
+                "only APF+MPC controls several egos",
+                "--no-cooperative",
+            ],
+        );
+    }
+    refused(
+        &[
+            "campaign",
+            "--scenarios",
+            "1",
+            "--model",
+            "unicycle",
+            "--quiet",
+            "--baseline",
+            ga.to_str().expect("utf-8"),
+        ],
+        &[
+            "--baseline",
+            "ga.json",
+            "it ran",
+            "oncoming.toml",
+            "the campaign the paper's scenarios",
+        ],
     );
 }

@@ -97,7 +97,7 @@ impl Baseline {
                 source: path.to_path_buf(),
                 budget: Some(g.budget),
                 rows,
-                files: vec![],
+                files: g.files,
             });
         }
         let kind = match v.get("controller").and_then(Value::as_str) {

@@ -9,7 +9,6 @@ use crate::plot;
 use crate::policies::{run_cooperative, Policies};
 use ecam_core::scenario::{self, Case, Protection};
 use ecam_core::sim::RunResult;
-use ecam_hj::set::ValueSet;
 use std::path::{Path, PathBuf};
 
 /// The main file of the case-study report.
@@ -66,7 +65,7 @@ fn outcome(r: &RunResult) -> String {
 /// report there); returns the Markdown. With a usable HJ cache in `hj_cache`, the
 /// HJ-comparison states also run with the HJ controller.
 pub fn run(networks: &Path, dir: &Path, hj_cache: &Path) -> Result<String, StudyError> {
-    let hj = ValueSet::load(hj_cache).map(Policies::Hj);
+    let hj = Policies::hj(hj_cache);
     write_dir(dir, |tmp| {
         let mut md = String::from("# Case studies I–IV (paper section III.B)\n\nProduced by `ecam cases`.");
         match &hj {

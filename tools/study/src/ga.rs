@@ -145,6 +145,9 @@ pub struct GaCampaign {
     pub wall_time_s: f64,
     pub summaries: Vec<GaSummary>,
     pub cases: Vec<GaCase>,
+    /// Its scenario files of one's own (`--file`); absent for the paper's scenarios.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<std::path::PathBuf>,
     /// Set when a signal stopped the GA: how many of its cases did not run (the summaries
     /// are of the others; the APF+MPC comparison is whole). Absent for a campaign that ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -267,6 +270,7 @@ pub fn aggregate(plan: &Plan, ga: &GaSettings, cases: Vec<GaCase>, mpc: &Campaig
         wall_time_s,
         summaries,
         cases,
+        files: plan.files.clone(),
         interrupted: None,
     }
 }

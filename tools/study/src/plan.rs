@@ -286,10 +286,11 @@ impl Plan {
         if let Some(s) = self.sample {
             s.check()?;
         }
-        if !self.is_paper() && self.controller != ControllerKind::Mpc {
+        if self.controller == ControllerKind::Hj && self.models.contains(&ModelKind::Bicycle) {
+            let given = if self.models.len() > 1 { "both" } else { "bicycle" };
             return Err(StudyError::invalid(
-                format!("--controller {} with --file", self.controller),
-                "HJ and GA+APF run on the paper's scenarios only; one's own files run APF+MPC",
+                format!("--controller hj with --model {given}"),
+                "the HJ baseline controls the unicycle model only (the paper's comparison): give --model unicycle",
             ));
         }
         Ok(())
@@ -299,6 +300,15 @@ impl Plan {
     /// overrides and the QP backend applied.
     pub fn cases(&self) -> Result<Vec<(u32, Case)>, StudyError> {
         let mut cases = load_cases(&self.networks, &self.files, &self.scenarios, &self.overrides)?;
+        if let Some((_, c)) = cases
+            .iter()
+            .find(|(_, c)| self.controller != ControllerKind::Mpc && self.cooperative && !c.file.cooperative.is_empty())
+        {
+            return Err(StudyError::invalid(
+                format!("--controller {} with {}", self.controller, c.source.display()),
+                format!("its `cooperative` vehicles make each case a cooperative run, and only APF+MPC controls several egos: add {NO_COOPERATIVE} (the ego alone, those vehicles driven as the file scripts them)"),
+            ));
+        }
         for (_, c) in cases.iter_mut() {
             if let Some(p) = &self.profile {
                 p.apply(c);
@@ -398,12 +408,7 @@ pub fn load_cases(networks: &Path, files: &[PathBuf], ids: &[u32], overrides: &[
 /// not the defaults, the overrides it was loaded with, its profile, and [`NO_COOPERATIVE`]
 /// when the case has `cooperative` vehicles and the run is not `cooperative`).
 pub fn replay_command(case: &Case, sample_seed: Option<u64>, cooperative: bool) -> String {
-    let mut s = format!("ecam run {}", case.source.display());
-    match (case.grid_index, sample_seed) {
-        (Some(i), Some(seed)) => s += &format!(" --sample-case {i} --seed {seed}"),
-        (Some(i), None) => s += &format!(" --case {i}"),
-        (None, _) => {}
-    }
+    let mut s = format!("ecam run {}", case_pick(case, sample_seed));
     s += &format!(" --model {} --protection {}", case.file.model, case.file.protection);
     let q = case.file.protection_q;
     if case.file.protection == Protection::On && (q - 3.0).abs() > 1e-12 {
@@ -412,14 +417,33 @@ pub fn replay_command(case: &Case, sample_seed: Option<u64>, cooperative: bool) 
     if case.file.mpc.qp != QpBackend::default() {
         s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
     }
+    s += &case_settings(case);
+    if !cooperative && !case.file.cooperative.is_empty() {
+        s += &format!(" {NO_COOPERATIVE}");
+    }
+    s
+}
+
+/// The scenario file and the case of it (`--case I`, or `--sample-case I --seed S` for a case
+/// drawn from the sample of seed `sample_seed`), as `ecam run` and `ecam hj run` take them.
+pub fn case_pick(case: &Case, sample_seed: Option<u64>) -> String {
+    let mut s = case.source.display().to_string();
+    match (case.grid_index, sample_seed) {
+        (Some(i), Some(seed)) => s += &format!(" --sample-case {i} --seed {seed}"),
+        (Some(i), None) => s += &format!(" --case {i}"),
+        (None, _) => {}
+    }
+    s
+}
+
+/// The overrides a case was loaded with and its profile, as `--set` and `--profile` flags.
+pub fn case_settings(case: &Case) -> String {
+    let mut s = String::new();
     for (field, v) in &case.overrides {
         s += &format!(" --set {field}={}", ecam_core::limits::num(*v));
     }
     if let Some(p) = &case.profile {
         s += &format!(" --profile {p}");
-    }
-    if !cooperative && !case.file.cooperative.is_empty() {
-        s += &format!(" {NO_COOPERATIVE}");
     }
     s
 }

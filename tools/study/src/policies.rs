@@ -3,11 +3,12 @@
 //! own runner, [`crate::ga`].)
 
 use crate::error::StudyError;
-use crate::plan::{ControllerKind, Job, Plan};
+use crate::plan::{case_pick, case_settings, ControllerKind, Job, Plan};
 use ecam_core::scenario::Case;
 use ecam_core::sim::{CoopRunResult, RunResult};
 use ecam_hj::controller::HjController;
 use ecam_hj::set::ValueSet;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// A loaded controller, shared by every run of a campaign.
@@ -15,8 +16,8 @@ use std::sync::Arc;
 pub enum Policies {
     /// APF+MPC, built per case from the case's settings.
     Mpc,
-    /// HJ reachability with the cached value functions.
-    Hj(Arc<ValueSet>),
+    /// HJ reachability with the value functions cached in `cache`.
+    Hj { set: Arc<ValueSet>, cache: PathBuf },
 }
 
 impl Policies {
@@ -24,12 +25,20 @@ impl Policies {
     pub fn load(plan: &Plan) -> Result<Policies, StudyError> {
         match plan.controller {
             ControllerKind::Mpc => Ok(Policies::Mpc),
-            ControllerKind::Hj => Ok(Policies::Hj(ValueSet::load(&plan.hj_cache)?)),
+            ControllerKind::Hj => Policies::hj(&plan.hj_cache),
             ControllerKind::Ga => Err(StudyError::invalid(
                 "--controller ga",
                 "GA+APF tunes a controller per case: run it with ecam_study::ga::campaign",
             )),
         }
+    }
+
+    /// The HJ controller with the value functions cached in `cache`.
+    pub fn hj(cache: &Path) -> Result<Policies, StudyError> {
+        Ok(Policies::Hj {
+            set: ValueSet::load(cache)?,
+            cache: cache.to_path_buf(),
+        })
     }
 
     /// The closed loop of one case.
@@ -39,7 +48,7 @@ impl Policies {
                 case: case.name.clone(),
                 source,
             }),
-            Policies::Hj(set) => {
+            Policies::Hj { set, .. } => {
                 let hj = |source| StudyError::Hj {
                     case: case.name.clone(),
                     source,
@@ -58,7 +67,7 @@ impl Policies {
     pub fn run_cooperative(&self, case: &Case) -> Result<CoopRunResult, StudyError> {
         match self {
             Policies::Mpc => run_cooperative(case),
-            Policies::Hj(_) => Err(StudyError::invalid(
+            Policies::Hj { .. } => Err(StudyError::invalid(
                 format!("{} with `cooperative` vehicles and --controller hj", case.source.display()),
                 "only APF+MPC controls several egos",
             )),
@@ -69,10 +78,13 @@ impl Policies {
     pub fn replay(&self, job: &Job) -> String {
         match self {
             Policies::Mpc => job.replay(),
-            Policies::Hj(_) => format!(
-                "ecam campaign --controller hj --model unicycle --protection on --scenarios {}",
-                job.scenario
-            ),
+            Policies::Hj { cache, .. } => {
+                let mut s = format!("ecam hj run {}", case_pick(&job.case, job.sample_seed));
+                if cache.as_path() != Path::new(ecam_hj::set::DEFAULT_CACHE) {
+                    s += &format!(" --cache {}", cache.display());
+                }
+                s + &case_settings(&job.case)
+            }
         }
     }
 
@@ -80,7 +92,7 @@ impl Policies {
     pub fn name(&self) -> ControllerKind {
         match self {
             Policies::Mpc => ControllerKind::Mpc,
-            Policies::Hj(_) => ControllerKind::Hj,
+            Policies::Hj { .. } => ControllerKind::Hj,
         }
     }
 }

@@ -13,10 +13,12 @@ pub const GA_MAIN: &str = "ga-report.md";
 /// Table 3 as Markdown, per model.
 pub fn table3(g: &GaCampaign) -> String {
     let mut md = String::new();
+    let of_paper = g.files.is_empty();
     for s in &g.summaries {
         let uni = s.model == "unicycle";
         let paper = |v: f64| if uni { format!("{v:.2} %") } else { "—".into() };
-        md += &format!("### Table 3, {} model ({} cases)\n\n", s.model, s.cases);
+        let title = if of_paper { "Table 3" } else { "GA+APF beside APF+MPC" };
+        md += &format!("### {title}, {} model ({} cases)\n\n", s.model, s.cases);
         md += "| controller | success rate | driver-position collision rate |\n|---|---|---|\n";
         md += &format!(
             "| GA+APF, ours ({}, population {}, seed {}) | {:.2} % ({}/{}) | {:.2} % ({}/{}) |\n",
@@ -26,12 +28,15 @@ pub fn table3(g: &GaCampaign) -> String {
             "| APF+MPC protection on, ours (same run) | {:.2} % ({}/{}) | {:.2} % ({}/{}) |\n",
             s.mpc_on_success_rate, s.mpc_on_successes, s.cases, s.mpc_on_driver_collision_rate, s.mpc_on_driver_collisions, s.cases
         );
-        md += &format!("| GA+APF, paper (60 s) | {} | {} |\n", paper(paper::GA[0]), paper(paper::GA[1]));
-        md += &format!(
-            "| APF+MPC protection on, paper | {} | {} |\n\n",
-            paper(paper::UNICYCLE.success_on),
-            paper(paper::UNICYCLE.driver_on)
-        );
+        if of_paper {
+            md += &format!("| GA+APF, paper (60 s) | {} | {} |\n", paper(paper::GA[0]), paper(paper::GA[1]));
+            md += &format!(
+                "| APF+MPC protection on, paper | {} | {} |\n",
+                paper(paper::UNICYCLE.success_on),
+                paper(paper::UNICYCLE.driver_on)
+            );
+        }
+        md += "\n";
         md += &format!(
             "Budget used per case: {:.1} evaluations on average (min {}, max {}), {:.1} generations, GA time {:.2} s mean, {:.2} s max.\n\n",
             s.evaluations_mean, s.evaluations_min, s.evaluations_max, s.generations_mean, s.ga_time_mean_s, s.ga_time_max_s
@@ -42,6 +47,7 @@ pub fn table3(g: &GaCampaign) -> String {
         );
         md += "| scenario | cases | GA+APF successes | GA+APF driver-position collisions | APF+MPC on successes | APF+MPC on driver-position collisions |\n|---|---|---|---|---|---|\n";
         for (id, n, sc, d, ms, md_) in &s.scenarios {
+            let id = super::tables::scenario_of_files(&g.files, *id);
             md += &format!("| {id} | {n} | {sc} | {d} | {ms} | {md_} |\n");
         }
         md += "\n";

@@ -40,7 +40,13 @@ fn total(r: Option<&RunSummary>, rate: fn(&RunSummary) -> f64) -> String {
 
 /// A scenario's name in the tables: its number, and for a study of one's own files the file.
 pub(super) fn scenario_label(c: &CampaignJson, id: u32) -> String {
-    match c.files.get((id as usize).wrapping_sub(1)) {
+    scenario_of_files(&c.files, id)
+}
+
+/// Scenario `id` of a study of the scenario `files` (empty: the paper's), as
+/// [`scenario_label`] names it.
+pub(super) fn scenario_of_files(files: &[std::path::PathBuf], id: u32) -> String {
+    match files.get((id as usize).wrapping_sub(1)) {
         Some(f) => format!(
             "{id} (`{}`)",
             f.file_name()
