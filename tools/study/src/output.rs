@@ -100,6 +100,7 @@ pub fn check_dir(flag: &str, dir: &Path, main_file: &str, inputs: &[PathBuf]) ->
 /// directory, which then replaces `dir` (the old report is moved aside and removed only once
 /// the new one is in place). On an error `dir` is left as it was.
 pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError>) -> Result<T, StudyError> {
+    ecam_core::output::remove_stale_siblings(dir, &["tmp"]);
     let tmp = temp_sibling(dir);
     if tmp.exists() {
         fs::remove_dir_all(&tmp).map_err(StudyError::io(&tmp, "cannot remove"))?;
