@@ -132,6 +132,62 @@ mod tests {
         assert!(x.contains(&format!("<Unknown index=\"{xx}\" dependencies=\"{x0}\"/>")), "{x}");
     }
 
+    /// The value references of every FMU as released, model by model: `vr name type
+    /// causality` per line (`fmu/value-references.txt`).
+    fn released_references() -> String {
+        let mut s = String::from("# The value references of the FMUs, as released: `cargo test -p ecam-fmu value_references` checks\n# that each keeps its name, type and causality (importers keep value references across\n# versions). New variables are appended; ECAM_BLESS=1 on that test appends them here.\n");
+        for k in FmuKind::ALL {
+            let t = k.table();
+            let _ = writeln!(s, "[{}]", t.model_identifier);
+            for v in &t.vars {
+                let _ = writeln!(s, "{} {} {:?} {:?}", v.vr, v.name, v.ty, v.causality);
+            }
+        }
+        s
+    }
+
+    /// A variable keeps its value reference, type and causality across versions: new ones are
+    /// appended to a table, never put between (that renumbered every later one before).
+    #[test]
+    fn value_references_keep_their_variables() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("value-references.txt");
+        let released = std::fs::read_to_string(&p).unwrap_or_default();
+        let now = released_references();
+        let lines = |s: &str| -> Vec<String> { s.lines().filter(|l| !l.starts_with('#')).map(str::to_string).collect() };
+        let is = lines(&now);
+        // every released line is still there, in place: a table only grows at its end
+        let mut at = 0;
+        for (i, line) in released.lines().enumerate().filter(|(_, l)| !l.starts_with('#')) {
+            let line = &line.to_string();
+            if line.starts_with('[') {
+                at = is
+                    .iter()
+                    .position(|l| l == line)
+                    .unwrap_or_else(|| panic!("{}: the FMU {line} is gone", p.display()));
+                continue;
+            }
+            at += 1;
+            let found = is.get(at).filter(|l| !l.starts_with('['));
+            assert_eq!(
+                found,
+                Some(line),
+                "{}, line {}: value reference `{line}` changed; declare new variables after every released one",
+                p.display(),
+                i + 1
+            );
+        }
+        if released != now {
+            if std::env::var_os("ECAM_BLESS").is_some() {
+                std::fs::write(&p, &now).expect("write value-references.txt");
+            } else {
+                panic!(
+                    "{}: new variables are not listed; run `ECAM_BLESS=1 cargo test -p ecam-fmu value_references` to append them",
+                    p.display()
+                );
+            }
+        }
+    }
+
     #[test]
     fn docs_list_every_variable() {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/fmu.md");

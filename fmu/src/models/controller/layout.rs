@@ -112,7 +112,8 @@ const RANGE_SIZE: Range = (Some(ecam_core::limits::SIZE.lo), Some(ecam_core::lim
 type Cfg = ControllerConfig;
 
 /// One line per configuration field (ranges of the fields ecam-core validates: `CORE`, filled
-/// in from ecam-core's rules).
+/// in from ecam-core's rules). Their value references are released (`fmu/value-references.txt`):
+/// a new parameter is declared after every released variable, not added here.
 #[rustfmt::skip]
 fn controller_params() -> Vec<Param<ControllerConfig>> {
     let mut p = plant_params();
