@@ -171,3 +171,33 @@ def test_the_driver_keeps_records_as_one_line_json_text_and_resumes_them(tmp_pat
     assert json.loads(again.done["grid:1"])["note"] == "a\nb"
     with pytest.raises(ecam.EcamError):
         Stream(path, header, resume=False)
+
+
+def test_resume_refuses_a_file_of_other_inputs_or_another_build(tmp_path):
+    """A study's JSON Lines header holds the fingerprints of its scenario and road files and
+    of the native module: ``--resume`` after one of them changed is refused, naming the file
+    (the records would mix two studies); the same study resumes."""
+    from ecam.distributed import Stream, study_header
+
+    scenario = tmp_path / "mine.toml"
+    road = tmp_path / "road.toml"
+    road.write_text((ROOT / "networks/two-lane-two-way/road.toml").read_text())
+    text = ("name = \"Oncoming\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.8, 0.0, 20.0]\n"
+            "[[obstacle]]\nstate = [40.0, 5.4, 3.141592653589793, 15.0]\ninputs = [0.3, 0.0]\n")
+    scenario.write_text(text)
+    plan = ecam.Plan(networks=str(ROOT / "networks"), files=(str(scenario),), models=("unicycle",))
+    header = study_header("campaign", plan.native(), plan=repr(plan))
+    assert set(header["inputs"]) == {str(scenario), str(road)}, header
+    path = str(tmp_path / "runs.jsonl")
+    s = Stream(path, header, resume=False)
+    s.add([("grid:0", '{"success":true}')])
+    s.close()
+    again = Stream(path, study_header("campaign", plan.native(), plan=repr(plan)), resume=True)
+    again.close()
+    assert set(again.done) == {"grid:0"}
+    scenario.write_text(text.replace("20.0]", "21.0]"))
+    with pytest.raises(ecam.EcamError, match=r"its inputs differ from this study's \(.*mine\.toml changed"):
+        Stream(path, study_header("campaign", plan.native(), plan=repr(plan)), resume=True)
+    other_build = dict(header, build="0" * 16)
+    with pytest.raises(ecam.EcamError, match="written by another build of ecam; run it into a new --jsonl file"):
+        Stream(path, other_build, resume=True)

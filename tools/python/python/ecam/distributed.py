@@ -16,6 +16,7 @@ Monte Carlo JSON locally and on Ray.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import subprocess
@@ -75,6 +76,47 @@ def run_sumo_units(ecam_sumo: str, background: float, warmup: float, units: Sequ
 # ---------------------------------------------------------------- driver side
 
 
+def fingerprint(paths: Iterable[str]) -> Dict[str, str]:
+    """The SHA-256 of each file's bytes (its first 16 hex digits), by path: a study's inputs in
+    its JSON Lines header, so that ``--resume`` refuses a file written before one changed."""
+    out = {}
+    for p in paths:
+        with open(p, "rb") as f:
+            out[str(p)] = hashlib.sha256(f.read()).hexdigest()[:16]
+    return out
+
+
+def build_id() -> str:
+    """The fingerprint of the native module (``ecam._ecam``) running this study: records of
+    another build of ecam are not mixed with this one's."""
+    return next(iter(fingerprint([ecam._ecam.__file__]).values()))
+
+
+def study_header(study: str, native: "ecam._ecam.Plan", **more) -> dict:
+    """The header of a campaign's or sweep's JSON Lines file: the study, its plan, the
+    fingerprints of its scenario and road files, and the build."""
+    return {"study": study, **more, "inputs": fingerprint(native.input_files()), "build": build_id()}
+
+
+def why_other(was: object, now: dict) -> str:
+    """Why a JSON Lines file whose header is ``was`` is not of the study ``now``."""
+    if not isinstance(was, dict):
+        return "it has no header line"
+    why = []
+    for k in sorted(set(was) | set(now)):
+        a, b = was.get(k), now.get(k)
+        if a == b:
+            continue
+        if k == "inputs" and isinstance(a, dict) and isinstance(b, dict):
+            files = [p for p in sorted(set(a) | set(b)) if a.get(p) != b.get(p)]
+            why.append(f"its inputs differ from this study's ({', '.join(files)} changed, or are not both's)")
+        elif k == "build":
+            why.append("it was written by another build of ecam" if a else "it was written before studies recorded their build")
+        else:
+            why.append(f"its {k} is {a!r}, this study's {b!r}")
+    return "written by another study: " + "; ".join(why)
+
+
 class Stream:
     """The JSON Lines file of a run: a header line naming the study, then one line per finished
     unit {"key": ..., "record": ...}. Opening it with ``resume`` reads the finished units (a torn
@@ -104,8 +146,8 @@ class Stream:
                         raise ecam.EcamError(f"--jsonl {path}: line {i + 1} is not JSON")
                     break
             if not good or good[0].get("header") != header:
-                raise ecam.EcamError(
-                    f"--jsonl {path}: written by another study ({good[0].get('header') if good else 'empty'}), not {header}")
+                was = good[0].get("header") if good else None
+                raise ecam.EcamError(f"--jsonl {path}: {why_other(was, header)}; run it into a new --jsonl file")
             for g in good[1:]:
                 self.done[g["key"]] = json.dumps(g["record"], separators=(",", ":"))
             with open(path, "r+b") as f:
@@ -217,8 +259,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     sampled = len(ecam.Runner(native)) if plan.sample else 0
     grid = len(ecam.Runner(native.grid()))
     units = [(f"grid:{i}", (("grid",), i)) for i in range(grid)] + [(f"sample:{i}", (("sample",), i)) for i in range(sampled)]
-    header = {"study": kind, "plan": repr(plan)}
-    stream = Stream(a.jsonl, header, a.resume)
+    stream = Stream(a.jsonl, study_header(kind, native, plan=repr(plan)), a.resume)
     cpus = connect(a.address, a.quiet, a.num_cpus)
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
@@ -245,7 +286,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     for q in a.charges:
         n = len(ecam.Runner(native.at_charge(q)))
         units += [(f"q={q!r}:{i}", (("charge", q), i)) for i in range(n)]
-    stream = Stream(a.jsonl, {"study": "sweep", "plan": repr(plan), "charges": a.charges}, a.resume)
+    stream = Stream(a.jsonl, study_header("sweep", native, plan=repr(plan), charges=a.charges), a.resume)
     cpus = connect(a.address, a.quiet, a.num_cpus)
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
@@ -335,8 +376,9 @@ def cmd_sumo(a: argparse.Namespace) -> int:
     if not units:
         raise ecam.EcamError(f"{a.networks}: no sumo-*.toml experiment files")
     exe = os.path.abspath(a.ecam_sumo)
-    stream = Stream(a.jsonl, {"study": "sumo", "networks": os.path.abspath(a.networks), "background": a.background,
-                              "warmup": a.warmup}, a.resume)
+    header = {"study": "sumo", "networks": os.path.abspath(a.networks), "background": a.background,
+              "warmup": a.warmup, "inputs": fingerprint([exe] + sorted({u[1][0] for u in units})), "build": build_id()}
+    stream = Stream(a.jsonl, header, a.resume)
     cpus = connect(a.address, a.quiet, a.num_cpus)
     remote = ray.remote(max_retries=5)(run_sumo_units)
     wall = execute(units, remote, (exe, a.background, a.warmup), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
