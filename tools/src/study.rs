@@ -13,7 +13,7 @@ use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
 use ecam_study::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
-use ecam_study::output::{check_dir, check_file, write_json};
+use ecam_study::output::{check_dir, write_json};
 use ecam_study::plan::Interruption;
 use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
 use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan, StudyError};
@@ -115,13 +115,7 @@ pub struct CampaignArgs {
 
 /// Check a run's outputs against its inputs before anything runs.
 fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs: &[PathBuf]) -> Result<()> {
-    if let Some(j) = json {
-        check_file("--json", j, inputs)?;
-    }
-    if let Some((d, main)) = report {
-        check_dir("--report", d, main, inputs)?;
-    }
-    Ok(())
+    Ok(ecam_study::output::check_outputs(json, report, inputs)?)
 }
 
 /// `ecam campaign`.

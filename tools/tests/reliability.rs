@@ -84,6 +84,19 @@ fn campaign_outputs_are_checked_before_any_case_runs() {
     let o = within(c, QUICK);
     refused(&o, &["--json", "not-a-dir", "is a file, not a directory"]);
     assert!(!stdout(&o).contains("runs in"), "{}", stdout(&o));
+    // a --json inside --report would be removed with the old report: refused, spelled either
+    // way, the report directory not even created
+    for json in ["out/report/c.json", "out/x/../report/c.json"] {
+        let mut c = ecam();
+        c.args(base)
+            .arg("--json")
+            .arg(d.join(json))
+            .arg("--report")
+            .arg(d.join("out/report"));
+        let o = within(c, QUICK);
+        refused(&o, &["--json", "c.json", "is inside --report", "put the JSON beside the report"]);
+        assert!(!d.join("out/report").exists());
+    }
 }
 
 /// The report directory is written whole: a stale figure of an earlier report does not survive

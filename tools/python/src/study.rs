@@ -8,7 +8,7 @@ use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{Profile, Protection};
 use ecam_study::campaign::{aggregate, run_case, CampaignJson, CaseRecord, JobList};
 use ecam_study::monte_carlo::{monte_carlo, MonteCarloJson};
-use ecam_study::output::{check_dir, check_file, write_json};
+use ecam_study::output::{self, write_json};
 use ecam_study::policies::Policies;
 use ecam_study::report::{self, CAMPAIGN_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
 use ecam_study::sweep::{self, SweepJson, SweepRow};
@@ -171,19 +171,13 @@ fn records(lines: &[String]) -> PyResult<Vec<CaseRecord>> {
 #[pyo3(signature = (plan, kind, json = None, report = None))]
 fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<PathBuf>) -> PyResult<()> {
     let inputs = plan.inner.input_files().map_err(err)?;
-    if let Some(j) = json {
-        check_file("--json", &j, &inputs).map_err(err)?;
-    }
-    if let Some(d) = report {
-        let main = match kind {
-            "campaign" => CAMPAIGN_MAIN,
-            "monte-carlo" => MONTE_CARLO_MAIN,
-            "sweep" => SWEEP_MAIN,
-            o => return Err(err(format!("report kind {o:?}: expected campaign, monte-carlo or sweep"))),
-        };
-        check_dir("--report", &d, main, &inputs).map_err(err)?;
-    }
-    Ok(())
+    let main = match kind {
+        "campaign" => CAMPAIGN_MAIN,
+        "monte-carlo" => MONTE_CARLO_MAIN,
+        "sweep" => SWEEP_MAIN,
+        o => return Err(err(format!("report kind {o:?}: expected campaign, monte-carlo or sweep"))),
+    };
+    output::check_outputs(json.as_deref(), report.as_deref().map(|d| (d, main)), &inputs).map_err(err)
 }
 
 /// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order.

@@ -49,6 +49,56 @@ fn check_writable(flag: &str, path: &Path) -> Result<(), StudyError> {
     Ok(())
 }
 
+/// Check a study's outputs before anything runs: the JSON (`--json`) as [`check_file`], the
+/// report directory (`--report`, with the main file of its kind) as [`check_dir`], and the
+/// JSON not inside the report directory, which the report replaces as a whole.
+pub fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs: &[PathBuf]) -> Result<(), StudyError> {
+    if let (Some(j), Some((d, _))) = (json, report) {
+        if resolved(j).starts_with(resolved(d)) {
+            return Err(StudyError::path(
+                "--json",
+                j,
+                format!(
+                    "is inside --report {}, which the report replaces as a whole: put the JSON beside the report",
+                    d.display()
+                ),
+            ));
+        }
+    }
+    if let Some(j) = json {
+        check_file("--json", j, inputs)?;
+    }
+    if let Some((d, main)) = report {
+        check_dir("--report", d, main, inputs)?;
+    }
+    Ok(())
+}
+
+/// `path` absolute, its deepest existing ancestor with the links resolved (so that two paths
+/// to one place compare equal whether or not they exist yet).
+fn resolved(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let parts: Vec<Component> = abs.components().collect();
+    let mut k = parts.len();
+    while k > 0 && !parts[..k].iter().collect::<PathBuf>().exists() {
+        k -= 1;
+    }
+    let base: PathBuf = parts[..k].iter().collect();
+    let mut out = fs::canonicalize(&base).unwrap_or(base);
+    // the rest does not exist, so holds no link: its `..` are lexical
+    for c in &parts[k..] {
+        match c {
+            Component::ParentDir => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// Check an output file given as `flag` before anything runs: not a directory, not one of
 /// the command's `inputs`, and writable.
 pub fn check_file(flag: &str, path: &Path, inputs: &[PathBuf]) -> Result<(), StudyError> {
