@@ -295,9 +295,10 @@ fn print_campaign(out: &CampaignJson) {
     } else {
         "seeded with the runs and with the controller after other first moves"
     };
+    let who = out.controller_name();
     for b in &out.bound {
         say!(
-            "{} model: {}/{} cases avoidable at all (offline search {seeding}, {:.1} s); the MPC (protection on) solved {} of them ({}); {} of the {} others protectable",
+            "{} model: {}/{} cases avoidable at all (offline search {seeding}, {:.1} s); the {who} (protection on) solved {} of them ({}); {} of the {} others protectable",
             b.model,
             b.avoidable.len(),
             b.cases,
@@ -312,7 +313,7 @@ fn print_campaign(out: &CampaignJson) {
             b.cases - b.avoidable.len()
         );
         say!(
-            "{} model, strict rule (no contact until sim.strict_until): {}/{} cases avoidable ({:.1} s, seeded besides with the paper-rule plans); the MPC (protection on) solved {} of them",
+            "{} model, strict rule (no contact until sim.strict_until): {}/{} cases avoidable ({:.1} s, seeded besides with the paper-rule plans); the {who} (protection on) solved {} of them",
             b.model,
             b.strict_avoidable.len(),
             b.cases,
@@ -341,7 +342,7 @@ fn ga_campaign(plan: &Plan, a: &CampaignArgs) -> Result<()> {
     let plan = &catching_signals(plan);
     let (g, _mpc) = ga::campaign(plan, &a.ga)?;
     for s in &g.summaries {
-        let paper = if plan.is_paper() && s.model == "unicycle" {
+        let paper = if plan.is_paper() && paper::covers_study(&plan.scenarios) && s.model == "unicycle" {
             format!(
                 "; paper (60 s): GA+APF {:.2} %, {:.2} %, APF+MPC on {:.2} %, {:.2} %",
                 paper::GA[0],

@@ -176,7 +176,8 @@ fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(stdout.contains("GA+APF (6 closed-loop evaluations per case)"), "{stdout}");
-        assert!(stdout.contains("48.95 %") && stdout.contains("APF+MPC protection on"), "{stdout}");
+        // one scenario: the paper's figures, of all eight, are not beside it
+        assert!(!stdout.contains("48.95 %") && stdout.contains("APF+MPC protection on"), "{stdout}");
         let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
         // wall times differ between runs; everything else must not
         v["wall_time_s"] = 0.into();
@@ -251,6 +252,12 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     let md = std::fs::read_to_string(dir.join("report.md")).expect("report");
     assert!(md.contains("## Baselines on the same cases"), "{md}");
     assert!(md.contains("| 8 |") && md.contains("50.00 % / "), "{md}");
+    // one scenario of eight: the paper's per-scenario values beside ours, not its averages
+    // (of all eight scenarios)
+    assert!(md.contains("45.83 %") && md.contains("29.17 %"), "{md}");
+    for average in ["56.71 %", "57.81 %", "35.94 %", "6.24 %", "−43 %", "The paper (unicycle)"] {
+        assert!(!md.contains(average), "{average} beside one scenario: {md}");
+    }
     // one case missing: refused, naming the file
     v["cases"].as_array_mut().expect("cases").pop();
     let short = d.join("base-short.json");

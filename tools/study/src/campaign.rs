@@ -511,6 +511,14 @@ impl CampaignJson {
         self.runs.iter().find(|r| r.model == model && r.protection == protection)
     }
 
+    /// The controller that ran, as the tables and messages name it ("MPC", "HJ controller").
+    pub fn controller_name(&self) -> &'static str {
+        match self.controller.as_str() {
+            "hj" => "HJ controller",
+            _ => "MPC",
+        }
+    }
+
     /// Whether some of its cases ran cooperatively (their `cooperative` vehicles as egos).
     pub fn is_cooperative(&self) -> bool {
         !cooperative_ids(&self.cases).is_empty()

@@ -37,6 +37,12 @@ pub const BICYCLE: Averages = Averages {
     driver_off: 19.79,
 };
 
+/// Whether the scenarios `ids` are the paper's whole study (all of 1–8), so that its averages
+/// stand beside ours: those of a subset would be compared with the paper's over all eight.
+pub fn covers_study(ids: &[u32]) -> bool {
+    (1..=SUCCESS_ON.len() as u32).all(|id| ids.contains(&id))
+}
+
 /// The averages of a model ("unicycle" or "bicycle").
 pub fn averages(model: &str) -> Option<Averages> {
     match model {

@@ -75,11 +75,17 @@ pub(super) fn section(baselines: &[Baseline], c: &CampaignJson) -> String {
             let (a, d, n) = b.counts(model, None);
             md += &format!(" **{}** |", cell(a, d, n));
         }
+        // the paper's averages are over its eight scenarios: none beside a subset's
+        let whole = paper::covers_study(&ids.iter().copied().collect::<Vec<_>>());
         if has_hj {
-            md += &format!(" {:.2} % |", paper::HJ_SUCCESS);
+            md += &if whole {
+                format!(" {:.2} % |", paper::HJ_SUCCESS)
+            } else {
+                " — |".into()
+            };
         }
         md += "\n\n";
-        if paper && model == "unicycle" {
+        if paper && whole && model == "unicycle" {
             md += &format!(
                 "The paper (unicycle): APF+MPC protection on {:.2} % / {:.2} %, HJ reachability {:.2} % success, GA+APF (60 s per case) {:.2} % / {:.2} %.\n\n",
                 paper::UNICYCLE.success_on,

@@ -13,8 +13,10 @@ pub const GA_MAIN: &str = "ga-report.md";
 /// Table 3 as Markdown, per model.
 pub fn table3(g: &GaCampaign) -> String {
     let mut md = String::new();
-    let of_paper = g.files.is_empty();
     for s in &g.summaries {
+        // the paper's figures are of its eight scenarios: none beside one's own files or a subset
+        let ids: Vec<u32> = s.scenarios.iter().map(|x| x.0).collect();
+        let of_paper = g.files.is_empty() && paper::covers_study(&ids);
         let uni = s.model == "unicycle";
         let paper = |v: f64| if uni { format!("{v:.2} %") } else { "—".into() };
         let title = if of_paper { "Table 3" } else { "GA+APF beside APF+MPC" };

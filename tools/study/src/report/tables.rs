@@ -125,10 +125,13 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
         let Some(any) = on.or(off) else { continue };
         let Some(avg) = paper::averages(model) else { continue };
         let ids: Vec<u32> = any.scenarios.iter().map(|s| s.id).collect();
+        // the paper's averages are over its eight scenarios: none beside a subset's
+        let whole = paper::covers_study(&ids);
+        let avg_pct = |v: f64| if whole { pct(v) } else { "—".into() };
         let success: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.success_rate, s.counts.successes);
         let driver: fn(&ScenarioSummary) -> (f64, usize) = |s| (s.counts.driver_collision_rate, s.counts.driver_collisions);
         let hj = if model == "unicycle" {
-            pct(paper::HJ_SUCCESS)
+            avg_pct(paper::HJ_SUCCESS)
         } else {
             "—".into()
         };
@@ -137,7 +140,7 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             model,
             &ids,
             &[&paper::SUCCESS_ON, &paper::SUCCESS_OFF, &paper::SUCCESS_HJ],
-            format!("{} | {} | {hj}", pct(avg.success_on), pct(avg.success_off)),
+            format!("{} | {} | {hj}", avg_pct(avg.success_on), avg_pct(avg.success_off)),
         );
         md += &format!("## {model} model\n\n### Success rate{}\n\n", if paper { " (Table 1)" } else { "" });
         md += &on_off_table(
@@ -172,7 +175,7 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             model,
             &ids,
             &[&paper::DRIVER_ON, &paper::DRIVER_OFF],
-            format!("{} | {}", pct(avg.driver_on), pct(avg.driver_off)),
+            format!("{} | {}", avg_pct(avg.driver_on), avg_pct(avg.driver_off)),
         );
         md += &format!(
             "### Collision rate at the driver's position{}\n\n",
@@ -191,7 +194,7 @@ pub(super) fn per_model(dir: &Path, c: &CampaignJson) -> Result<String, StudyErr
             r.filter(|r| r.counts.cases > 0)
         }
         if let (Some(on), Some(off)) = (ran(on), ran(off)) {
-            md += &protection_effect(on, off, paper);
+            md += &protection_effect(on, off, paper && whole);
             md += &charts(dir, model, &ids, on, off, paper)?;
         }
     }
@@ -326,7 +329,8 @@ fn missed_table(c: &CampaignJson) -> String {
     if md.is_empty() {
         return md;
     }
-    format!("### The avoidable cases the MPC missed\n\nThe cases found avoidable by either rule that the MPC with protection on did not solve by that rule. A case avoidable by the paper's rule only has an escape that the rule ends before the contact that follows.\n\n| model | scenario | case | paper's rule | strict rule | hit (paper's rule) | replay |\n|---|---|---|---|---|---|---|\n{md}\n")
+    let who = c.controller_name();
+    format!("### The avoidable cases the {who} missed\n\nThe cases found avoidable by either rule that the {who} with protection on did not solve by that rule. A case avoidable by the paper's rule only has an escape that the rule ends before the contact that follows.\n\n| model | scenario | case | paper's rule | strict rule | hit (paper's rule) | replay |\n|---|---|---|---|---|---|---|\n{md}\n")
 }
 
 /// The offline bound's table: per model and scenario, how many cases are avoidable at all and
@@ -341,7 +345,8 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         md += " A case run cooperatively is searched over all its egos' inputs together (free when no ego touches an obstacle, the road or another ego), seeded with the runs' inputs of all egos and with the cooperative controller after each ego's other first moves (docs/cooperative.md).";
     }
     md += "\n\n";
-    md += "| model | scenario | avoidable | MPC success, on | MPC success on avoidable cases, on | MPC success, off |\n|---|---|---|---|---|---|\n";
+    let who = c.controller_name();
+    md += &format!("| model | scenario | avoidable | {who} success, on | {who} success on avoidable cases, on | {who} success, off |\n|---|---|---|---|---|---|\n");
     for b in &c.bound {
         let mut tot = (0, 0, 0, 0);
         for id in c.scenario_ids() {
@@ -372,7 +377,9 @@ pub(super) fn bound(c: &CampaignJson) -> String {
         "\nWhere a scenario has few or no avoidable cases, no controller can do better there; successes"
     };
     md += " the search missed show that the search is a lower bound of avoidability (the search is seeded with the controller's own inputs, so a case the controller solved is avoidable, and with the controller driving after other first moves).\n\n";
-    md += "### The bound by the strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n| model | strictly avoidable | MPC strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n";
+    md += "### The bound by the strict rule\n\nThe paper's rule ends a run once the distances to all obstacles have stopped decreasing for `sim.hold`; a sequence can pass it and leave the road moments later. The same search by the strict rule (no obstacle, road or ego contact until `sim.strict_until`, 3 s), on the cases found avoidable above and seeded besides with the plans found there, against the runs' strict-rule successes:\n\n";
+    md +=
+        &format!("| model | strictly avoidable | {who} strict successes, on | of them on strictly avoidable cases |\n|---|---|---|---|\n");
     for b in &c.bound {
         let on = solved(c, b, BoundRule::Strict, "on", None);
         md += &format!(
