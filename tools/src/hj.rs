@@ -58,6 +58,7 @@ pub enum HjCmd {
     },
     /// Show the headers of the cached value functions in DIR.
     Info {
+        /// The value-function cache (`ecam hj build --out`).
         #[arg(long, default_value = DEFAULT_CACHE)]
         dir: PathBuf,
     },
@@ -67,11 +68,13 @@ pub enum HjCmd {
         /// Nodes per dimension over [−6,20]×[−10,10]×[−π,π).
         #[arg(long, value_delimiter = ',', default_value = "51,40,50")]
         n: Vec<usize>,
+        /// Time horizon T (s) of the backward reachable tube.
         #[arg(long, default_value_t = 1.0)]
         horizon: f64,
         /// hj_reachability accuracy preset: low, medium or very_high.
         #[arg(long, default_value = "very_high")]
         accuracy: String,
+        /// The value function's file (the cache format, .hjv).
         #[arg(long)]
         out: PathBuf,
     },
@@ -241,12 +244,23 @@ pub fn run(cmd: HjCmd) -> Result<()> {
             Ok(())
         }
         HjCmd::Info { dir } => {
+            let mut unread = 0;
             for kind in KINDS {
                 let p = cache_path(&dir, kind);
                 match cache::read_header(&p) {
                     Ok(h) => say!("{}: {}", p.display(), serde_json::to_string(&h)?),
-                    Err(e) => say!("{e}"),
+                    Err(e) => {
+                        say!("{e}");
+                        unread += 1;
+                    }
                 }
+            }
+            if unread > 0 {
+                bail!(
+                    "{}: {unread} of the {} value functions cannot be read (above)",
+                    dir.display(),
+                    KINDS.len()
+                );
             }
             Ok(())
         }

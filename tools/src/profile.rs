@@ -30,7 +30,9 @@ pub enum ProfileCmd {
     /// Which of the paper's case outcomes a profile reproduces (NAME: NETWORKS/profiles/NAME.toml;
     /// `defaults`: the case files' own values).
     Check {
+        /// The profile: NETWORKS/profiles/NAME.toml (`paper`), or `defaults`.
         name: String,
+        /// The networks folder holding the case files and the profiles.
         #[arg(long, default_value = "networks")]
         networks: PathBuf,
     },
@@ -78,9 +80,7 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
             Ok(())
         }
         ProfileCmd::Check { name, networks } => {
-            let profile = (name != "defaults")
-                .then(|| Profile::load(&Profile::path(networks, name)))
-                .transpose()?;
+            let profile = (name != "defaults").then(|| Profile::named(networks, name)).transpose()?;
             print(&check(Path::new(networks), profile.as_ref())?);
             Ok(())
         }

@@ -90,7 +90,7 @@ impl StudyArgs {
             profile: self
                 .profile
                 .as_deref()
-                .map(|name| Profile::load(&Profile::path(&self.networks, name)))
+                .map(|name| Profile::named(&self.networks, name))
                 .transpose()?,
             cooperative: !self.no_cooperative,
             ..Plan::default()

@@ -142,6 +142,29 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
     let out = ecam().args(["run", "no/such/file.toml"]).output().expect("runs");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
+    // a misspelt profile names the profiles there, in every command that takes one
+    for args in [
+        &["run", "networks/highway-3lane/case-i.toml", "--profile", "papr"][..],
+        &["campaign", "--scenarios", "1", "--profile", "papr"],
+        &["profile", "check", "papr"],
+    ] {
+        let out = ecam().args(args).output().expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("profile `papr`: no file networks/profiles/papr.toml (the profiles there: paper)"),
+            "{args:?}: {err}"
+        );
+    }
+    // an HJ cache that is not there: an error (not a listing that exits 0) with the build command
+    let out = ecam().args(["hj", "info", "--dir"]).arg(d.join("no-cache")).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    let (printed, err) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        printed.contains("(build it with `ecam hj build --out ") && printed.contains("no-cache`)"),
+        "{printed}"
+    );
+    assert!(err.contains("3 of the 3 value functions cannot be read"), "{err}");
 }
 
 #[test]

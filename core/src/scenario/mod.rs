@@ -218,6 +218,9 @@ pub enum ScenarioError {
     },
     #[error("{path}: road file: {source}")]
     Road { path: String, source: RoadError },
+    /// A profile name with no file (`networks/profiles/NAME.toml`); `known` lists the others.
+    #[error("profile `{name}`: no file {path} (the profiles there: {known})")]
+    NoProfile { name: String, path: String, known: String },
     /// A `--set FIELD=VALUE` that the file cannot take (the file alone is valid).
     #[error("--set {set} (on {path}): {why}")]
     Set { set: String, path: String, why: String },
@@ -235,7 +238,7 @@ impl ScenarioError {
     /// This error of the file at `path` blamed on the override `(field, value)`.
     fn blame(self, path: &str, (field, value): &(String, f64)) -> ScenarioError {
         let why = match self {
-            ScenarioError::Set { .. } => return self,
+            ScenarioError::Set { .. } | ScenarioError::NoProfile { .. } => return self,
             ScenarioError::Invalid { field, value, why, .. } => format!("`{field}` = {value}: {why}"),
             ScenarioError::Parse { msg, .. } => msg,
             ScenarioError::Io { source, .. } => source.to_string(),

@@ -29,6 +29,27 @@ impl Profile {
         networks.join("profiles").join(format!("{name}.toml"))
     }
 
+    /// The profile `name` of the networks folder, read and checked; a name without a file is
+    /// an error listing the profiles there.
+    pub fn named(networks: &Path, name: &str) -> Result<Profile, ScenarioError> {
+        let path = Profile::path(networks, name);
+        if !path.exists() {
+            let mut known: Vec<String> = std::fs::read_dir(networks.join("profiles"))
+                .into_iter()
+                .flatten()
+                .flatten()
+                .filter_map(|e| e.file_name().to_str()?.strip_suffix(".toml").map(str::to_string))
+                .collect();
+            known.sort();
+            return Err(ScenarioError::NoProfile {
+                name: name.into(),
+                path: path.display().to_string(),
+                known: if known.is_empty() { "none".into() } else { known.join(", ") },
+            });
+        }
+        Profile::load(&path)
+    }
+
     /// Read and check a profile file.
     pub fn load(path: &Path) -> Result<Profile, ScenarioError> {
         let ps = path.display().to_string();

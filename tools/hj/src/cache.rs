@@ -69,10 +69,19 @@ pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result
     write_atomic(path, &buf).map_err(io(path))
 }
 
+/// The command that builds the cache holding `path` (`--out` unless it is the default cache).
+fn build_command(path: &Path) -> String {
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) if d != Path::new(crate::set::DEFAULT_CACHE) => format!("`ecam hj build --out {}`", d.display()),
+        _ => "`ecam hj build`".into(),
+    }
+}
+
 /// Read only the header.
 pub fn read_header(path: &Path) -> Result<Header, HjError> {
     let bad = |why: String| cache_error(path, why);
-    let mut f = std::fs::File::open(path).map_err(|e| bad(format!("cannot open: {e} (build it with `ecam hj build`)")))?;
+    let build = build_command(path);
+    let mut f = std::fs::File::open(path).map_err(|e| bad(format!("cannot open: {e} (build it with {build})")))?;
     let mut pre = [0u8; 20];
     f.read_exact(&mut pre).map_err(|e| bad(format!("truncated header: {e}")))?;
     if &pre[..8] != MAGIC {
@@ -81,7 +90,7 @@ pub fn read_header(path: &Path) -> Result<Header, HjError> {
     let ver = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
     if ver != FORMAT_VERSION {
         return Err(bad(format!(
-            "format version {ver}, this build reads {FORMAT_VERSION}: rebuild with `ecam hj build`"
+            "format version {ver}, this build reads {FORMAT_VERSION}: rebuild with {build}"
         )));
     }
     let hl = header_length(&pre).ok_or_else(|| bad("bad header length".into()))?;
@@ -101,17 +110,18 @@ fn header_length(pre: &[u8]) -> Option<usize> {
 /// Read a value function, requiring it to have been built for `expected`.
 pub fn read(path: &Path, expected: &Spec) -> Result<(Header, ValueFn), HjError> {
     let bad = |why: String| cache_error(path, why);
+    let build = build_command(path);
     let header = read_header(path)?;
     if header.input_hash != header.spec.hash() {
         return Err(bad(format!(
-            "header hash {} does not match its own spec ({}): corrupt or written by another version; rebuild with `ecam hj build`",
+            "header hash {} does not match its own spec ({}): corrupt or written by another version; rebuild with {build}",
             header.input_hash,
             header.spec.hash()
         )));
     }
     if header.spec != *expected {
         return Err(bad(format!(
-            "stale or foreign cache: built for a different problem ({}); rebuild with `ecam hj build`",
+            "stale or foreign cache: built for a different problem ({}); rebuild with {build}",
             diff(&header.spec, expected)
         )));
     }

@@ -69,7 +69,7 @@ impl Plan {
         };
         let profile = match profile {
             None => None,
-            Some(name) => Some(Profile::load(&Profile::path(&networks, name)).map_err(err)?),
+            Some(name) => Some(Profile::named(&networks, name).map_err(err)?),
         };
         let inner = ecam_study::Plan {
             controller: controller.parse::<ControllerKind>().map_err(err)?,
