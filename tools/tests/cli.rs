@@ -142,6 +142,30 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
     let out = ecam().args(["run", "no/such/file.toml"]).output().expect("runs");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
+    // --set on a text field names the flag that sets it
+    let out = ecam()
+        .args(["run", "networks/highway-3lane/case-i.toml", "--set", "mpc.qp=1"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("`mpc.qp` is text, not a number: give it with --qp"), "{err}");
+    // a scenario copied without its road says where the road's path comes from; a misspelt
+    // [sample] table is told the name
+    let text = std::fs::read_to_string("../networks/highway-3lane/scenario-1.toml").expect("read");
+    let copy = d.join("copy.toml");
+    std::fs::write(&copy, &text).expect("write");
+    let out = ecam().arg("run").arg(&copy).output().expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("road file (`road = \"road.toml\"`, relative to the scenario file)") && err.contains("cannot read"),
+        "{err}"
+    );
+    std::fs::copy("../networks/highway-3lane/road.toml", d.join("road.toml")).expect("road");
+    std::fs::write(&copy, text.replace("[sample]", "[sampel]")).expect("write");
+    let out = ecam().arg("run").arg(&copy).output().expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown field `sampel`") && err.contains("`sample`"), "{err}");
     // a misspelt profile names the profiles there, in every command that takes one
     for args in [
         &["run", "networks/highway-3lane/case-i.toml", "--profile", "papr"][..],

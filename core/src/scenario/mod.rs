@@ -192,6 +192,11 @@ pub struct ScenarioFile {
     pub bicycle: BicycleParams,
     #[serde(default)]
     pub grid: Option<Grid>,
+    /// The `[sample]` table of ranges for a Monte Carlo study, read by ecam-study (`ecam
+    /// campaign --sample N`): taken out of the file before its cases are made, so always
+    /// None in a case (listed here so that a misspelt table is told its name).
+    #[serde(default, skip_serializing)]
+    pub sample: Option<toml::Value>,
     /// Indices of obstacles that are controlled too (cooperative control, paper Case IV):
     /// they become egos of one shared MPC whose cost is the system's total potential energy.
     #[serde(default)]
@@ -216,8 +221,8 @@ pub enum ScenarioError {
         value: String,
         why: String,
     },
-    #[error("{path}: road file: {source}")]
-    Road { path: String, source: RoadError },
+    #[error("{path}: road file (`road = {road:?}`, relative to the scenario file): {source}")]
+    Road { path: String, road: String, source: RoadError },
     /// A profile name with no file (`networks/profiles/NAME.toml`); `known` lists the others.
     #[error("profile `{name}`: no file {path} (the profiles there: {known})")]
     NoProfile { name: String, path: String, known: String },
@@ -377,12 +382,22 @@ pub fn load_str_with(text: &str, path: &Path, overrides: &[(String, f64)]) -> Re
         path: ps.clone(),
         msg: e.to_string(),
     })?;
+    // the file's own mistake, parsed from its text again so that the message points at its line
+    let at_line = |e: ScenarioError| match e {
+        ScenarioError::Parse { path, msg } => ScenarioError::Parse {
+            path,
+            msg: toml::from_str::<ScenarioFile>(text)
+                .err()
+                .map_or(msg, |e| e.to_string().trim_end().to_string()),
+        },
+        e => e,
+    };
     let err = match cases_of(table.clone(), path, overrides) {
         Ok(cases) => return Ok(cases),
-        Err(e) if overrides.is_empty() => return Err(e),
+        Err(e) if overrides.is_empty() => return Err(at_line(e)),
         Err(e) => e,
     };
-    cases_of(table.clone(), path, &[])?;
+    cases_of(table.clone(), path, &[]).map_err(at_line)?;
     // the first override that breaks the file
     for k in 1..overrides.len() {
         if let Err(e) = cases_of(table.clone(), path, &overrides[..k]) {

@@ -201,6 +201,9 @@ limits::validate_method!(Grid);
 /// one when it is one (`ego.state = [0, 5, 0, 20]`); anything else is a float.
 fn toml_number(key: &str, v: f64, was: Option<&toml::Value>) -> Result<toml::Value, String> {
     const EXACT: f64 = 9_007_199_254_740_992.0; // 2^53
+    if let Some(toml::Value::String(_)) = was {
+        return Err(format!("`{key}` is text, not a number: set it in the file"));
+    }
     let exact = v.fract() == 0.0 && v.abs() <= EXACT;
     let was_integer = matches!(was, Some(toml::Value::Integer(_)));
     if SWITCH_FIELDS.contains(&key) || matches!(was, Some(toml::Value::Boolean(_))) {
@@ -218,6 +221,16 @@ fn toml_number(key: &str, v: f64, was: Option<&toml::Value>) -> Result<toml::Val
         Ok(toml::Value::Float(v))
     }
 }
+
+/// The fields of the file format that are text, and the flag that sets each where there is one.
+const TEXT_FIELDS: [(&str, &str); 6] = [
+    ("model", "--model"),
+    ("protection", "--protection"),
+    ("mpc.qp", "--qp"),
+    ("name", ""),
+    ("description", ""),
+    ("road", ""),
+];
 
 /// Fields that are counts in the file format (an override `mpc.horizon=40` must stay one).
 const INTEGER_FIELDS: [&str; 3] = ["horizon", "max_iter", "substeps"];
@@ -247,6 +260,14 @@ pub fn parse_override(s: &str) -> Result<(String, f64), String> {
 /// Like [`set_path`], but creates missing tables on the way and a missing last key (for
 /// overrides of fields that have defaults, such as `mpc.penalty_weight`).
 pub fn set_or_insert(t: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
+    if let Some((_, flag)) = TEXT_FIELDS.iter().find(|(f, _)| *f == path) {
+        let how = if flag.is_empty() {
+            "set it in the file".to_string()
+        } else {
+            format!("give it with {flag}")
+        };
+        return Err(format!("`{path}` is text, not a number: {how}"));
+    }
     let parts: Vec<&str> = path.split('.').collect();
     if parts.iter().any(|p| p.parse::<usize>().is_ok()) {
         return set_path(t, path, v);

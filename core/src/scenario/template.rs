@@ -51,7 +51,11 @@ impl Template {
             value: format!("{:?}", base.road),
             why,
         })?;
-        let road = Road::from_file(&road_path).map_err(|source| ScenarioError::Road { path: ps, source })?;
+        let road = Road::from_file(&road_path).map_err(|source| ScenarioError::Road {
+            path: ps,
+            road: base.road.clone(),
+            source,
+        })?;
         Ok(Template {
             path: path.to_path_buf(),
             table,
