@@ -54,7 +54,7 @@ impl Template {
         let road = Road::from_file(&road_path).map_err(|source| ScenarioError::Road {
             path: ps,
             road: base.road.clone(),
-            source,
+            source: Box::new(source),
         })?;
         Ok(Template {
             path: path.to_path_buf(),
