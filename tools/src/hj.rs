@@ -223,7 +223,7 @@ pub fn run(cmd: HjCmd) -> Result<()> {
             say!(
                 "{} (HJ): {} — {} steps, yaw-rate input switched {switches} times",
                 c.name,
-                run.outcome.summary(),
+                crate::run::by_both_rules(&c, &run.outcome, &run.strict),
                 run.samples.len()
             );
             if let Some(p) = &plot {
@@ -232,7 +232,7 @@ pub fn run(cmd: HjCmd) -> Result<()> {
             }
             if let Some(p) = &compare {
                 let mpc = Policies::Mpc.run(&c)?;
-                say!("{} (APF+MPC): {}", c.name, mpc.outcome.summary());
+                say!("{} (APF+MPC): {}", c.name, crate::run::by_both_rules(&c, &mpc.outcome, &mpc.strict));
                 plot::plot_inputs_compare(
                     p,
                     &format!("{}: inputs, HJ vs APF+MPC", c.name),

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 use ecam_core::model::ModelKind;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{self, Case, Profile, Protection};
+use ecam_core::sim::Outcome;
 use ecam_study::output::{check_file, write_json};
 use ecam_study::plan::{check_charge, road_file};
 use ecam_study::plot;
@@ -143,7 +144,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         c.name,
         c.file.model,
         c.file.protection,
-        run.outcome.summary(),
+        by_both_rules(&c, &run.outcome, &run.strict),
         steps(run.solve_times())
     );
     if let Some(j) = &a.json {
@@ -157,7 +158,22 @@ pub fn run(a: &RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// "N control steps, solve time median …" of a run's solve times.
+/// The outcome by the paper's rule, and the strict rule's collision where that is another (a
+/// success by the paper's rule can meet the road or an obstacle later).
+pub fn by_both_rules(c: &Case, paper: &Outcome, strict: &Outcome) -> String {
+    if paper == strict || !matches!(strict, Outcome::Collision { .. }) {
+        return paper.summary();
+    }
+    format!(
+        "{}; strict rule (every contact until t = {} s): {}",
+        paper.summary(),
+        ecam_core::limits::num(c.file.sim.strict_until),
+        strict.summary()
+    )
+}
+
+/// "N control steps, solve time median …" of a run's solve times (the run goes on until both
+/// rules have decided).
 fn steps(times: Vec<f64>) -> String {
     match SolveTimes::of(times) {
         Some(t) => format!("{} control steps, solve time {}", t.steps, t.summary()),
@@ -182,7 +198,7 @@ fn run_cooperative(a: &RunArgs, c: &Case) -> Result<()> {
             None => "the scenario's ego".to_string(),
             Some(i) => format!("obstacle {i} of the file"),
         };
-        say!("  ego {e} ({who}): {}", o.summary());
+        say!("  ego {e} ({who}): {}", by_both_rules(c, o, &run.strict[e]));
     }
     if let Some(j) = &a.json {
         write_json(j, &RunJson::of_cooperative(c, &run, a.pick.sample_seed()))?;

@@ -104,6 +104,34 @@ fn run_of_a_cooperative_case_controls_every_ego() {
     assert!(v["replay"].as_str().expect("replay").ends_with(" --no-cooperative"));
 }
 
+/// `ecam run` prints the strict rule's collision beside a success by the paper's rule (scenario
+/// 2 case 9: the paper's rule ends the run, the road is met later), as its JSON has them.
+#[test]
+fn run_prints_the_strict_rules_collision_after_a_paper_success() {
+    let d = scratch("strict-line");
+    let json = d.join("run.json");
+    let out = ecam()
+        .args(["run", "networks/highway-merge/scenario-2.toml", "--case", "9", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("JSON");
+    let (paper, strict) = (&v["outcome"], &v["strict"]);
+    assert_eq!(paper["result"], "success", "{v}");
+    assert_eq!(strict["result"], "collision", "{strict}");
+    let printed = String::from_utf8_lossy(&out.stdout);
+    let t = |o: &serde_json::Value, key: &str| format!("{:.2}", o[key].as_f64().expect("a time"));
+    assert!(
+        printed.contains(&format!("success (no collision; ended at t = {} s", t(paper, "t_end")))
+            && printed.contains(&format!(
+                "; strict rule (every contact until t = 3 s): collision with road boundary 0 at t = {} s",
+                t(strict, "t")
+            )),
+        "{printed}\n{v}"
+    );
+}
+
 #[test]
 fn field_plot_is_written() {
     let d = scratch("field-plot");
@@ -559,6 +587,10 @@ fn campaign_of_ones_own_files() {
         "{md}"
     );
     assert!(!md.contains("paper, on"), "no paper values beside one's own scenarios: {md}");
+    assert!(
+        md.contains("| scenario | case | model | protection | outcome | strict rule | replay |"),
+        "{md}"
+    );
     let refused = |args: &[&str], words: &[&str]| {
         let o = ecam().args(args).output().expect("runs");
         let e = String::from_utf8_lossy(&o.stderr);

@@ -222,7 +222,11 @@ pub enum ScenarioError {
         why: String,
     },
     #[error("{path}: road file (`road = {road:?}`, relative to the scenario file): {source}")]
-    Road { path: String, road: String, source: Box<RoadError> },
+    Road {
+        path: String,
+        road: String,
+        source: Box<RoadError>,
+    },
     /// A profile name with no file (`networks/profiles/NAME.toml`); `known` lists the others.
     #[error("profile `{name}`: no file {path} (the profiles there: {known})")]
     NoProfile { name: String, path: String, known: String },

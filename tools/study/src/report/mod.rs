@@ -182,10 +182,15 @@ fn outcome_text(r: &CaseRecord, with_time: bool) -> String {
 }
 
 fn every_case(cases: &[CaseRecord]) -> String {
-    let mut md = String::from("## Every case\n\nEach case replays alone with the command shown.\n\n| scenario | case | model | protection | outcome | replay |\n|---|---|---|---|---|---|\n");
+    let mut md = String::from("## Every case\n\nEach case replays alone with the command shown. The outcome is by the paper's rule; the strict rule counts every contact until `sim.strict_until` (3 s), so a success by the paper's rule can be a collision by it.\n\n| scenario | case | model | protection | outcome | strict rule | replay |\n|---|---|---|---|---|---|---|\n");
     for r in cases {
+        let strict = match (r.strict_success, r.strict_driver_collision) {
+            (true, _) => "success",
+            (false, true) => "collision, **driver**",
+            (false, false) => "collision",
+        };
         md += &format!(
-            "| {} | {} | {} | {} | {} | `{}` |\n",
+            "| {} | {} | {} | {} | {} | {strict} | `{}` |\n",
             r.scenario,
             r.case,
             r.model,
