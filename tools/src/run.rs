@@ -133,6 +133,9 @@ pub fn run(a: &RunArgs) -> Result<()> {
         c.file.mpc.qp = b;
     }
     if let Some(q) = a.q {
+        if c.file.protection == Protection::Off {
+            bail!("--q {q} with protection off: the driver's charge is 0 without protection (give --protection on)");
+        }
         c.file.protection_q = check_charge(q)?;
     }
     if !c.file.cooperative.is_empty() && !a.no_cooperative {

@@ -28,8 +28,8 @@ pub struct PeersArgs {
     /// obstacles (1, 2, 4, 8), for ecam with both QP backends and for IPOPT.
     #[arg(long)]
     pub scaling: bool,
-    /// Plot of the scaling study (.svg).
-    #[arg(long, value_name = "OUT.svg", default_value = "docs/peers-scaling.svg")]
+    /// Plot of the scaling study (.svg; docs/peers-scaling.svg is the one the docs show).
+    #[arg(long, value_name = "OUT.svg", default_value = "out/peers-scaling.svg")]
     pub plot: PathBuf,
     /// Write every measurement as JSON.
     #[arg(long, value_name = "OUT.json")]

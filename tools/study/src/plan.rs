@@ -282,6 +282,12 @@ impl Plan {
         check_list("--protection", &protections)?;
         if let Some(q) = self.q_on {
             check_charge(q)?;
+            if self.controller != ControllerKind::Ga && !self.protections.contains(&Protection::On) {
+                return Err(StudyError::invalid(
+                    format!("--q {q} with --protection off"),
+                    "the driver's charge is 0 without protection: --q sets it for protection on",
+                ));
+            }
         }
         if let Some(s) = self.sample {
             s.check()?;
