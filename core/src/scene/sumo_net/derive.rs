@@ -14,6 +14,7 @@
 
 use super::{LaneKind, Net, NetLane};
 use crate::geometry::{v2, V2};
+use crate::limits::FieldError;
 use crate::scene::{Boundary, Road, RoadError, Side};
 use std::collections::HashMap;
 
@@ -531,6 +532,16 @@ impl Net {
     /// `window` (the whole network when `None`): polylines around the drivable area, off the road
     /// on their right.
     pub fn road(&self, vclass: &str, window: Option<&RoadWindow>) -> Result<Road, RoadError> {
+        if !super::VEHICLE_CLASSES.contains(&vclass) {
+            return Err(RoadError::Invalid {
+                path: self.path.display().to_string(),
+                source: FieldError {
+                    field: "vclass".into(),
+                    value: format!("{vclass:?}"),
+                    why: format!("not one of SUMO's vehicle classes ({})", super::VEHICLE_CLASSES.join(", ")),
+                },
+            });
+        }
         let near = |pts: &[V2]| {
             let (lo, hi) = bbox(pts);
             window.is_none_or(|w| w.touches(lo, hi, 10.0))

@@ -103,6 +103,45 @@ pub struct Net {
     pub junctions: Vec<NetJunction>,
 }
 
+/// SUMO's vehicle classes (`vClass`, and the classes of `allow` / `disallow`), as SUMO names
+/// them (src/utils/common/SUMOVehicleClass.cpp).
+pub const VEHICLE_CLASSES: [&str; 34] = [
+    "ignoring",
+    "private",
+    "emergency",
+    "authority",
+    "army",
+    "vip",
+    "pedestrian",
+    "passenger",
+    "hov",
+    "taxi",
+    "bus",
+    "coach",
+    "delivery",
+    "truck",
+    "trailer",
+    "motorcycle",
+    "moped",
+    "bicycle",
+    "evehicle",
+    "tram",
+    "rail_urban",
+    "rail",
+    "rail_electric",
+    "rail_fast",
+    "ship",
+    "container",
+    "cable_car",
+    "subway",
+    "aircraft",
+    "wheelchair",
+    "scooter",
+    "drone",
+    "custom1",
+    "custom2",
+];
+
 /// SUMO's default lane width (m), used when a lane gives none.
 pub const SUMO_LANE_WIDTH: f64 = 3.2;
 

@@ -29,6 +29,16 @@ fn reads_lanes_and_junctions() {
     assert!(Net::from_xml("<net/>", Path::new("empty.net.xml")).is_err());
 }
 
+/// A road is derived for SUMO's vehicle classes only: a misspelt one (which no lane allows, so
+/// that every `disallow` list would let it pass) is an error naming it, not a road.
+#[test]
+fn the_road_of_an_unknown_vehicle_class_is_an_error() {
+    let n = net("intersection");
+    assert!(n.road("passenger", None).is_ok() && n.road("bus", None).is_ok());
+    let msg = n.road("buss", None).expect_err("no such class").to_string();
+    assert!(msg.contains("intersection.net.xml") && msg.contains("\"buss\"") && msg.contains("passenger"), "{msg}");
+}
+
 fn seg_distance(p: V2, a: V2, b: V2) -> f64 {
     let ab = b - a;
     let t = if ab.norm2() > 0.0 {
