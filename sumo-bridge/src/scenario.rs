@@ -364,9 +364,18 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
         path: path.to_path_buf(),
         source,
     })?;
-    let mut file: SumoScenario = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
-        path: path.to_path_buf(),
-        message: e.to_string(),
+    let mut file: SumoScenario = toml::from_str(&text).map_err(|e| {
+        // a scenario file of the standalone simulator (it names a road and no sumocfg)
+        let table: Option<toml::Table> = toml::from_str(&text).ok();
+        let standalone = table.is_some_and(|t| t.contains_key("road") && !t.contains_key("sumocfg"));
+        ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message: if standalone {
+                "a scenario file of the standalone simulator (`ecam run`), not an experiment: ecam sumo takes an experiment file (networks/<road>/sumo-*.toml, docs/sumo.md) that names its SUMO configuration (`sumocfg`) and, as `case`, a scenario file like this one".into()
+            } else {
+                e.to_string()
+            },
+        }
     })?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let field = |field: &str, value: String, why: &str| ScenarioError::Field {

@@ -249,6 +249,15 @@ fn bad_config_path_is_a_clear_error_and_a_clean_exit() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("networks/nowhere/sumo-missing.toml"), "{err}");
 
+    // a scenario file of the standalone simulator instead of an experiment: told so
+    let out = ecam_sumo(&["networks/intersection/case-iii.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("case-iii.toml: a scenario file of the standalone simulator") && err.contains("sumo-*.toml"),
+        "{err}"
+    );
+
     // an experiment whose .sumocfg does not exist
     let dir = scratch("badcfg");
     std::fs::create_dir_all(&dir).expect("dir");

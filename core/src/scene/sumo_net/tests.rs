@@ -36,7 +36,10 @@ fn the_road_of_an_unknown_vehicle_class_is_an_error() {
     let n = net("intersection");
     assert!(n.road("passenger", None).is_ok() && n.road("bus", None).is_ok());
     let msg = n.road("buss", None).expect_err("no such class").to_string();
-    assert!(msg.contains("intersection.net.xml") && msg.contains("\"buss\"") && msg.contains("passenger"), "{msg}");
+    assert!(
+        msg.contains("intersection.net.xml") && msg.contains("\"buss\"") && msg.contains("passenger"),
+        "{msg}"
+    );
 }
 
 fn seg_distance(p: V2, a: V2, b: V2) -> f64 {
