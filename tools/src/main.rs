@@ -40,7 +40,7 @@ enum Cmd {
     ///
     /// SIGINT or SIGTERM (Ctrl-C) starts no new run: the JSON and the report are written with
     /// the runs that ended (the others counted under `interrupted`, no bound) and the exit code
-    /// is 2; a second signal ends it at once.
+    /// is 130 (SIGINT) or 143 (SIGTERM), 128 + the signal's; a second signal ends it at once.
     Campaign {
         /// Vehicle model(s): unicycle, bicycle, or both.
         #[arg(long, default_value = "both")]
@@ -122,7 +122,7 @@ enum Cmd {
     /// charge; success and driver-position collision rate per charge.
     ///
     /// SIGINT or SIGTERM (Ctrl-C) stops the charge under way (left out) and writes the charges
-    /// whose campaign ended (the others counted under `interrupted`); exit code 2.
+    /// whose campaign ended (the others counted under `interrupted`); exit code 130 or 143.
     Sweep {
         /// Driver charges (C).
         #[arg(long, value_delimiter = ',', default_value = "1,3,5,7")]
@@ -146,7 +146,7 @@ enum Cmd {
     /// SIGINT or SIGTERM (Ctrl-C) starts no new case: the counts are printed and the JSON is
     /// written for the cases searched (the others counted under `interrupted`, no comparison
     /// with --against; nothing when none was, as during --first-moves' seeding) and the exit
-    /// code is 2; a second signal ends it at once.
+    /// code is 130 (SIGINT) or 143 (SIGTERM); a second signal ends it at once.
     Bound {
         /// Vehicle model.
         #[arg(long, default_value = "unicycle")]
@@ -325,7 +325,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {}", message(&e));
-            ExitCode::from(2)
+            ExitCode::from(terminal::exit_code(&e))
         }
     }
 }

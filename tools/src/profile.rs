@@ -15,7 +15,7 @@ pub enum ProfileCmd {
     /// |r| ≤ π/4 … 2 rad/s, a_min −6 … −10, a_max 3 … 6 m/s²) on the seven cases; the best is
     /// printed and, with --write, written as a profile file (minutes on two cores). SIGINT or
     /// SIGTERM (Ctrl-C) tries no new profile: the best of those tried is printed, nothing is
-    /// written, and the exit code is 2.
+    /// written, and the exit code is 130 (SIGINT) or 143 (SIGTERM).
     Fit {
         /// Write the fitted profile here (e.g. networks/profiles/paper.toml).
         #[arg(long, value_name = "OUT.toml")]
@@ -67,11 +67,14 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
             );
             print(&f.matched);
             if let Some(i) = &f.interrupted {
-                anyhow::bail!(
-                    "interrupted by {}: the best above is of the profiles tried, not the fit{}",
-                    i.what_ran(f.tried, "profiles"),
-                    if write.is_some() { "; --write not written" } else { "" }
-                );
+                return Err(crate::terminal::interrupted(
+                    &i.signal,
+                    format!(
+                        "interrupted by {}: the best above is of the profiles tried, not the fit{}",
+                        i.what_ran(f.tried, "profiles"),
+                        if write.is_some() { "; --write not written" } else { "" }
+                    ),
+                ));
             }
             if let Some(w) = write {
                 ecam_core::output::write_atomic(w, profile_toml(&f)?)?;

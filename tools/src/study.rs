@@ -180,12 +180,13 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
         anyhow::bail!("the offline bound failed, so the outputs above have none: {e}");
     }
     match &out.interrupted {
-        Some(i) if i.not_run == 0 => {
-            anyhow::bail!(
+        Some(i) if i.not_run == 0 => Err(crate::terminal::interrupted(
+            &i.signal,
+            format!(
                 "interrupted by {} during the bound's search: every run ended; the outputs have no bound",
                 i.signal
-            )
-        }
+            ),
+        )),
         _ => ended(
             out.interrupted.as_ref(),
             out.cases.len(),
@@ -209,10 +210,13 @@ fn catching_signals(plan: &Plan) -> Plan {
 fn ended(interrupted: Option<&Interruption>, ran: usize, what: &str, figures: &str) -> Result<()> {
     match interrupted {
         None => Ok(()),
-        Some(i) => anyhow::bail!(
-            "interrupted by {} (the JSON's `cases` has those that ended); {figures} are of those {ran}",
-            i.what_ran(ran, what)
-        ),
+        Some(i) => Err(crate::terminal::interrupted(
+            &i.signal,
+            format!(
+                "interrupted by {} (the JSON's `cases` has those that ended); {figures} are of those {ran}",
+                i.what_ran(ran, what)
+            ),
+        )),
     }
 }
 
@@ -449,7 +453,10 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
     let seeds = if first_moves {
         match bound::first_move_seeds(plan, model, &BTreeSet::new(), &cfg) {
             Err(StudyError::Interrupted { signal }) => {
-                anyhow::bail!("interrupted by {signal} while seeding the search with the controller's first moves: nothing written")
+                return Err(crate::terminal::interrupted(
+                    &signal,
+                    format!("interrupted by {signal} while seeding the search with the controller's first moves: nothing written"),
+                ))
             }
             s => s?,
         }
@@ -503,7 +510,10 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
         );
     }
     if let (Some(i), 0) = (&doc.interrupted, doc.cases) {
-        anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "cases"));
+        return Err(crate::terminal::interrupted(
+            &i.signal,
+            format!("interrupted by {}: nothing written", i.what_ran(0, "cases")),
+        ));
     }
     if let Some(j) = json {
         write_json(j, &doc)?;
@@ -511,17 +521,20 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
     }
     match &doc.interrupted {
         None => Ok(()),
-        Some(i) => anyhow::bail!(
-            "interrupted by {}{}; the counts above are of those {} searched{}",
-            i.what_ran(doc.cases, "cases"),
-            if json.is_some() {
-                " (the JSON's `per_case` has those searched)"
-            } else {
-                ""
-            },
-            doc.cases,
-            if against.is_some() { ", not compared with --against" } else { "" }
-        ),
+        Some(i) => Err(crate::terminal::interrupted(
+            &i.signal,
+            format!(
+                "interrupted by {}{}; the counts above are of those {} searched{}",
+                i.what_ran(doc.cases, "cases"),
+                if json.is_some() {
+                    " (the JSON's `per_case` has those searched)"
+                } else {
+                    ""
+                },
+                doc.cases,
+                if against.is_some() { ", not compared with --against" } else { "" }
+            ),
+        )),
     }
 }
 
@@ -551,7 +564,10 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
     }
     let interrupted = Interruption::of(&plan.interrupt, charges.len() - rows.len());
     if let (Some(i), true) = (&interrupted, rows.is_empty()) {
-        anyhow::bail!("interrupted by {}: nothing written", i.what_ran(0, "charges"));
+        return Err(crate::terminal::interrupted(
+            &i.signal,
+            format!("interrupted by {}: nothing written", i.what_ran(0, "charges")),
+        ));
     }
     let doc = sweep::SweepJson::of(plan, rows, interrupted);
     if let Some(j) = json {
@@ -564,11 +580,14 @@ pub fn sweep(plan: &Plan, charges: &[f64], json: Option<&Path>, report: Option<&
     }
     match &doc.interrupted {
         None => Ok(()),
-        Some(i) => anyhow::bail!(
-            "interrupted by {} (the charge under way left out); the outputs have the {} that ended",
-            i.what_ran(doc.sweep.len(), "charges"),
-            doc.sweep.len()
-        ),
+        Some(i) => Err(crate::terminal::interrupted(
+            &i.signal,
+            format!(
+                "interrupted by {} (the charge under way left out); the outputs have the {} that ended",
+                i.what_ran(doc.sweep.len(), "charges"),
+                doc.sweep.len()
+            ),
+        )),
     }
 }
 

@@ -7,3 +7,46 @@ macro_rules! say {
     }};
 }
 pub(crate) use say;
+
+/// A command that a signal cut short, once what ended is written: the process exits with 128 +
+/// the signal's number (130 for SIGINT, 143 for SIGTERM), as the shells report a process the
+/// signal ended, so that a script tells it from an error (exit 2).
+#[derive(Debug)]
+pub struct Interrupted {
+    /// "SIGINT" or "SIGTERM".
+    pub signal: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// The error of a command `signal` cut short (see [`Interrupted`]).
+pub fn interrupted(signal: &str, message: String) -> anyhow::Error {
+    anyhow::Error::new(Interrupted {
+        signal: signal.into(),
+        message,
+    })
+}
+
+/// The exit code of a failed command: 128 + the signal's number when a signal cut it short
+/// ([`Interrupted`], or a study's `StudyError::Interrupted`), else 2.
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    let signal = e
+        .downcast_ref::<Interrupted>()
+        .map(|i| i.signal.as_str())
+        .or_else(|| match e.downcast_ref() {
+            Some(ecam_study::StudyError::Interrupted { signal }) => Some(signal.as_str()),
+            _ => None,
+        });
+    match signal {
+        Some("SIGINT") => 130,
+        Some("SIGTERM") => 143,
+        _ => 2,
+    }
+}

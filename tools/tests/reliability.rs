@@ -19,8 +19,19 @@ fn stdout(o: &Output) -> String {
 
 /// Refused with exit code 2 and a message holding every one of `words`.
 fn refused(o: &Output, words: &[&str]) {
+    failed_with(o, 2, words);
+}
+
+/// Cut short by SIGTERM once its outputs are written: exit code 128 + 15, as the shells report
+/// a process the signal ended, and a message holding every one of `words`.
+fn terminated(o: &Output, words: &[&str]) {
+    failed_with(o, 143, words);
+}
+
+/// Ended with exit code `code` and a message holding every one of `words`, no debug value.
+fn failed_with(o: &Output, code: i32, words: &[&str]) {
     let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stdout: {} stderr: {e}", stdout(o));
+    assert_eq!(o.status.code(), Some(code), "stdout: {} stderr: {e}", stdout(o));
     for w in words {
         assert!(e.contains(w), "{w:?} not in: {e}");
     }
@@ -394,7 +405,7 @@ fn an_interrupted_campaign_writes_what_ran_and_a_second_signal_kills() {
     std::thread::sleep(Duration::from_secs(3));
     term(child.id());
     let o = child.wait_with_output().expect("ends");
-    refused(
+    terminated(
         &o,
         &["interrupted by SIGTERM: ", " of the 768 runs did not run", "without the bound"],
     );
@@ -473,7 +484,7 @@ fn an_interrupted_bound_writes_the_cases_searched() {
     c.args(["bound", "--scenarios", "5,4", "--jobs", "1", "--quiet", "--json"])
         .arg(&json);
     let o = terminated_after(c, Duration::from_secs(4));
-    refused(
+    terminated(
         &o,
         &[
             "interrupted by SIGTERM: ",
@@ -507,7 +518,7 @@ fn a_sweep_stopped_in_its_first_charge_writes_nothing() {
     c.args(["sweep", "--charges", "1,3", "--jobs", "1", "--quiet", "--json"]).arg(&json);
     // 192 runs at the first charge take longer than this in any build
     let o = terminated_after(c, Duration::from_secs(2));
-    refused(&o, &["interrupted by SIGTERM: 2 of the 2 charges did not run: nothing written"]);
+    terminated(&o, &["interrupted by SIGTERM: 2 of the 2 charges did not run: nothing written"]);
     assert!(!json.exists());
 }
 
@@ -522,7 +533,7 @@ fn an_interrupted_profile_fit_writes_no_profile() {
     // 1620 profiles of 7 cases take minutes in any build; a few end in 10 s (a test build
     // tries one in about 3 s per job)
     let o = terminated_after(c, Duration::from_secs(10));
-    refused(
+    terminated(
         &o,
         &[
             "interrupted by SIGTERM: ",
