@@ -547,12 +547,9 @@ fn a_cooperative_study_runs_each_case_with_its_egos() {
     assert!(!o.status.success() && e.contains("run both with the same settings"), "{e}");
 }
 
-/// A study of one's own scenario files (`--file`): every case of each file's grid, the files
-/// named in the JSON and the report, no paper values beside ours; a bound against a campaign of
-/// other files and `--file` with `--scenarios` are refused.
-#[test]
-fn campaign_of_ones_own_files() {
-    let d = scratch("own-files");
+/// A scenario file of one's own in `d` (with the road it names): an oncoming car drifting
+/// into the ego's lane, a grid of two ego speeds.
+fn oncoming_file(d: &std::path::Path) -> std::path::PathBuf {
     std::fs::copy("../networks/two-lane-two-way/road.toml", d.join("road.toml")).expect("road");
     let mine = d.join("oncoming.toml");
     std::fs::write(
@@ -562,6 +559,16 @@ fn campaign_of_ones_own_files() {
          [grid]\n[[grid.axis]]\nfield = \"ego.state.3\"\nvalues = [15.0, 25.0]\n",
     )
     .expect("scenario");
+    mine
+}
+
+/// A study of one's own scenario files (`--file`): every case of each file's grid, the files
+/// named in the JSON and the report, no paper values beside ours; a bound against a campaign of
+/// other files and `--file` with `--scenarios` are refused.
+#[test]
+fn campaign_of_ones_own_files() {
+    let d = scratch("own-files");
+    let mine = oncoming_file(&d);
     let (json, report) = (d.join("c.json"), d.join("report"));
     let out = ecam()
         .args(["campaign", "--no-bound", "--quiet", "--model", "unicycle", "--file"])
@@ -620,15 +627,7 @@ fn campaign_of_ones_own_files() {
 #[test]
 fn baselines_run_on_ones_own_files() {
     let d = scratch("own-baselines");
-    std::fs::copy("../networks/two-lane-two-way/road.toml", d.join("road.toml")).expect("road");
-    let mine = d.join("oncoming.toml");
-    std::fs::write(
-        &mine,
-        "name = \"Oncoming drift\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.8, 0.0, 20.0]\n\
-         [[obstacle]]\nstate = [40.0, 5.4, 3.141592653589793, 15.0]\ninputs = [0.3, 0.0]\n\
-         [grid]\n[[grid.axis]]\nfield = \"ego.state.3\"\nvalues = [15.0, 25.0]\n",
-    )
-    .expect("scenario");
+    let mine = oncoming_file(&d);
     let ok = |args: &[&std::ffi::OsStr]| -> String {
         let o = ecam().args(args).output().expect("runs");
         assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
