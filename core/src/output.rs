@@ -14,9 +14,11 @@ pub fn temp_sibling(path: &Path) -> PathBuf {
 }
 
 /// Remove what killed writers of `path` left beside it: its siblings `.name.<kind>-<pid>`, for
-/// each of `kinds` ("tmp": [`temp_sibling`]), whose process no longer runs. A sibling of a
-/// running process (another writer of the same file) is kept; so is every sibling where the
-/// processes cannot be told (`/proc` is Linux's).
+/// each of `kinds` ("tmp": [`temp_sibling`]), whose process no longer runs and that nothing
+/// wrote for [`STALE_AFTER`]. A sibling of a running process (another writer of the same file)
+/// is kept, and so is a recent one (a writer on another host of a shared file system, whose
+/// pid means nothing here); so is every sibling where the processes cannot be told (`/proc`
+/// is Linux's).
 pub fn remove_stale_siblings(path: &Path, kinds: &[&str]) {
     let (Some(name), Some(dir)) = (path.file_name(), path.parent()) else {
         return;
@@ -33,12 +35,17 @@ pub fn remove_stale_siblings(path: &Path, kinds: &[&str]) {
                 .and_then(|pid| pid.parse::<u32>().ok())
                 .is_some_and(|pid| pid != std::process::id() && has_ended(pid))
         });
-        if stale {
+        let idle = e.metadata().and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok());
+        if stale && idle.is_some_and(|d| d >= STALE_AFTER) {
             let p = e.path();
             let _ = if p.is_dir() { fs::remove_dir_all(&p) } else { fs::remove_file(&p) };
         }
     }
 }
+
+/// How long a killed writer's temporary sibling is left untouched before a write removes it:
+/// far longer than any write takes (a report directory: seconds).
+pub const STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(600);
 
 /// Whether process `pid` is known to have ended (false where that cannot be told).
 fn has_ended(pid: u32) -> bool {
@@ -94,7 +101,8 @@ mod tests {
     }
 
     /// A write removes the temporary siblings of writers that were killed (no such process:
-    /// pids above Linux's largest, 2^22), not those of running ones, nor other files.
+    /// pids above Linux's largest, 2^22) once they are old, not recent ones, not those of
+    /// running writers, nor other files.
     #[test]
     #[cfg(target_os = "linux")]
     fn a_write_removes_what_killed_writers_left() {
@@ -103,6 +111,7 @@ mod tests {
         let p = dir.join("out.json");
         let dead = dir.join(".out.json.tmp-4194305");
         let dead_dir = dir.join(".out.json.tmp-4194306");
+        let recent = dir.join(".out.json.tmp-4194307");
         let running = dir.join(format!(".out.json.tmp-{}", std::os::unix::process::parent_id()));
         let others = [
             dir.join(".other.json.tmp-4194305"),
@@ -112,13 +121,22 @@ mod tests {
         fs::write(&dead, "half").unwrap();
         fs::create_dir(&dead_dir).unwrap();
         fs::write(dead_dir.join("plot.svg"), "half").unwrap();
+        fs::write(&recent, "half, a minute ago").unwrap();
         fs::write(&running, "being written").unwrap();
         for o in &others {
             fs::write(o, "keep").unwrap();
         }
+        let age = |p: &Path, ago: u64| {
+            let t = std::time::SystemTime::now() - std::time::Duration::from_secs(ago);
+            fs::File::open(p).unwrap().set_modified(t).unwrap();
+        };
+        for p in others.iter().chain([&dead, &dead_dir, &running]) {
+            age(p, STALE_AFTER.as_secs() + 60);
+        }
+        age(&recent, 60);
         write_atomic(&p, "new").unwrap();
         assert!(!dead.exists() && !dead_dir.exists());
-        assert!(running.exists() && others.iter().all(|o| o.exists()));
+        assert!(recent.exists() && running.exists() && others.iter().all(|o| o.exists()));
         assert_eq!(fs::read_to_string(&p).unwrap(), "new");
         fs::remove_dir_all(&dir).unwrap();
     }

@@ -365,9 +365,12 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
         source,
     })?;
     let mut file: SumoScenario = toml::from_str(&text).map_err(|e| {
-        // a scenario file of the standalone simulator (it names a road and no sumocfg)
+        // a scenario file of the standalone simulator: its ego is one table with a state, an
+        // experiment's egos are an array of tables with routes
         let table: Option<toml::Table> = toml::from_str(&text).ok();
-        let standalone = table.is_some_and(|t| t.contains_key("road") && !t.contains_key("sumocfg"));
+        let standalone = table.is_some_and(|t| {
+            !t.contains_key("sumocfg") && t.get("ego").and_then(|e| e.as_table()).is_some_and(|e| e.contains_key("state"))
+        });
         ScenarioError::Parse {
             path: path.to_path_buf(),
             message: if standalone {

@@ -201,3 +201,10 @@ def test_resume_refuses_a_file_of_other_inputs_or_another_build(tmp_path):
     other_build = dict(header, build="0" * 16)
     with pytest.raises(ecam.EcamError, match="written by another build of ecam; run it into a new --jsonl file"):
         Stream(path, other_build, resume=True)
+    # a file written before the headers held fingerprints: told so, not dumped
+    old_header = {k: v for k, v in header.items() if k not in ("inputs", "build")}
+    older = str(tmp_path / "older.jsonl")
+    Stream(older, old_header, resume=False).close()
+    with pytest.raises(ecam.EcamError, match="written before studies recorded their build; it was written before "
+                                             "studies recorded their inputs; run it into a new --jsonl file"):
+        Stream(older, header, resume=True)

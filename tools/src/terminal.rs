@@ -10,7 +10,9 @@ pub(crate) use say;
 
 /// A command that a signal cut short, once what ended is written: the process exits with 128 +
 /// the signal's number (130 for SIGINT, 143 for SIGTERM), as the shells report a process the
-/// signal ended, so that a script tells it from an error (exit 2).
+/// signal ended, so that a script tells it from a refused input (exit 2). A second signal ends
+/// the process with the same code before anything is written: the outputs' `interrupted`
+/// field tells the two apart.
 #[derive(Debug)]
 pub struct Interrupted {
     /// "SIGINT" or "SIGTERM".

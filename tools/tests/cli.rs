@@ -720,6 +720,8 @@ fn baselines_run_on_ones_own_files() {
     let md = std::fs::read_to_string(d.join("ga-report/ga-report.md")).expect("GA report");
     assert!(!md.contains("paper") && md.contains("| 1 (`oncoming.toml`) | 2 |"), "{md}");
     let report = d.join("report");
+    // the same file, its path spelt otherwise
+    let spelt = d.join(".").join("oncoming.toml");
     ok(&[
         os("campaign"),
         os("--model"),
@@ -727,7 +729,7 @@ fn baselines_run_on_ones_own_files() {
         os("--no-bound"),
         os("--quiet"),
         os("--file"),
-        mine.as_os_str(),
+        spelt.as_os_str(),
         os("--baseline"),
         hj.as_os_str(),
         os("--baseline"),

@@ -87,6 +87,26 @@ fn campaign_outputs_are_checked_before_any_case_runs() {
     refused(&o, &["--json", "scenario-8.toml", "is an input"]);
     assert!(stdout(&o).is_empty(), "{}", stdout(&o));
     assert_eq!(std::fs::read(&scenario).expect("read"), before);
+    // the profile is an input too
+    let profiles = d.join("networks/profiles");
+    std::fs::create_dir_all(&profiles).expect("dir");
+    let profile = profiles.join("paper.toml");
+    std::fs::copy(repo().join("networks/profiles/paper.toml"), &profile).expect("copy");
+    let mut c = ecam();
+    c.args(base)
+        .arg("--networks")
+        .arg(d.join("networks"))
+        .args(["--profile", "paper", "--json"])
+        .arg(&profile);
+    refused(&within(c, QUICK), &["--json", "paper.toml", "is an input"]);
+    // a profile file whose name is not its file's (the replay commands name the profile)
+    std::fs::copy(&profile, profiles.join("mine.toml")).expect("copy");
+    let mut c = ecam();
+    c.args(base).arg("--networks").arg(d.join("networks")).args(["--profile", "mine"]);
+    refused(
+        &within(c, QUICK),
+        &["mine.toml", "`name` = \"paper\"", "must be the file's name, \"mine\""],
+    );
     // a --json whose directory is a file: refused up front, not after every case has run
     let file = d.join("not-a-dir");
     std::fs::write(&file, "x").expect("write");

@@ -47,7 +47,17 @@ impl Profile {
                 known: if known.is_empty() { "none".into() } else { known.join(", ") },
             });
         }
-        Profile::load(&path)
+        let p = Profile::load(&path)?;
+        if p.name != name {
+            // the replay commands name the profile, so the file and the name must agree
+            return Err(ScenarioError::Invalid {
+                path: path.display().to_string(),
+                field: "name".into(),
+                value: format!("{:?}", p.name),
+                why: format!("must be the file's name, {name:?}"),
+            });
+        }
+        Ok(p)
     }
 
     /// Read and check a profile file.

@@ -69,10 +69,13 @@ pub fn write(path: &Path, spec: &Spec, build: &BuildInfo, v: &ValueFn) -> Result
     write_atomic(path, &buf).map_err(io(path))
 }
 
+/// The default cache directory (relative to the working directory).
+pub const DEFAULT_CACHE: &str = "target/hj-cache";
+
 /// The command that builds the cache holding `path` (`--out` unless it is the default cache).
 fn build_command(path: &Path) -> String {
     match path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        Some(d) if d != Path::new(crate::set::DEFAULT_CACHE) => format!("`ecam hj build --out {}`", d.display()),
+        Some(d) if d != Path::new(DEFAULT_CACHE) => format!("`ecam hj build --out {}`", d.display()),
         _ => "`ecam hj build`".into(),
     }
 }

@@ -14,8 +14,7 @@ use ecam_core::scenario::Case;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The default cache directory (relative to the working directory).
-pub const DEFAULT_CACHE: &str = "target/hj-cache";
+pub use crate::cache::DEFAULT_CACHE;
 /// The default horizon (s); docs/hj.md explains the choice.
 pub const DEFAULT_HORIZON: f64 = 1.0;
 /// The problems of the decomposition, in the order of the cache's files.

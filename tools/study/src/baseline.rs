@@ -162,7 +162,9 @@ impl Baseline {
     /// `--no-cooperative`, so with the same settings).
     pub fn check(&self, files: &[PathBuf], want: &CaseKeys) -> Result<(), StudyError> {
         let refuse = |why: String| Err(StudyError::path("--baseline", &self.source, why));
-        if self.files != files {
+        // the same files however their paths are spelt (`./mine.toml`, an absolute path)
+        let place = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+        if self.files.len() != files.len() || self.files.iter().zip(files).any(|(a, b)| place(a) != place(b)) {
             return refuse(format!(
                 "it ran {}, the campaign {}; run both on the same scenarios",
                 scenarios_named(&self.files),

@@ -75,7 +75,7 @@ pub fn run(networks: &Path, dir: &Path, hj_cache: &Path) -> Result<String, Study
                     hj_cache.display()
                 )
             }
-            Err(e) => md += &format!(" No HJ-reachability runs: {e} (build the cache with `ecam hj build`).\n\n"),
+            Err(e) => md += &format!(" No HJ-reachability runs: {e}.\n\n"),
         }
         for (label, pc, hj_file, words) in CASES {
             md += &case_study(tmp, networks, (label, pc, hj_file, words), hj.as_ref().ok())?;

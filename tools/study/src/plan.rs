@@ -345,13 +345,16 @@ impl Plan {
         Ok(jobs)
     }
 
-    /// The files the plan reads (scenario and road files, and the HJ cache with `--controller
-    /// hj`): no output may overwrite one of them.
+    /// The files the plan reads (scenario and road files, its profile's, and the HJ cache with
+    /// `--controller hj`): no output may overwrite one of them.
     pub fn input_files(&self) -> Result<Vec<PathBuf>, StudyError> {
         let mut files = BTreeSet::new();
         for (_, c) in load_cases(&self.networks, &self.files, &self.scenarios, &[])? {
             files.insert(road_file(&c));
             files.insert(c.source);
+        }
+        if let Some(p) = &self.profile {
+            files.insert(Profile::path(&self.networks, &p.name));
         }
         if self.controller == ControllerKind::Hj {
             for kind in ecam_hj::set::KINDS {

@@ -81,8 +81,11 @@ def fingerprint(paths: Iterable[str]) -> Dict[str, str]:
     its JSON Lines header, so that ``--resume`` refuses a file written before one changed."""
     out = {}
     for p in paths:
-        with open(p, "rb") as f:
-            out[str(p)] = hashlib.sha256(f.read()).hexdigest()[:16]
+        try:
+            with open(p, "rb") as f:
+                out[str(p)] = hashlib.sha256(f.read()).hexdigest()[:16]
+        except OSError as e:
+            raise ecam.EcamError(f"{p}: cannot read: {e.strerror}")
     return out
 
 
@@ -107,11 +110,13 @@ def why_other(was: object, now: dict) -> str:
         a, b = was.get(k), now.get(k)
         if a == b:
             continue
-        if k == "inputs" and isinstance(a, dict) and isinstance(b, dict):
+        if a is None:
+            why.append(f"it was written before studies recorded their {k}")
+        elif k == "inputs" and isinstance(a, dict) and isinstance(b, dict):
             files = [p for p in sorted(set(a) | set(b)) if a.get(p) != b.get(p)]
             why.append(f"its inputs differ from this study's ({', '.join(files)} changed, or are not both's)")
         elif k == "build":
-            why.append("it was written by another build of ecam" if a else "it was written before studies recorded their build")
+            why.append("it was written by another build of ecam")
         else:
             why.append(f"its {k} is {a!r}, this study's {b!r}")
     return "written by another study: " + "; ".join(why)
@@ -377,7 +382,7 @@ def cmd_sumo(a: argparse.Namespace) -> int:
         raise ecam.EcamError(f"{a.networks}: no sumo-*.toml experiment files")
     exe = os.path.abspath(a.ecam_sumo)
     header = {"study": "sumo", "networks": os.path.abspath(a.networks), "background": a.background,
-              "warmup": a.warmup, "inputs": fingerprint([exe] + sorted({u[1][0] for u in units})), "build": build_id()}
+              "warmup": a.warmup, "inputs": fingerprint([exe] + sorted({u[1][0] for u in units}))}
     stream = Stream(a.jsonl, header, a.resume)
     cpus = connect(a.address, a.quiet, a.num_cpus)
     remote = ray.remote(max_retries=5)(run_sumo_units)
