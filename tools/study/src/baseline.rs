@@ -8,6 +8,7 @@
 use crate::campaign::CampaignJson;
 use crate::error::StudyError;
 use crate::ga::GaCampaign;
+use crate::output::same_files;
 use crate::plan::{scenarios_named, Plan, NO_COOPERATIVE};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
@@ -162,9 +163,7 @@ impl Baseline {
     /// `--no-cooperative`, so with the same settings).
     pub fn check(&self, files: &[PathBuf], want: &CaseKeys) -> Result<(), StudyError> {
         let refuse = |why: String| Err(StudyError::path("--baseline", &self.source, why));
-        // the same files however their paths are spelt (`./mine.toml`, an absolute path)
-        let place = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
-        if self.files.len() != files.len() || self.files.iter().zip(files).any(|(a, b)| place(a) != place(b)) {
+        if !same_files(&self.files, files) {
             return refuse(format!(
                 "it ran {}, the campaign {}; run both on the same scenarios",
                 scenarios_named(&self.files),

@@ -6,6 +6,7 @@
 
 use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
+use crate::output::same_files;
 use crate::plan::{scenarios_named, Interruption, Plan};
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::{Case, Protection};
@@ -349,7 +350,7 @@ pub fn check_same_cases(
     egos: bool,
     cases: &BTreeSet<(u32, usize)>,
 ) -> Result<(), StudyError> {
-    if c.files != files {
+    if !same_files(&c.files, files) {
         return Err(StudyError::path(
             "--against",
             source,

@@ -74,6 +74,12 @@ pub fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs:
     Ok(())
 }
 
+/// Whether two lists of files name the same files in the same order, however their paths are
+/// spelt (`./mine.toml`, an absolute path, through a link).
+pub fn same_files(a: &[PathBuf], b: &[PathBuf]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| resolved(x) == resolved(y))
+}
+
 /// `path` absolute, its deepest existing ancestor with the links resolved (so that two paths
 /// to one place compare equal whether or not they exist yet).
 fn resolved(path: &Path) -> PathBuf {
@@ -221,6 +227,21 @@ mod tests {
         let _ = fs::remove_dir_all(&d);
         fs::create_dir_all(&d).expect("scratch dir");
         d
+    }
+
+    /// File lists compare by place: a path spelt through `.`, `..` or absolutely is the same
+    /// file, whether or not it exists yet; order and length count.
+    #[test]
+    fn file_lists_compare_by_place() {
+        let d = scratch("same-files");
+        fs::write(d.join("a.toml"), "").expect("write");
+        let (a, b) = (d.join("a.toml"), d.join("b.toml"));
+        let spelt = |p: &Path| d.join(".").join("x").join("..").join(p.file_name().expect("name"));
+        assert!(same_files(&[a.clone(), b.clone()], &[spelt(&a), spelt(&b)]));
+        assert!(!same_files(&[a.clone(), b.clone()], &[b.clone(), a.clone()]));
+        assert!(!same_files(std::slice::from_ref(&a), &[a.clone(), b]));
+        assert!(!same_files(&[a], &[]));
+        fs::remove_dir_all(&d).expect("clean");
     }
 
     fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
