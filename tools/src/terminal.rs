@@ -46,9 +46,5 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
             Some(ecam_study::StudyError::Interrupted { signal }) => Some(signal.as_str()),
             _ => None,
         });
-    match signal {
-        Some("SIGINT") => 130,
-        Some("SIGTERM") => 143,
-        _ => 2,
-    }
+    signal.and_then(ecam_batch::signal_number).map_or(2, |n| 128 + n as u8)
 }

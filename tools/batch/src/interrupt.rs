@@ -40,13 +40,20 @@ impl Interrupt {
     }
 }
 
+/// The signals caught, with their names.
+const SIGNALS: [(i32, &str); 2] = [(SIGINT, "SIGINT"), (SIGTERM, "SIGTERM")];
+
 /// The name of a signal number.
 pub fn signal_name(sig: usize) -> &'static str {
-    match sig as i32 {
-        SIGINT => "SIGINT",
-        SIGTERM => "SIGTERM",
-        _ => "a signal",
-    }
+    SIGNALS
+        .iter()
+        .find(|(n, _)| *n as usize == sig)
+        .map_or("a signal", |(_, name)| name)
+}
+
+/// The number of a signal caught here, by its name ("SIGINT", "SIGTERM").
+pub fn signal_number(name: &str) -> Option<i32> {
+    SIGNALS.iter().find(|(_, n)| *n == name).map(|(sig, _)| *sig)
 }
 
 #[cfg(test)]
@@ -62,5 +69,7 @@ mod tests {
         i.raise(SIGTERM as usize);
         assert_eq!(seen.signal(), Some("SIGTERM"));
         assert_eq!(signal_name(SIGINT as usize), "SIGINT");
+        assert_eq!(signal_number("SIGTERM"), Some(SIGTERM));
+        assert_eq!(signal_number("a signal"), None);
     }
 }

@@ -11,5 +11,5 @@ mod interrupt;
 mod pool;
 
 pub use indicatif::ProgressBar;
-pub use interrupt::{signal_name, Interrupt};
+pub use interrupt::{signal_name, signal_number, Interrupt};
 pub use pool::{check_jobs, cores, max_jobs, par_map, par_map_until, progress_bar, JobsError};
