@@ -430,7 +430,7 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
             let c = CampaignJson::read("--against", p)?;
             let all = plan.cases()?;
             let cases: BTreeSet<(u32, usize)> = all.iter().map(|(id, c)| (*id, c.grid_index.unwrap_or(0))).collect();
-            let egos = all.iter().any(|(_, c)| bound::runs_egos(plan, c));
+            let egos = all.iter().any(|(_, c)| ecam_study::plan::runs_egos(plan.cooperative, c));
             check_same_cases(&c, p, model, &plan.files, egos, &cases)?;
             Some(c)
         }

@@ -178,11 +178,6 @@ fn search_cases(
     })
 }
 
-/// Whether the plan runs case `c` with several egos (its `cooperative` vehicles).
-pub fn runs_egos(plan: &Plan, c: &Case) -> bool {
-    plan.cooperative && !c.file.cooperative.is_empty()
-}
-
 /// Every case of a search, or [`StudyError::Interrupted`] when it was cut short (the bound
 /// of a campaign covers all of its cases or none).
 fn all_of(s: Searched) -> Result<(Vec<BoundRecord>, f64), StudyError> {

@@ -157,12 +157,18 @@ pub struct Job {
     pub cooperative: bool,
 }
 
+/// Whether a plan that is [`Plan::cooperative`] or not runs `case` with several egos (its file
+/// names `cooperative` vehicles).
+pub fn runs_egos(cooperative: bool, case: &Case) -> bool {
+    cooperative && !case.file.cooperative.is_empty()
+}
+
 impl Job {
     /// The job of `case` of `scenario` in a plan that is [`Plan::cooperative`] or not.
     pub fn new(scenario: u32, case: Case, sample_seed: Option<u64>, cooperative: bool) -> Job {
         Job {
             scenario,
-            cooperative: cooperative && !case.file.cooperative.is_empty(),
+            cooperative: runs_egos(cooperative, &case),
             case,
             sample_seed,
         }
@@ -308,7 +314,7 @@ impl Plan {
         let mut cases = load_cases(&self.networks, &self.files, &self.scenarios, &self.overrides)?;
         if let Some((_, c)) = cases
             .iter()
-            .find(|(_, c)| self.controller != ControllerKind::Mpc && self.cooperative && !c.file.cooperative.is_empty())
+            .find(|(_, c)| self.controller != ControllerKind::Mpc && runs_egos(self.cooperative, c))
         {
             return Err(StudyError::invalid(
                 format!("--controller {} with {}", self.controller, c.source.display()),
