@@ -67,6 +67,10 @@ impl BoxQp {
             self.free[i] = !(at_lo || at_hi);
         }
         let max_iter = self.max_iter.min(4 * n).max(n);
+        // The iterate minimises the QP over the free variables: the last step was a full,
+        // unblocked Newton step. Another Newton step would only be rounding noise (of order
+        // cond(H_ff)·ε, which can stay above any fixed threshold and stall the method).
+        let mut on_free_minimum = false;
         for iter in 0..max_iter {
             let mut nf = 0usize;
             for i in 0..n {
@@ -77,7 +81,7 @@ impl BoxQp {
             }
             // Newton step on the free variables: H_ff p_f = −grad_f
             let mut pmax: f64 = 0.0;
-            if nf > 0 {
+            if nf > 0 && !on_free_minimum {
                 if !cholesky(h, n, &self.idx[..nf], &mut self.chol) {
                     return (BoxQpStatus::NotPositiveDefinite, iter);
                 }
@@ -90,7 +94,7 @@ impl BoxQp {
                 }
             }
             let xscale = 1.0 + x.iter().take(n).fold(0.0f64, |a, v| a.max(v.abs()));
-            if pmax <= 1e-14 * xscale {
+            if on_free_minimum || pmax <= 1e-14 * xscale {
                 // free subproblem solved: check the multipliers of the fixed variables
                 let mut worst = 0usize;
                 let mut wv = self.tol;
@@ -109,6 +113,7 @@ impl BoxQp {
                     return (BoxQpStatus::Converged, iter);
                 }
                 self.free[worst] = true;
+                on_free_minimum = false;
                 continue;
             }
             // longest feasible step along p (≤ 1), and the blocking variable
@@ -136,6 +141,7 @@ impl BoxQp {
                 x[block] = if p > 0.0 { hi[block] } else { lo[block] };
                 self.free[block] = false;
             }
+            on_free_minimum = block == usize::MAX;
             self.gradient(h, g, x, n);
         }
         (BoxQpStatus::IterationLimit, max_iter)
@@ -215,6 +221,30 @@ mod tests {
         let mut x = [0.0, 0.0];
         qp.solve(&h, &g, &[-10.0, -10.0], &[0.5, 10.0], &mut x);
         assert!((x[0] - 0.5).abs() < 1e-12 && (x[1] - 0.75).abs() < 1e-9, "{x:?}");
+    }
+
+    #[test]
+    fn an_ill_conditioned_problem_ends_after_its_newton_step() {
+        // H = Mᵀ diag(10^(−6…4)) M (condition 1e10) with its minimiser inside the box: the
+        // Newton step reaches it, and a second one would be rounding noise above the step
+        // threshold (the iteration limit of 80 was hit so, at ~60 % of a bicycle step's time).
+        let n = 40;
+        let mut rng = crate::rng::Rng::new(7);
+        let m: Vec<f64> = (0..n * n).map(|_| rng.range(-1.0, 1.0)).collect();
+        let mut h = vec![0.0; n * n];
+        for k in 0..n {
+            let w = 10f64.powf(-6.0 + 10.0 * k as f64 / (n - 1) as f64);
+            for i in 0..n {
+                for j in 0..n {
+                    h[i * n + j] += w * m[k * n + i] * m[k * n + j];
+                }
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|_| rng.range(-1e-3, 1e-3)).collect();
+        let mut qp = BoxQp::new(n);
+        let mut x = vec![0.0; n];
+        let (status, iters) = qp.solve(&h, &g, &vec![-1e9; n], &vec![1e9; n], &mut x);
+        assert_eq!((status, iters), (BoxQpStatus::Converged, 1));
     }
 
     #[test]
