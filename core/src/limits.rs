@@ -125,15 +125,28 @@ pub trait Checked {
 
 /// Validate `x`: the first field that breaks its range or rule.
 pub fn validate<T: Checked + ?Sized>(x: &T) -> Result<(), FieldError> {
+    match checked(x, false).into_iter().next() {
+        None => Ok(()),
+        Some(e) => Err(e),
+    }
+}
+
+/// Every field of `x` that breaks its range or rule, in order (a rule that relies on fields
+/// checked before it is skipped once one failed, as in [`validate`]): for importers that set
+/// one field at a time and refuse only the errors of the field set (the FMU's setters).
+pub fn failures<T: Checked + ?Sized>(x: &T) -> Vec<FieldError> {
+    checked(x, true)
+}
+
+fn checked<T: Checked + ?Sized>(x: &T, all: bool) -> Vec<FieldError> {
     let mut c = Check {
         prefix: String::new(),
         depth: 0,
-        outcome: Outcome::Valid(None),
+        outcome: Outcome::Valid { all, errors: vec![] },
     };
     x.check(&mut c);
     match c.outcome {
-        Outcome::Valid(None) => Ok(()),
-        Outcome::Valid(Some(e)) => Err(e),
+        Outcome::Valid { errors, .. } => errors,
         Outcome::Rules(_) => unreachable!("a validating check collects no rules"),
     }
 }
@@ -150,7 +163,7 @@ pub fn rules<T: Checked + ?Sized>(x: &T) -> Vec<(String, Rule)> {
     x.check(&mut c);
     match c.outcome {
         Outcome::Rules(r) => r,
-        Outcome::Valid(_) => unreachable!("a documenting check validates nothing"),
+        Outcome::Valid { .. } => unreachable!("a documenting check validates nothing"),
     }
 }
 
@@ -165,8 +178,8 @@ pub fn range_of<T: Checked + ?Sized>(x: &T, field: &str) -> Option<Range> {
 
 #[derive(Debug)]
 enum Outcome {
-    /// Validating: the first failure.
-    Valid(Option<FieldError>),
+    /// Validating: the failures (the first only unless `all`).
+    Valid { all: bool, errors: Vec<FieldError> },
     /// Documenting: every rule once.
     Rules(Vec<(String, Rule)>),
 }
@@ -216,23 +229,23 @@ impl Check {
     }
 
     fn report(&mut self, field: &str, ok: bool, value: impl FnOnce() -> String, rule: impl FnOnce() -> Rule) {
-        if ok && matches!(self.outcome, Outcome::Valid(_)) {
+        if ok && matches!(self.outcome, Outcome::Valid { .. }) {
             return;
         }
         let full = self.full(field);
         match &mut self.outcome {
-            Outcome::Valid(first @ None) if !ok => {
+            Outcome::Valid { all, errors } if *all || errors.is_empty() => {
                 let why = match rule() {
                     Rule::Range(r) => format!("must be in {r}"),
                     Rule::Text(t) => t,
                 };
-                *first = Some(FieldError {
+                errors.push(FieldError {
                     field: full,
                     value: value(),
                     why,
                 });
             }
-            Outcome::Valid(_) => {}
+            Outcome::Valid { .. } => {}
             Outcome::Rules(rows) => {
                 let rule = rule();
                 if !rows.iter().any(|(f, r)| *f == full && *r == rule) {
@@ -244,7 +257,7 @@ impl Check {
 
     /// Whether a field already failed (later checks may rely on earlier ones).
     pub fn failed(&self) -> bool {
-        matches!(self.outcome, Outcome::Valid(Some(_)))
+        matches!(&self.outcome, Outcome::Valid { errors, .. } if !errors.is_empty())
     }
 
     /// Check the fields of `x` under `prefix` (`mpc` → `mpc.horizon`).
@@ -270,7 +283,7 @@ impl Check {
             }
             let label = match self.outcome {
                 Outcome::Rules(_) => format!("{name}[{}]", ["i", "j", "l"][(self.depth - 1).min(2)]),
-                Outcome::Valid(_) => format!("{name}[{i}]"),
+                Outcome::Valid { .. } => format!("{name}[{i}]"),
             };
             f(self, &label, x);
         }

@@ -35,13 +35,18 @@ pub enum InstantiateError {
 }
 
 /// Decode a `file://` URI (percent-encoded) to a path. Accepts `file:///p`,
-/// `file://localhost/p`, `file:/p`; anything else is an error.
+/// `file://localhost/p`, `file:/p`; anything else (another host included) is an error.
 pub fn uri_to_path(uri: &str) -> Result<PathBuf, InstantiateError> {
     let bad = |why| InstantiateError::ResourceLocation { uri: uri.to_string(), why };
     let rest = ["file://localhost/", "file:///", "file:/"]
         .iter()
         .find_map(|p| uri.strip_prefix(p))
         .ok_or_else(|| bad("is not a file:// URI"))?;
+    if uri.starts_with("file://") && !uri.starts_with("file:///") && !uri.starts_with("file://localhost/") {
+        return Err(bad(
+            "names a host: only local files are read (file:///path or file://localhost/path)",
+        ));
+    }
     let b = rest.as_bytes();
     let mut out = vec![b'/'];
     let mut i = 0;
@@ -87,6 +92,9 @@ pub struct Instance {
     /// address must not move when the vector grows).
     #[allow(clippy::vec_box)]
     fmu_states: Vec<Box<Snapshot>>,
+    /// The model logged a warning in the last call that ran it (the call then returns
+    /// fmi2Warning rather than fmi2Ok).
+    model_warned: bool,
 }
 
 impl std::fmt::Debug for Instance {
@@ -181,6 +189,7 @@ impl Instance {
             last_h: 0.0,
             values: Values::new(table.vars.len()),
             fmu_states: vec![],
+            model_warned: false,
         };
         inst.set_start_values();
         Ok(inst)
@@ -254,13 +263,28 @@ impl Instance {
     /// Run a model function with the values and the environment.
     fn with_model<R>(&mut self, f: impl FnOnce(&mut dyn Model, &mut Values, &Env) -> R) -> R {
         let (log, debug) = (&self.log, &self.debug);
-        let emit = |s: Status, m: &str| emit(log, debug, s, m);
+        let warned = std::cell::Cell::new(false);
+        let emit = |s: Status, m: &str| {
+            warned.set(warned.get() || s == Status::Warning);
+            emit(log, debug, s, m)
+        };
         let env = Env {
             resources: self.resources.as_deref(),
             log: &emit,
             verbose: verbose(debug),
         };
-        f(self.model.as_mut(), &mut self.values, &env)
+        let r = f(self.model.as_mut(), &mut self.values, &env);
+        self.model_warned = warned.get();
+        r
+    }
+
+    /// fmi2Ok, or fmi2Warning when the model warned in the call.
+    fn ok_or_warning(&self) -> Status {
+        if self.model_warned {
+            Status::Warning
+        } else {
+            Status::Ok
+        }
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
@@ -319,7 +343,7 @@ impl Instance {
         }
         self.state = LifeState::StepComplete;
         self.log(Status::Ok, &format!("{f}: {} initialised at t = {}", self.name, self.time));
-        Status::Ok
+        self.ok_or_warning()
     }
 
     pub fn terminate(&mut self) -> Status {
@@ -374,7 +398,7 @@ impl Instance {
                 if let Some(summary) = summary {
                     self.log(Status::Ok, &format!("{f}(t = {t}, h = {h}): {summary}"));
                 }
-                Status::Ok
+                self.ok_or_warning()
             }
             Err(e) => {
                 self.log(Status::Discard, &format!("{f} at t = {t}: {e}; the step was not taken"));
@@ -417,7 +441,14 @@ impl Instance {
             return None;
         }
         let ix = self.lookup(fname, vrs, ty)?;
-        if self.state == LifeState::InitializationMode {
+        // in Initialization Mode the outputs are computed from the values set so far; a get of
+        // parameters and inputs alone reads them back, so that a combination still to be
+        // completed by later sets is left to fmi2ExitInitializationMode
+        let outputs = || {
+            ix.iter()
+                .any(|&i| self.table.get(i as u32).is_some_and(|v| v.causality == Causality::Output))
+        };
+        if self.state == LifeState::InitializationMode && outputs() {
             if let Err(e) = self.with_model(|m, v, env| m.initialize(v, env)) {
                 self.error(&format!("{fname}: {e}"));
                 return None;

@@ -16,6 +16,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 const OK: fmi2Status = 0;
+/// A step taken with a warning (the controller's communication step differs from T).
+const WARNING: fmi2Status = 1;
 const ERROR: fmi2Status = 3;
 const FATAL: fmi2Status = 4;
 
@@ -122,7 +124,7 @@ unsafe fn random_call(f: &mut Fuzz, kind: FmuKind, c: fmi2Component, t: &mut f64
                 let h = if f.rng.below(8) == 0 { number(&mut f.rng) } else { 0.05 };
                 let at = if f.rng.below(8) == 0 { number(&mut f.rng) } else { *t };
                 let s = f.call("doStep", || fmi2DoStep(c, at, h, 1));
-                if s == OK {
+                if s == OK || s == WARNING {
                     f.steps += 1;
                     *t = at + h;
                     let n = kind.table().vars.len();

@@ -114,6 +114,9 @@ fn uri_decoding() {
     assert_eq!(uri_to_path("file:/y").ok(), Some(PathBuf::from("/y")));
     assert!(uri_to_path("file:///bad%zz").is_err());
     assert!(uri_to_path("/plain").is_err());
+    // another host's file is not read as the local path //somehost/tmp/x
+    let e = uri_to_path("file://somehost/tmp/x").expect_err("a host is refused");
+    assert!(e.to_string().contains("names a host"), "{e}");
 }
 
 #[test]
@@ -543,4 +546,55 @@ fn road_file_is_capped() {
             messages(&log)
         );
     }
+}
+
+/// A combination still to be completed by later sets: a get of parameters in Initialization
+/// Mode reads them back (the outputs alone need the model built), and a set is refused for its
+/// own variable's error even while another variable's error waits for the build.
+#[test]
+fn a_combination_in_progress_survives_gets_and_refuses_the_field_set() {
+    let k = FmuKind::Vehicle;
+    let (mut i, log) = inst(k);
+    assert_eq!(i.set_integer(&[vr(k, "model")], &[1]), Status::Ok);
+    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(i.enter_initialization_mode(), Status::Ok);
+    // a light car: its default force limits are too large a deceleration for it, until set
+    set(&mut i, "bicycle.m", 100.0);
+    let mut m = [0.0];
+    assert_eq!(i.get_real(&[vr(k, "bicycle.m")], &mut m), Status::Ok, "{:?}", messages(&log));
+    assert_eq!(m[0], 100.0);
+    // its own error is refused although fx_min's comes first
+    assert_eq!(i.set_real(&[vr(k, "bicycle.fx_max")], &[1e6]), Status::Error);
+    let msgs = messages(&log);
+    assert!(
+        msgs.iter().any(|(_, m)| m.contains("bicycle.fx_max / m") && m.contains("10000")),
+        "{msgs:?}"
+    );
+    // the refusal ends the instance (fmi2Error); a fresh one completes the combination
+    let (mut i, log) = inst(k);
+    assert_eq!(i.set_integer(&[vr(k, "model")], &[1]), Status::Ok);
+    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(i.enter_initialization_mode(), Status::Ok);
+    set(&mut i, "bicycle.m", 100.0);
+    assert_eq!(i.get_real(&[vr(k, "bicycle.m")], &mut m), Status::Ok);
+    set(&mut i, "bicycle.fx_min", -1000.0);
+    set(&mut i, "bicycle.fx_max", 400.0);
+    assert_eq!(i.exit_initialization_mode(), Status::Ok, "{:?}", messages(&log));
+    // an output read in Initialization Mode builds the model
+    let mut x = [f64::NAN];
+    assert_eq!(i.get_real(&[vr(k, "x.X")], &mut x), Status::Ok);
+    assert!(x[0].is_finite());
+}
+
+/// A communication step other than T is taken as one MPC step, with a warning: the step
+/// returns fmi2Warning (the first time, when the warning is logged), then fmi2Ok.
+#[test]
+fn a_communication_step_other_than_t_returns_a_warning() {
+    let mut i = case_i_controller();
+    init(&mut i);
+    assert_eq!(i.do_step(0.0, 0.1, true), Status::Warning);
+    assert_eq!(i.do_step(0.1, 0.1, true), Status::Ok);
+    let mut j = case_i_controller();
+    init(&mut j);
+    assert_eq!(j.do_step(0.0, 0.05, true), Status::Ok);
 }

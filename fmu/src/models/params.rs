@@ -8,7 +8,7 @@
 
 use crate::model::{ParamError, Values};
 use crate::variables::{Range, Start, TableBuilder, Type};
-use ecam_core::limits::{rules, Checked, FieldError, Rule};
+use ecam_core::limits::{self, rules, Checked, FieldError, Rule};
 use ecam_core::model::{AnyModel, Bicycle, BicycleParams, ModelKind, Unicycle};
 use ecam_core::mpc::QpBackend;
 
@@ -165,22 +165,28 @@ impl<C: Clone + 'static> ParamSet<C> {
             .map(|(p, &i)| (p, i))
     }
 
-    /// Map an error of ecam-core's validation (its field a path in the configuration, such as
-    /// `plant.bicycle.fx_min / m`) to the FMI variable; `Ok` when that variable is not among
-    /// `changed` (a combination a later set may still fix: left to the build).
-    pub fn refuse(&self, e: FieldError, changed: Option<&[usize]>) -> Result<(), ParamError> {
-        let FieldError { field, value, why } = e;
-        let hit = self.by_field(field.split(' ').next().unwrap_or(&field));
-        if let (Some(changed), Some((_, vr))) = (changed, hit) {
-            if !changed.contains(&vr) {
-                return Ok(());
+    /// Map the errors of ecam-core's validation (each field a path in the configuration, such
+    /// as `plant.bicycle.fx_min / m`) to the FMI variables: the first error of a variable among
+    /// `changed` (the others are a combination a later set may still fix: left to the build),
+    /// or with `changed` None the first error. The variable is named by its FMI name, followed
+    /// by the rest of the path when the rule is on a derived value (`bicycle.fx_max / m`).
+    pub fn refuse(&self, errors: Vec<FieldError>, changed: Option<&[usize]>) -> Result<(), ParamError> {
+        for FieldError { field, value, why } in errors {
+            let (head, rest) = field.split_once(' ').map_or((&field[..], ""), |(h, r)| (h, r));
+            let hit = self.by_field(head);
+            if let (Some(changed), Some((_, vr))) = (changed, hit) {
+                if !changed.contains(&vr) {
+                    continue;
+                }
             }
+            let variable = match hit {
+                Some((p, _)) if rest.is_empty() => p.name.to_string(),
+                Some((p, _)) => format!("{} {rest}", p.name),
+                None => field.clone(),
+            };
+            return Err(ParamError { variable, value, why });
         }
-        Err(ParamError {
-            variable: hit.map(|(p, _)| p.name.to_string()).unwrap_or(field),
-            value,
-            why,
-        })
+        Ok(())
     }
 
     /// The FMI type of each parameter (for tests).
@@ -219,12 +225,14 @@ pub fn core_ranges<T: Checked>(prefix: &str, x: &T) -> Vec<(String, Range)> {
         .collect()
 }
 
-/// ecam-core's validation of `x`, the failing field as a path under `prefix`.
-pub fn core_validate(prefix: &str, r: Result<(), FieldError>) -> Result<(), FieldError> {
-    r.map_err(|e| FieldError {
+/// ecam-core's validation failures of `x` (every one, `limits::failures`), each field as a path
+/// under `prefix`.
+pub fn core_failures<T: Checked + ?Sized>(prefix: &str, x: &T) -> Vec<FieldError> {
+    let under = |e: FieldError| FieldError {
         field: format!("{prefix}{}", e.field),
         ..e
-    })
+    };
+    limits::failures(x).into_iter().map(under).collect()
 }
 
 fn core_range(r: ecam_core::limits::Range) -> Range {
@@ -269,10 +277,12 @@ pub struct PlantConfig {
 }
 
 impl PlantConfig {
-    /// ecam-core's validation of both models' parameters (paths under `plant.`).
-    pub fn validate(&self) -> Result<(), FieldError> {
-        core_validate("plant.unicycle.", self.unicycle.validate())?;
-        core_validate("plant.bicycle.", self.bicycle.validate())
+    /// ecam-core's validation of both models' parameters (paths under `plant.`): every
+    /// failure.
+    pub fn failures(&self) -> Vec<FieldError> {
+        let mut f = core_failures("plant.unicycle.", &self.unicycle);
+        f.extend(core_failures("plant.bicycle.", &self.bicycle));
+        f
     }
     /// ecam-core's ranges of both models' parameters.
     pub fn ranges(&self) -> Vec<(String, Range)> {

@@ -135,19 +135,15 @@ impl Model for VehicleFmu {
 
     fn check_parameters(&self, v: &Values, changed: &[usize]) -> Result<(), ParamError> {
         let l = layout();
-        match l.params.read(&VehicleConfig::default(), v)?.plant.validate() {
-            Ok(()) => Ok(()),
-            Err(e) => l.params.refuse(e, Some(changed)),
-        }
+        let plant = l.params.read(&VehicleConfig::default(), v)?.plant;
+        l.params.refuse(plant.failures(), Some(changed))
     }
 
     fn build(&mut self, v: &Values, _env: &Env) -> Result<(), ModelError> {
         if self.built.is_none() {
             let l = layout();
             let c = l.params.read(&VehicleConfig::default(), v)?;
-            if let Err(e) = c.plant.validate() {
-                l.params.refuse(e, None)?;
-            }
+            l.params.refuse(c.plant.failures(), None)?;
             let m = c.plant.model();
             let z = vec![0.0; m.nx()];
             self.built = Some((m, c.substeps, z));

@@ -1,7 +1,7 @@
 //! The controller FMU's configuration and variable table.
 
 use crate::models::params::{
-    core_ranges, core_validate, input_ranges, param, plant_params, state_vars, HasPlant, Param, ParamSet, PlantConfig,
+    core_failures, core_ranges, input_ranges, param, plant_params, state_vars, HasPlant, Param, ParamSet, PlantConfig,
 };
 use crate::variables::{InitialDependencies, Range, Table, TableBuilder, Type, Variability, ANY};
 use ecam_core::limits::FieldError;
@@ -61,11 +61,12 @@ impl ControllerConfig {
         }
         s
     }
-    /// ecam-core's validation: the first failing field (a path in this struct), its value and why.
-    pub fn validate(&self) -> Result<(), FieldError> {
-        core_validate("settings.", self.settings.validate())?;
-        core_validate("body.", self.body.validate())?;
-        self.plant.validate()
+    /// ecam-core's validation: every failing field (a path in this struct), its value and why.
+    pub fn failures(&self) -> Vec<FieldError> {
+        let mut f = core_failures("settings.", &self.settings);
+        f.extend(core_failures("body.", &self.body));
+        f.extend(self.plant.failures());
+        f
     }
     /// ecam-core's ranges of the fields it validates (paths in this struct).
     pub fn ranges(&self) -> Vec<(String, Range)> {

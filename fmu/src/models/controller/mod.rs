@@ -42,9 +42,7 @@ pub struct ControllerModel {
 pub fn config_from(v: &Values, env: &Env) -> Result<(ControllerConfig, Road), ModelError> {
     let l = layout();
     let config = l.params.read(&ControllerConfig::default(), v)?;
-    if let Err(e) = config.validate() {
-        l.params.refuse(e, None)?;
-    }
+    l.params.refuse(config.failures(), None)?;
     Ok((config, engine::road(l, v, env)?))
 }
 
@@ -147,10 +145,7 @@ impl Model for ControllerModel {
     fn check_parameters(&self, v: &Values, changed: &[usize]) -> Result<(), ParamError> {
         let l = layout();
         let config = l.params.read(&ControllerConfig::default(), v)?;
-        match config.validate() {
-            Ok(()) => Ok(()),
-            Err(e) => l.params.refuse(e, Some(changed)),
-        }
+        l.params.refuse(config.failures(), Some(changed))
     }
 
     fn build(&mut self, v: &Values, env: &Env) -> Result<(), ModelError> {
