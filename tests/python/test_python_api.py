@@ -109,6 +109,10 @@ def test_a_cooperative_case_runs_its_egos_as_the_cli_does(ecam_cli, tmp_path):
     start.write_text(case_iv.read_text().replace("state = [4.0, 5.4, 0.0, 30.0]", "state = [19.0, 5.4, 0.0, 30.0]"))
     r0 = ecam.run(ecam.Scenario.load(start).cases()[0])
     assert r0.states.shape == (2, 0, 4) and r0.inputs.shape == (2, 0, 2) and not r0.success
+    assert r0.obstacles.shape == (0, 1, 4) and r0.ego_distances.shape == (0, 1)
+    # and the ego alone: no step, the arrays keep their trailing axes
+    a0 = ecam.run(ecam.Scenario.load(start).cases()[0], cooperative=False)
+    assert a0.states.shape == (0, 4) and a0.inputs.shape == (0, 2) and a0.obstacles.shape == (0, 2, 4)
 
 
 def test_a_campaign_of_ones_own_files():
@@ -119,6 +123,9 @@ def test_a_campaign_of_ones_own_files():
     assert doc["cases"][0]["replay"].startswith(f"ecam run {mine}")
     with pytest.raises(ecam.EcamError, match="not with scenarios"):
         ecam.Plan(files=(str(mine),), scenarios=(1,)).native()
+    # a plan and fields beside it: refused, not the fields dropped
+    with pytest.raises(ecam.EcamError, match="not both"):
+        ecam.campaign(ecam.Plan(files=(str(mine),)), sample=10)
 
 
 def test_a_cooperative_study_of_case_iv():
@@ -226,6 +233,16 @@ def test_bad_input_raises_the_clis_messages(ecam_cli, tmp_path):
         ecam.Scenario.load(CASE_II).cases()[0].with_(protection="maybe")
     with pytest.raises(ecam.EcamError, match="sample"):
         ecam.Plan(networks=str(ROOT / "networks"), sample=0).native()
+    # the plant and the obstacles' motion for loops of one's own: a time span is finite, >= 0
+    model = ecam.Model("unicycle")
+    for t in (float("nan"), -1.0):
+        with pytest.raises(ecam.EcamError, match="t = "):
+            model.rk4([0, 0, 0, 10], [0, 0], t)
+    with pytest.raises(ecam.EcamError, match="u\\[1\\]"):
+        model.rk4([0, 0, 0, 10], [0, float("inf")], 0.1)
+    assert model.rk4([0, 0, 0, 10], [0, 0], 0.1) == pytest.approx([1.0, 0, 0, 10])
+    with pytest.raises(ecam.EcamError, match="dt = "):
+        ecam.Obstacle([0, 0, 0, 10]).advance(float("nan"))
 
 
 def test_solves_release_the_gil():

@@ -173,6 +173,44 @@ def test_the_driver_keeps_records_as_one_line_json_text_and_resumes_them(tmp_pat
         Stream(path, header, resume=False)
 
 
+def test_resume_keeps_every_whole_line_whatever_the_crash_cut(tmp_path):
+    """A crash may cut the file just before a line's newline, or leave half a line; blank lines
+    may stand between records. ``--resume`` keeps every whole record, and what it appends
+    starts a line of its own, resume after resume."""
+    from ecam.distributed import Stream
+
+    path = tmp_path / "runs.jsonl"
+    header = {"study": "test"}
+    s = Stream(str(path), header, resume=False)
+    s.add([("grid:0", '{"i":0}'), ("grid:1", '{"i":1}')])
+    s.close()
+    whole = path.read_bytes()
+    for damaged in (whole[:-1], whole + b'{"key":"grid:2","rec', whole.replace(b"\n", b"\n\n", 1)):
+        path.write_bytes(damaged)
+        for i in range(2, 5):
+            again = Stream(str(path), header, resume=True)
+            assert set(again.done) == {f"grid:{j}" for j in range(i)}, (damaged, path.read_bytes())
+            again.add([(f"grid:{i}", '{"i":%d}' % i)])
+            again.close()
+        assert b"\x00" not in path.read_bytes()
+
+
+def test_the_sumo_study_checks_its_json_before_any_run(tmp_path):
+    """``sumo --json`` naming an input (here an experiment file, through a link) or a directory is
+    refused before anything runs; a new file in a new folder is fine."""
+    from ecam.distributed import check_sumo_json
+
+    experiment = tmp_path / "sumo-1.toml"
+    experiment.write_text("")
+    (tmp_path / "link.toml").symlink_to(experiment)
+    inputs = [str(experiment), str(tmp_path / "runs.jsonl")]
+    with pytest.raises(ecam.EcamError, match="is an input"):
+        check_sumo_json(str(tmp_path / "link.toml"), inputs)
+    with pytest.raises(ecam.EcamError, match="is a directory"):
+        check_sumo_json(str(tmp_path), inputs)
+    check_sumo_json(str(tmp_path / "new" / "sumo.json"), inputs)
+
+
 def test_resume_refuses_a_file_of_other_inputs_or_another_build(tmp_path):
     """A study's JSON Lines header holds the fingerprints of its scenario and road files and
     of the native module: ``--resume`` after one of them changed is refused, naming the file

@@ -6,6 +6,7 @@ use crate::scenario::Road;
 use crate::{err, json};
 use ecam_core::geometry::obb::overlaps as obb_overlaps;
 use ecam_core::geometry::V2;
+use ecam_core::limits;
 use ecam_core::model::{AnyModel, ModelKind, VehicleModel, NU};
 use ecam_core::mpc::{CoopController, MpcSettings};
 use ecam_core::scene::{EgoBody, Obstacle as CoreObstacle};
@@ -58,8 +59,10 @@ impl Obstacle {
     /// Advance by `dt` s under the held inputs (the unicycle, `substeps` RK4 steps; speed ≥ 0):
     /// the motion the MPC predicts.
     #[pyo3(signature = (dt, substeps = 1))]
-    fn advance(&mut self, dt: f64, substeps: usize) {
+    fn advance(&mut self, dt: f64, substeps: usize) -> PyResult<()> {
+        duration("dt", dt)?;
         self.inner.advance(dt, substeps.max(1));
+        Ok(())
     }
     /// A copy to advance on its own (inputs kept as they are, checked or not).
     fn copy(&self) -> Obstacle {
@@ -171,9 +174,22 @@ impl Model {
                 self.inner.nx()
             )));
         }
+        duration("t", t)?;
+        if let Some(k) = u.iter().position(|x| !x.is_finite()) {
+            return Err(err(format!("u[{k}] = {}: must be finite", u[k])));
+        }
         let mut z = state;
         self.inner.rk4(&mut z, &u, t, substeps.max(1));
         Ok(z)
+    }
+}
+
+/// A time span to integrate over: finite and ≥ 0 (ecam-core's [`limits::TIME`]).
+fn duration(name: &str, t: f64) -> PyResult<()> {
+    if limits::TIME.contains(t) {
+        Ok(())
+    } else {
+        Err(err(format!("{name} = {t}: must be in {}", limits::TIME)))
     }
 }
 

@@ -197,10 +197,12 @@ class Result:
         self.summary: str = summary
         self.replay: str = doc["replay"]
         samples = doc["samples"]
+        nx, m = len(doc["final_ego"]), len(doc["final_obstacles"])
         self.t = np.asarray([s["t"] for s in samples], dtype=float)
-        self.states = np.asarray([s["ego"] for s in samples], dtype=float)
-        self.inputs = np.asarray([s["u"] for s in samples], dtype=float)
-        self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
+        # (steps, …); a run that ended at t = 0 (the ego overlapping something) has no step
+        self.states = np.asarray([s["ego"] for s in samples], dtype=float).reshape(-1, nx)
+        self.inputs = np.asarray([s["u"] for s in samples], dtype=float).reshape(-1, 2)
+        self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float).reshape(-1, m, 4)
         self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
         #: the steps' thread CPU times (s; NaN where a step did not measure one)
         self.cpu_times = np.asarray([s.get("cpu_time", float("nan")) for s in samples], dtype=float)
@@ -240,8 +242,8 @@ class CoopResult:
         # (K, steps, …); a run that ended at t = 0 (the egos overlapping something) has no step
         self.states = np.asarray([s["egos"] for s in samples], dtype=float).reshape(-1, k, nx).transpose(1, 0, 2)
         self.inputs = np.asarray([s["u"] for s in samples], dtype=float).reshape(-1, k, 2).transpose(1, 0, 2)
-        self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float)
-        self.ego_distances = np.asarray([s["ego_distances"] for s in samples], dtype=float)
+        self.obstacles = np.asarray([s["obstacles"] for s in samples], dtype=float).reshape(-1, len(doc["final_obstacles"]), 4)
+        self.ego_distances = np.asarray([s["ego_distances"] for s in samples], dtype=float).reshape(-1, k * (k - 1) // 2)
         self.solve_times = np.asarray([s["solve_time"] for s in samples], dtype=float)
         self.final_states = np.asarray(doc["final_egos"], dtype=float)
 
@@ -328,5 +330,8 @@ def campaign(plan: Optional[Plan] = None, json_path: Optional[str] = None, repor
     no new run: ``json_path`` and ``report`` are written with the runs that ended (the JSON's
     ``interrupted`` counts the others), then the exception is raised. Larger studies:
     ``python -m ecam.distributed``."""
+    if plan is not None and flags:
+        raise EcamError(f"campaign: give a plan or its fields ({', '.join(sorted(flags))}), not both: "
+                        "use dataclasses.replace(plan, ...)")
     p = plan if plan is not None else Plan(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in flags.items()})
     return json.loads(_ecam.campaign(p.native(), json_path, report, "ecam.campaign"))

@@ -139,13 +139,15 @@ class Stream:
         if resume and os.path.exists(path):
             with open(path, "rb") as f:
                 lines = f.read().split(b"\n")
-            good, keep = [], 0
+            # keep: the end of the last whole line's text (blank lines before it are kept)
+            good, keep, start = [], 0, 0
             for i, raw in enumerate(lines):
+                end, start = start + len(raw), start + len(raw) + 1
                 if not raw.strip():
                     continue
                 try:
                     good.append(json.loads(raw))
-                    keep += len(raw) + 1
+                    keep = end
                 except json.JSONDecodeError:
                     if i < len(lines) - 1 and any(x.strip() for x in lines[i + 1:]):
                         raise ecam.EcamError(f"--jsonl {path}: line {i + 1} is not JSON")
@@ -156,7 +158,13 @@ class Stream:
             for g in good[1:]:
                 self.done[g["key"]] = json.dumps(g["record"], separators=(",", ":"))
             with open(path, "r+b") as f:
+                # what follows the last whole line goes, and that line ends in a newline (a crash
+                # may have cut the file just before it), so the next record starts a line
                 f.truncate(keep)
+                f.seek(keep)
+                f.write(b"\n")
+                f.flush()
+                os.fsync(f.fileno())
         self.file = open(path, "a")
         if not self.done and os.path.getsize(path) == 0:
             self._write([{"header": header}])
@@ -374,6 +382,21 @@ def sumo_summary(units: List[Unit], done: Dict[str, str], background: float, war
     return {"background": background, "warmup": warmup, **tot, "experiments": rows}
 
 
+def check_sumo_json(path: str, inputs: Sequence[str]) -> None:
+    """Before any run: the sumo study's ``--json`` is none of its inputs (the experiment files,
+    ecam-sumo, the JSON Lines file), not a directory, and its folder can be made and written."""
+    target = os.path.realpath(path)
+    if any(os.path.exists(i) and os.path.samefile(target, i) for i in inputs if os.path.exists(target)):
+        raise ecam.EcamError(f"--json {path}: is an input of the study (an experiment file, ecam-sumo or --jsonl)")
+    if os.path.isdir(target):
+        raise ecam.EcamError(f"--json {path}: is a directory")
+    folder = os.path.dirname(target)
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    if not (os.path.isdir(folder) and os.access(folder, os.W_OK | os.X_OK)):
+        raise ecam.EcamError(f"--json {path}: cannot be written ({folder} is not a writable folder)")
+
+
 def cmd_sumo(a: argparse.Namespace) -> int:
     import ray
 
@@ -381,6 +404,8 @@ def cmd_sumo(a: argparse.Namespace) -> int:
     if not units:
         raise ecam.EcamError(f"{a.networks}: no sumo-*.toml experiment files")
     exe = os.path.abspath(a.ecam_sumo)
+    if a.json:
+        check_sumo_json(a.json, [exe, a.jsonl] + [u[1][0] for u in units])
     header = {"study": "sumo", "networks": os.path.abspath(a.networks), "background": a.background,
               "warmup": a.warmup, "inputs": fingerprint([exe] + sorted({u[1][0] for u in units}))}
     stream = Stream(a.jsonl, header, a.resume)
