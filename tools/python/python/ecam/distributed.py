@@ -386,7 +386,7 @@ def check_sumo_json(path: str, inputs: Sequence[str]) -> None:
     """Before any run: the sumo study's ``--json`` is none of its inputs (the experiment files,
     ecam-sumo, the JSON Lines file), not a directory, and its folder can be made and written."""
     target = os.path.realpath(path)
-    if any(os.path.exists(i) and os.path.samefile(target, i) for i in inputs if os.path.exists(target)):
+    if os.path.exists(target) and any(os.path.exists(i) and os.path.samefile(target, i) for i in inputs):
         raise ecam.EcamError(f"--json {path}: is an input of the study (an experiment file, ecam-sumo or --jsonl)")
     if os.path.isdir(target):
         raise ecam.EcamError(f"--json {path}: is a directory")
