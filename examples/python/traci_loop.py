@@ -151,7 +151,9 @@ def run(case_index=0):
             elif mode == "ecam" and t - last_threat >= RELEASE - 1e-9 and growing:
                 edge = traci.vehicle.getRoadID(EGO)
                 traci.vehicle.setRoute(EGO, route[route.index(edge):])
-                place(EGO, z, dims[EGO][0], keep_route=1)
+                # where the step ends under the last inputs: SUMO takes the step's speed from the
+                # displacement (a placement where the ego already is would stop it for a step)
+                place(EGO, model.rk4(z, u, dt, substeps), dims[EGO][0], keep_route=1)
                 traci.vehicle.setSpeed(EGO, -1)
                 mode, released_at = "sumo", t
             if mode == "ecam":

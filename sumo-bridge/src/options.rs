@@ -40,8 +40,9 @@ pub fn read_sumocfg(path: &Path) -> Result<Vec<(String, String)>, OptionsError> 
         match reader.read_event().map_err(xml)? {
             Event::Start(_) => depth += 1,
             Event::End(_) => depth = depth.saturating_sub(1),
-            // options are the empty elements inside <configuration><section>
-            Event::Empty(e) if depth >= 2 => {
+            // options are the empty elements inside <configuration>, in a section or not (SUMO
+            // reads both)
+            Event::Empty(e) if depth >= 1 => {
                 let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
                 for a in e.attributes().flatten() {
                     if a.key.as_ref() == b"value" {
@@ -130,6 +131,13 @@ impl CommandLine {
                 }
                 None => (t.to_string(), None),
             };
+            let value_text = value.as_deref().unwrap_or("");
+            for (_, old, _) in self.opts.iter().filter(|(n, _, o)| *n == name && *o != Origin::Default) {
+                let old = old.as_deref().unwrap_or("");
+                self.notes.push(format!(
+                    "--{name} {value_text} (sumo_options) overrides the command line's or the experiment's {old}"
+                ));
+            }
             self.opts.retain(|(n, _, _)| *n != name);
             if let Some(old) = self.from_cfg(&name) {
                 self.notes.push(format!(
@@ -224,6 +232,42 @@ mod tests {
         assert_eq!(a.iter().filter(|x| *x == "--no-warnings").count(), 1);
         assert_eq!(c.notes.len(), 1, "{:?}", c.notes);
         assert!(c.notes[0].contains("step-length 0.05") && c.notes[0].contains("0.1"));
+    }
+
+    #[test]
+    fn sumo_options_overriding_the_command_line_are_noted() {
+        let mut c = CommandLine::new(vec![]);
+        c.set("fcd-output", "out/fcd.xml", Origin::Experiment, "--fcd");
+        c.set("no-step-log", "true", Origin::Default, "bridge default");
+        c.extra(&["--fcd-output".into(), "mine.xml".into(), "--no-step-log".into(), "false".into()]);
+        assert_eq!(c.value("fcd-output"), Some("mine.xml"));
+        assert_eq!(c.notes.len(), 1, "{:?}", c.notes);
+        assert!(
+            c.notes[0].contains("--fcd-output mine.xml") && c.notes[0].contains("out/fcd.xml"),
+            "{:?}",
+            c.notes
+        );
+    }
+
+    #[test]
+    fn options_outside_a_section_are_read() {
+        let dir = std::env::temp_dir().join(format!("ecam-sumocfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let cfg = dir.join("plain.sumocfg");
+        std::fs::write(
+            &cfg,
+            r#"<configuration><net-file value="a.net.xml"/><input><route-files value="r.rou.xml"/></input></configuration>"#,
+        )
+        .expect("write");
+        let o = read_sumocfg(&cfg).expect("read");
+        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(
+            o,
+            [
+                ("net-file".to_string(), "a.net.xml".to_string()),
+                ("route-files".to_string(), "r.rou.xml".to_string())
+            ]
+        );
     }
 
     #[test]

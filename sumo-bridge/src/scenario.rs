@@ -178,13 +178,14 @@ pub struct Trigger {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BreakerKind {
-    /// speed mode 39 (ignores red lights and right of way), lane-change mode 0
+    /// speed mode 39 (ignores red lights and right of way, still keeps a safe speed behind a
+    /// leader), lane-change mode 0
     RedLight,
     /// leaves SUMO's control: unicycle under `inputs` (then `schedule`), moveToXY keepRoute=2
     /// every step
     LossOfControl,
-    /// forced lane change into `target_lane` within `duration` s, ignoring gaps (lane-change
-    /// mode 0, speed mode 0)
+    /// forced lane change into `target_lane`, requested for `duration` s, ignoring gaps
+    /// (lane-change mode 0, speed mode 32)
     CutIn,
     /// leaves SUMO's control and drifts left into the oncoming lane: yaw rate `yaw_rate` for
     /// `duration` s, then straight (moveToXY keepRoute=2 every step)
@@ -232,7 +233,8 @@ pub struct BreakerDecl {
     /// cut_in: SUMO lane index to change into
     #[serde(default)]
     pub target_lane: Option<i32>,
-    /// cut_in: lane-change duration; wrong_way: drift duration (s)
+    /// cut_in: how long the lane change is requested (`changeLane`'s duration); wrong_way: drift
+    /// duration (s)
     #[serde(default)]
     pub duration: Option<f64>,
     /// wrong_way: yaw rate of the drift (rad/s, positive = left)

@@ -265,8 +265,10 @@ impl Session {
 
     fn error(&self, py: Python<'_>, call: &str, args: &Bound<'_, PyTuple>, e: PyErr) -> SumoError {
         let message = e.value(py).to_string();
-        if message.contains("is not known") {
-            if let Ok(a0) = args.get_item(0).and_then(|a| a.extract::<String>()) {
+        // libsumo's "Vehicle 'ID' is not known." for the vehicle the call names (not, say, a
+        // vehicle type or a route that is not known: those are errors of the experiment)
+        if let Ok(a0) = args.get_item(0).and_then(|a| a.extract::<String>()) {
+            if message.contains(&format!("Vehicle '{a0}' is not known")) {
                 return SumoError::Vanished {
                     id: a0,
                     call: call.to_string(),
@@ -391,6 +393,11 @@ impl Session {
     /// The edges of a route of the route files.
     pub fn route_edges(&self, route: &str) -> Result<Vec<String>, SumoError> {
         self.call_with("route.getEdges", (route,), |r| r.extract())
+    }
+
+    /// The vehicle types SUMO knows (its own defaults and the route files').
+    pub fn vtype_ids(&self) -> Result<Vec<String>, SumoError> {
+        self.call_with("vehicletype.getIDList", (), |r| r.extract())
     }
 
     /// Length and width of a vType (m).

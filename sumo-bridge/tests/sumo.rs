@@ -644,7 +644,7 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
     );
     let keep = d.join("reports");
     campaign(&["--out-dir".as_ref(), keep.as_os_str()]);
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(keep.join("sumo-case-iv-r1.json")).expect("kept")).expect("JSON");
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(keep.join("0-sumo-case-iv-r1.json")).expect("kept")).expect("JSON");
     assert!(report["egos"].as_array().is_some_and(|e| !e.is_empty()), "{report}");
 }
 
@@ -697,4 +697,98 @@ fn an_interrupted_campaign_writes_the_summary_of_what_ran() {
         ended >= 1 && not_run >= 1 && ended + not_run <= 6,
         "{ended} ended, {not_run} not run: {v}"
     );
+}
+
+/// The ego's speed in SUMO's FCD output at SUMO time `t` (one `<vehicle>` per line).
+fn fcd_speed(fcd: &str, id: &str, t: f64) -> Option<f64> {
+    let attr = |line: &str, name: &str| -> Option<f64> {
+        let start = line.find(&format!(" {name}=\""))? + name.len() + 3;
+        line[start..].split('"').next()?.parse().ok()
+    };
+    let mut now = f64::NAN;
+    for line in fcd.lines() {
+        if line.trim_start().starts_with("<timestep") {
+            now = attr(line, "time").unwrap_or(f64::NAN);
+        } else if (now - t).abs() < 1e-6 && line.contains(&format!("<vehicle id=\"{id}\"")) {
+            return attr(line, "speed");
+        }
+    }
+    None
+}
+
+/// The hand-back places the ego where its step ends: SUMO takes the step's speed from the
+/// displacement, and a placement where the ego already was stopped it for a step (5.87 → 5.42
+/// m/s in the red-light run, with SUMO's emergency-braking warning).
+#[test]
+fn the_hand_back_keeps_the_egos_speed() {
+    let d = scratch("handback-speed");
+    let (json, fcd) = (d.join("r.json"), d.join("fcd.xml"));
+    let (j, f) = (json.display().to_string(), fcd.display().to_string());
+    let out = ecam_sumo(&[
+        "networks/intersection/sumo-red-light.toml",
+        "--steps",
+        "140",
+        "--json",
+        &j,
+        "--fcd",
+        &f,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("report")).expect("JSON");
+    let release = &ego(&r, "ego")["releases"][0];
+    let t = release["sumo_t"].as_f64().expect("handed back");
+    let text = std::fs::read_to_string(&fcd).expect("fcd");
+    let (before, after) = (fcd_speed(&text, "ego", t - 0.05), fcd_speed(&text, "ego", t));
+    let (before, after) = (before.expect("speed before"), after.expect("speed after"));
+    assert!(after >= before - 0.2, "the hand-back step: {before} → {after} m/s");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !err.lines()
+            .any(|l| l.contains("emergency braking") && l.contains(&format!("time={t:.2}"))),
+        "{err}"
+    );
+}
+
+/// Refused before the run: a declared ego state off the ego's route (SUMO would replace the
+/// route by the edge it finds there), a vehicle type SUMO does not know (it was told as a
+/// vanished vehicle), and a step length in sumo_options other than the MPC's.
+#[test]
+fn a_state_off_its_route_an_unknown_vtype_and_another_step_length_are_refused() {
+    let dir = repo().join("networks/intersection");
+    let text = std::fs::read_to_string(dir.join("sumo-red-light.toml")).expect("experiment");
+    let d = scratch("refusals");
+    for (tag, edited, says) in [
+        (
+            "offroute",
+            text.replacen("route = \"r_south_straight\"", "route = \"r_west_straight\"", 1),
+            "is off its route \"r_west_straight\": SUMO put it on edge 'S2C'",
+        ),
+        (
+            "vtype",
+            text.replacen("vtype = \"car\"", "vtype = \"carr\"", 1),
+            "vtype = \"carr\" (the egos' vehicle type) is none of SUMO's: ",
+        ),
+        (
+            "steplength",
+            text.replacen("[[ego]]", "sumo_options = [\"--step-length\", \"0.1\"]\n[[ego]]", 1),
+            "sumo_options sets --step-length 0.1",
+        ),
+    ] {
+        assert_ne!(edited, text, "{tag}: the edit applies");
+        // beside the original, so that its relative paths hold, but not named sumo-*.toml (the
+        // campaigns' pattern); removed at once
+        let file = dir.join(format!(".test-{tag}-{}.toml", std::process::id()));
+        std::fs::write(&file, &edited).expect("write");
+        let out = ecam_sumo(&[
+            &file.display().to_string(),
+            "--steps",
+            "20",
+            "--json",
+            &d.join("x.json").display().to_string(),
+        ]);
+        std::fs::remove_file(&file).ok();
+        assert_eq!(out.status.code(), Some(1), "{tag}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says) && err.contains(&format!(".test-{tag}")), "{tag}: {err}");
+    }
 }

@@ -298,7 +298,9 @@ fn campaign(
     let bar = ecam_batch::progress_bar(!quiet, work.len(), "runs");
     let ran = ecam_batch::par_map_until(jobs, &work, &bar, &stop, |&(fi, case, coop)| {
         let f = &files[fi];
-        let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(fi.to_string());
+        // the file's index too: two network folders may hold experiments of one name
+        let stem = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let stem = format!("{fi}-{stem}");
         let out = tmp.join(match case {
             Some(k) => format!("{stem}-case{k}.json"),
             None => format!("{stem}.json"),

@@ -55,6 +55,19 @@ pub enum RunError {
     },
     #[error("{what} '{id}': the id is already used by a vehicle of the route files; rename it in {path}")]
     IdTaken { what: &'static str, id: String, path: String },
+    #[error("{path}: vtype = \"{vtype}\" (the egos' vehicle type) is none of SUMO's: {known}")]
+    VType { vtype: String, path: String, known: String },
+    #[error("{path}: sumo_options sets --step-length {value}: SUMO steps once per MPC step, so the step length is the case's T = {dt} s (leave it to the bridge)")]
+    StepLength { value: String, dt: f64, path: String },
+    #[error("ego '{id}': its state ({x}, {y}) in {path} is off its {route}: SUMO put it on edge '{edge}' (and would drive it on that edge alone); move the state onto the route or give a route through '{edge}'")]
+    OffRoute {
+        id: String,
+        x: f64,
+        y: f64,
+        path: String,
+        route: String,
+        edge: String,
+    },
 }
 
 /// After a warm-up, background vehicles closer than this to a declared ego or breaker state are
@@ -250,6 +263,17 @@ impl<'a> Experiment<'a> {
             cl.set("collision-output", &p.display().to_string(), exp, "--collision-output");
         }
         cl.extra(&loaded.sumo_options);
+        // SUMO steps once per MPC step: another step length would run the plant at its pace
+        if let Some(v) = cl
+            .value("step-length")
+            .filter(|v| v.parse::<f64>().map_or(true, |s| (s - dt).abs() > 1e-12))
+        {
+            return Err(RunError::StepLength {
+                value: v.to_string(),
+                dt,
+                path: loaded.path.display().to_string(),
+            });
+        }
         // SUMO's warnings carry the teleport reasons: read them from its error log
         let (error_log, own_log) = match cl.value("error-log").or(cl.value("log")) {
             Some(p) => (cfg_dir.join(p), None),
@@ -280,7 +304,14 @@ impl<'a> Experiment<'a> {
         let sumo_command = scfg.command_line("$SUMO_HOME");
         // ecam's body: the case's, or the egos' vType
         let vtype = f.vtype_of(&f.egos[0].vtype);
-        let (vl, vw) = session.vtype_dims(&vtype)?;
+        let (vl, vw) = session.vtype_dims(&vtype).map_err(|e| match e {
+            SumoError::Call { message, .. } if message.contains("is not known") => RunError::VType {
+                vtype: vtype.clone(),
+                path: loaded.path.display().to_string(),
+                known: session.vtype_ids().map(|v| v.join(", ")).unwrap_or_default(),
+            },
+            other => other.into(),
+        })?;
         let mut body = case.body();
         if !loaded.has_case {
             body.length = vl;

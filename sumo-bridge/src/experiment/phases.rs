@@ -9,7 +9,7 @@ use crate::scenario::BreakerKind;
 use crate::ttc::time_to_collision;
 use ecam_core::geometry::obb::overlaps;
 use ecam_core::geometry::{relative_speed, v2, Pose};
-use ecam_core::model::VehicleModel;
+use ecam_core::model::{VehicleModel, NX_MAX};
 use ecam_core::sim::check_collision;
 use std::time::Instant;
 
@@ -103,6 +103,25 @@ impl Experiment<'_> {
             };
             let q = to_ecam(&p, l);
             let route = self.session.route_of(&e.id)?;
+            if let Some(s) = e.state {
+                // placing a declared state (keepRoute=2) off the route makes SUMO replace the
+                // route by the edge it finds there: refused, not driven on that edge alone
+                let declared = match e.route_spec() {
+                    RouteSpec::Named(r) => self.session.route_edges(&r)?,
+                    RouteSpec::Edges(edges) => edges,
+                };
+                let edge = self.session.road_of(&e.id)?;
+                if !edge.starts_with(':') && !declared.contains(&edge) {
+                    return Err(RunError::OffRoute {
+                        id: e.id.clone(),
+                        x: s[0],
+                        y: s[1],
+                        path: self.loaded.path.display().to_string(),
+                        route: e.route_spec().to_string(),
+                        edge,
+                    });
+                }
+            }
             self.egos.push(EgoRun {
                 id: e.id.clone(),
                 control,
@@ -308,9 +327,13 @@ impl Experiment<'_> {
             if e.outcome.is_some() || e.control != Control::Ecam {
                 continue;
             }
+            // the ego's motion as the TTC's unicycle sees it: its yaw rate and acceleration now
+            // under its inputs (for the bicycle, whose inputs are a force and a steering angle)
+            let mut dz = [0.0; NX_MAX];
+            self.model.f(&e.z, &e.u, &mut dz[..e.z.len()]);
             let me = Obstacle {
                 state: [e.z[0], e.z[1], e.z[2], e.z[3]],
-                inputs: e.u,
+                inputs: [dz[2], dz[3]],
                 length: self.body.length,
                 width: self.body.width,
                 weight: 1.0,
@@ -402,7 +425,8 @@ impl Experiment<'_> {
 
     /// Hand ego `i` back to SUMO on `target`'s lane: the rest of its original route from the
     /// edge SUMO has it on (placing with keepRoute=2 may have made SUMO replace its route by
-    /// that edge), snapped onto the lane (`moveToXY` keepRoute=1), SUMO's speed control again.
+    /// that edge), snapped onto the lane (`moveToXY` keepRoute=1) where the step ends under its
+    /// last inputs, SUMO's speed control again.
     /// When SUMO has it off its route, or refuses, the ego stays with the bridge (an event).
     fn release(&mut self, i: usize, t: f64, target: &Target, lateral: f64) -> Result<(), RunError> {
         let id = self.egos[i].id.clone();
@@ -424,7 +448,11 @@ impl Experiment<'_> {
             return Ok(());
         };
         let rest: Vec<String> = e.route[pos..].to_vec();
-        let (z, length, speed) = (e.z.clone(), e.length, e.z[3]);
+        let (mut z, length, speed) = (e.z.clone(), e.length, e.z[3]);
+        // placed where the step ends under the last inputs: SUMO takes the speed of the step
+        // from the displacement, so a placement where the ego already is stops it for a step
+        // (and SUMO brakes it at its emergency deceleration)
+        self.model.rk4(&mut z, &e.u, self.dt, self.substeps);
         let s = &self.session;
         let r = s
             .call("vehicle.setRoute", (id.as_str(), rest))
