@@ -596,7 +596,8 @@ impl Instance {
                     "{fname}({kind:?}): not available: {} runs synchronously (fmi2DoStep never returns fmi2Pending)",
                     self.name
                 );
-                self.log(Status::Discard, &msg);
+                // a routine answer, not a fault: information (sent with debug logging only)
+                self.log(Status::Ok, &msg);
                 (Status::Discard, StatusValue::None)
             }
         }

@@ -32,6 +32,7 @@ impl Status {
         match self {
             Status::Ok | Status::Pending => LOG_ALL,
             Status::Warning => LOG_WARNING,
+            Status::Discard => LOG_DISCARD,
             _ => LOG_ERROR,
         }
     }
@@ -41,6 +42,8 @@ impl Status {
 pub const LOG_ERROR: &str = "logStatusError";
 /// Log category of warnings (always sent).
 pub const LOG_WARNING: &str = "logStatusWarning";
+/// Log category of discarded calls: a step not taken (always sent).
+pub const LOG_DISCARD: &str = "logStatusDiscard";
 /// Log category of the information messages: one per life-cycle call and one per fmi2DoStep,
 /// sent only while debug logging is on for it.
 pub const LOG_ALL: &str = "logAll";
@@ -52,6 +55,7 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[
         "errors: bad arguments, illegal call sequences, failed steps (always logged)",
     ),
     (LOG_WARNING, "warnings (always logged)"),
+    (LOG_DISCARD, "a step not taken, fmi2Discard (always logged)"),
     (
         LOG_ALL,
         "one message per life-cycle call and one per fmi2DoStep with the step's result (only with debug logging on for this category)",

@@ -168,7 +168,8 @@ impl Instance {
             return Err(StateError::Length);
         }
         let times_ok = s.time >= s.start_time
-            && s.stop_time.is_none_or(|stop| stop >= s.start_time)
+            && s.stop_time
+                .is_none_or(|stop| stop >= s.start_time && s.time <= stop + 1e-9 * stop.abs().max(1.0))
             && s.last_h >= 0.0
             && [s.time, s.start_time, s.last_h].iter().all(|x| x.is_finite());
         if !times_ok {

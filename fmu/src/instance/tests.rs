@@ -307,9 +307,11 @@ fn setters_are_checked_by_core() {
 
 #[test]
 fn status_functions() {
-    let (mut i, _) = inst(FmuKind::Vehicle);
+    let (mut i, log) = inst(FmuKind::Vehicle);
     init(&mut i);
     assert_eq!(i.get_status("fmi2GetStatus", StatusKind::DoStepStatus).0, Status::Discard);
+    // a routine answer: no error message without debug logging
+    assert!(messages(&log).is_empty(), "{:?}", messages(&log));
     assert_eq!(
         i.get_status("fmi2GetBooleanStatus", StatusKind::Terminated),
         (Status::Ok, StatusValue::Boolean(false))
@@ -380,6 +382,17 @@ fn deserialised_states_are_validated_like_setters() {
     let len = vr(FmuKind::Controller, "ego_length") as usize;
     assert_eq!(set_edited_state(&mut c, |s| s.values.reals[len] = f64::NAN), Status::Error);
     assert_eq!(c.values, before, "a refused state changes nothing");
+    // a state past its own stop time
+    let (mut v, log) = inst(kv);
+    init(&mut v);
+    assert_eq!(
+        set_edited_state(&mut v, |s| {
+            s.stop_time = Some(1.0);
+            s.time = 2.0;
+        }),
+        Status::Error
+    );
+    assert!(!messages(&log).is_empty());
     let mut c = case_i_controller();
     init(&mut c);
     let tol = vr(FmuKind::Controller, "tol") as usize;

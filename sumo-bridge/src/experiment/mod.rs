@@ -284,6 +284,11 @@ impl<'a> Experiment<'a> {
             }
         };
         let mut notes = cl.notes.clone();
+        if let Some(action) = cl.value("collision.action").filter(|a| *a != "warn" && *a != "none") {
+            notes.push(format!(
+                "warning: collision.action {action} (the sumocfg's or sumo_options'): SUMO takes a colliding vehicle out, so an ego's collision is reported as vanished; `warn` keeps it"
+            ));
+        }
         let net_file = cl
             .value("net-file")
             .or(cl.value("n"))

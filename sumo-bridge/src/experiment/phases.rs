@@ -89,6 +89,11 @@ impl Experiment<'_> {
                 other => other.into(),
             })?;
         }
+        // a breaker SUMO has not inserted (its place taken) would come later as ordinary traffic
+        let running = self.session.vehicle_ids()?;
+        if let Some(b) = f.breakers.iter().find(|b| !running.contains(&b.id)) {
+            return Err(not_inserted("breaker", &b.id, &b.route_spec(), &b.depart_pos));
+        }
         for d in &decls {
             if let Some(s) = &d.state {
                 place(&self.session, d.id, s, dims[d.id].0, 2)?;

@@ -146,12 +146,22 @@ pub const VEHICLE_CLASSES: [&str; 34] = [
 pub const SUMO_LANE_WIDTH: f64 = 3.2;
 
 impl Net {
-    /// Read a `.net.xml`.
+    /// Read a `.net.xml`, or a gzipped one (`.net.xml.gz`, as osmWebWizard writes; SUMO reads
+    /// both), known by its magic bytes.
     pub fn from_file(path: &Path) -> Result<Net, NetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| NetError::Io {
+        let io = |source| NetError::Io {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        let bytes = std::fs::read(path).map_err(io)?;
+        let bytes = if bytes.starts_with(&[0x1f, 0x8b]) {
+            let mut out = vec![];
+            std::io::Read::read_to_end(&mut flate2::read::MultiGzDecoder::new(&bytes[..]), &mut out).map_err(io)?;
+            out
+        } else {
+            bytes
+        };
+        let text = String::from_utf8(bytes).map_err(|e| io(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
         Net::from_xml(&text, path)
     }
 

@@ -29,6 +29,28 @@ fn reads_lanes_and_junctions() {
     assert!(Net::from_xml("<net/>", Path::new("empty.net.xml")).is_err());
 }
 
+/// A gzipped network (`.net.xml.gz`, osmWebWizard's) reads as the plain one; a file that is
+/// neither names itself.
+#[test]
+fn a_gzipped_network_reads_as_the_plain_one() {
+    use std::io::Write;
+    let plain = repo().join("networks/intersection/intersection.net.xml");
+    let dir = std::env::temp_dir().join(format!("ecam-net-gz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let gz = dir.join("intersection.net.xml.gz");
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    enc.write_all(&std::fs::read(&plain).expect("network")).expect("compress");
+    std::fs::write(&gz, enc.finish().expect("gzip")).expect("write");
+    let bad = dir.join("binary.net.xml");
+    std::fs::write(&bad, [0xff, 0xfe, 0x00]).expect("write");
+    let (a, b, e) = (Net::from_file(&plain), Net::from_file(&gz), Net::from_file(&bad));
+    std::fs::remove_dir_all(&dir).ok();
+    let (a, b) = (a.expect("plain"), b.expect("gzipped"));
+    assert_eq!((a.lanes, a.junctions, a.offset), (b.lanes, b.junctions, b.offset));
+    let e = e.expect_err("not XML").to_string();
+    assert!(e.contains("binary.net.xml"), "{e}");
+}
+
 /// A road is derived for SUMO's vehicle classes only: a misspelt one (which no lane allows, so
 /// that every `disallow` list would let it pass) is an error naming it, not a road.
 #[test]
