@@ -120,8 +120,12 @@ def run(case_index=0):
             for vid, v in (traci.vehicle.getContextSubscriptionResults(EGO) or {}).items():
                 if vid == EGO:
                     continue
+                if vid not in dims:  # a vehicle the experiment did not declare (background traffic)
+                    dims[vid] = (traci.vehicle.getLength(vid), traci.vehicle.getWidth(vid))
                 s = to_ecam(v[traci.constants.VAR_POSITION], v[traci.constants.VAR_ANGLE], dims[vid][0])
-                around[vid] = ecam.Obstacle(s + [breakers[vid][3]], inputs_at(schedules[vid], t), *dims[vid])
+                speed = breakers[vid][3] if vid in breakers else traci.vehicle.getSpeed(vid)
+                inputs = inputs_at(schedules[vid], t) if vid in schedules else [0.0, 0.0]
+                around[vid] = ecam.Obstacle(s + [speed], inputs, *dims[vid])
             for b, s in breakers.items():
                 if b not in around and math.hypot(s[0] - z[0], s[1] - z[1]) <= CONTEXT:
                     around[b] = ecam.Obstacle(s, inputs_at(schedules[b], t), *dims[b])
@@ -148,7 +152,8 @@ def run(case_index=0):
                 if mode != "ecam":
                     mode, engaged_at = "ecam", engaged_at if engaged_at is not None else t
                     ctrl.reset()
-            elif mode == "ecam" and t - last_threat >= RELEASE - 1e-9 and growing:
+            elif mode == "ecam" and t - last_threat >= RELEASE - 1e-9 and growing and \
+                    traci.vehicle.getRoadID(EGO) in route:  # not on a junction's internal lane
                 edge = traci.vehicle.getRoadID(EGO)
                 traci.vehicle.setRoute(EGO, route[route.index(edge):])
                 # where the step ends under the last inputs: SUMO takes the step's speed from the
