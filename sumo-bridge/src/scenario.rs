@@ -417,11 +417,15 @@ pub fn load_case(path: &Path, case: Option<usize>) -> Result<Loaded, ScenarioErr
         ));
     }
     if index >= n_cases {
-        return Err(field(
-            "case_index",
-            index.to_string(),
-            &format!("the case file has {n_cases} cases"),
-        ));
+        let why = format!("the case file has {n_cases} case(s), 0..={}", n_cases - 1);
+        // named as it was given: --case K overrides the file's case_index
+        return Err(match case {
+            Some(k) => ScenarioError::Parse {
+                path: path.to_path_buf(),
+                message: format!("--case {k}: {why}"),
+            },
+            None => field("case_index", index.to_string(), &why),
+        });
     }
     let mut case = cases.swap_remove(index);
     if let Some(r) = &file.road {

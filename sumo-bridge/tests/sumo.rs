@@ -318,7 +318,8 @@ fn a_case_of_a_paper_scenario_grid_runs_like_the_standalone_case() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("is a grid of 24 cases"));
     let out = ecam_sumo(&["networks/highway-3lane/sumo-scenario-1.toml", "--case", "24"]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("case_index"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--case 24: the case file has 24 case(s), 0..=23"), "{err}");
 }
 
 fn max_speed(e: &Value) -> f64 {
