@@ -13,7 +13,7 @@ use ecam_study::bound::{self, check_same_cases, solved, BoundJson};
 use ecam_study::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use ecam_study::ga::{self, GaSettings};
 use ecam_study::monte_carlo;
-use ecam_study::output::{check_dir, write_json};
+use ecam_study::output::{check_dir, check_outputs, write_json};
 use ecam_study::plan::Interruption;
 use ecam_study::report::{self, CAMPAIGN_MAIN, GA_MAIN, MONTE_CARLO_MAIN, SWEEP_MAIN};
 use ecam_study::{cases as case_studies, paper, sweep, ControllerKind, Plan, StudyError};
@@ -111,11 +111,6 @@ pub struct CampaignArgs {
     pub report: Option<PathBuf>,
     pub no_bound: bool,
     pub baselines: Vec<PathBuf>,
-}
-
-/// Check a run's outputs against its inputs before anything runs.
-fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs: &[PathBuf]) -> Result<()> {
-    Ok(ecam_study::output::check_outputs(json, report, inputs)?)
 }
 
 /// `ecam campaign`.

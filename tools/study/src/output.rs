@@ -10,12 +10,10 @@ use ecam_core::output::temp_sibling;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// Whether `a` and `b` are the same existing file.
+/// Whether `a` and `b` name the same place, however spelt (through links, `.` and `..`; see
+/// [`resolved`]).
 fn same_file(a: &Path, b: &Path) -> bool {
-    match (fs::canonicalize(a), fs::canonicalize(b)) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
+    resolved(a) == resolved(b)
 }
 
 /// The directory `path` is written in ("." for a bare file name).
@@ -77,7 +75,7 @@ pub fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs:
 /// Whether two lists of files name the same files in the same order, however their paths are
 /// spelt (`./mine.toml`, an absolute path, through a link).
 pub fn same_files(a: &[PathBuf], b: &[PathBuf]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| resolved(x) == resolved(y))
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same_file(x, y))
 }
 
 /// `path` absolute, its deepest existing ancestor with the links resolved (so that two paths
