@@ -180,6 +180,14 @@ fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<
     output::check_outputs(json.as_deref(), report.as_deref().map(|d| (d, main)), &inputs).map_err(err)
 }
 
+/// Check one output file given as `flag` before anything runs, as the CLI does
+/// (`ecam_study::output::check_file`): not a directory, none of `inputs`, writable (its folder
+/// made). For studies without a plan (the SUMO campaign).
+#[pyfunction]
+fn check_output_file(flag: &str, path: PathBuf, inputs: Vec<PathBuf>) -> PyResult<()> {
+    output::check_file(flag, &path, &inputs).map_err(err)
+}
+
 /// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order.
 #[pyfunction]
 fn campaign_json(plan: &Plan, lines: Vec<String>, wall_time_s: f64) -> PyResult<String> {
@@ -373,6 +381,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Runner>()?;
     for f in [
         wrap_pyfunction!(check_outputs, m)?,
+        wrap_pyfunction!(check_output_file, m)?,
         wrap_pyfunction!(campaign_json, m)?,
         wrap_pyfunction!(write_campaign, m)?,
         wrap_pyfunction!(write_monte_carlo, m)?,

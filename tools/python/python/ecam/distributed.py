@@ -384,17 +384,8 @@ def sumo_summary(units: List[Unit], done: Dict[str, str], background: float, war
 
 def check_sumo_json(path: str, inputs: Sequence[str]) -> None:
     """Before any run: the sumo study's ``--json`` is none of its inputs (the experiment files,
-    ecam-sumo, the JSON Lines file), not a directory, and its folder can be made and written."""
-    target = os.path.realpath(path)
-    if os.path.exists(target) and any(os.path.exists(i) and os.path.samefile(target, i) for i in inputs):
-        raise ecam.EcamError(f"--json {path}: is an input of the study (an experiment file, ecam-sumo or --jsonl)")
-    if os.path.isdir(target):
-        raise ecam.EcamError(f"--json {path}: is a directory")
-    folder = os.path.dirname(target)
-    while not os.path.exists(folder):
-        folder = os.path.dirname(folder)
-    if not (os.path.isdir(folder) and os.access(folder, os.W_OK | os.X_OK)):
-        raise ecam.EcamError(f"--json {path}: cannot be written ({folder} is not a writable folder)")
+    ecam-sumo, the JSON Lines file), not a directory, and writable: the check of the CLI's outputs."""
+    ecam._ecam.check_output_file("--json", path, list(inputs))
 
 
 def cmd_sumo(a: argparse.Namespace) -> int:
