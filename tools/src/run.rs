@@ -97,6 +97,7 @@ pub struct RunArgs {
 
 /// Case `case` of a scenario file, with the overrides `set`.
 fn pick(file: &Path, case: usize, set: &[(String, f64)]) -> Result<Case> {
+    ecam_study::sample::check_sample_table(file, set)?;
     let mut cases = scenario::load_with(file, set)?;
     let n = cases.len();
     if case >= n {

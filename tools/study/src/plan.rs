@@ -280,7 +280,7 @@ impl Plan {
             check_list("--file", &files)?;
         }
         for id in &self.scenarios {
-            self.scenario_file(*id)?;
+            crate::sample::check_sample_table(&self.scenario_file(*id)?, &self.overrides)?;
         }
         let models: Vec<String> = self.models.iter().map(|m| m.to_string()).collect();
         check_list("--model", &models)?;

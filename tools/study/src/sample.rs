@@ -287,6 +287,16 @@ pub fn sampled_case(path: &Path, seed: u64, index: usize, overrides: &[(String, 
     ScenarioSampler::of_file(path, stream_key(path), overrides)?.case(seed, index)
 }
 
+/// Check the `[sample]` table of the scenario file at `path`, if it has one, as a sampled run
+/// would (`overrides` as `--set`), so that a misspelt or impossible range is named on any run of
+/// the file, not only on the first `--sample` study of it.
+pub fn check_sample_table(path: &Path, overrides: &[(String, f64)]) -> Result<(), StudyError> {
+    if Template::load(path, overrides)?.sample.is_none() {
+        return Ok(());
+    }
+    ScenarioSampler::of_file(path, stream_key(path), overrides).map(|_| ())
+}
+
 /// The key of a scenario file's random streams: the paper's scenario id for a file of
 /// `SCENARIOS`, for any other file a hash of the same "folder/name" tail above the paper's
 /// ids (so that two files of one study draw apart, and a file draws alike wherever it is run
@@ -506,6 +516,34 @@ mod tests {
         let e =
             try_with("[sample]\n[[sample.arc]]\nobstacle = 3\ncentre = [0.0, 0.0]\nradius = 40.0\ns = [1.0, 2.0]\nlateral = [0.0, 0.0]\n");
         assert!(e.contains("sample.arc[0]") && e.contains("obstacle 3"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A `[sample]` table with a misspelt key is refused by a study that samples nothing (the
+    /// grid's campaign), naming the file and the key; a file without a table is fine.
+    #[test]
+    fn a_misspelt_sample_table_is_refused_without_sampling() {
+        let dir = std::env::temp_dir().join(format!("ecam-sample-typo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../networks/highway-3lane");
+        std::fs::copy(src.join("road.toml"), dir.join("road.toml")).expect("road");
+        let text = std::fs::read_to_string(src.join("scenario-1.toml")).expect("scenario 1");
+        let base = &text[..text.find("[sample]").expect("scenario 1 has [sample]")];
+        let file = dir.join("own.toml");
+        let grid_plan = Plan {
+            sample: None,
+            ..plan(vec![1], 0, 0)
+        }
+        .with_files(vec![file.clone()]);
+        std::fs::write(
+            &file,
+            format!("{base}[sample]\n[[sample.axis]]\nfield = \"ego.state.3\"\nrnage = [10.0, 20.0]\n"),
+        )
+        .expect("write");
+        let e = grid_plan.validate().expect_err("a misspelt key is refused").to_string();
+        assert!(e.contains("own.toml") && e.contains("rnage"), "{e}");
+        std::fs::write(&file, base).expect("write");
+        grid_plan.validate().expect("a file without [sample] needs none");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
