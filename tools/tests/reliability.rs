@@ -139,6 +139,7 @@ fn the_report_directory_is_replaced_whole() {
     let dir = d.join("campaign");
     std::fs::create_dir_all(&dir).expect("dir");
     std::fs::write(dir.join("report.md"), "old report").expect("write");
+    std::fs::write(dir.join(".ecam-report"), "").expect("write");
     std::fs::write(dir.join("scenario-3.png"), "").expect("write");
     let mut c = ecam();
     c.args([
@@ -184,6 +185,11 @@ fn the_report_directory_is_replaced_whole() {
     let mut c = ecam();
     c.args(["campaign", "--scenarios", "8", "--quiet", "--report"]).arg(&mine);
     refused(&within(c, QUICK), &["--report", "not an earlier report"]);
+    // a report.md of one's own does not make a directory a report
+    std::fs::write(mine.join("report.md"), "my own notes").expect("write");
+    let mut c = ecam();
+    c.args(["campaign", "--scenarios", "8", "--quiet", "--report"]).arg(&mine);
+    refused(&within(c, QUICK), &["--report", "not an earlier report", ".ecam-report"]);
     assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).expect("kept"), "keep");
 }
 

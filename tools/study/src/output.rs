@@ -119,15 +119,27 @@ pub fn check_file(flag: &str, path: &Path, inputs: &[PathBuf]) -> Result<(), Stu
     check_writable(flag, path)
 }
 
+/// The file [`write_dir`] puts in every report directory: what marks a directory as an earlier
+/// report, which a new report may replace as a whole.
+pub const REPORT_STAMP: &str = ".ecam-report";
+
 /// Check a report directory given as `flag` before anything runs. It may be new, empty, or an
-/// earlier report of the same kind (holding `main_file`), which is then replaced as a whole; a
-/// file, a directory of other things, or one holding an input is refused.
+/// earlier report of the same kind (holding [`REPORT_STAMP`] and `main_file`), which is then
+/// replaced as a whole; a file, a directory of other things, the working directory or one
+/// above it, or one holding an input is refused.
 pub fn check_dir(flag: &str, dir: &Path, main_file: &str, inputs: &[PathBuf]) -> Result<(), StudyError> {
     if dir.exists() {
         if !dir.is_dir() {
             return Err(StudyError::path(flag, dir, "is a file; the report needs a directory"));
         }
         let full = fs::canonicalize(dir).map_err(|e| StudyError::path(flag, dir, e.to_string()))?;
+        if std::env::current_dir().is_ok_and(|cwd| fs::canonicalize(cwd).is_ok_and(|cwd| cwd.starts_with(&full))) {
+            return Err(StudyError::path(
+                flag,
+                dir,
+                "is the working directory or holds it; the report replaces its directory as a whole: choose a new one",
+            ));
+        }
         if let Some(i) = inputs.iter().find(|i| fs::canonicalize(i).is_ok_and(|i| i.starts_with(&full))) {
             return Err(StudyError::path(
                 flag,
@@ -139,11 +151,11 @@ pub fn check_dir(flag: &str, dir: &Path, main_file: &str, inputs: &[PathBuf]) ->
             .map_err(|e| StudyError::path(flag, dir, e.to_string()))?
             .next()
             .is_none();
-        if !empty && !dir.join(main_file).is_file() {
+        if !empty && !(dir.join(REPORT_STAMP).is_file() && dir.join(main_file).is_file()) {
             return Err(StudyError::path(
                 flag,
                 dir,
-                format!("exists and is not an earlier report (no {main_file}); the report replaces its directory as a whole: choose a new or empty one"),
+                format!("exists and is not an earlier report of this kind (no {REPORT_STAMP} and {main_file}); the report replaces its directory as a whole: choose a new or empty one"),
             ));
         }
     }
@@ -163,7 +175,8 @@ pub fn write_dir<T>(dir: &Path, fill: impl FnOnce(&Path) -> Result<T, StudyError
         fs::create_dir_all(parent).map_err(StudyError::io(parent, "cannot create directory"))?;
     }
     fs::create_dir(&tmp).map_err(StudyError::io(&tmp, "cannot create directory"))?;
-    let result = fill(&tmp).and_then(|value| {
+    let stamp = "A report written by ecam: a new report of the same kind replaces this directory as a whole.\n";
+    let result = write_text(&tmp, REPORT_STAMP, stamp).and_then(|()| fill(&tmp)).and_then(|value| {
         let old = old_sibling(dir);
         let moved = dir.exists();
         if moved {
@@ -278,7 +291,10 @@ mod tests {
         })
         .map_err(|e| e.to_string())
         .expect("second report");
-        assert_eq!(listing(&dir), vec![("report.md".to_string(), b"new".to_vec())]);
+        assert!(dir.join(REPORT_STAMP).is_file(), "every report is stamped");
+        let names: Vec<String> = listing(&dir).into_iter().map(|(n, _)| n).collect();
+        assert_eq!(names, [REPORT_STAMP, "report.md"]);
+        assert_eq!(fs::read(dir.join("report.md")).expect("report"), b"new");
         // nothing but the report is left beside it
         let names: Vec<String> = fs::read_dir(&root)
             .expect("root")
@@ -317,7 +333,16 @@ mod tests {
             .to_string();
         assert!(e.contains("not an earlier report"), "{e}");
         fs::write(other.join("report.md"), "old report").expect("write");
+        let e = check_dir("--report", &other, "report.md", &inputs)
+            .expect_err("a report.md of one's own is not a report")
+            .to_string();
+        assert!(e.contains("not an earlier report") && e.contains(REPORT_STAMP), "{e}");
+        fs::write(other.join(REPORT_STAMP), "").expect("write");
         assert!(check_dir("--report", &other, "report.md", &inputs).is_ok());
+        let e = check_dir("--report", &std::env::current_dir().expect("cwd"), "report.md", &[])
+            .expect_err("the working directory")
+            .to_string();
+        assert!(e.contains("working directory"), "{e}");
         fs::remove_dir_all(&root).ok();
     }
 }
