@@ -28,7 +28,19 @@ impl Checked for ObstacleSpec {
     fn check(&self, c: &mut Check) {
         self.obstacle().check(c);
         c.each("schedule", &self.schedule);
+        c.rule(
+            "schedule",
+            self.schedule.windows(2).all(|w| w[0].t < w[1].t),
+            || format!("t = {:?}", self.schedule.iter().map(|e| e.t).collect::<Vec<_>>()),
+            || "entries must be in increasing order of t (each holds until the next)".into(),
+        );
     }
+}
+
+/// Whether `t` is a whole number of control periods `dt` (up to rounding).
+fn whole_periods(t: f64, dt: f64) -> bool {
+    let k = t / dt;
+    (k - k.round()).abs() <= 1e-6 * k.abs().max(1.0)
 }
 
 impl Checked for ScenarioFile {
@@ -54,6 +66,33 @@ impl Checked for ScenarioFile {
         );
         c.within("mpc", &self.mpc);
         c.within("sim", &self.sim);
+        if c.failed() {
+            return;
+        }
+        // the loop acts, and ends, at the start of a control period: other times would be
+        // moved to the next one without a word
+        let dt = self.mpc.dt;
+        let period =
+            || "must be a whole number of control periods mpc.dt (inputs change, and a run ends, only at a period's start)".to_string();
+        c.each_with("obstacle", &self.obstacles, |c, label, o| {
+            c.each_with(&format!("{label}.schedule"), &o.schedule, |c, l, e| {
+                c.rule(&format!("{l}.t"), whole_periods(e.t, dt), || limits::num(e.t), period)
+            })
+        });
+        let sim = &self.sim;
+        c.rule("sim.t_max", whole_periods(sim.t_max, dt), || limits::num(sim.t_max), period);
+        c.rule(
+            "sim.strict_until",
+            whole_periods(sim.strict_until, dt),
+            || limits::num(sim.strict_until),
+            period,
+        );
+        c.rule(
+            "sim.strict_until",
+            sim.strict_until <= sim.t_max,
+            || format!("{} with sim.t_max = {}", limits::num(sim.strict_until), limits::num(sim.t_max)),
+            || "must be at most sim.t_max: the strict rule runs every case to it".into(),
+        );
         c.within("unicycle", &self.unicycle);
         c.within("bicycle", &self.bicycle);
     }

@@ -233,7 +233,7 @@ fn huge_finite_numbers_are_out_of_range() {
 fn set_errors_name_the_override_and_its_value() {
     let path = repo().join("networks/highway-3lane/case-i.toml");
     // Regression (issue 15): `--set` errors blamed the scenario file.
-    let e = load_with(&path, &[("sim.t_max".into(), 2.0), ("mpc.horizon".into(), 0.0)])
+    let e = load_with(&path, &[("sim.t_max".into(), 4.0), ("mpc.horizon".into(), 0.0)])
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("--set mpc.horizon=0 (on ") && e.contains("case-i.toml"), "{e}");
@@ -446,4 +446,30 @@ fn every_number_of_scenario_and_road_files_has_a_range() {
             );
         }
     }
+}
+
+/// A schedule out of order, a schedule time, `t_max` or `strict_until` between two control
+/// periods, and a strict rule longer than the run are refused, each naming its field: the loop
+/// would have applied the last entry in file order, or moved the time to the next period.
+#[test]
+fn schedule_and_end_times_off_the_control_periods_are_refused() {
+    let path = repo().join("networks/highway-merge/case-cut-in.toml");
+    assert!(load_with(&path, &[]).is_ok());
+    for (set, field, value) in [
+        (
+            vec![("obstacle.0.schedule.0.t", 0.8)],
+            "obstacle[0].schedule",
+            "t = [0.8, 0.6, 1.0]",
+        ),
+        (vec![("obstacle.0.schedule.0.t", 0.22)], "obstacle[0].schedule[0].t", "0.22"),
+        (vec![("sim.t_max", 3.37)], "sim.t_max", "3.37"),
+        (vec![("sim.strict_until", 0.37)], "sim.strict_until", "0.37"),
+        (vec![("sim.t_max", 2.0)], "sim.strict_until", "3 with sim.t_max = 2"),
+    ] {
+        let set: Vec<(String, f64)> = set.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        let e = load_with(&path, &set).expect_err(field).to_string();
+        assert!(e.contains(&format!("`{field}` = {value}")), "{field}: {e}");
+    }
+    let fine = [("sim.t_max".to_string(), 3.5), ("sim.strict_until".to_string(), 0.35)];
+    assert!(load_with(&path, &fine).is_ok());
 }
