@@ -53,7 +53,7 @@ impl CaseArgs {
             Some(i) => ecam_study::sample::sampled_case(&self.file, self.seed, i, &self.set)?,
         };
         if let Some(name) = &self.profile {
-            Profile::named("networks".as_ref(), name)?.apply(&mut c);
+            Profile::named("networks".as_ref(), name)?.apply(&mut c)?;
         }
         Ok(c)
     }

@@ -82,7 +82,9 @@ impl Profile {
     }
 
     /// Set the profile's values on a case.
-    pub fn apply(&self, case: &mut Case) {
+    /// The case is checked again, as its file was: a footprint that leaves the file's driver
+    /// seat outside it is refused, naming the file, the profile and the field.
+    pub fn apply(&self, case: &mut Case) -> Result<(), ScenarioError> {
         let f = &mut case.file;
         (f.ego.length, f.ego.width) = (self.length, self.width);
         for o in f.obstacles.iter_mut() {
@@ -90,5 +92,7 @@ impl Profile {
         }
         f.unicycle = self.unicycle.clone();
         case.profile = Some(self.name.clone());
+        let with = format!("{} with --profile {}", case.source.display(), self.name);
+        f.validate().map_err(|e| ScenarioError::invalid(&with, e))
     }
 }

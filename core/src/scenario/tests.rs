@@ -473,3 +473,18 @@ fn schedule_and_end_times_off_the_control_periods_are_refused() {
     let fine = [("sim.t_max".to_string(), 3.5), ("sim.strict_until".to_string(), 0.35)];
     assert!(load_with(&path, &fine).is_ok());
 }
+
+/// A profile whose footprint leaves the file's driver seat outside it is refused, as the same
+/// length given by `--set` is, naming the file, the profile and the field.
+#[test]
+fn a_profile_that_leaves_the_seat_outside_the_car_is_refused() {
+    let profile = Profile::named(&repo().join("networks"), "paper").expect("the paper profile");
+    let x = 0.5 * profile.length + 0.1;
+    let text = base().replace("20.0]\n[[obstacle]]", &format!("20.0]\ndriver_seat = [{x}, 0.4]\n[[obstacle]]"));
+    let mut c = in_3lane(&text).expect("the seat is inside the file's own car").remove(0);
+    let e = profile.apply(&mut c).expect_err("outside the profile's car").to_string();
+    assert!(
+        e.contains("inline-test.toml with --profile paper") && e.contains("ego.driver_seat[0]"),
+        "{e}"
+    );
+}

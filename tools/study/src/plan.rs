@@ -322,14 +322,30 @@ impl Plan {
             ));
         }
         for (_, c) in cases.iter_mut() {
-            if let Some(p) = &self.profile {
-                p.apply(c);
-            }
-            if let Some(qp) = self.qp {
-                c.file.mpc.qp = qp;
-            }
+            self.set_profile_and_qp(c)?;
         }
         Ok(cases)
+    }
+
+    /// The case in model `m` and protection `p`, with the plan's charge (`--q`) if it has one.
+    pub fn with_config(&self, c: Case, m: ModelKind, p: Protection) -> Case {
+        let mut case = c.with_model(m).with_protection(p);
+        if let Some(q) = self.q_on {
+            case.file.protection_q = q;
+        }
+        case
+    }
+
+    /// Set the plan's profile and QP backend on a case of its scenarios (a grid case or a
+    /// sampled one).
+    pub fn set_profile_and_qp(&self, c: &mut Case) -> Result<(), StudyError> {
+        if let Some(p) = &self.profile {
+            p.apply(c)?;
+        }
+        if let Some(qp) = self.qp {
+            c.file.mpc.qp = qp;
+        }
+        Ok(())
     }
 
     /// The runs of the plan, model by model, protection by protection, then scenario and case.
@@ -340,11 +356,7 @@ impl Plan {
         for &m in &self.models {
             for &p in &self.protections {
                 for (id, c) in &base {
-                    let mut case = c.clone().with_model(m).with_protection(p);
-                    if let Some(q) = self.q_on {
-                        case.file.protection_q = q;
-                    }
-                    jobs.push(Job::new(*id, case, None, self.cooperative));
+                    jobs.push(Job::new(*id, self.with_config(c.clone(), m, p), None, self.cooperative));
                 }
             }
         }

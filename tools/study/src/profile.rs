@@ -81,7 +81,7 @@ pub const PAPER_CASES: [PaperCase; 7] = [
 fn matches(networks: &Path, c: &PaperCase, profile: Option<&Profile>) -> Result<bool, StudyError> {
     let mut case: Case = scenario::load(&networks.join(c.file))?.remove(0).with_protection(Protection::On);
     if let Some(p) = profile {
-        p.apply(&mut case);
+        p.apply(&mut case)?;
     }
     let run_err = |source| StudyError::Run {
         case: case.name.clone(),

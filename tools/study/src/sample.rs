@@ -340,9 +340,8 @@ pub struct SampledJobs {
     pub sampling: Sampling,
     configs: Vec<(ModelKind, Protection)>,
     scenarios: Vec<ScenarioSampler>,
-    q_on: Option<f64>,
-    qp: Option<ecam_core::mpc::QpBackend>,
-    cooperative: bool,
+    /// The plan, for the settings set on every case (profile, QP backend, charge).
+    plan: Plan,
 }
 
 impl SampledJobs {
@@ -367,9 +366,7 @@ impl SampledJobs {
             sampling,
             configs,
             scenarios,
-            q_on: plan.q_on,
-            qp: plan.qp,
-            cooperative: plan.cooperative,
+            plan: plan.clone(),
         })
     }
 
@@ -391,14 +388,10 @@ impl SampledJobs {
             .get(i / per_config.max(1))
             .ok_or_else(|| StudyError::invalid(format!("job {i}"), format!("the plan has {} runs", self.len())))?;
         let s = &self.scenarios[(i % per_config) / n];
-        let mut case = s.case(self.sampling.seed, i % n)?.with_model(m).with_protection(p);
-        if let Some(q) = self.q_on {
-            case.file.protection_q = q;
-        }
-        if let Some(qp) = self.qp {
-            case.file.mpc.qp = qp;
-        }
-        Ok(Job::new(s.scenario, case, Some(self.sampling.seed), self.cooperative))
+        let mut case = s.case(self.sampling.seed, i % n)?;
+        self.plan.set_profile_and_qp(&mut case)?;
+        let case = self.plan.with_config(case, m, p);
+        Ok(Job::new(s.scenario, case, Some(self.sampling.seed), self.plan.cooperative))
     }
 }
 
@@ -517,6 +510,26 @@ mod tests {
             try_with("[sample]\n[[sample.arc]]\nobstacle = 3\ncentre = [0.0, 0.0]\nradius = 40.0\ns = [1.0, 2.0]\nlateral = [0.0, 0.0]\n");
         assert!(e.contains("sample.arc[0]") && e.contains("obstacle 3"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A sampled study with a profile sets it on every sampled case, as the grid's campaign
+    /// beside it does: the footprint and the limits, and the replay names the profile.
+    #[test]
+    fn sampled_cases_get_the_plans_profile() {
+        let networks = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../networks");
+        let profile = ecam_core::scenario::Profile::named(&networks, "paper").expect("the paper profile");
+        let p = Plan {
+            profile: Some(profile.clone()),
+            ..plan(vec![1], 2, 0)
+        };
+        let jobs = SampledJobs::new(&p).expect("jobs");
+        let grid = p.jobs().expect("grid jobs");
+        for job in [jobs.job(0).expect("job"), grid[0].clone()] {
+            let f = &job.case.file;
+            assert_eq!((f.ego.length, f.ego.width), (profile.length, profile.width));
+            assert_eq!(f.unicycle, profile.unicycle);
+            assert_eq!(job.case.profile.as_deref(), Some("paper"));
+        }
     }
 
     /// A `[sample]` table with a misspelt key is refused by a study that samples nothing (the
