@@ -242,6 +242,8 @@ fn ga_campaign_is_reproducible_with_an_evaluation_budget() {
                 seed,
                 "--set",
                 "sim.t_max=0.2",
+                "--set",
+                "sim.strict_until=0.2",
                 "--quiet",
                 "--json",
             ])

@@ -640,7 +640,7 @@ mod tests {
         assert_eq!(order, [(2, 0), (1, 0), (1, 1)]);
         assert_eq!((a.runs[0].counts.successes, a.runs[0].counts.cases), (2, 3));
         assert_eq!(a.runs[0].scenarios[1].counts.driver_collisions, 1);
-        assert_eq!(a.solve_time.as_ref().map(|s| (s.steps, s.median_ms)), Some((4, 3.0)));
+        assert_eq!(a.solve_time.as_ref().map(|s| (s.steps, s.median_ms)), Some((4, 2.5)));
         // the JSON round-trips (the records are what a stream would carry)
         let back: CampaignJson = serde_json::from_str(&text(&a)).expect("parses");
         assert_eq!(text(&back), text(&a));

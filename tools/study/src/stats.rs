@@ -3,12 +3,15 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The `p`-quantile (0 ≤ p ≤ 1) of ascending `sorted` values: the element of rank
-/// round((n − 1)·p); None when there are none.
+/// The `p`-quantile (0 ≤ p ≤ 1) of ascending `sorted` values, interpolated linearly between
+/// the elements of rank ⌊h⌋ and ⌈h⌉, h = (n − 1)·p (numpy's default, so that the median of an
+/// even count is the mean of the middle two); None when there are none.
 pub fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
     let last = sorted.len().checked_sub(1)?;
-    let i = (last as f64 * p.clamp(0.0, 1.0)).round() as usize;
-    sorted.get(i.min(last)).copied()
+    let h = last as f64 * p.clamp(0.0, 1.0);
+    let (lo, hi) = (h.floor() as usize, (h.ceil() as usize).min(last));
+    let (a, b) = (sorted[lo], sorted[hi]);
+    Some(if lo == hi { a } else { a + (h - lo as f64) * (b - a) })
 }
 
 /// `k` of `n` in percent (0 when `n` is 0).
@@ -82,9 +85,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn nearest_rank_percentiles_and_no_statistic_without_steps() {
+    fn interpolated_percentiles_and_no_statistic_without_steps() {
         let t = [1.0, 2.0, 3.0, 4.0];
-        assert_eq!(percentile(&t, 0.5), Some(3.0)); // rank round(1.5) = 2
+        assert_eq!(percentile(&t, 0.5), Some(2.5)); // the middle two's mean, as numpy's median
+        assert_eq!(percentile(&t, 0.25), Some(1.75)); // numpy.percentile(t, 25)
         assert_eq!(percentile(&t, 0.0), Some(1.0));
         assert_eq!(percentile(&t, 1.0), Some(4.0));
         assert_eq!(percentile(&[], 0.5), None);

@@ -16,7 +16,7 @@ fn plan(scenarios: Vec<u32>) -> Plan {
         protections: vec![Protection::On],
         scenarios,
         jobs: 2,
-        overrides: vec![("sim.t_max".into(), 0.4)],
+        overrides: vec![("sim.t_max".into(), 0.4), ("sim.strict_until".into(), 0.4)],
         ..Plan::default()
     }
 }

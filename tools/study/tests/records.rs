@@ -31,7 +31,7 @@ fn streamed_records_aggregate_into_the_campaign() {
         scenarios: vec![8],
         jobs: 2,
         // short runs keep the debug-build test quick
-        overrides: vec![("sim.t_max".into(), 0.4)],
+        overrides: vec![("sim.t_max".into(), 0.4), ("sim.strict_until".into(), 0.4)],
         ..Plan::default()
     };
     let whole = campaign(&plan).expect("campaign");
