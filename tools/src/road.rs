@@ -29,6 +29,18 @@ pub struct RoadArgs {
 }
 
 pub fn run(a: &RoadArgs) -> Result<()> {
+    // every output is checked before the network is read and anything is written
+    let inputs = std::slice::from_ref(&a.net);
+    if let Some(t) = &a.toml {
+        ecam_study::output::check_file("--toml", t, inputs)?;
+    }
+    if let Some(p) = &a.plot {
+        ecam_study::plot::check_extension("--plot", p)?;
+        ecam_study::output::check_file("--plot", p, inputs)?;
+    }
+    if let (Some(t), Some(p)) = (&a.toml, &a.plot) {
+        ecam_study::output::check_apart(&[("--toml", t), ("--plot", p)])?;
+    }
     let net = Net::from_file(&a.net)?;
     let window = match &a.window {
         None => None,
@@ -60,12 +72,10 @@ pub fn run(a: &RoadArgs) -> Result<()> {
     );
     if let Some(t) = &a.toml {
         let text = road_toml(&road, &a.net).with_context(|| t.display().to_string())?;
-        ecam_study::output::check_file("--toml", t, std::slice::from_ref(&a.net))?;
         ecam_core::output::write_atomic(t, text).with_context(|| t.display().to_string())?;
         println!("wrote {}", t.display());
     }
     if let Some(p) = &a.plot {
-        ecam_study::output::check_file("--plot", p, std::slice::from_ref(&a.net))?;
         let (lo, hi) = match &window {
             Some(w) => (w.points[0] - v2(w.radius, w.radius), w.points[0] + v2(w.radius, w.radius)),
             None => net.bounds(),

@@ -110,6 +110,9 @@ fn pick(file: &Path, case: usize, set: &[(String, f64)]) -> Result<Case> {
 /// extension, and not the scenario or road file the case was read from.
 fn check_outputs(case: &Case, json: Option<&Path>, plot_out: Option<&Path>) -> Result<()> {
     let inputs = [case.source.clone(), road_file(case)];
+    if let (Some(j), Some(p)) = (json, plot_out) {
+        ecam_study::output::check_apart(&[("--json", j), ("--plot", p)])?;
+    }
     if let Some(p) = plot_out {
         plot::check_extension("--plot", p)?;
         check_file("--plot", p, &inputs)?;

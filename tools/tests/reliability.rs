@@ -203,6 +203,40 @@ fn jobs_are_capped_and_scenarios_are_not_repeated() {
         c.args([cmd, "--scenarios", "1,1", "--quiet"]);
         refused(&within(c, QUICK), &["--scenarios 1,1", "1 is listed twice"]);
     }
+    // one file spelt two ways, and a charge given twice
+    let f = "networks/highway-3lane/case-i.toml";
+    let mut c = ecam();
+    c.args(["campaign", "--no-bound", "--quiet", "--file", f, "--file", &format!("./{f}")]);
+    refused(
+        &within(c, QUICK),
+        &["--file ./networks/highway-3lane/case-i.toml", "the same file as --file"],
+    );
+    let mut c = ecam();
+    c.args(["sweep", "--charges", "1,1", "--scenarios", "4", "--quiet"]);
+    refused(&within(c, QUICK), &["--charges 1", "listed twice"]);
+}
+
+/// Two outputs of one command in one file are refused before anything is written, and `ecam
+/// road` checks every output before it writes any.
+#[test]
+fn outputs_in_one_file_and_a_late_bad_extension_are_refused_first() {
+    let d = scratch("apart");
+    let same = d.join("same.svg");
+    let mut c = ecam();
+    c.args(["run", "networks/highway-3lane/case-i.toml", "--json"])
+        .arg(&same)
+        .arg("--plot")
+        .arg(d.join("x/../same.svg"));
+    refused(&within(c, QUICK), &["--plot", "is also given as --json"]);
+    assert!(!same.exists());
+    let toml = d.join("road.toml");
+    let mut c = ecam();
+    c.args(["road", "networks/highway-3lane/highway-3lane.net.xml", "--toml"])
+        .arg(&toml)
+        .arg("--plot")
+        .arg(d.join("road.jpg"));
+    refused(&within(c, QUICK), &["--plot", "road.jpg"]);
+    assert!(!toml.exists(), "the road was written before the plot's name was refused");
 }
 
 #[test]

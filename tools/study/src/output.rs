@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// Whether `a` and `b` name the same place, however spelt (through links, `.` and `..`; see
 /// [`resolved`]).
-fn same_file(a: &Path, b: &Path) -> bool {
+pub(crate) fn same_file(a: &Path, b: &Path) -> bool {
     resolved(a) == resolved(b)
 }
 
@@ -68,6 +68,21 @@ pub fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs:
     }
     if let Some((d, main)) = report {
         check_dir("--report", d, main, inputs)?;
+    }
+    Ok(())
+}
+
+/// Check that a command's output files (`(flag, path)`) are all different places, however
+/// their paths are spelt: the last one written would replace the others.
+pub fn check_apart(outputs: &[(&str, &Path)]) -> Result<(), StudyError> {
+    for (i, (flag, path)) in outputs.iter().enumerate() {
+        if let Some((other, _)) = outputs[..i].iter().find(|(_, p)| same_file(p, path)) {
+            return Err(StudyError::path(
+                flag,
+                path,
+                format!("is also given as {other}; each output needs a file of its own"),
+            ));
+        }
     }
     Ok(())
 }
@@ -339,6 +354,10 @@ mod tests {
         assert!(e.contains("not an earlier report") && e.contains(REPORT_STAMP), "{e}");
         fs::write(other.join(REPORT_STAMP), "").expect("write");
         assert!(check_dir("--report", &other, "report.md", &inputs).is_ok());
+        let (a, b) = (root.join("out.json"), root.join("sub/../out.json"));
+        let e = check_apart(&[("--json", &a), ("--plot", &b)]).expect_err("one file").to_string();
+        assert!(e.contains("--plot") && e.contains("also given as --json"), "{e}");
+        assert!(check_apart(&[("--json", &a), ("--plot", &root.join("out.png"))]).is_ok());
         let e = check_dir("--report", &std::env::current_dir().expect("cwd"), "report.md", &[])
             .expect_err("the working directory")
             .to_string();

@@ -275,9 +275,13 @@ impl Plan {
     pub fn validate(&self) -> Result<(), StudyError> {
         ecam_batch::check_jobs(self.jobs)?;
         check_list("--scenarios", &self.scenarios)?;
-        let files: Vec<String> = self.files.iter().map(|f| f.display().to_string()).collect();
-        if !files.is_empty() {
-            check_list("--file", &files)?;
+        for (i, f) in self.files.iter().enumerate() {
+            if let Some(g) = self.files[..i].iter().find(|g| crate::output::same_file(f, g)) {
+                return Err(StudyError::invalid(
+                    format!("--file {}", f.display()),
+                    format!("the same file as --file {}: each file is listed once", g.display()),
+                ));
+            }
         }
         for id in &self.scenarios {
             crate::sample::check_sample_table(&self.scenario_file(*id)?, &self.overrides)?;

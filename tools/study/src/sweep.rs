@@ -54,8 +54,11 @@ pub fn check_charges(charges: &[f64]) -> Result<(), StudyError> {
     if charges.is_empty() {
         return Err(StudyError::invalid("--charges (empty)", "needs at least one charge"));
     }
-    for &q in charges {
+    for (i, &q) in charges.iter().enumerate() {
         check_charge(q).map_err(|_| StudyError::invalid(format!("--charges {q}"), "need finite charges >= 0"))?;
+        if charges[..i].contains(&q) {
+            return Err(StudyError::invalid(format!("--charges {q}"), format!("{q} is listed twice")));
+        }
     }
     Ok(())
 }
