@@ -245,6 +245,30 @@ def test_bad_input_raises_the_clis_messages(ecam_cli, tmp_path):
         ecam.Obstacle([0, 0, 0, 10]).advance(float("nan"))
 
 
+def test_the_collision_check_and_the_overlap_test_refuse_what_is_not_finite():
+    """A NaN pose fails every separating-axis test, which read as a collision (and a NaN corner as
+    an overlap): the state and the corners must be finite, as ``Controller.step`` checks them."""
+    nan = float("nan")
+    with pytest.raises(ecam.EcamError) as e:
+        ecam.check_collision([nan, 0, 0, 10], [ecam.Obstacle([0, 0, 0, 0])])
+    assert str(e.value) == "state component 0 (X) is NaN: must be finite"
+    with pytest.raises(ecam.EcamError, match=r"^state component 2 \(ψ\) is inf: must be finite$"):
+        ecam.check_collision([0, 0, float("inf"), 10], [ecam.Obstacle([50, 0, 0, 0])])
+    with pytest.raises(ecam.EcamError, match=r"^state component 3 is NaN: must be finite$"):
+        ecam.check_collision([0, 0, 0, nan], [ecam.Obstacle([50, 0, 0, 0])])
+    with pytest.raises(ecam.EcamError, match="must be finite"):
+        ecam.Controller().step([nan, 0, 0, 10], [])
+    assert ecam.check_collision([0, 0, 0, 10], [ecam.Obstacle([50, 0, 0, 0])]) is None
+    assert ecam.check_collision([0, 0, 0, 10], [ecam.Obstacle([0, 0, 0, 0])])["with"] == "obstacle"
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    far = [[5, 5], [6, 5], [6, 6], [5, 6]]
+    assert not ecam.overlaps(square, far) and ecam.overlaps(square, square)
+    with pytest.raises(ecam.EcamError, match=r"^b\[2\] = \[NaN, 6\.0\]: the corners must be finite$"):
+        ecam.overlaps(square, [[5, 5], [6, 5], [nan, 6], [5, 6]])
+    with pytest.raises(ecam.EcamError, match=r"^a\[0\] = \[-inf, 0\.0\]"):
+        ecam.overlaps([[float("-inf"), 0]] + square[1:], far)
+
+
 def test_solves_release_the_gil():
     """While one thread is inside a solve or a run, another runs Python. The other thread
     counts (and yields the GIL at once); with the switch interval longer than the whole check,

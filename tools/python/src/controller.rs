@@ -84,11 +84,17 @@ impl Obstacle {
     }
 }
 
-/// Whether two convex footprints (corner lists) overlap (separating axes).
+/// Whether two convex footprints (corner lists) overlap (separating axes). Every corner must be
+/// finite (a NaN fails every separating-axis test, which would read as an overlap).
 #[pyfunction]
-fn overlaps(a: Vec<[f64; 2]>, b: Vec<[f64; 2]>) -> bool {
+fn overlaps(a: Vec<[f64; 2]>, b: Vec<[f64; 2]>) -> PyResult<bool> {
+    for (name, p) in [("a", &a), ("b", &b)] {
+        if let Some((i, q)) = p.iter().enumerate().find(|(_, q)| !q.iter().all(|x| x.is_finite())) {
+            return Err(err(format!("{name}[{i}] = {q:?}: the corners must be finite")));
+        }
+    }
     let v = |p: &[[f64; 2]]| p.iter().map(|q| V2::new(q[0], q[1])).collect::<Vec<V2>>();
-    obb_overlaps(&v(&a), &v(&b))
+    Ok(obb_overlaps(&v(&a), &v(&b)))
 }
 
 /// The ego's body: footprint, driver's seat (body frame, x forward, y left) and the half-extents
@@ -195,7 +201,8 @@ fn duration(name: &str, t: f64) -> PyResult<()> {
 
 /// The first contact of ego state `state` (body `body`) with `obstacles` or `road`, as the closed
 /// loop checks it: None, or a dict with `with` ("obstacle", "road"), `index`, `point` (world
-/// frame, m) and `driver_zone`.
+/// frame, m) and `driver_zone`. The state must be finite, as `Controller.step` checks it (a NaN
+/// pose would read as a collision).
 #[pyfunction]
 #[pyo3(signature = (state, obstacles, body = None, road = None))]
 fn check_collision(
@@ -207,6 +214,10 @@ fn check_collision(
 ) -> PyResult<Option<Py<PyAny>>> {
     if state.len() < 3 {
         return Err(err(format!("state has {} components: needs at least X, Y, ψ", state.len())));
+    }
+    if let Some((i, v)) = state.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        let name = ["X", "Y", "ψ"].get(i).map_or(String::new(), |n| format!(" ({n})"));
+        return Err(err(format!("state component {i}{name} is {v}: must be finite")));
     }
     let obs: Vec<CoreObstacle> = obstacles.into_iter().map(|o| o.inner).collect();
     let body = body.map(|b| b.inner).unwrap_or_default();

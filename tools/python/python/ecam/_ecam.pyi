@@ -73,11 +73,12 @@ class Controller:
     def model(self) -> Model: ...
 
 def overlaps(a: Sequence[_XY], b: Sequence[_XY]) -> bool:
-    """Whether two convex footprints overlap."""
+    """Whether two convex footprints overlap (finite corners, else ``EcamError``)."""
 
 def check_collision(state: Sequence[float], obstacles: Sequence[Obstacle], body: Optional[Body] = None,
                     road: Optional[Road] = None) -> Optional[Dict[str, Any]]:
-    """The first contact of the ego (``with``, ``index``, ``point``, ``driver_zone``) or None."""
+    """The first contact of the ego (``with``, ``index``, ``point``, ``driver_zone``) or None; a state
+    that is not finite raises ``EcamError``."""
 
 def settings_json(text: Optional[str]) -> str:
     """MPC settings (JSON) checked by ``MpcSettings::validate``, defaults filled in."""
