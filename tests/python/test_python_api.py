@@ -269,6 +269,53 @@ def test_the_collision_check_and_the_overlap_test_refuse_what_is_not_finite():
         ecam.overlaps([[float("-inf"), 0]] + square[1:], far)
 
 
+def test_records_merged_into_a_campaign_are_the_plans_runs_each_once(tmp_path):
+    """Records made elsewhere (a stream) are each one of the plan's runs, given once: a second
+    record of a run or one the plan does not run is refused, not counted; runs without a record
+    mark the campaign as interrupted (its counts are of part of the plan), a sweep row and the
+    Monte Carlo JSON's grid need them all."""
+    short = (("sim.t_max", 0.4),)
+    plan = ecam.Plan(networks=str(ROOT / "networks"), scenarios=(4,), models=("unicycle",), protections=("on",),
+                     overrides=short).native()
+    runner = ecam.Runner(plan)
+    assert len(runner) == 24
+    grid = [runner.run(i) for i in range(24)]
+    a, b = grid[0], grid[1]
+    twice = r"record 1 \(unicycle model, protection on, scenario 4, case 0\): is given twice \(record 0 is the same run\)"
+    for write in (lambda lines: ecam._ecam.campaign_json(plan, lines, 0.0),
+                  lambda lines: ecam._ecam.write_campaign(plan, lines, 0.0, json=str(tmp_path / "c.json"))):
+        with pytest.raises(ecam.EcamError, match=twice):
+            write([a, a, b])
+        for field, value in (("model", "bicycle"), ("protection", "off"), ("scenario", 2), ("case", 24)):
+            other = json.dumps(dict(json.loads(b), **{field: value}))
+            with pytest.raises(ecam.EcamError, match=r"^record 1 \(.*\): is not one of the plan's 24 runs \(models "
+                                                     r"unicycle, protection on, scenarios 4\)"):
+                write([a, other])
+    assert not (tmp_path / "c.json").exists()
+    part = json.loads(ecam._ecam.campaign_json(plan, [b, a], 0.0))
+    assert part["interrupted"] == {"signal": "missing records", "not_run": 22}, part.get("interrupted")
+    assert part["runs"][0]["cases"] == 2
+    whole = json.loads(ecam._ecam.campaign_json(plan, grid[::-1], 0.0))
+    assert "interrupted" not in whole and whole["runs"][0]["cases"] == 24
+    with pytest.raises(ecam.EcamError, match="^q = 3: 22 of the 24 runs have no record: a sweep row is of every run"):
+        ecam._ecam.sweep_row(plan, 3.0, [a, b])
+    with pytest.raises(ecam.EcamError, match=r"^q = 3: record 1 \(.*\): is given twice"):
+        ecam._ecam.sweep_row(plan, 3.0, [a, a])
+    assert json.loads(ecam._ecam.sweep_row(plan, 3.0, grid))["cases"] == 24
+    sampled = ecam.Plan(networks=str(ROOT / "networks"), scenarios=(4,), models=("unicycle",), protections=("on",),
+                        overrides=short, sample=2, seed=1).native()
+    s = [ecam.Runner(sampled).run(i) for i in range(2)]
+    with pytest.raises(ecam.EcamError, match="^grid: 22 of the 24 grid runs have no record"):
+        ecam._ecam.write_monte_carlo(sampled, s, [a, b])
+    with pytest.raises(ecam.EcamError, match=r"^grid record 24 \(.*case 0\): is given twice \(record 0 is"):
+        ecam._ecam.write_monte_carlo(sampled, s, grid + [a])
+    with pytest.raises(ecam.EcamError, match=r"^record 2 \(.*case 0\): is given twice"):
+        ecam._ecam.write_monte_carlo(sampled, s + s[:1], grid)
+    mc = tmp_path / "mc.json"
+    ecam._ecam.write_monte_carlo(sampled, s[1:], grid, json=str(mc))
+    assert json.loads(mc.read_text())["interrupted"] == {"signal": "missing records", "not_run": 1}
+
+
 def test_solves_release_the_gil():
     """While one thread is inside a solve or a run, another runs Python. The other thread
     counts (and yields the GIL at once); with the switch interval longer than the whole check,

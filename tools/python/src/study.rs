@@ -6,7 +6,7 @@ use crate::{err, json};
 use ecam_batch::Interrupt;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{Profile, Protection};
-use ecam_study::campaign::{aggregate, run_case, CampaignJson, CaseRecord, JobList};
+use ecam_study::campaign::{merge, run_case, CampaignJson, CaseRecord, JobList};
 use ecam_study::monte_carlo::{monte_carlo, MonteCarloJson};
 use ecam_study::output::{self, write_json};
 use ecam_study::policies::Policies;
@@ -188,14 +188,17 @@ fn check_output_file(flag: &str, path: PathBuf, inputs: Vec<PathBuf>) -> PyResul
     output::check_file(flag, &path, &inputs).map_err(err)
 }
 
-/// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order.
+/// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order: each one
+/// of the plan's runs, given once (`ecam_study::campaign::merge`); `interrupted` counts the
+/// runs without a record.
 #[pyfunction]
 fn campaign_json(plan: &Plan, lines: Vec<String>, wall_time_s: f64) -> PyResult<String> {
-    json(&aggregate(&plan.inner, records(&lines)?, wall_time_s))
+    json(&merge(&plan.inner, records(&lines)?, wall_time_s).map_err(err)?)
 }
 
 /// Write a grid campaign from its records as `ecam campaign` does (the JSON, and the report,
 /// whose trajectory plots re-run case 0 of each scenario here: a record carries no trajectory).
+/// The records are checked and counted as by `campaign_json`.
 #[pyfunction]
 #[pyo3(signature = (plan, lines, wall_time_s, json = None, report = None, command = ""))]
 fn write_campaign(
@@ -207,7 +210,7 @@ fn write_campaign(
     report: Option<PathBuf>,
     command: &str,
 ) -> PyResult<String> {
-    let mut c: CampaignJson = aggregate(&plan.inner, records(&lines)?, wall_time_s);
+    let mut c: CampaignJson = merge(&plan.inner, records(&lines)?, wall_time_s).map_err(err)?;
     py.detach(|| -> Result<(), ecam_study::StudyError> {
         if let Some(j) = &json {
             write_json(j, &c)?;
@@ -248,9 +251,11 @@ fn summary(c: &CampaignJson) -> serde_json::Value {
     })
 }
 
-/// The Monte Carlo JSON of a sampled plan's records and its grid's, in any order; written to
-/// `json` and `report` (monte-carlo.md) when given, exactly as `ecam campaign --sample` writes
-/// them. Returns the summary lines it prints.
+/// The Monte Carlo JSON of a sampled plan's records and its grid's, in any order (each one of
+/// the plan's runs, given once); written to `json` and `report` (monte-carlo.md) when given,
+/// exactly as `ecam campaign --sample` writes them. Sampled runs without a record are counted
+/// under `interrupted`; the grid's rates are whole, so every grid run needs its record.
+/// Returns the summary lines it prints.
 #[pyfunction]
 #[pyo3(signature = (plan, sampled, grid, json = None, report = None, command = ""))]
 fn write_monte_carlo(
@@ -266,8 +271,15 @@ fn write_monte_carlo(
         sample: None,
         ..plan.inner.clone()
     };
-    let g = aggregate(&grid_plan, records(&grid)?, 0.0);
-    let mc: MonteCarloJson = monte_carlo(aggregate(&plan.inner, records(&sampled)?, 0.0), &g, sample);
+    let g = merge(&grid_plan, records(&grid)?, 0.0).map_err(|e| err(format!("grid {e}")))?;
+    if let Some(i) = &g.interrupted {
+        return Err(err(format!(
+            "grid: {} of the {} grid runs have no record: the Monte Carlo JSON gives the grid's rates of every grid run",
+            i.not_run,
+            i.not_run + g.cases.len()
+        )));
+    }
+    let mc: MonteCarloJson = monte_carlo(merge(&plan.inner, records(&sampled)?, 0.0).map_err(err)?, &g, sample);
     if let Some(j) = &json {
         write_json(j, &mc).map_err(err)?;
     }
@@ -277,11 +289,20 @@ fn write_monte_carlo(
     Ok(mc.summary_lines())
 }
 
-/// The sweep row of charge `q` from the records of `plan.at_charge(q)`, as JSON.
+/// The sweep row of charge `q` from the records of `plan.at_charge(q)`, as JSON: one record
+/// of each of its runs (a campaign cut short is no row, as in `ecam sweep`).
 #[pyfunction]
 fn sweep_row(plan: &Plan, q: f64, lines: Vec<String>) -> PyResult<String> {
     let p = sweep::plan_at(&plan.inner, q);
-    let row: SweepRow = sweep::row_of(q, aggregate(&p, records(&lines)?, 0.0)).map_err(err)?;
+    let c = merge(&p, records(&lines)?, 0.0).map_err(|e| err(format!("q = {q}: {e}")))?;
+    if let Some(i) = &c.interrupted {
+        return Err(err(format!(
+            "q = {q}: {} of the {} runs have no record: a sweep row is of every run of its campaign",
+            i.not_run,
+            i.not_run + c.cases.len()
+        )));
+    }
+    let row: SweepRow = sweep::row_of(q, c).map_err(err)?;
     json(&row)
 }
 

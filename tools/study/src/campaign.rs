@@ -6,7 +6,7 @@
 //! [`run_case`] makes one record, [`aggregate`] turns any order of records into the campaign.
 
 use crate::error::StudyError;
-use crate::plan::{Interruption, Job, Plan};
+use crate::plan::{Interruption, Job, Plan, MISSING_RECORDS};
 use crate::policies::Policies;
 use crate::sample::SampledJobs;
 use crate::stats::{percent, SolveTimes};
@@ -14,6 +14,7 @@ use ecam_core::mpc::Mode;
 use ecam_core::sim::bound::BoundRule;
 use ecam_core::sim::{CoopRunResult, Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -359,7 +360,9 @@ fn run_cooperative_case(policies: &Policies, job: &Job) -> Result<CaseRecord, St
 }
 
 /// The campaign JSON of a plan's records, in any order (they are put into the plan's order:
-/// model, protection, scenario, case). `wall_time_s` is the time the runs took.
+/// model, protection, scenario, case). `wall_time_s` is the time the runs took. The records
+/// are taken to be the plan's own, each once (as [`campaign`] makes them); records made
+/// elsewhere go through [`merge`], which checks that.
 pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) -> CampaignJson {
     let position = |r: &CaseRecord| {
         let pos = |v: Vec<String>, x: &str| v.iter().position(|s| s == x).unwrap_or(usize::MAX);
@@ -421,6 +424,79 @@ pub fn aggregate(plan: &Plan, mut records: Vec<CaseRecord>, wall_time_s: f64) ->
         interrupted: None,
         files: plan.files.clone(),
     }
+}
+
+/// The campaign JSON of records made elsewhere (streamed, one JSON Lines record per run) for
+/// `plan`'s runs, in any order, as [`aggregate`] makes it once each record is known to be one
+/// of the plan's runs, given once: a record of a model, protection mode, scenario or case the
+/// plan does not run, or a second record of a run, is refused (it would be counted). When
+/// some runs have no record the campaign is marked as [`CampaignJson::interrupted`] by
+/// [`MISSING_RECORDS`], those runs counted in `not_run`, as a signal's would be: its counts
+/// are of part of the plan.
+pub fn merge(plan: &Plan, records: Vec<CaseRecord>, wall_time_s: f64) -> Result<CampaignJson, StudyError> {
+    let jobs = JobList::of(plan)?;
+    let key = |model: &str, protection: &str, scenario: u32, case: usize| (model.to_string(), protection.to_string(), scenario, case);
+    let grid: HashMap<_, usize> = match &jobs {
+        JobList::Grid(j) => j
+            .iter()
+            .enumerate()
+            .map(|(i, j)| {
+                let f = &j.case.file;
+                let k = key(
+                    &f.model.to_string(),
+                    &f.protection.to_string(),
+                    j.scenario,
+                    j.case.grid_index.unwrap_or(0),
+                );
+                (k, i)
+            })
+            .collect(),
+        JobList::Sampled(_) => HashMap::new(),
+    };
+    let mut seen = vec![false; jobs.len()];
+    for (k, r) in records.iter().enumerate() {
+        let at = match &jobs {
+            JobList::Grid(_) => grid.get(&key(&r.model, &r.protection, r.scenario, r.case)).copied(),
+            JobList::Sampled(s) => s.position(&r.model, &r.protection, r.scenario, r.case),
+        };
+        let what = || {
+            format!(
+                "record {k} ({} model, protection {}, scenario {}, case {})",
+                r.model, r.protection, r.scenario, r.case
+            )
+        };
+        let Some(at) = at else {
+            let list = |v: Vec<String>| v.join(",");
+            return Err(StudyError::invalid(
+                what(),
+                format!(
+                    "is not one of the plan's {} runs (models {}, protection {}, scenarios {}{}): a record of another study",
+                    jobs.len(),
+                    list(plan.models.iter().map(|m| m.to_string()).collect()),
+                    list(plan.protections.iter().map(|p| p.to_string()).collect()),
+                    list(plan.scenarios.iter().map(|s| s.to_string()).collect()),
+                    plan.sample.map_or(String::new(), |s| format!(", {} sampled cases each", s.n)),
+                ),
+            ));
+        };
+        if std::mem::replace(&mut seen[at], true) {
+            let first = records
+                .iter()
+                .position(|o| (o.scenario, o.case, &o.model, &o.protection) == (r.scenario, r.case, &r.model, &r.protection))
+                .unwrap_or(k);
+            return Err(StudyError::invalid(
+                what(),
+                format!("is given twice (record {first} is the same run): each run counts once"),
+            ));
+        }
+    }
+    let missing = seen.iter().filter(|s| !**s).count();
+    let mut out = aggregate(plan, records, wall_time_s);
+    out.interrupted = (missing > 0).then(|| Interruption {
+        signal: MISSING_RECORDS.into(),
+        not_run: missing,
+    });
+    Ok(out)
 }
 
 /// The runs of a plan, in its order: its grids' cases, or (with `sample`) cases drawn one at a
@@ -648,6 +724,68 @@ mod tests {
         assert!(none.solve_time.is_none());
         let json = text(&none);
         assert!(!json.contains("null") && !json.contains("median"), "{json}");
+    }
+
+    /// Records merged from elsewhere are each one of the plan's runs, given once: a second
+    /// record of a run, or one of a model, protection mode, scenario or case the plan does not
+    /// run, is refused, naming the record; a set that misses runs is marked as interrupted
+    /// (the counts are of part of the plan), one that covers them all is not. The same for a
+    /// sampled plan, whose cases are the sample's indices.
+    #[test]
+    fn merged_records_are_the_plans_runs_each_once() {
+        let networks = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../networks");
+        let plan = Plan {
+            networks,
+            ..unicycle_on(vec![4])
+        };
+        let all = |n: usize| (0..n).map(|i| record(4, i, true, &[0.001])).collect::<Vec<_>>();
+        let err = |recs: Vec<CaseRecord>, p: &Plan| merge(p, recs, 0.0).expect_err("refused").to_string();
+        let twice = err(
+            vec![record(4, 0, true, &[]), record(4, 0, true, &[]), record(4, 1, true, &[])],
+            &plan,
+        );
+        assert!(
+            twice.contains("record 1 (unicycle model, protection on, scenario 4, case 0): is given twice (record 0"),
+            "{twice}"
+        );
+        let mut bicycle = record(4, 0, true, &[]);
+        bicycle.model = "bicycle".into();
+        let mut off = record(4, 1, true, &[]);
+        off.protection = "off".into();
+        for (r, what) in [
+            (bicycle, "record 1 (bicycle model, protection on, scenario 4, case 0)"),
+            (off, "record 1 (unicycle model, protection off, scenario 4, case 1)"),
+            (
+                record(2, 0, true, &[]),
+                "record 1 (unicycle model, protection on, scenario 2, case 0)",
+            ),
+            (
+                record(4, 24, true, &[]),
+                "record 1 (unicycle model, protection on, scenario 4, case 24)",
+            ),
+        ] {
+            let e = err(vec![record(4, 0, true, &[]), r], &plan);
+            assert!(
+                e.contains(what) && e.contains("is not one of the plan's 24 runs (models unicycle, protection on, scenarios 4)"),
+                "{e}"
+            );
+        }
+        let whole = merge(&plan, all(24), 1.0).expect("merged");
+        assert_eq!((whole.interrupted.clone(), whole.runs[0].counts.cases), (None, 24));
+        let part = merge(&plan, all(21), 1.0).expect("merged");
+        let i = part.interrupted.clone().expect("marked as interrupted");
+        assert_eq!((i.signal.as_str(), i.not_run, part.runs[0].counts.cases), (MISSING_RECORDS, 3, 21));
+        assert!(part.check_complete("--campaign", "c.json".as_ref()).is_err());
+        let sampled = Plan {
+            sample: Some(crate::plan::Sampling { n: 3, seed: 1 }),
+            ..plan.clone()
+        };
+        assert!(merge(&sampled, all(3), 0.0).expect("merged").interrupted.is_none());
+        let e = err(all(4), &sampled);
+        assert!(
+            e.contains("case 3): is not one of the plan's 3 runs") && e.contains("3 sampled cases each"),
+            "{e}"
+        );
     }
 
     /// The report gives the impact speeds of each protection mode's collisions and draws

@@ -54,6 +54,6 @@ pub mod sample;
 pub mod stats;
 pub mod sweep;
 
-pub use campaign::{aggregate, campaign, run_case, CampaignJson, CaseRecord};
+pub use campaign::{aggregate, campaign, merge, run_case, CampaignJson, CaseRecord};
 pub use error::StudyError;
 pub use plan::{ControllerKind, Job, Plan, Sampling};

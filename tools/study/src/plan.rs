@@ -201,14 +201,20 @@ impl Plan {
     }
 }
 
-/// What a signal left undone ([`Plan::interrupt`]; a campaign's `interrupted`).
+/// What a signal left undone ([`Plan::interrupt`]; a campaign's `interrupted`), or the runs
+/// that records merged from elsewhere did not cover ([`crate::campaign::merge`]).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Interruption {
-    /// "SIGINT" or "SIGTERM".
+    /// "SIGINT" or "SIGTERM"; [`MISSING_RECORDS`] when no signal stopped the runs but some
+    /// had no record.
     pub signal: String,
     /// How many of the plan's runs did not start: those absent from `cases`.
     pub not_run: usize,
 }
+
+/// The [`Interruption::signal`] of a campaign merged from records that do not cover every run
+/// of its plan: "Interrupted by missing records: 3 of the 24 runs did not run".
+pub const MISSING_RECORDS: &str = "missing records";
 
 impl Interruption {
     /// What `interrupt` left undone: `not_run` items, when it is set and some did not run.

@@ -400,6 +400,19 @@ impl SampledJobs {
         }
         Ok(Job::new(s.scenario, case, Some(self.sampling.seed), self.cooperative))
     }
+
+    /// Which run (its `i` for [`SampledJobs::job`]) is case `index` of `scenario`'s sample with
+    /// `model` and `protection` (as a record names them), without drawing it; None when the
+    /// plan has no such run.
+    pub fn position(&self, model: &str, protection: &str, scenario: u32, index: usize) -> Option<usize> {
+        let n = self.sampling.n;
+        let config = self
+            .configs
+            .iter()
+            .position(|(m, p)| m.to_string() == model && p.to_string() == protection)?;
+        let s = self.scenarios.iter().position(|s| s.scenario == scenario)?;
+        (index < n).then(|| (config * self.scenarios.len() + s) * n + index)
+    }
 }
 
 #[cfg(test)]
