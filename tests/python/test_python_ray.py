@@ -246,3 +246,38 @@ def test_resume_refuses_a_file_of_other_inputs_or_another_build(tmp_path):
     with pytest.raises(ecam.EcamError, match="written before studies recorded their build; it was written before "
                                              "studies recorded their inputs; run it into a new --jsonl file"):
         Stream(older, header, resume=True)
+
+
+# the driver's flags and checks, before any cluster: `connect` is replaced by one that fails the
+# test (or refuses), so that none of these tests joins or starts a cluster
+SMALL = ["--networks", str(ROOT / "networks"), "--scenarios", "4", "--model", "unicycle", "--quiet"]
+
+
+def no_cluster(*args, **kwargs):
+    raise AssertionError("joined a Ray cluster: the run was not refused before")
+
+
+@pytest.mark.parametrize("study", ["campaign", "sweep"])
+def test_the_jsonl_file_is_checked_with_the_outputs_before_any_run(study, tmp_path, monkeypatch, capsys):
+    """``--jsonl`` equal to ``--json`` (the final JSON would overwrite the records), inside
+    ``--report`` (the report replaces its directory, deleting them) or an input of the study is
+    refused, naming the flag, the file and why, before a file is written or a cluster joined."""
+    from ecam import distributed
+
+    monkeypatch.setattr(distributed, "connect", no_cluster)
+    same, report = tmp_path / "study.json", tmp_path / "report"
+    scenario = ROOT / "networks" / "highway-3lane" / "scenario-4.toml"
+    before = scenario.read_bytes()
+    refused = [
+        (["--jsonl", str(same), "--json", str(same)], f"--jsonl {same}: is also --json {same}, which the study's JSON "
+                                                      "overwrites at the end"),
+        (["--jsonl", str(report / "runs.jsonl"), "--report", str(report)],
+         f"--jsonl {report / 'runs.jsonl'}: is inside --report {report}, which the report replaces as a whole"),
+        (["--jsonl", str(scenario)], f"--jsonl {scenario}: is an input of this command"),
+    ]
+    for flags, why in refused:
+        assert distributed.main([study, "--address", "local"] + SMALL + flags) == 2, flags
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {why}"), err
+    assert not same.exists() and not report.exists()
+    assert scenario.read_bytes() == before

@@ -166,10 +166,11 @@ fn records(lines: &[String]) -> PyResult<Vec<CaseRecord>> {
 
 /// Check the outputs before anything runs (as the CLI does): `json` writable and not an input,
 /// `report` a new or empty directory or an earlier report of that kind ("campaign",
-/// "monte-carlo", "sweep").
+/// "monte-carlo", "sweep"), and `jsonl`, the file the records stream to, none of them nor
+/// inside `report`, and not an input (`ecam_study::output::check_stream`).
 #[pyfunction]
-#[pyo3(signature = (plan, kind, json = None, report = None))]
-fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<PathBuf>) -> PyResult<()> {
+#[pyo3(signature = (plan, kind, json = None, report = None, jsonl = None))]
+fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<PathBuf>, jsonl: Option<PathBuf>) -> PyResult<()> {
     let inputs = plan.inner.input_files().map_err(err)?;
     let main = match kind {
         "campaign" => CAMPAIGN_MAIN,
@@ -177,6 +178,9 @@ fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<
         "sweep" => SWEEP_MAIN,
         o => return Err(err(format!("report kind {o:?}: expected campaign, monte-carlo or sweep"))),
     };
+    if let Some(l) = &jsonl {
+        output::check_stream("--jsonl", l, json.as_deref(), report.as_deref(), &inputs).map_err(err)?;
+    }
     output::check_outputs(json.as_deref(), report.as_deref().map(|d| (d, main)), &inputs).map_err(err)
 }
 
@@ -362,7 +366,7 @@ fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<P
         ..plan.inner.clone()
     };
     let kind = if p.sample.is_some() { "monte-carlo" } else { "campaign" };
-    check_outputs(plan, kind, json.clone(), report.clone())?;
+    check_outputs(plan, kind, json.clone(), report.clone(), None)?;
     let (doc, signal) = watching_signals(
         py,
         &interrupt,

@@ -72,6 +72,35 @@ pub fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs:
     Ok(())
 }
 
+/// Check the JSON Lines file a study streams its records to (`--jsonl` of `python -m
+/// ecam.distributed`) before anything runs, beside the study's outputs: not the `json` file
+/// (which the JSON written at the end would overwrite the records with), not inside the
+/// `report` directory (which the report replaces as a whole, deleting them), and as
+/// [`check_file`] (not a directory, none of `inputs`, writable).
+pub fn check_stream(flag: &str, path: &Path, json: Option<&Path>, report: Option<&Path>, inputs: &[PathBuf]) -> Result<(), StudyError> {
+    if let Some(j) = json.filter(|j| same_file(path, j)) {
+        return Err(StudyError::path(
+            flag,
+            path,
+            format!(
+                "is also --json {}, which the study's JSON overwrites at the end: give the records a file of their own",
+                j.display()
+            ),
+        ));
+    }
+    if let Some(d) = report.filter(|d| resolved(path).starts_with(resolved(d))) {
+        return Err(StudyError::path(
+            flag,
+            path,
+            format!(
+                "is inside --report {}, which the report replaces as a whole, deleting the records: put the JSON Lines file beside the report",
+                d.display()
+            ),
+        ));
+    }
+    check_file(flag, path, inputs)
+}
+
 /// Whether two lists of files name the same files in the same order, however their paths are
 /// spelt (`./mine.toml`, an absolute path, through a link).
 pub fn same_files(a: &[PathBuf], b: &[PathBuf]) -> bool {

@@ -268,7 +268,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     plan = plan_of(a)
     native = plan.native()
     kind = "monte-carlo" if plan.sample else "campaign"
-    ecam._ecam.check_outputs(native, kind, a.json, a.report)
+    ecam._ecam.check_outputs(native, kind, a.json, a.report, a.jsonl)
     sampled = len(ecam.Runner(native)) if plan.sample else 0
     grid = len(ecam.Runner(native.grid()))
     units = [(f"grid:{i}", (("grid",), i)) for i in range(grid)] + [(f"sample:{i}", (("sample",), i)) for i in range(sampled)]
@@ -294,7 +294,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
 def cmd_sweep(a: argparse.Namespace) -> int:
     plan = plan_of(a)
     native = plan.native()
-    ecam._ecam.check_outputs(native, "sweep", a.json, a.report)
+    ecam._ecam.check_outputs(native, "sweep", a.json, a.report, a.jsonl)
     units: List[Unit] = []
     for q in a.charges:
         n = len(ecam.Runner(native.at_charge(q)))
