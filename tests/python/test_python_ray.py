@@ -281,3 +281,50 @@ def test_the_jsonl_file_is_checked_with_the_outputs_before_any_run(study, tmp_pa
         assert err.startswith(f"error: {why}"), err
     assert not same.exists() and not report.exists()
     assert scenario.read_bytes() == before
+
+
+@pytest.mark.parametrize("flag,value,why", [
+    ("--batch", "-1", "-1: must be >= 1"), ("--batch", "0", "0: must be >= 1"), ("--batch", "x", "'x': expected a whole"),
+    ("--in-flight", "-1", "-1: must be >= 1"), ("--num-cpus", "0", "0: must be >= 1"),
+    ("--sample", "-1", "-1: must be >= 1"), ("--seed", "-1", "-1: must be in [0, 2^64)"),
+    ("--seed", str(2 ** 64), f"{2 ** 64}: must be in [0, 2^64)"), ("--scenarios", "4,-1", "4,-1: scenario ids are"),
+])
+def test_counts_and_the_seed_are_checked_as_flags(flag, value, why, tmp_path, monkeypatch, capsys):
+    """``--batch -1`` ran nothing and wrote a 0/0 campaign, ``--batch 0`` was a traceback,
+    ``--in-flight -1`` waited forever, ``--seed -1`` an OverflowError: each is an ``error:``
+    message naming the flag and the value (exit 2), before anything is written."""
+    from ecam import distributed
+
+    monkeypatch.setattr(distributed, "connect", no_cluster)
+    jsonl = tmp_path / "runs.jsonl"
+    with pytest.raises(SystemExit) as e:
+        distributed.main(["campaign", "--address", "local", "--jsonl", str(jsonl)] + SMALL + [flag, value])
+    assert e.value.code == 2
+    assert f"error: argument {flag}: {why}" in capsys.readouterr().err
+    assert not jsonl.exists()
+
+
+def test_a_failed_join_leaves_no_jsonl_file_behind(tmp_path, monkeypatch, capsys):
+    """The JSON Lines file is checked before the cluster is joined, but a join that fails removes
+    the file this run made (a header and no record): the same command again is not refused for
+    an existing --jsonl. A file with records, resumed, is kept."""
+    from ecam import distributed
+
+    def refused(address, quiet, num_cpus=None):
+        raise ecam.EcamError(f"--address {address}: cannot join the Ray cluster: refused")
+
+    monkeypatch.setattr(distributed, "connect", refused)
+    jsonl = tmp_path / "runs.jsonl"
+    args = ["campaign", "--address", f"{IP}:1", "--jsonl", str(jsonl)] + SMALL
+    for _ in range(2):
+        assert distributed.main(args) == 2
+        assert capsys.readouterr().err == f"error: --address {IP}:1: cannot join the Ray cluster: refused\n"
+        assert not jsonl.exists()
+    s = distributed.Stream(str(jsonl), {"study": "test"}, resume=False)
+    s.add([("grid:0", '{"i":0}')])
+    s.close()
+    again = distributed.Stream(str(jsonl), {"study": "test"}, resume=True)
+    again.discard()
+    kept = distributed.Stream(str(jsonl), {"study": "test"}, resume=True)
+    kept.close()
+    assert kept.done == {"grid:0": '{"i":0}'}

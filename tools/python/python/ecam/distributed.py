@@ -134,6 +134,8 @@ class Stream:
     def __init__(self, path: str, header: dict, resume: bool) -> None:
         self.path = path
         self.done: Dict[str, str] = {}
+        #: whether this run made the file (what :meth:`discard` may remove)
+        self.made = not os.path.exists(path)
         if os.path.exists(path) and not resume:
             raise ecam.EcamError(f"--jsonl {path}: exists (pass --resume to go on with it, or remove it)")
         if resume and os.path.exists(path):
@@ -190,6 +192,16 @@ class Stream:
     def close(self) -> None:
         self.file.close()
 
+    def discard(self) -> None:
+        """Close the file, and remove it when this run made it and wrote no record into it (a
+        header alone, which the next run without --resume would refuse as existing)."""
+        self.close()
+        if self.made and not self.done:
+            try:
+                os.remove(self.path)
+            except FileNotFoundError:
+                pass
+
 
 class Progress:
     """One status line on stderr: runs done of total, rate, time left."""
@@ -218,6 +230,8 @@ def execute(units: List[Unit], remote: Callable, args: tuple, stream: Stream, ba
     at a time, appending each task's records as it finishes; the wall time (s)."""
     import ray
 
+    if batch < 1 or in_flight < 1:
+        raise ecam.EcamError(f"--batch {batch}, --in-flight {in_flight}: each must be >= 1")
     todo = [u for u in units if u[0] not in stream.done]
     batches = [todo[i:i + batch] for i in range(0, len(todo), batch)]
     progress = Progress(len(units), len(units) - len(todo), quiet)
@@ -236,15 +250,33 @@ def execute(units: List[Unit], remote: Callable, args: tuple, stream: Stream, ba
 
 def connect(address: str, quiet: bool, num_cpus: Optional[int] = None) -> int:
     """Join the Ray cluster at ``address`` ("local": start one here, of ``num_cpus`` CPUs or
-    all); how many CPUs it has."""
+    all); how many CPUs it has. A cluster that cannot be joined is an ``EcamError`` naming
+    ``--address``."""
     import ray
 
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    if address == "local":
-        ray.init(include_dashboard=False, log_to_driver=not quiet, num_cpus=num_cpus)
-    else:
-        ray.init(address=address, log_to_driver=not quiet)
-    return max(1, int(ray.cluster_resources().get("CPU", 1)))
+    try:
+        if address == "local":
+            ray.init(include_dashboard=False, log_to_driver=not quiet, num_cpus=num_cpus)
+        else:
+            ray.init(address=address, log_to_driver=not quiet)
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+    except Exception as e:  # what ray.init raises varies (ConnectionError, RuntimeError, ValueError)
+        raise ecam.EcamError(f"--address {address}: cannot join the Ray cluster: {e}") from e
+
+
+def start(a: argparse.Namespace, header: dict) -> Tuple[Stream, int]:
+    """The study's JSON Lines file (``--jsonl``: checked against ``--resume``, its header written
+    when new) and the Ray cluster joined (``--address``), in that order so that a file of
+    another study is refused before a cluster starts; a failed join removes the file this run
+    made, so that the next run need not pass --resume for a file of no record. The stream and
+    the cluster's CPUs."""
+    stream = Stream(a.jsonl, header, a.resume)
+    try:
+        return stream, connect(a.address, a.quiet, a.num_cpus)
+    except BaseException:
+        stream.discard()
+        raise
 
 
 def plan_of(a: argparse.Namespace, **more) -> ecam.Plan:
@@ -272,8 +304,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     sampled = len(ecam.Runner(native)) if plan.sample else 0
     grid = len(ecam.Runner(native.grid()))
     units = [(f"grid:{i}", (("grid",), i)) for i in range(grid)] + [(f"sample:{i}", (("sample",), i)) for i in range(sampled)]
-    stream = Stream(a.jsonl, study_header(kind, native, plan=repr(plan)), a.resume)
-    cpus = connect(a.address, a.quiet, a.num_cpus)
+    stream, cpus = start(a, study_header(kind, native, plan=repr(plan)))
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
     lines = lambda prefix: [v for k, v in stream.done.items() if k.startswith(prefix)]  # noqa: E731
@@ -299,8 +330,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     for q in a.charges:
         n = len(ecam.Runner(native.at_charge(q)))
         units += [(f"q={q!r}:{i}", (("charge", q), i)) for i in range(n)]
-    stream = Stream(a.jsonl, study_header("sweep", native, plan=repr(plan), charges=a.charges), a.resume)
-    cpus = connect(a.address, a.quiet, a.num_cpus)
+    stream, cpus = start(a, study_header("sweep", native, plan=repr(plan), charges=a.charges))
     wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
     rows = []
@@ -399,8 +429,7 @@ def cmd_sumo(a: argparse.Namespace) -> int:
         check_sumo_json(a.json, [exe, a.jsonl] + [u[1][0] for u in units])
     header = {"study": "sumo", "networks": os.path.abspath(a.networks), "background": a.background,
               "warmup": a.warmup, "inputs": fingerprint([exe] + sorted({u[1][0] for u in units}))}
-    stream = Stream(a.jsonl, header, a.resume)
-    cpus = connect(a.address, a.quiet, a.num_cpus)
+    stream, cpus = start(a, header)
     remote = ray.remote(max_retries=5)(run_sumo_units)
     wall = execute(units, remote, (exe, a.background, a.warmup), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
     stream.close()
@@ -424,16 +453,17 @@ def parser() -> argparse.ArgumentParser:
 
     def common(s: argparse.ArgumentParser, study: bool = True) -> None:
         s.add_argument("--address", required=True, help='the Ray cluster ("auto", "HOST:PORT"; "local" starts one here)')
-        s.add_argument("--num-cpus", type=int, default=None, help='with --address local: the CPUs of that cluster (default: all)')
+        s.add_argument("--num-cpus", type=positive, default=None,
+                       help='with --address local: the CPUs of that cluster (default: all)')
         s.add_argument("--jsonl", required=True, help="stream the records to this JSON Lines file")
         s.add_argument("--resume", action="store_true", help="go on with --jsonl: skip the runs it holds")
-        s.add_argument("--batch", type=int, default=16, help="runs per Ray task (default 16)")
-        s.add_argument("--in-flight", type=int, default=None, help="tasks queued at once (default 2 per cluster CPU)")
+        s.add_argument("--batch", type=positive, default=16, help="runs per Ray task (default 16)")
+        s.add_argument("--in-flight", type=positive, default=None, help="tasks queued at once (default 2 per cluster CPU)")
         s.add_argument("--networks", default="networks", help="the networks folder (the same path on every node)")
         s.add_argument("--quiet", action="store_true", help="no progress line")
         s.add_argument("--json", default=None, help="write the JSON summary here")
         if study:
-            s.add_argument("--scenarios", type=lambda v: [int(x) for x in v.split(",")], default=None)
+            s.add_argument("--scenarios", type=scenario_list, default=None, metavar="ID,ID,...")
             s.add_argument("--file", action="append", default=[], metavar="FILE.toml",
                            help="a scenario file of your own instead of the paper's scenarios (repeatable)")
             s.add_argument("--no-cooperative", action="store_true",
@@ -450,8 +480,8 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--controller", default="mpc", choices=["mpc", "hj"])
     c.add_argument("--hj-cache", default=None)
     c.add_argument("--q", type=float, default=None)
-    c.add_argument("--sample", type=int, default=None, metavar="N", help="N cases per scenario from the [sample] ranges")
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--sample", type=positive, default=None, metavar="N", help="N cases per scenario from the [sample] ranges")
+    c.add_argument("--seed", type=seed, default=0, help="the seed of the sample (an integer in [0, 2^64))")
     c.set_defaults(run=cmd_campaign)
     s = sub.add_parser("sweep", help="ecam sweep: the driver-charge sweep")
     common(s)
@@ -465,6 +495,41 @@ def parser() -> argparse.ArgumentParser:
     u.add_argument("--ecam-sumo", default="target/release/ecam-sumo", help="the ecam-sumo binary (the same path on every node)")
     u.set_defaults(run=cmd_sumo, batch=1)
     return p
+
+
+def positive(v: str) -> int:
+    """An argument that counts something (``--batch``, ``--in-flight``, ``--num-cpus``,
+    ``--sample``): an integer >= 1. ``--batch 0`` would split nothing, ``--batch -1`` run
+    nothing, ``--in-flight -1`` wait for no task forever."""
+    try:
+        n = int(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{v!r}: expected a whole number >= 1")
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n}: must be >= 1")
+    return n
+
+
+def seed(v: str) -> int:
+    """``--seed``: an integer in [0, 2^64), the range of the study's seeds."""
+    try:
+        n = int(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{v!r}: expected a whole number in [0, 2^64)")
+    if not 0 <= n < 2 ** 64:
+        raise argparse.ArgumentTypeError(f"{n}: must be in [0, 2^64)")
+    return n
+
+
+def scenario_list(v: str) -> List[int]:
+    """``--scenarios 1,3``: scenario ids, each an integer >= 1."""
+    try:
+        ids = [int(x) for x in v.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{v!r}: expected scenario ids separated by commas (1,3)")
+    if any(not 1 <= i < 2 ** 32 for i in ids):
+        raise argparse.ArgumentTypeError(f"{v}: scenario ids are whole numbers >= 1")
+    return ids
 
 
 def _override(s: str) -> Tuple[str, float]:
