@@ -180,7 +180,8 @@ pub fn check_dir(flag: &str, dir: &Path, main_file: &str, inputs: &[PathBuf]) ->
             .map_err(|e| StudyError::path(flag, dir, e.to_string()))?
             .next()
             .is_none();
-        if !empty && !(dir.join(REPORT_STAMP).is_file() && dir.join(main_file).is_file()) {
+        let earlier_report = dir.join(REPORT_STAMP).is_file() && dir.join(main_file).is_file();
+        if !(empty || earlier_report) {
             return Err(StudyError::path(
                 flag,
                 dir,
