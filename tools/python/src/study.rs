@@ -6,7 +6,7 @@ use crate::{err, json};
 use ecam_batch::Interrupt;
 use ecam_core::mpc::QpBackend;
 use ecam_core::scenario::{Profile, Protection};
-use ecam_study::campaign::{aggregate, run_case, CampaignJson, CaseRecord, JobList};
+use ecam_study::campaign::{merge, run_case, CampaignJson, CaseRecord, JobList};
 use ecam_study::monte_carlo::{monte_carlo, MonteCarloJson};
 use ecam_study::output::{self, write_json};
 use ecam_study::policies::Policies;
@@ -166,10 +166,11 @@ fn records(lines: &[String]) -> PyResult<Vec<CaseRecord>> {
 
 /// Check the outputs before anything runs (as the CLI does): `json` writable and not an input,
 /// `report` a new or empty directory or an earlier report of that kind ("campaign",
-/// "monte-carlo", "sweep").
+/// "monte-carlo", "sweep"), and `jsonl`, the file the records stream to, none of them nor
+/// inside `report`, and not an input (`ecam_study::output::check_stream`).
 #[pyfunction]
-#[pyo3(signature = (plan, kind, json = None, report = None))]
-fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<PathBuf>) -> PyResult<()> {
+#[pyo3(signature = (plan, kind, json = None, report = None, jsonl = None))]
+fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<PathBuf>, jsonl: Option<PathBuf>) -> PyResult<()> {
     let inputs = plan.inner.input_files().map_err(err)?;
     let main = match kind {
         "campaign" => CAMPAIGN_MAIN,
@@ -177,6 +178,9 @@ fn check_outputs(plan: &Plan, kind: &str, json: Option<PathBuf>, report: Option<
         "sweep" => SWEEP_MAIN,
         o => return Err(err(format!("report kind {o:?}: expected campaign, monte-carlo or sweep"))),
     };
+    if let Some(l) = &jsonl {
+        output::check_stream("--jsonl", l, json.as_deref(), report.as_deref(), &inputs).map_err(err)?;
+    }
     output::check_outputs(json.as_deref(), report.as_deref().map(|d| (d, main)), &inputs).map_err(err)
 }
 
@@ -188,14 +192,17 @@ fn check_output_file(flag: &str, path: PathBuf, inputs: Vec<PathBuf>) -> PyResul
     output::check_file(flag, &path, &inputs).map_err(err)
 }
 
-/// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order.
+/// The campaign JSON (`ecam campaign --json`) of a grid plan's records, in any order: each one
+/// of the plan's runs, given once (`ecam_study::campaign::merge`); `interrupted` counts the
+/// runs without a record.
 #[pyfunction]
 fn campaign_json(plan: &Plan, lines: Vec<String>, wall_time_s: f64) -> PyResult<String> {
-    json(&aggregate(&plan.inner, records(&lines)?, wall_time_s))
+    json(&merge(&plan.inner, records(&lines)?, wall_time_s).map_err(err)?)
 }
 
 /// Write a grid campaign from its records as `ecam campaign` does (the JSON, and the report,
 /// whose trajectory plots re-run case 0 of each scenario here: a record carries no trajectory).
+/// The records are checked and counted as by `campaign_json`.
 #[pyfunction]
 #[pyo3(signature = (plan, lines, wall_time_s, json = None, report = None, command = ""))]
 fn write_campaign(
@@ -207,7 +214,7 @@ fn write_campaign(
     report: Option<PathBuf>,
     command: &str,
 ) -> PyResult<String> {
-    let mut c: CampaignJson = aggregate(&plan.inner, records(&lines)?, wall_time_s);
+    let mut c: CampaignJson = merge(&plan.inner, records(&lines)?, wall_time_s).map_err(err)?;
     py.detach(|| -> Result<(), ecam_study::StudyError> {
         if let Some(j) = &json {
             write_json(j, &c)?;
@@ -248,9 +255,11 @@ fn summary(c: &CampaignJson) -> serde_json::Value {
     })
 }
 
-/// The Monte Carlo JSON of a sampled plan's records and its grid's, in any order; written to
-/// `json` and `report` (monte-carlo.md) when given, exactly as `ecam campaign --sample` writes
-/// them. Returns the summary lines it prints.
+/// The Monte Carlo JSON of a sampled plan's records and its grid's, in any order (each one of
+/// the plan's runs, given once); written to `json` and `report` (monte-carlo.md) when given,
+/// exactly as `ecam campaign --sample` writes them. Sampled runs without a record are counted
+/// under `interrupted`; the grid's rates are whole, so every grid run needs its record.
+/// Returns the summary lines it prints.
 #[pyfunction]
 #[pyo3(signature = (plan, sampled, grid, json = None, report = None, command = ""))]
 fn write_monte_carlo(
@@ -266,8 +275,15 @@ fn write_monte_carlo(
         sample: None,
         ..plan.inner.clone()
     };
-    let g = aggregate(&grid_plan, records(&grid)?, 0.0);
-    let mc: MonteCarloJson = monte_carlo(aggregate(&plan.inner, records(&sampled)?, 0.0), &g, sample);
+    let g = merge(&grid_plan, records(&grid)?, 0.0).map_err(|e| err(format!("grid {e}")))?;
+    if let Some(i) = &g.interrupted {
+        return Err(err(format!(
+            "grid: {} of the {} grid runs have no record: the Monte Carlo JSON gives the grid's rates of every grid run",
+            i.not_run,
+            i.not_run + g.cases.len()
+        )));
+    }
+    let mc: MonteCarloJson = monte_carlo(merge(&plan.inner, records(&sampled)?, 0.0).map_err(err)?, &g, sample);
     if let Some(j) = &json {
         write_json(j, &mc).map_err(err)?;
     }
@@ -277,11 +293,20 @@ fn write_monte_carlo(
     Ok(mc.summary_lines())
 }
 
-/// The sweep row of charge `q` from the records of `plan.at_charge(q)`, as JSON.
+/// The sweep row of charge `q` from the records of `plan.at_charge(q)`, as JSON: one record
+/// of each of its runs (a campaign cut short is no row, as in `ecam sweep`).
 #[pyfunction]
 fn sweep_row(plan: &Plan, q: f64, lines: Vec<String>) -> PyResult<String> {
     let p = sweep::plan_at(&plan.inner, q);
-    let row: SweepRow = sweep::row_of(q, aggregate(&p, records(&lines)?, 0.0)).map_err(err)?;
+    let c = merge(&p, records(&lines)?, 0.0).map_err(|e| err(format!("q = {q}: {e}")))?;
+    if let Some(i) = &c.interrupted {
+        return Err(err(format!(
+            "q = {q}: {} of the {} runs have no record: a sweep row is of every run of its campaign",
+            i.not_run,
+            i.not_run + c.cases.len()
+        )));
+    }
+    let row: SweepRow = sweep::row_of(q, c).map_err(err)?;
     json(&row)
 }
 
@@ -341,7 +366,7 @@ fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<P
         ..plan.inner.clone()
     };
     let kind = if p.sample.is_some() { "monte-carlo" } else { "campaign" };
-    check_outputs(plan, kind, json.clone(), report.clone())?;
+    check_outputs(plan, kind, json.clone(), report.clone(), None)?;
     let (doc, signal) = watching_signals(
         py,
         &interrupt,
