@@ -8,7 +8,7 @@
 use crate::error::StudyError;
 use crate::plan::{Interruption, Job, Plan, MISSING_RECORDS};
 use crate::policies::Policies;
-use crate::sample::SampledJobs;
+use crate::sampled::SampledJobs;
 use crate::stats::{percent, SolveTimes};
 use ecam_core::mpc::Mode;
 use ecam_core::sim::bound::BoundRule;

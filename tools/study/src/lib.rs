@@ -8,8 +8,9 @@
 //! * [`policies`]: the controllers, loaded once per campaign (APF+MPC, HJ reachability);
 //! * [`campaign`]: one run → one [`CaseRecord`] ([`campaign::run_case`]), any set of records →
 //!   the campaign JSON ([`campaign::aggregate`]), and both in parallel ([`campaign::campaign`]);
-//! * [`sample`], [`monte_carlo`]: Monte Carlo cases drawn from the scenarios' `[sample]`
-//!   ranges, and their rates with 95 % Wilson intervals beside the grid's;
+//! * [`sample`], [`sampled`], [`monte_carlo`]: Monte Carlo cases drawn from the scenarios'
+//!   `[sample]` ranges, a sampled plan's runs, and their rates with 95 % Wilson intervals
+//!   beside the grid's;
 //! * [`run_doc`]: the document of one closed-loop run (`ecam run --json`);
 //! * [`bound`]: the offline upper bound (how many cases are avoidable at all);
 //! * [`baseline`], [`ga`]: the baselines beside APF+MPC (HJ and GA+APF campaign JSONs, and the
@@ -51,6 +52,7 @@ pub mod profile;
 pub mod report;
 pub mod run_doc;
 pub mod sample;
+pub mod sampled;
 pub mod stats;
 pub mod sweep;
 

@@ -2,6 +2,18 @@
 //! unicycle model (Tables 1 and 2), averages per model, and the baselines (Tables 1 and 3). All
 //! in percent.
 
+/// The paper's scenarios: id → scenario file under the networks folder.
+pub const SCENARIOS: [(u32, &str); 8] = [
+    (1, "highway-3lane/scenario-1.toml"),
+    (2, "highway-merge/scenario-2.toml"),
+    (3, "highway-2lane/scenario-3.toml"),
+    (4, "highway-3lane/scenario-4.toml"),
+    (5, "intersection/scenario-5.toml"),
+    (6, "intersection/scenario-6.toml"),
+    (7, "curved-road/scenario-7.toml"),
+    (8, "two-lane-two-way/scenario-8.toml"),
+];
+
 /// Table 1, unicycle: success rate per scenario 1–8 with protection on.
 pub const SUCCESS_ON: [f64; 8] = [50.0, 41.67, 33.0, 75.0, 87.5, 33.0, 87.75, 45.83];
 /// Table 1, unicycle: success rate per scenario with protection off.

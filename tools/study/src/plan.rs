@@ -10,17 +10,7 @@ use std::collections::BTreeSet;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// The paper's scenarios: id → scenario file under the networks folder.
-pub const SCENARIOS: [(u32, &str); 8] = [
-    (1, "highway-3lane/scenario-1.toml"),
-    (2, "highway-merge/scenario-2.toml"),
-    (3, "highway-2lane/scenario-3.toml"),
-    (4, "highway-3lane/scenario-4.toml"),
-    (5, "intersection/scenario-5.toml"),
-    (6, "intersection/scenario-6.toml"),
-    (7, "curved-road/scenario-7.toml"),
-    (8, "two-lane-two-way/scenario-8.toml"),
-];
+pub use crate::paper::SCENARIOS;
 
 /// Which controller a campaign runs on the cases.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
