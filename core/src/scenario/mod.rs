@@ -431,6 +431,13 @@ fn cases_of(table: toml::Table, path: &Path, overrides: &[(String, f64)]) -> Res
             },
         )
     })?;
+    if let Some((field, v)) = grid.overridden(overrides) {
+        return Err(ScenarioError::Set {
+            set: format!("{field}={}", limits::num(*v)),
+            path: ps,
+            why: format!("the file's [grid] sets `{field}` in every case, so the --set would change nothing (drop it, or the axis)"),
+        });
+    }
     let combos = grid.expand();
     let mut cases = Vec::with_capacity(combos.len());
     for (ci, combo) in combos.into_iter().enumerate() {

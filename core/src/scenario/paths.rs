@@ -55,6 +55,13 @@ impl Axis {
 }
 
 impl Grid {
+    /// The first of `overrides` (`--set`) whose field an axis sets in every case, where the
+    /// override would have no effect.
+    pub fn overridden<'a>(&self, overrides: &'a [(String, f64)]) -> Option<&'a (String, f64)> {
+        overrides
+            .iter()
+            .find(|(field, _)| self.axis.iter().any(|a| a.paths().any(|p| p == field)))
+    }
     fn zip(&self) -> bool {
         self.mode.as_deref() == Some("zip")
     }

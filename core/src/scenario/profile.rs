@@ -60,6 +60,16 @@ impl Profile {
         Ok(p)
     }
 
+    /// Whether a profile sets the scenario field `path` (the vehicles' size, the unicycle's
+    /// limits).
+    fn sets(path: &str) -> bool {
+        let p: Vec<&str> = path.split('.').collect();
+        match p.as_slice() {
+            ["ego", "length" | "width"] | ["unicycle", ..] => true,
+            ["obstacle", k, "length" | "width"] => k.parse::<usize>().is_ok(),
+            _ => false,
+        }
+    }
     /// Read and check a profile file.
     pub fn load(path: &Path) -> Result<Profile, ScenarioError> {
         let ps = path.display().to_string();
@@ -83,8 +93,16 @@ impl Profile {
 
     /// Set the profile's values on a case.
     /// The case is checked again, as its file was: a footprint that leaves the file's driver
-    /// seat outside it is refused, naming the file, the profile and the field.
+    /// seat outside it is refused, naming the file, the profile and the field, and so is a
+    /// `--set` of a field the profile sets.
     pub fn apply(&self, case: &mut Case) -> Result<(), ScenarioError> {
+        if let Some((field, v)) = case.overrides.iter().find(|(f, _)| Profile::sets(f)) {
+            return Err(ScenarioError::Set {
+                set: format!("{field}={}", crate::limits::num(*v)),
+                path: case.source.display().to_string(),
+                why: format!("--profile {} sets `{field}` on every case, so the --set would change nothing (drop one of them)", self.name),
+            });
+        }
         let f = &mut case.file;
         (f.ego.length, f.ego.width) = (self.length, self.width);
         for o in f.obstacles.iter_mut() {

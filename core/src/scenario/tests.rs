@@ -488,3 +488,26 @@ fn a_profile_that_leaves_the_seat_outside_the_car_is_refused() {
         "{e}"
     );
 }
+
+/// A `--set` that the grid or the profile would overwrite in every case is refused, naming the
+/// field and what sets it; one on a field neither sets is taken.
+#[test]
+fn a_set_that_the_grid_or_the_profile_overwrites_is_refused() {
+    let grid_file = repo().join("networks/highway-3lane/scenario-1.toml");
+    let set = |f: &str, v: f64| vec![(f.to_string(), v)];
+    let e = load_with(&grid_file, &set("obstacle.0.state.3", 30.0)).expect_err("an axis's `also`").to_string();
+    assert!(
+        e.contains("--set obstacle.0.state.3=30") && e.contains("[grid] sets `obstacle.0.state.3`"),
+        "{e}"
+    );
+    assert!(load_with(&grid_file, &set("mpc.horizon", 10.0)).is_ok());
+    let profile = Profile::named(&repo().join("networks"), "paper").expect("the paper profile");
+    let one_case = repo().join("networks/highway-3lane/case-i.toml");
+    for field in ["ego.length", "unicycle.r_max"] {
+        let mut c = load_with(&one_case, &set(field, 1.7)).expect("the file takes it").remove(0);
+        let e = profile.apply(&mut c).expect_err(field).to_string();
+        assert!(e.contains(&format!("--profile paper sets `{field}`")), "{e}");
+    }
+    let mut c = load_with(&one_case, &set("mpc.horizon", 10.0)).expect("loads").remove(0);
+    assert!(profile.apply(&mut c).is_ok());
+}

@@ -221,6 +221,23 @@ impl ScenarioSampler {
         Ok(s)
     }
 
+    /// Refuse a `--set` on a field the sample draws (a linear axis's, or an arc's obstacle
+    /// pose): every sampled case would overwrite it.
+    pub fn check_overrides(&self) -> Result<(), StudyError> {
+        let mut drawn = self.ends.clone();
+        for a in &self.arcs {
+            drawn.axis.extend(arc_axes(a.obstacle, [0.0; 3]));
+        }
+        match drawn.overridden(&self.template.overrides) {
+            None => Ok(()),
+            Some((field, v)) => Err(StudyError::Scenario(ScenarioError::Set {
+                set: format!("{field}={}", num(*v)),
+                path: self.template.path.display().to_string(),
+                why: format!("the file's [sample] draws `{field}` in every case, so the --set would change nothing (drop it, or the range)"),
+            })),
+        }
+    }
+
     /// The one-case grid of drawn linear values `combo` (SI, before offsets and factors) and arc
     /// poses `arcs`.
     fn grid_of(&self, combo: &[(String, f64)], arcs: &[[f64; 3]]) -> Grid {
@@ -278,7 +295,9 @@ impl ScenarioSampler {
 /// (`SCENARIOS`, by its folder and name) draws from its scenario's streams, any other file
 /// from its own ([`stream_key`]). `overrides` as the campaign's `--set`.
 pub fn sampled_case(path: &Path, seed: u64, index: usize, overrides: &[(String, f64)]) -> Result<Case, StudyError> {
-    ScenarioSampler::of_file(path, stream_key(path), overrides)?.case(seed, index)
+    let s = ScenarioSampler::of_file(path, stream_key(path), overrides)?;
+    s.check_overrides()?;
+    s.case(seed, index)
 }
 
 /// Check the `[sample]` table of the scenario file at `path`, if it has one, as a sampled run

@@ -12,6 +12,7 @@ use ecam_core::scenario::Protection;
 fn sampler(plan: &Plan, id: u32) -> Result<ScenarioSampler, StudyError> {
     let path = plan.scenario_file(id)?;
     let s = ScenarioSampler::of_file(&path, id, &plan.overrides)?;
+    s.check_overrides()?;
     Ok(if plan.is_paper() { s } else { s.keyed_by_file(&path) })
 }
 
@@ -224,6 +225,23 @@ mod tests {
             assert_eq!(f.unicycle, profile.unicycle);
             assert_eq!(job.case.profile.as_deref(), Some("paper"));
         }
+    }
+
+    /// A `--set` on a field the sample draws is refused by a sampled study (every case would
+    /// overwrite it), as the grid's runs refuse one on an axis's field.
+    #[test]
+    fn a_set_that_the_sample_draws_is_refused() {
+        let p = Plan {
+            overrides: vec![("obstacle.0.state.3".into(), 30.0)],
+            ..plan(vec![1], 2, 0)
+        };
+        let e = SampledJobs::new(&p).expect_err("drawn").to_string();
+        assert!(e.contains("[sample] draws `obstacle.0.state.3`"), "{e}");
+        let file = p.scenario_file(1).expect("file");
+        let e = sampled_case(&file, 0, 0, &p.overrides).expect_err("replay").to_string();
+        assert!(e.contains("[sample] draws `obstacle.0.state.3`"), "{e}");
+        let e = p.jobs().expect_err("the grid's").to_string();
+        assert!(e.contains("[grid] sets `obstacle.0.state.3`"), "{e}");
     }
 
     /// A `[sample]` table with a misspelt key is refused by a study that samples nothing (the
