@@ -168,7 +168,7 @@ pub fn campaign(a: &CampaignArgs) -> Result<()> {
         say!("wrote {}", j.display());
     }
     if let Some(d) = &a.report {
-        let p = report::write_report(d, &out, &command_line(), &plan.networks, &baselines)?;
+        let p = report::write_report(d, &out, &command_line(), &baselines)?;
         say!("wrote {}", p.display());
     }
     if let Some(e) = bound_error {

@@ -84,7 +84,7 @@ fn run_of_a_cooperative_case_controls_every_ego() {
     assert_eq!(v["samples"][0]["egos"][1][1].as_f64(), Some(1.8));
     assert_eq!(
         v["replay"],
-        "ecam run networks/highway-2lane/case-iv.toml --model unicycle --protection on"
+        "ecam run networks/highway-2lane/case-iv.toml --model unicycle --protection on --q 3 --qp auto"
     );
     assert!(std::fs::read_to_string(&svg)
         .expect("svg written")

@@ -100,7 +100,10 @@ impl Profile {
             return Err(ScenarioError::Set {
                 set: format!("{field}={}", crate::limits::num(*v)),
                 path: case.source.display().to_string(),
-                why: format!("--profile {} sets `{field}` on every case, so the --set would change nothing (drop one of them)", self.name),
+                why: format!(
+                    "--profile {} sets `{field}` on every case, so the --set would change nothing (drop one of them)",
+                    self.name
+                ),
             });
         }
         let f = &mut case.file;

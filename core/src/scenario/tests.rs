@@ -495,7 +495,9 @@ fn a_profile_that_leaves_the_seat_outside_the_car_is_refused() {
 fn a_set_that_the_grid_or_the_profile_overwrites_is_refused() {
     let grid_file = repo().join("networks/highway-3lane/scenario-1.toml");
     let set = |f: &str, v: f64| vec![(f.to_string(), v)];
-    let e = load_with(&grid_file, &set("obstacle.0.state.3", 30.0)).expect_err("an axis's `also`").to_string();
+    let e = load_with(&grid_file, &set("obstacle.0.state.3", 30.0))
+        .expect_err("an axis's `also`")
+        .to_string();
     assert!(
         e.contains("--set obstacle.0.state.3=30") && e.contains("[grid] sets `obstacle.0.state.3`"),
         "{e}"

@@ -237,7 +237,7 @@ fn write_campaign(
                     r.coop_run = run.coop_run;
                 }
             }
-            report::write_report(d, &c, command, &plan.inner.networks, &[])?;
+            report::write_report(d, &c, command, &[])?;
         }
         Ok(())
     })
@@ -386,7 +386,7 @@ fn campaign(py: Python<'_>, plan: &Plan, json: Option<PathBuf>, report: Option<P
                 write_json(j, &c)?;
             }
             if let Some(d) = &report {
-                report::write_report(d, &c, command, &p.networks, &[])?;
+                report::write_report(d, &c, command, &[])?;
             }
             Ok(Err(c))
         },

@@ -11,6 +11,7 @@ use crate::policies::Policies;
 use crate::sampled::SampledJobs;
 use crate::stats::{percent, SolveTimes};
 use ecam_core::mpc::Mode;
+use ecam_core::scenario::Case;
 use ecam_core::sim::bound::BoundRule;
 use ecam_core::sim::{CoopRunResult, Hit, Outcome, RunResult};
 use serde::{Deserialize, Serialize};
@@ -75,6 +76,10 @@ pub struct CaseRecord {
     /// The whole cooperative trajectory (case 0, for the report's plots; not serialised).
     #[serde(skip)]
     pub coop_run: Option<CoopRunResult>,
+    /// The case as it ran (kept with a trajectory: its overrides, profile and sampled values
+    /// are in the plot; not serialised).
+    #[serde(skip)]
+    pub ran: Option<Box<Case>>,
 }
 
 /// One ego's outcome in a cooperative run: the [`CaseRecord`] fields of that ego. The run
@@ -120,6 +125,7 @@ impl CaseRecord {
             inputs: vec![],
             egos: vec![],
             coop_run: None,
+            ran: None,
         }
     }
 
@@ -318,6 +324,7 @@ pub fn run_case(policies: &Policies, job: &Job) -> Result<CaseRecord, StudyError
         inputs: if full { run.inputs() } else { vec![] },
         ..CaseRecord::of_job(policies, job)
     };
+    r.ran = (r.case == 0).then(|| Box::new(job.case.clone()));
     r.run = (r.case == 0).then_some(run);
     Ok(r)
 }
@@ -355,6 +362,7 @@ fn run_cooperative_case(policies: &Policies, job: &Job) -> Result<CaseRecord, St
         egos,
         ..CaseRecord::of_job(policies, job)
     };
+    r.ran = (r.case == 0).then(|| Box::new(job.case.clone()));
     r.coop_run = (r.case == 0).then_some(run);
     Ok(r)
 }
@@ -648,6 +656,7 @@ mod tests {
             inputs: vec![],
             egos: vec![],
             coop_run: None,
+            ran: None,
         }
     }
 
@@ -696,6 +705,33 @@ mod tests {
         assert!(!r.driver_collision && r.egos.iter().all(|e| !e.driver_collision));
         assert_eq!(r.impact_speed, r.egos[0].impact_speed);
         assert!(r.coop_run.is_none() && r.run.is_none(), "no trajectory kept but for case 0");
+    }
+
+    /// The record of case 0 keeps the case as it ran with its trajectory (the report plots it:
+    /// the profile's footprint, not the file's), and its replay names every setting of the run.
+    #[test]
+    fn case_zero_keeps_the_case_it_ran_for_the_plots() {
+        let networks = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../networks");
+        let profile = ecam_core::scenario::Profile::named(&networks, "paper").expect("the paper profile");
+        let plan = Plan {
+            networks,
+            profile: Some(profile.clone()),
+            overrides: vec![("sim.t_max".into(), 0.3), ("sim.strict_until".into(), 0.3)],
+            ..unicycle_on(vec![1])
+        };
+        let jobs = plan.jobs().expect("jobs");
+        let r = run_case(&Policies::Mpc, &jobs[0]).expect("runs");
+        let ran = r.ran.as_ref().expect("case 0 keeps its case");
+        assert_eq!((ran.file.ego.length, ran.profile.as_deref()), (profile.length, Some("paper")));
+        assert!(r.run.is_some());
+        assert!(
+            r.replay
+                .contains("--protection on --q 3 --qp auto --set sim.t_max=0.3 --set sim.strict_until=0.3 --profile paper"),
+            "{}",
+            r.replay
+        );
+        let r = run_case(&Policies::Mpc, &jobs[1]).expect("runs");
+        assert!(r.ran.is_none() && r.run.is_none(), "case 1 keeps neither");
     }
 
     /// Records arriving in any order (streamed) give the campaign JSON of the plan's order; a
@@ -800,7 +836,7 @@ mod tests {
         let recs = vec![record(1, 0, false, &[0.001]), record(1, 1, true, &[0.001]), off];
         let c = aggregate(&plan, recs, 1.0);
         let dir = std::env::temp_dir().join(format!("ecam-impact-report-{}", std::process::id()));
-        let md = crate::report::write_report(&dir, &c, "test", "networks".as_ref(), &[]).expect("report");
+        let md = crate::report::write_report(&dir, &c, "test", &[]).expect("report");
         let text = std::fs::read_to_string(md).expect("report.md");
         assert!(
             text.contains("protection on: 1 collisions, median 10.0 m/s") && text.contains("protection off: 1 collisions, median 4.0 m/s"),

@@ -29,7 +29,7 @@
 //! let plan = Plan { scenarios: vec![1, 2], ..Plan::default() };
 //! let mut c = campaign::campaign(&plan)?; // every run, in parallel
 //! c.bound = bound::bound(&plan, &c.cases)?; // optional, seeded with the runs' inputs
-//! report::write_report("out/r".as_ref(), &c, "my study", &plan.networks, &[])?;
+//! report::write_report("out/r".as_ref(), &c, "my study", &[])?;
 //! # Ok(())
 //! # }
 //! ```

@@ -431,19 +431,18 @@ pub fn load_cases(networks: &Path, files: &[PathBuf], ids: &[u32], overrides: &[
 }
 
 /// The `ecam run` command that replays a case on its own (its grid index, or its index in the
-/// sample of seed `sample_seed`, model, protection, the charge and QP backend when they are
-/// not the defaults, the overrides it was loaded with, its profile, and [`NO_COOPERATIVE`]
+/// sample of seed `sample_seed`, model, protection, the charge with protection on and the QP
+/// backend (always: they may differ from the file's), the overrides it was loaded with, its
+/// profile, and [`NO_COOPERATIVE`]
 /// when the case has `cooperative` vehicles and the run is not `cooperative`).
 pub fn replay_command(case: &Case, sample_seed: Option<u64>, cooperative: bool) -> String {
     let mut s = format!("ecam run {}", case_pick(case, sample_seed));
     s += &format!(" --model {} --protection {}", case.file.model, case.file.protection);
-    let q = case.file.protection_q;
-    if case.file.protection == Protection::On && (q - 3.0).abs() > 1e-12 {
-        s += &format!(" --q {q}");
+    // the charge and the QP backend always: the file's own may differ from what the run used
+    if case.file.protection == Protection::On {
+        s += &format!(" --q {}", ecam_core::limits::num(case.file.protection_q));
     }
-    if case.file.mpc.qp != QpBackend::default() {
-        s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
-    }
+    s += &format!(" --qp {}", format!("{:?}", case.file.mpc.qp).to_lowercase());
     s += &case_settings(case);
     if !cooperative && !case.file.cooperative.is_empty() {
         s += &format!(" {NO_COOPERATIVE}");

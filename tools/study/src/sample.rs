@@ -233,7 +233,9 @@ impl ScenarioSampler {
             Some((field, v)) => Err(StudyError::Scenario(ScenarioError::Set {
                 set: format!("{field}={}", num(*v)),
                 path: self.template.path.display().to_string(),
-                why: format!("the file's [sample] draws `{field}` in every case, so the --set would change nothing (drop it, or the range)"),
+                why: format!(
+                    "the file's [sample] draws `{field}` in every case, so the --set would change nothing (drop it, or the range)"
+                ),
             })),
         }
     }

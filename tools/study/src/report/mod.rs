@@ -16,7 +16,6 @@ use crate::baseline::{campaign_keys, Baseline};
 use crate::campaign::{cooperative_ids, CampaignJson, CaseRecord};
 use crate::error::StudyError;
 use crate::output::{write_dir, write_text};
-use crate::plan::load_cases;
 use crate::plot;
 use crate::sweep::SweepJson;
 use std::path::{Path, PathBuf};
@@ -27,9 +26,9 @@ pub const CAMPAIGN_MAIN: &str = "report.md";
 pub const SWEEP_MAIN: &str = "sweep.md";
 
 /// Write the campaign report into `dir` (replacing an earlier report there); `command` is
-/// quoted as what produced it; `networks` holds the scenario files (for the trajectory plots);
-/// every baseline must cover exactly the campaign's cases. Returns the path of `report.md`.
-pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path, baselines: &[Baseline]) -> Result<PathBuf, StudyError> {
+/// quoted as what produced it; every baseline must cover exactly the campaign's cases. Returns
+/// the path of `report.md`.
+pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, baselines: &[Baseline]) -> Result<PathBuf, StudyError> {
     // an interrupted campaign has only some of the cases the baselines cover: they are left out
     let baselines = if c.interrupted.as_ref().is_some_and(|i| i.not_run > 0) {
         &[]
@@ -46,7 +45,7 @@ pub fn write_report(dir: &Path, c: &CampaignJson, command: &str, networks: &Path
         md += &baselines::section(baselines, c);
         md += &tables::egos(c);
         md += &tables::bound(c);
-        md += &trajectories(tmp, c, networks)?;
+        md += &trajectories(tmp, c)?;
         md += &every_case(&c.cases);
         write_text(tmp, CAMPAIGN_MAIN, &md)
     })?;
@@ -123,8 +122,8 @@ fn interruption(c: &CampaignJson) -> String {
 }
 
 /// One trajectory plot per scenario: case 0 of the first run (model and protection), from the
-/// trajectories the records kept (a campaign read back from JSON has none).
-fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String, StudyError> {
+/// trajectories and cases the records kept (a campaign read back from JSON has none).
+fn trajectories(dir: &Path, c: &CampaignJson) -> Result<String, StudyError> {
     let mut md = String::from("## Trajectories (case 0 of each scenario)\n\n");
     let Some(first) = c.runs.first() else {
         return Ok(md);
@@ -138,20 +137,12 @@ fn trajectories(dir: &Path, c: &CampaignJson, networks: &Path) -> Result<String,
         md += "No trajectories: this campaign's runs were read back from JSON, which keeps outcomes only; each case's replay command below plots it (`--plot`).\n\n";
         return Ok(md);
     }
-    let base = load_cases(networks, &c.files, &c.scenario_ids(), &[])?;
     for r in kept {
-        let Some((_, case)) = base.iter().find(|(id, cs)| *id == r.scenario && cs.grid_index.unwrap_or(0) == 0) else {
-            continue;
-        };
-        let case = case
-            .clone()
-            .with_model(r.model.parse().unwrap_or_default())
-            .with_protection(r.protection.parse().unwrap_or_default());
         let name = format!("scenario-{}.png", r.scenario);
-        match (&r.run, &r.coop_run) {
-            (Some(run), _) => plot::plot_run(&dir.join(&name), &case, run)?,
-            (None, Some(run)) => plot::plot_coop(&dir.join(&name), &case, run)?,
-            (None, None) => continue,
+        match (&r.ran, &r.run, &r.coop_run) {
+            (Some(case), Some(run), _) => plot::plot_run(&dir.join(&name), case, run)?,
+            (Some(case), None, Some(run)) => plot::plot_coop(&dir.join(&name), case, run)?,
+            _ => continue,
         }
         md += &format!(
             "### Scenario {}\n\n`{}` — {}\n\n![scenario {}]({name})\n\n",
