@@ -33,8 +33,10 @@ pub struct CaseArgs {
     /// The seed of --sample-case.
     #[arg(long, default_value_t = 0, requires = "sample_case")]
     pub seed: u64,
-    /// A parameter profile set on the case: NAME reads networks/profiles/NAME.toml (`paper`:
-    /// fitted to the paper's case outcomes, docs/scenarios.md).
+    /// A parameter profile set on the case: NAME reads profiles/NAME.toml of the networks
+    /// folder holding FILE (the nearest folder above it with a profiles/ folder; else
+    /// ./networks), so that a campaign's replay finds the campaign's profile (`paper`: fitted
+    /// to the paper's case outcomes, docs/scenarios.md).
     #[arg(long, value_name = "NAME")]
     pub profile: Option<String>,
     /// Override a numeric scenario field, e.g. --set mpc.horizon=30 (a switch takes 0 or 1;
@@ -53,7 +55,7 @@ impl CaseArgs {
             Some(i) => ecam_study::sample::sampled_case(&self.file, self.seed, i, &self.set)?,
         };
         if let Some(name) = &self.profile {
-            Profile::named("networks".as_ref(), name)?.apply(&mut c)?;
+            Profile::named(&networks_of(&self.file), name)?.apply(&mut c)?;
         }
         Ok(c)
     }
@@ -62,6 +64,15 @@ impl CaseArgs {
     pub fn sample_seed(&self) -> Option<u64> {
         self.sample_case.map(|_| self.seed)
     }
+}
+
+/// The networks folder holding the scenario file `file`: the nearest folder above it with a
+/// `profiles` folder, else ./networks (a file of one's own outside any networks folder).
+fn networks_of(file: &Path) -> PathBuf {
+    file.ancestors()
+        .skip(1)
+        .find(|d| d.join("profiles").is_dir())
+        .map_or_else(|| PathBuf::from("networks"), Path::to_path_buf)
 }
 
 /// The flags of `ecam run`.

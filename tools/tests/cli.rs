@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{ecam, scratch, SCENARIO_8};
+use common::{ecam, repo, scratch, SCENARIO_8};
 
 #[test]
 fn run_case_i_writes_json_and_plots() {
@@ -798,4 +798,44 @@ fn baselines_run_on_ones_own_files() {
             "the campaign the paper's scenarios",
         ],
     );
+}
+
+/// `ecam run FILE --profile NAME` reads the profile of the networks folder holding FILE (as a
+/// campaign with `--networks` does, so that its replay commands run from anywhere), not only
+/// ./networks/profiles.
+#[test]
+fn run_reads_the_profile_beside_its_scenario_file() {
+    let d = scratch("profile-beside");
+    let folder = d.join("networks/highway-3lane");
+    std::fs::create_dir_all(&folder).expect("dir");
+    std::fs::create_dir_all(d.join("networks/profiles")).expect("dir");
+    for f in ["case-i.toml", "road.toml"] {
+        std::fs::copy(repo().join("networks/highway-3lane").join(f), folder.join(f)).expect("copy");
+    }
+    let paper = std::fs::read_to_string(repo().join("networks/profiles/paper.toml")).expect("read");
+    std::fs::write(
+        d.join("networks/profiles/wide.toml"),
+        paper.replace("name = \"paper\"", "name = \"wide\""),
+    )
+    .expect("write");
+    assert!(!repo().join("networks/profiles/wide.toml").exists());
+    let json = d.join("run.json");
+    let out = ecam()
+        .arg("run")
+        .arg(folder.join("case-i.toml"))
+        .args([
+            "--profile",
+            "wide",
+            "--set",
+            "sim.t_max=0.2",
+            "--set",
+            "sim.strict_until=0.2",
+            "--json",
+        ])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    assert!(v["replay"].as_str().expect("replay").ends_with("--profile wide"), "{v}");
 }
