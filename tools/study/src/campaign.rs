@@ -512,14 +512,14 @@ pub fn merge(plan: &Plan, records: Vec<CaseRecord>, wall_time_s: f64) -> Result<
 #[derive(Clone, Debug)]
 pub enum JobList {
     Grid(Vec<Job>),
-    Sampled(SampledJobs),
+    Sampled(Box<SampledJobs>),
 }
 
 impl JobList {
     pub fn of(plan: &Plan) -> Result<JobList, StudyError> {
         Ok(match plan.sample {
             None => JobList::Grid(plan.jobs()?),
-            Some(_) => JobList::Sampled(SampledJobs::new(plan)?),
+            Some(_) => JobList::Sampled(Box::new(SampledJobs::new(plan)?)),
         })
     }
 
