@@ -274,7 +274,7 @@ def test_records_merged_into_a_campaign_are_the_plans_runs_each_once(tmp_path):
     record of a run or one the plan does not run is refused, not counted; runs without a record
     mark the campaign as interrupted (its counts are of part of the plan), a sweep row and the
     Monte Carlo JSON's grid need them all."""
-    short = (("sim.t_max", 0.4),)
+    short = (("sim.t_max", 0.4), ("sim.strict_until", 0.4))
     plan = ecam.Plan(networks=str(ROOT / "networks"), scenarios=(4,), models=("unicycle",), protections=("on",),
                      overrides=short).native()
     runner = ecam.Runner(plan)
