@@ -276,13 +276,12 @@ fn write_monte_carlo(
         ..plan.inner.clone()
     };
     let g = merge(&grid_plan, records(&grid)?, 0.0).map_err(|e| err(format!("grid {e}")))?;
-    if let Some(i) = &g.interrupted {
-        return Err(err(format!(
-            "grid: {} of the {} grid runs have no record: the Monte Carlo JSON gives the grid's rates of every grid run",
-            i.not_run,
-            i.not_run + g.cases.len()
-        )));
-    }
+    every_run(
+        &g,
+        "grid",
+        "grid runs",
+        "the Monte Carlo JSON gives the grid's rates of every grid run",
+    )?;
     let mc: MonteCarloJson = monte_carlo(merge(&plan.inner, records(&sampled)?, 0.0).map_err(err)?, &g, sample);
     if let Some(j) = &json {
         write_json(j, &mc).map_err(err)?;
@@ -293,19 +292,26 @@ fn write_monte_carlo(
     Ok(mc.summary_lines())
 }
 
+/// Refuse merged records `c` that miss some of their plan's runs (`what` names the set in the
+/// error, `runs` its runs, `why` says why every one is needed).
+fn every_run(c: &ecam_study::CampaignJson, what: &str, runs: &str, why: &str) -> PyResult<()> {
+    match &c.interrupted {
+        None => Ok(()),
+        Some(i) => Err(err(format!(
+            "{what}: {} of the {} {runs} have no record: {why}",
+            i.not_run,
+            i.not_run + c.cases.len()
+        ))),
+    }
+}
+
 /// The sweep row of charge `q` from the records of `plan.at_charge(q)`, as JSON: one record
 /// of each of its runs (a campaign cut short is no row, as in `ecam sweep`).
 #[pyfunction]
 fn sweep_row(plan: &Plan, q: f64, lines: Vec<String>) -> PyResult<String> {
     let p = sweep::plan_at(&plan.inner, q);
     let c = merge(&p, records(&lines)?, 0.0).map_err(|e| err(format!("q = {q}: {e}")))?;
-    if let Some(i) = &c.interrupted {
-        return Err(err(format!(
-            "q = {q}: {} of the {} runs have no record: a sweep row is of every run of its campaign",
-            i.not_run,
-            i.not_run + c.cases.len()
-        )));
-    }
+    every_run(&c, &format!("q = {q}"), "runs", "a sweep row is of every run of its campaign")?;
     let row: SweepRow = sweep::row_of(q, c).map_err(err)?;
     json(&row)
 }
