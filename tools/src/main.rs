@@ -60,10 +60,6 @@ enum Cmd {
         /// an earlier report, which is replaced as a whole once the new one is complete.
         #[arg(long, value_name = "DIR")]
         report: Option<PathBuf>,
-        /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
-        /// (repeatable; dotted paths as in scenario grids; a switch takes 0 or 1).
-        #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
-        set: Vec<(String, f64)>,
         /// QP backend of the SQP in every case, overriding the files' (auto, the default; riccati;
         /// boxqp; clarabel: see `ecam run --help`).
         #[arg(long)]
@@ -242,7 +238,6 @@ fn main() -> ExitCode {
             q,
             json,
             report,
-            set,
             qp,
             no_bound,
             controller,
@@ -259,7 +254,6 @@ fn main() -> ExitCode {
                     controller,
                     hj_cache,
                     q_on: q,
-                    overrides: set,
                     qp,
                     sample: sample.map(|n| ecam_study::Sampling { n, seed }),
                     ..p

@@ -73,6 +73,11 @@ pub struct StudyArgs {
     /// docs/cooperative.md).
     #[arg(long)]
     no_cooperative: bool,
+    /// Override a numeric scenario field in every case, e.g. --set mpc.horizon=30
+    /// (repeatable; dotted paths as in scenario grids; a switch takes 0 or 1; refused on a
+    /// field that the grid, the sample or --profile sets in every case).
+    #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = ecam_core::scenario::parse_override)]
+    set: Vec<(String, f64)>,
 }
 
 impl StudyArgs {
@@ -93,6 +98,7 @@ impl StudyArgs {
                 .map(|name| Profile::named(&self.networks, name))
                 .transpose()?,
             cooperative: !self.no_cooperative,
+            overrides: self.set.clone(),
             ..Plan::default()
         };
         Ok(if self.file.is_empty() {
@@ -426,7 +432,8 @@ pub fn bound(plan: &Plan, args: &BoundArgs) -> Result<()> {
             let all = plan.cases()?;
             let cases: BTreeSet<(u32, usize)> = all.iter().map(|(id, c)| (*id, c.grid_index.unwrap_or(0))).collect();
             let egos = all.iter().any(|(_, c)| ecam_study::plan::runs_egos(plan.cooperative, c));
-            check_same_cases(&c, p, model, &plan.files, egos, &cases)?;
+            let settings = all.first().map(|(_, c)| ecam_study::plan::case_settings(c)).unwrap_or_default();
+            check_same_cases(&c, p, model, &plan.files, egos, &cases, settings.trim_start())?;
             Some(c)
         }
     };

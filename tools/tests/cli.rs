@@ -335,6 +335,15 @@ fn campaign_report_takes_baselines_on_the_same_cases_only() {
     for average in ["56.71 %", "57.81 %", "35.94 %", "6.24 %", "−43 %", "The paper (unicycle)"] {
         assert!(!md.contains(average), "{average} beside one scenario: {md}");
     }
+    // the same cases with other settings: refused before any run
+    let out = base(&["--set", "mpc.horizon=10", "--baseline", hj.to_str().expect("path")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("base-hj.json")
+            && err.contains("ran with no --set or --profile, the campaign's with `--set mpc.horizon=10`"),
+        "{err}"
+    );
     // one case missing: refused, naming the file
     v["cases"].as_array_mut().expect("cases").pop();
     let short = d.join("base-short.json");

@@ -338,6 +338,17 @@ fn bound_against_takes_a_campaign_of_the_same_cases_only() {
     c.args(["bound", "--model", "bicycle", "--scenarios", "8", "--quiet", "--against"])
         .arg(&camp);
     refused(&within(c, QUICK), &["--against", "no bicycle runs"]);
+    // the same cases with other settings
+    let mut c = ecam();
+    c.args(["bound", "--scenarios", "8", "--set", "mpc.horizon=10", "--quiet", "--against"])
+        .arg(&camp);
+    refused(
+        &within(c, QUICK),
+        &[
+            "--against",
+            "ran with no --set or --profile, the bound's cases with `--set mpc.horizon=10`",
+        ],
+    );
     // the same cases: compared, scenario by scenario
     let mut c = ecam();
     c.args(["bound", "--scenarios", "8", "--random", "20", "--quiet", "--against"])

@@ -9,7 +9,7 @@ use crate::campaign::CampaignJson;
 use crate::error::StudyError;
 use crate::ga::GaCampaign;
 use crate::output::same_files;
-use crate::plan::{scenarios_named, Plan, NO_COOPERATIVE};
+use crate::plan::{replay_settings, scenarios_named, settings_named, Plan, NO_COOPERATIVE};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -43,6 +43,8 @@ pub struct Row {
     pub driver: bool,
     /// The command that replays it (compared, for the ego alone, with the campaign's run).
     pub replay: String,
+    /// Its `--set` and `--profile` flags ("" for none), compared with the campaign's run.
+    pub settings: String,
 }
 
 /// A baseline's results, read from its campaign JSON.
@@ -91,6 +93,7 @@ impl Baseline {
                     success: c.success,
                     driver: c.driver_collision,
                     replay: String::new(),
+                    settings: c.settings.clone(),
                 })
                 .collect();
             return Ok(Baseline {
@@ -146,6 +149,7 @@ impl Baseline {
                 success: r.success,
                 driver: r.driver_collision,
                 replay: r.replay.clone(),
+                settings: replay_settings(&r.replay).to_string(),
             })
             .collect();
         Ok(Baseline {
@@ -187,6 +191,21 @@ impl Baseline {
                 want.difference(&have).count(),
                 have.difference(&want).count()
             ));
+        }
+        for r in &self.rows {
+            let Some(ours) = want.get(&(r.model.clone(), r.scenario, r.case)) else {
+                continue;
+            };
+            if r.settings != replay_settings(ours) {
+                return refuse(format!(
+                    "its {} scenario {} case {} ran with {}, the campaign's with {}: run both with the same settings",
+                    r.model,
+                    r.scenario,
+                    r.case,
+                    settings_named(&r.settings),
+                    settings_named(replay_settings(ours))
+                ));
+            }
         }
         if alone {
             if want.values().any(|ours| ours.ends_with(NO_COOPERATIVE)) {

@@ -7,7 +7,7 @@
 use crate::campaign::{BoundSummary, CampaignJson, CaseRecord};
 use crate::error::StudyError;
 use crate::output::same_files;
-use crate::plan::{scenarios_named, Interruption, Plan};
+use crate::plan::{replay_settings, scenarios_named, settings_named, Interruption, Plan};
 use ecam_core::model::ModelKind;
 use ecam_core::scenario::{Case, Protection};
 use ecam_core::sim::bound::{
@@ -336,7 +336,8 @@ pub fn missed<'a>(c: &'a CampaignJson, b: &BoundSummary, rule: BoundRule, protec
 /// Check that the campaign `c` (read from `source`) ran the same scenario files as the bound's
 /// plan (`files`: the paper's scenarios when empty), with several egos exactly when the bound
 /// searched several (`egos`), and exactly its cases of `model` in every protection mode it
-/// has, scenario by scenario (other scenarios of the campaign are not compared).
+/// has, scenario by scenario (other scenarios of the campaign are not compared), each with the
+/// bound's `--set` and `--profile` flags (`settings`, "" for none).
 pub fn check_same_cases(
     c: &CampaignJson,
     source: &Path,
@@ -344,6 +345,7 @@ pub fn check_same_cases(
     files: &[std::path::PathBuf],
     egos: bool,
     cases: &BTreeSet<(u32, usize)>,
+    settings: &str,
 ) -> Result<(), StudyError> {
     if !same_files(&c.files, files) {
         return Err(StudyError::path(
@@ -392,6 +394,23 @@ pub fn check_same_cases(
                 ),
             ));
         }
+    }
+    let other = c
+        .cases
+        .iter()
+        .find(|x| x.model == m && scenarios.contains(&x.scenario) && replay_settings(&x.replay) != settings);
+    if let Some(x) = other {
+        return Err(StudyError::path(
+            "--against",
+            source,
+            format!(
+                "its scenario {} case {} ran with {}, the bound's cases with {}: run both with the same --set and --profile",
+                x.scenario,
+                x.case,
+                settings_named(replay_settings(&x.replay)),
+                settings_named(settings)
+            ),
+        ));
     }
     Ok(())
 }

@@ -9,7 +9,7 @@
 
 use crate::campaign::{self, outcome_fields, CampaignJson};
 use crate::error::StudyError;
-use crate::plan::{ControllerKind, Job, Plan};
+use crate::plan::{case_settings, ControllerKind, Job, Plan};
 use crate::stats::{mean, percent};
 use ecam_core::scenario::Protection;
 use ecam_ga::apf::{self, ApfParams, GaApfConfig};
@@ -106,6 +106,10 @@ pub struct GaCase {
     pub generations: usize,
     pub ga_time_s: f64,
     pub final_run_s: f64,
+    /// The case's `--set` and `--profile` flags ("" for none; compared when the GA campaign is
+    /// a `--baseline`).
+    #[serde(default)]
+    pub settings: String,
 }
 
 /// One model's GA+APF results beside APF+MPC with protection on.
@@ -179,6 +183,7 @@ pub fn run_case(job: &Job, cfg: &GaApfConfig, seed: u64) -> Result<GaCase, Study
         generations: r.generations,
         ga_time_s: r.ga_time_s,
         final_run_s: r.final_run_s,
+        settings: case_settings(c).trim_start().to_string(),
     })
 }
 

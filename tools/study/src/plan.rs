@@ -462,6 +462,24 @@ pub fn case_pick(case: &Case, sample_seed: Option<u64>) -> String {
     s
 }
 
+/// The `--set` and `--profile` flags of a replay command (its [`case_settings`], without
+/// [`NO_COOPERATIVE`]; "" for none): what a baseline or a bound must share with the campaign
+/// it is compared with.
+pub fn replay_settings(replay: &str) -> &str {
+    let tail = replay.strip_suffix(NO_COOPERATIVE).unwrap_or(replay).trim_end();
+    let at = [" --set ", " --profile "].iter().filter_map(|f| tail.find(f)).min();
+    at.map_or("", |i| tail[i..].trim_start())
+}
+
+/// `settings` as an error message names them.
+pub fn settings_named(settings: &str) -> String {
+    if settings.is_empty() {
+        "no --set or --profile".into()
+    } else {
+        format!("`{settings}`")
+    }
+}
+
 /// The overrides a case was loaded with and its profile, as `--set` and `--profile` flags.
 pub fn case_settings(case: &Case) -> String {
     let mut s = String::new();
@@ -472,4 +490,23 @@ pub fn case_settings(case: &Case) -> String {
         s += &format!(" --profile {p}");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A replay's settings are its `--set` and `--profile` flags, whatever comes before them
+    /// and without the trailing `--no-cooperative`; none: "".
+    #[test]
+    fn replay_settings_are_the_set_and_profile_flags() {
+        let mpc = "ecam run a.toml --case 2 --model unicycle --protection on --q 3 --qp auto --set mpc.horizon=10 --profile paper --no-cooperative";
+        assert_eq!(replay_settings(mpc), "--set mpc.horizon=10 --profile paper");
+        assert_eq!(replay_settings("ecam hj run a.toml --case 2 --profile paper"), "--profile paper");
+        assert_eq!(
+            replay_settings("ecam run a.toml --case 2 --model bicycle --protection off --qp auto"),
+            ""
+        );
+        assert_eq!(settings_named(""), "no --set or --profile");
+    }
 }
