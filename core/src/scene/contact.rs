@@ -1,4 +1,4 @@
-//! Where the ego's footprint touches something: the first obstacle it overlaps, else the road
+//! Where the ego's footprint touches something: an obstacle it overlaps, else the road
 //! it leaves, with the contact region and whether it touches the driver zone. The closed
 //! loop's collision check and the controller's predicted first contact are this one query.
 
@@ -23,8 +23,9 @@ pub struct EgoContact {
     pub driver_zone: bool,
 }
 
-/// The ego at `pose` against the obstacles' footprints (first overlapping one) and then the
-/// road; None when it touches nothing.
+/// The ego at `pose` against the obstacles' footprints (the first overlapping one whose contact
+/// touches the driver zone, else the first overlapping one) and then the road; None when it
+/// touches nothing.
 pub fn ego_contact(body: &EgoBody, pose: Pose, obstacles: impl IntoIterator<Item = [V2; 4]>, road: &Road) -> Option<EgoContact> {
     ego_contact_of(body, pose, &body.obb(pose).corners(), obstacles, Some(road))
 }
@@ -40,15 +41,24 @@ pub(crate) fn ego_contact_of(
 ) -> Option<EgoContact> {
     let ego = *ego;
     let zone = || body.driver_zone(pose);
+    // of several obstacles touched at once, one whose contact reaches the driver zone (the
+    // driver is hit whatever the obstacles' order), else the first
+    let mut first = None;
     for (i, oc) in obstacles.into_iter().enumerate() {
         if let Some(c) = Contact::between(&ego, &oc) {
-            let driver_zone = c.touches(&zone());
-            return Some(EgoContact {
+            let hit = EgoContact {
                 with: Touched::Obstacle(i),
+                driver_zone: c.touches(&zone()),
                 contact: c,
-                driver_zone,
-            });
+            };
+            if hit.driver_zone {
+                return Some(hit);
+            }
+            first = first.or(Some(hit));
         }
+    }
+    if first.is_some() {
+        return first;
     }
     let road = road?;
     let (i, region) = road.first_offroad(&ego)?;

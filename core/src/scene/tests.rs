@@ -470,3 +470,19 @@ fn dual_and_f64_evaluations_have_bitwise_the_same_value() {
     }
     assert!(compared > 100, "only {compared} overlapping poses");
 }
+
+/// Two obstacles touched at once, one at the rear corner and one beside the driver's seat:
+/// the driver zone is hit whichever of them comes first in the list.
+#[test]
+fn a_driver_zone_contact_is_found_whatever_the_obstacles_order() {
+    let body = EgoBody::default();
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let rear = crate::geometry::Obb::new(Pose::new(-2.6, -1.2, 0.0), 1.0, 1.0).corners();
+    let seat = crate::geometry::Obb::new(Pose::new(0.4, 1.3, 0.0), 1.0, 1.0).corners();
+    for (obstacles, at) in [([rear, seat], 1), ([seat, rear], 0)] {
+        let c = ego_contact(&body, pose, obstacles, &Road::default()).expect("both overlap");
+        assert_eq!((c.with, c.driver_zone), (Touched::Obstacle(at), true));
+    }
+    let c = ego_contact(&body, pose, [rear], &Road::default()).expect("overlaps");
+    assert!(!c.driver_zone, "the rear corner is off the driver zone");
+}
