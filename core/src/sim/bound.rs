@@ -306,14 +306,17 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
     };
     let start = match Motion::start(case.plant, case.sim, case.egos, case.obstacles, case.obstacle_ids) {
         Ok(m) => m,
-        Err(_) => {
+        Err(hits) => {
+            // touching at t = 0: no input changes the first contact, which is off the driver
+            // zone or not (as the closed loop reports it)
+            let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
             return BoundResult {
                 avoidable: false,
                 plan: None,
-                protectable: Some(false),
-                protecting: None,
+                protectable: Some(off_zone),
+                protecting: off_zone.then(|| FreePlan::of(&[], k, 0.0)),
                 tried: 0,
-            }
+            };
         }
     };
     // 1. the exhaustive tree
@@ -464,6 +467,15 @@ mod tests {
         let r = search(BoundCase { obstacles: &on_top, ..c }, &[], &cfg);
         assert!(!r.avoidable);
         assert_eq!(r.protectable, Some(false), "overlapping from the start");
+        // touching at the rear bumper only, off the driver zone: protectable as it starts
+        let behind = [Obstacle {
+            state: [-4.4, 5.4, 0.0, 0.0],
+            ..far[0].clone()
+        }];
+        let r = search(BoundCase { obstacles: &behind, ..c }, &[], &cfg);
+        assert!(!r.avoidable);
+        assert_eq!(r.protectable, Some(true), "{r:?}");
+        assert_eq!(r.protecting.map(|p| p.t_end), Some(0.0));
     }
 
     /// Heading for the road's edge with a far obstacle behind: the paper's rule ends the run
