@@ -328,3 +328,29 @@ def test_a_failed_join_leaves_no_jsonl_file_behind(tmp_path, monkeypatch, capsys
     kept = distributed.Stream(str(jsonl), {"study": "test"}, resume=True)
     kept.close()
     assert kept.done == {"grid:0": '{"i":0}'}
+
+
+def test_a_worker_of_another_build_or_other_files_runs_nothing(tmp_path):
+    """Each worker checks, before its first run, that its ecam build and the plan's input files
+    are the driver's (the study header's): records of another build or of edited scenario
+    files are refused at the source, naming the host and what differs."""
+    from ecam import distributed
+    from ecam.distributed import run_study_units, study_header, worker_expect
+
+    scenario = tmp_path / "mine.toml"
+    (tmp_path / "road.toml").write_text((ROOT / "networks/two-lane-two-way/road.toml").read_text())
+    text = ("name = \"Oncoming\"\nroad = \"road.toml\"\n[ego]\nstate = [0.0, 1.8, 0.0, 20.0]\n"
+            "[[obstacle]]\nstate = [40.0, 5.4, 3.141592653589793, 15.0]\ninputs = [0.3, 0.0]\n"
+            "[sim]\nt_max = 0.2\nstrict_until = 0.2\n")
+    scenario.write_text(text)
+    plan = ecam.Plan(networks=str(ROOT / "networks"), files=(str(scenario),), models=("unicycle",),
+                     protections=("on",))
+    expect = worker_expect(study_header("campaign", plan.native(), plan=repr(plan)))
+    [(key, record)] = run_study_units(plan, expect, [("grid:0", (("grid",), 0))])
+    assert key == "grid:0" and json.loads(record)["scenario"] == 1
+    with pytest.raises(ecam.EcamError, match=r"^worker on .*: another build of ecam than the driver's"):
+        run_study_units(plan, dict(expect, build="0" * 16), [])
+    scenario.write_text(text.replace("20.0]", "21.0]"))
+    distributed._CHECKED.clear()  # a worker process of another node, which has not checked yet
+    with pytest.raises(ecam.EcamError, match=r"other input files \(.*mine\.toml\) than the driver's"):
+        run_study_units(plan, expect, [])

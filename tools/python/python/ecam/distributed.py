@@ -19,6 +19,7 @@ import argparse
 import hashlib
 import json
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -48,9 +49,34 @@ def _runner(plan: ecam.Plan, which: tuple) -> "ecam.Runner":
     return _RUNNERS[key]
 
 
-def run_study_units(plan: ecam.Plan, units: Sequence[Unit]) -> List[Tuple[str, str]]:
-    """Campaign and sweep runs: (which, index), which as in :func:`_runner`. Returns (key,
-    record JSON) per unit."""
+_CHECKED: set = set()
+
+
+def check_worker(plan: ecam.Plan, expect: dict) -> None:
+    """On a worker, before its first run of ``plan``: the ecam build and the plan's input files
+    are the driver's (``expect``: the ``build`` and ``inputs`` of the study's header), so that
+    records of another build, or of other scenario files, are not mixed into the study. An
+    ``EcamError`` naming the host and what differs."""
+    key = (plan, json.dumps(expect, sort_keys=True))
+    if key in _CHECKED:
+        return
+    why = []
+    if build_id() != expect["build"]:
+        why.append("another build of ecam")
+    mine, theirs = fingerprint(plan.native().input_files()), expect["inputs"]
+    changed = sorted(p for p in set(mine) | set(theirs) if mine.get(p) != theirs.get(p))
+    if changed:
+        why.append(f"other input files ({', '.join(changed)})")
+    if why:
+        raise ecam.EcamError(f"worker on {socket.gethostname()}: {' and '.join(why)} than the driver's: "
+                             "install the same ecam and files on every node")
+    _CHECKED.add(key)
+
+
+def run_study_units(plan: ecam.Plan, expect: dict, units: Sequence[Unit]) -> List[Tuple[str, str]]:
+    """Campaign and sweep runs: (which, index), which as in :func:`_runner`, on a worker of the
+    driver's build and files (:func:`check_worker`). Returns (key, record JSON) per unit."""
+    check_worker(plan, expect)
     return [(key, _runner(plan, which).run(i)) for key, (which, i) in units]
 
 
@@ -99,6 +125,11 @@ def study_header(study: str, native: "ecam._ecam.Plan", **more) -> dict:
     """The header of a campaign's or sweep's JSON Lines file: the study, its plan, the
     fingerprints of its scenario and road files, and the build."""
     return {"study": study, **more, "inputs": fingerprint(native.input_files()), "build": build_id()}
+
+
+def worker_expect(header: dict) -> dict:
+    """What every worker checks it shares with the driver (:func:`check_worker`)."""
+    return {"build": header["build"], "inputs": header["inputs"]}
 
 
 def why_other(was: object, now: dict) -> str:
@@ -304,8 +335,10 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     sampled = len(ecam.Runner(native)) if plan.sample else 0
     grid = len(ecam.Runner(native.grid()))
     units = [(f"grid:{i}", (("grid",), i)) for i in range(grid)] + [(f"sample:{i}", (("sample",), i)) for i in range(sampled)]
-    stream, cpus = start(a, study_header(kind, native, plan=repr(plan)))
-    wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
+    header = study_header(kind, native, plan=repr(plan))
+    stream, cpus = start(a, header)
+    wall = execute(units, study_remote(), (plan, worker_expect(header)), stream, a.batch, a.in_flight or 2 * cpus,
+                   a.quiet)
     stream.close()
     lines = lambda prefix: [v for k, v in stream.done.items() if k.startswith(prefix)]  # noqa: E731
     command = "python -m ecam.distributed " + " ".join(sys.argv[1:])
@@ -330,8 +363,10 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     for q in a.charges:
         n = len(ecam.Runner(native.at_charge(q)))
         units += [(f"q={q!r}:{i}", (("charge", q), i)) for i in range(n)]
-    stream, cpus = start(a, study_header("sweep", native, plan=repr(plan), charges=a.charges))
-    wall = execute(units, study_remote(), (plan,), stream, a.batch, a.in_flight or 2 * cpus, a.quiet)
+    header = study_header("sweep", native, plan=repr(plan), charges=a.charges)
+    stream, cpus = start(a, header)
+    wall = execute(units, study_remote(), (plan, worker_expect(header)), stream, a.batch, a.in_flight or 2 * cpus,
+                   a.quiet)
     stream.close()
     rows = []
     for q in a.charges:
