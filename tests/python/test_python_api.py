@@ -292,6 +292,11 @@ def test_records_merged_into_a_campaign_are_the_plans_runs_each_once(tmp_path):
                                                      r"unicycle, protection on, scenarios 4\)"):
                 write([a, other])
     assert not (tmp_path / "c.json").exists()
+    # the report of the records plots case 0 of the scenario, run again here
+    report = tmp_path / "report"
+    ecam._ecam.write_campaign(plan, grid, 0.0, report=str(report))
+    assert (report / "scenario-4.png").stat().st_size > 0
+    assert "![scenario 4](scenario-4.png)" in (report / "report.md").read_text()
     part = json.loads(ecam._ecam.campaign_json(plan, [b, a], 0.0))
     assert part["interrupted"] == {"signal": "missing records", "not_run": 22}, part.get("interrupted")
     assert part["runs"][0]["cases"] == 2

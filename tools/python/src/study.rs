@@ -235,6 +235,7 @@ fn write_campaign(
                 {
                     r.run = run.run;
                     r.coop_run = run.coop_run;
+                    r.ran = run.ran;
                 }
             }
             report::write_report(d, &c, command, &[])?;
