@@ -200,7 +200,7 @@ impl<'a> Search<'a> {
             m.schedule(self.case.schedule);
             match m.period(u) {
                 Some(Event::Collision(hits)) => {
-                    let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
+                    let off_zone = spares_the_driver(&hits);
                     if off_zone && self.found.protecting.is_none() {
                         self.found.protecting = Some(FreePlan::of(phases, self.k, m.t));
                     }
@@ -288,6 +288,11 @@ pub fn joint_inputs(inputs: &[[f64; NU]], k: usize) -> Vec<[f64; NU]> {
     out
 }
 
+/// Whether every ego's first contact in `hits` is off its driver zone.
+fn spares_the_driver(hits: &[(usize, Outcome)]) -> bool {
+    hits.iter().all(|(_, o)| !o.driver_hit())
+}
+
 /// Search for a collision-free open-loop input sequence, and for a protecting one when none
 /// is found (module docs). `seeds` are sequences to try besides: the K egos' inputs of each
 /// period, flat (one input per period for one ego).
@@ -309,7 +314,7 @@ pub fn search(case: BoundCase, seeds: &[Vec<[f64; NU]>], cfg: &BoundConfig) -> B
         Err(hits) => {
             // touching at t = 0: no input changes the first contact, which is off the driver
             // zone or not (as the closed loop reports it)
-            let off_zone = hits.iter().all(|(_, o)| !matches!(o, Outcome::Collision { driver_zone: true, .. }));
+            let off_zone = spares_the_driver(&hits);
             return BoundResult {
                 avoidable: false,
                 plan: None,
