@@ -245,7 +245,7 @@ impl ScenarioError {
         }
     }
     /// This error of the file at `path` blamed on the override `(field, value)`.
-    fn blame(self, path: &str, (field, value): &(String, f64)) -> ScenarioError {
+    fn blame(self, path: &str, set: &(String, f64)) -> ScenarioError {
         let why = match self {
             ScenarioError::Set { .. } | ScenarioError::NoProfile { .. } => return self,
             ScenarioError::Invalid { field, value, why, .. } => format!("`{field}` = {value}: {why}"),
@@ -253,10 +253,15 @@ impl ScenarioError {
             ScenarioError::Io { source, .. } => source.to_string(),
             ScenarioError::Road { source, .. } => source.to_string(),
         };
+        ScenarioError::set(set, path, why)
+    }
+
+    /// The error of the override `set` (`--set FIELD=VALUE`) on the file at `path`.
+    pub fn set(set: &(String, f64), path: impl Into<String>, why: impl Into<String>) -> ScenarioError {
         ScenarioError::Set {
-            set: format!("{field}={}", limits::num(*value)),
-            path: path.to_string(),
-            why,
+            set: format!("{}={}", set.0, limits::num(set.1)),
+            path: path.into(),
+            why: why.into(),
         }
     }
 }
@@ -431,12 +436,12 @@ fn cases_of(table: toml::Table, path: &Path, overrides: &[(String, f64)]) -> Res
             },
         )
     })?;
-    if let Some((field, v)) = grid.overridden(overrides) {
-        return Err(ScenarioError::Set {
-            set: format!("{field}={}", limits::num(*v)),
-            path: ps,
-            why: format!("the file's [grid] sets `{field}` in every case, so the --set would change nothing (drop it, or the axis)"),
-        });
+    if let Some(o) = grid.overridden(overrides) {
+        let why = format!(
+            "the file's [grid] sets `{}` in every case, so the --set would change nothing (drop it, or the axis)",
+            o.0
+        );
+        return Err(ScenarioError::set(o, ps, why));
     }
     let combos = grid.expand();
     let mut cases = Vec::with_capacity(combos.len());

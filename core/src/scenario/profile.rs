@@ -96,15 +96,12 @@ impl Profile {
     /// seat outside it is refused, naming the file, the profile and the field, and so is a
     /// `--set` of a field the profile sets.
     pub fn apply(&self, case: &mut Case) -> Result<(), ScenarioError> {
-        if let Some((field, v)) = case.overrides.iter().find(|(f, _)| Profile::sets(f)) {
-            return Err(ScenarioError::Set {
-                set: format!("{field}={}", crate::limits::num(*v)),
-                path: case.source.display().to_string(),
-                why: format!(
-                    "--profile {} sets `{field}` on every case, so the --set would change nothing (drop one of them)",
-                    self.name
-                ),
-            });
+        if let Some(o) = case.overrides.iter().find(|(f, _)| Profile::sets(f)) {
+            let why = format!(
+                "--profile {} sets `{}` on every case, so the --set would change nothing (drop one of them)",
+                self.name, o.0
+            );
+            return Err(ScenarioError::set(o, case.source.display().to_string(), why));
         }
         let f = &mut case.file;
         (f.ego.length, f.ego.width) = (self.length, self.width);

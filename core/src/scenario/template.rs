@@ -30,11 +30,7 @@ impl Template {
     pub fn new(mut table: toml::Table, path: &Path, overrides: &[(String, f64)]) -> Result<Template, ScenarioError> {
         let ps = path.display().to_string();
         for o in overrides {
-            paths::set_or_insert(&mut table, &o.0, o.1).map_err(|why| ScenarioError::Set {
-                set: format!("{}={}", o.0, limits::num(o.1)),
-                path: ps.clone(),
-                why,
-            })?;
+            paths::set_or_insert(&mut table, &o.0, o.1).map_err(|why| ScenarioError::set(o, ps.clone(), why))?;
         }
         let grid = table.remove("grid");
         let sample = table.remove("sample");

@@ -230,13 +230,13 @@ impl ScenarioSampler {
         }
         match drawn.overridden(&self.template.overrides) {
             None => Ok(()),
-            Some((field, v)) => Err(StudyError::Scenario(ScenarioError::Set {
-                set: format!("{field}={}", num(*v)),
-                path: self.template.path.display().to_string(),
-                why: format!(
-                    "the file's [sample] draws `{field}` in every case, so the --set would change nothing (drop it, or the range)"
-                ),
-            })),
+            Some(o) => {
+                let why = format!(
+                    "the file's [sample] draws `{}` in every case, so the --set would change nothing (drop it, or the range)",
+                    o.0
+                );
+                Err(ScenarioError::set(o, self.template.path.display().to_string(), why).into())
+            }
         }
     }
 
