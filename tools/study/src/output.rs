@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// Whether `a` and `b` name the same place, however spelt (through links, `.` and `..`; see
 /// [`resolved`]).
-pub(crate) fn same_file(a: &Path, b: &Path) -> bool {
+fn same_file(a: &Path, b: &Path) -> bool {
     resolved(a) == resolved(b)
 }
 
@@ -75,16 +75,26 @@ pub fn check_outputs(json: Option<&Path>, report: Option<(&Path, &str)>, inputs:
 /// Check that a command's output files (`(flag, path)`) are all different places, however
 /// their paths are spelt: the last one written would replace the others.
 pub fn check_apart(outputs: &[(&str, &Path)]) -> Result<(), StudyError> {
-    for (i, (flag, path)) in outputs.iter().enumerate() {
-        if let Some((other, _)) = outputs[..i].iter().find(|(_, p)| same_file(p, path)) {
-            return Err(StudyError::path(
-                flag,
-                path,
-                format!("is also given as {other}; each output needs a file of its own"),
-            ));
-        }
+    let paths: Vec<&Path> = outputs.iter().map(|(_, p)| *p).collect();
+    match first_repeat(&paths) {
+        None => Ok(()),
+        Some((i, earlier)) => Err(StudyError::path(
+            outputs[i].0,
+            outputs[i].1,
+            format!("is also given as {}; each output needs a file of its own", outputs[earlier].0),
+        )),
     }
-    Ok(())
+}
+
+/// The first of `paths` that names the same place as an earlier one ([`same_file`]): its index
+/// and the earlier one's.
+pub(crate) fn first_repeat<P: AsRef<Path>>(paths: &[P]) -> Option<(usize, usize)> {
+    (0..paths.len()).find_map(|i| {
+        paths[..i]
+            .iter()
+            .position(|p| same_file(p.as_ref(), paths[i].as_ref()))
+            .map(|earlier| (i, earlier))
+    })
 }
 
 /// Check the JSON Lines file a study streams its records to (`--jsonl` of `python -m

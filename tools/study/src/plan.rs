@@ -271,13 +271,14 @@ impl Plan {
     pub fn validate(&self) -> Result<(), StudyError> {
         ecam_batch::check_jobs(self.jobs)?;
         check_list("--scenarios", &self.scenarios)?;
-        for (i, f) in self.files.iter().enumerate() {
-            if let Some(g) = self.files[..i].iter().find(|g| crate::output::same_file(f, g)) {
-                return Err(StudyError::invalid(
-                    format!("--file {}", f.display()),
-                    format!("the same file as --file {}: each file is listed once", g.display()),
-                ));
-            }
+        if let Some((i, earlier)) = crate::output::first_repeat(&self.files) {
+            return Err(StudyError::invalid(
+                format!("--file {}", self.files[i].display()),
+                format!(
+                    "the same file as --file {}: each file is listed once",
+                    self.files[earlier].display()
+                ),
+            ));
         }
         for id in &self.scenarios {
             crate::sample::check_sample_table(&self.scenario_file(*id)?, &self.overrides)?;
