@@ -397,8 +397,10 @@ fn signals_end_the_run_cleanly_and_a_closed_stdout_loses_nothing() {
     for (sig, name) in [("TERM", "SIGTERM"), ("INT", "SIGINT")] {
         let json = d.join(format!("sig-{sig}.json"));
         let fcd = d.join(format!("sig-{sig}.fcd.xml"));
+        // SUMO drives the ego (`--uncontrolled`): the run lasts until t_max (about 100 s of wall
+        // time), whatever the controller would meet in 3000 s of dense traffic
         let mut child = Command::new(env!("CARGO_BIN_EXE_ecam-sumo"))
-            .args(["sumo-bridge/tests/data/long-drive.toml"])
+            .args(["sumo-bridge/tests/data/long-drive.toml", "--uncontrolled"])
             .arg("--json")
             .arg(&json)
             .arg("--fcd")
@@ -416,9 +418,9 @@ fn signals_end_the_run_cleanly_and_a_closed_stdout_loses_nothing() {
             .expect("kill");
         assert!(kill.success());
         let status = child.wait().expect("wait");
-        assert_eq!(status.code(), Some(1), "{name}: {status:?}");
         let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("JSON written")).expect("valid JSON");
         assert_eq!(r["ended"], format!("signal {name}"), "{}", r["ended"]);
+        assert_eq!(status.code(), Some(1), "{name}: {status:?}");
         assert!(r["steps"].as_u64().is_some_and(|s| s > 0));
         let text = std::fs::read_to_string(&fcd).expect("FCD");
         assert!(
