@@ -70,6 +70,16 @@ impl Controllers {
         })
     }
 
+    /// A new road (the derived one, extended): every controller starts from scratch on it.
+    pub fn set_road(&mut self, road: Road) -> Result<(), MpcError> {
+        if let Some((m, _, c)) = self.group.as_mut() {
+            *c = CoopController::new(self.model.clone(), self.settings.clone(), self.body.clone(), road.clone(), m.len())?;
+        }
+        self.single.iter_mut().for_each(|c| *c = None);
+        self.road = road;
+        Ok(())
+    }
+
     /// The members of the cooperative group, if there is one.
     pub fn group(&self) -> Option<&[usize]> {
         self.group.as_ref().map(|(m, _, _)| m.as_slice())

@@ -1,11 +1,12 @@
 //! Handing an ego back to SUMO: once the threat is over, a tracking controller in the bridge
-//! steers it to the centre of a lane of its route (pure pursuit on the lane's centre line) at a
-//! safe speed (the lane's limit, lower behind a slower vehicle), and the ego is returned to
-//! SUMO when it is on that lane's centre, heading along it.
+//! steers it to the centre of a nearby lane, of its route if one is near, else of any road
+//! (pure pursuit on the lane's centre line), at a safe speed (the lane's limit, lower behind a
+//! slower vehicle), and the ego is returned to SUMO when it is on that lane's centre, heading
+//! along it.
 
 use ecam_core::geometry::{v2, V2};
 use ecam_core::model::{AnyModel, VehicleModel, NU};
-use ecam_core::scene::sumo_net::{LaneKind, Net};
+use ecam_core::scene::sumo_net::{LaneKind, Net, NetLane};
 use ecam_core::scene::Obstacle;
 
 /// Returned to SUMO within this distance of the lane centre (m) ...
@@ -28,6 +29,8 @@ pub struct Target {
     /// Centre line, continued along the next edges of the route.
     pub path: Vec<V2>,
     pub speed_limit: f64,
+    /// Whether the lane's edge is on the ego's route (else SUMO routes it back from there).
+    pub on_route: bool,
 }
 
 /// Where an ego is relative to a path: lateral offset (m, left positive) and heading error (rad).
@@ -57,55 +60,74 @@ fn wrap(a: f64) -> f64 {
     r
 }
 
-/// Whether `p` lies beside the polyline (its projection between the two ends).
+/// Whether `p` lies beside the polyline (its projection between the two ends), or before its
+/// start by at most [`REACH`] (an ego in the junction the lane leaves from).
 fn beside(path: &[V2], p: V2) -> bool {
     let (a, b) = (path[0], path[path.len() - 1]);
     let (d0, d1) = (path[1] - a, b - path[path.len() - 2]);
-    (p - a).dot(d0) >= 0.0 && (p - b).dot(d1) <= 0.0
+    (p - a).dot(d0) >= -REACH * d0.norm() && (p - b).dot(d1) <= 0.0
 }
 
-/// The lane of the route beside the ego and roughly along its heading whose centre line is
-/// nearest, a lane blocked ahead (its safe speed below 5 m/s) counting a lane width farther.
+/// Only lanes whose centre line is within this distance of the ego are returned to (m).
+pub const REACH: f64 = 10.0;
+
+/// The lane to return to: beside the ego, within [`REACH`] of it and roughly along its heading,
+/// the nearest centre line (a lane blocked ahead, its safe speed below 5 m/s, counting a lane
+/// width farther). A lane of `route` (the route still ahead) if there is one; else any lane of
+/// the network, from which SUMO routes the ego back to its route (`on_route` false).
 pub fn choose(net: &Net, route: &[String], p: V2, psi: f64, z: &[f64], length: f64, around: &[Obstacle]) -> Option<Target> {
-    let mut best: Option<(f64, Target)> = None;
-    for (k, edge) in route.iter().enumerate() {
-        for l in net.lanes_of(edge).filter(|l| l.kind == LaneKind::Normal && l.allows("passenger")) {
-            let (d, e, _, _) = offset(&l.shape, p, psi);
-            if e.abs() > 1.0 || !beside(&l.shape, p) {
-                continue;
-            }
-            let mut score = d.abs() + 2.0 * e.abs();
-            let probe = Target {
-                lane: l.id.clone(),
-                edge: edge.clone(),
-                path: l.shape.clone(),
-                speed_limit: l.speed,
-            };
-            if safe_speed_on(&probe, z, length, around) < 5.0 {
-                score += l.width;
-            }
-            if best.as_ref().is_none_or(|(s, _)| score < *s) {
-                let mut path = l.shape.clone();
-                // continue along the route's next edges (the lane of the same index, or the last)
-                for next in route.iter().skip(k + 1).take(3) {
-                    let lanes: Vec<_> = net.lanes_of(next).filter(|x| x.kind == LaneKind::Normal).collect();
-                    if let Some(n) = lanes.iter().find(|x| x.index == l.index).or(lanes.last()) {
-                        path.extend(n.shape.iter().copied());
-                    }
-                }
-                best = Some((
-                    score,
-                    Target {
-                        lane: l.id.clone(),
-                        edge: edge.clone(),
-                        path,
-                        speed_limit: l.speed,
-                    },
-                ));
-            }
+    let on_route = route
+        .iter()
+        .enumerate()
+        .flat_map(|(k, edge)| net.lanes_of(edge).map(move |l| (Some(k), l)));
+    let elsewhere = net.lanes.iter().filter(|l| !route.contains(&l.edge)).map(|l| (None, l));
+    let (k, l) = nearest(on_route, p, psi, z, length, around).or_else(|| nearest(elsewhere, p, psi, z, length, around))?;
+    let mut path = l.shape.clone();
+    // on the route: continued along its next edges (the lane of the same index, or the last)
+    for next in k.map_or(&[][..], |k| &route[k + 1..]).iter().take(3) {
+        let lanes: Vec<_> = net.lanes_of(next).filter(|x| x.kind == LaneKind::Normal).collect();
+        if let Some(n) = lanes.iter().find(|x| x.index == l.index).or(lanes.last()) {
+            path.extend(n.shape.iter().copied());
         }
     }
-    best.map(|(_, t)| t)
+    Some(Target {
+        lane: l.id.clone(),
+        edge: l.edge.clone(),
+        path,
+        speed_limit: l.speed,
+        on_route: k.is_some(),
+    })
+}
+
+/// The best of `lanes` (each with its index on the route, if it is on it) by [`choose`]'s rule.
+fn nearest<'a>(
+    lanes: impl Iterator<Item = (Option<usize>, &'a NetLane)>,
+    p: V2,
+    psi: f64,
+    z: &[f64],
+    length: f64,
+    around: &[Obstacle],
+) -> Option<(Option<usize>, &'a NetLane)> {
+    let mut best: Option<(f64, Option<usize>, &NetLane)> = None;
+    for (k, l) in lanes.filter(|(_, l)| l.kind == LaneKind::Normal && l.allows("passenger")) {
+        let (d, e, _, _) = offset(&l.shape, p, psi);
+        if d.abs() > REACH || e.abs() > 1.0 || !beside(&l.shape, p) {
+            continue;
+        }
+        let probe = Target {
+            lane: l.id.clone(),
+            edge: l.edge.clone(),
+            path: l.shape.clone(),
+            speed_limit: l.speed,
+            on_route: k.is_some(),
+        };
+        let blocked = safe_speed_on(&probe, z, length, around) < 5.0;
+        let score = d.abs() + 2.0 * e.abs() + if blocked { l.width } else { 0.0 };
+        if best.as_ref().is_none_or(|(s, _, _)| score < *s) {
+            best = Some((score, k, l));
+        }
+    }
+    best.map(|(_, k, l)| (k, l))
 }
 
 /// The speed to return at: the lane's limit, less behind a vehicle ahead on the lane (the speed
@@ -181,6 +203,7 @@ mod tests {
             edge: "e".into(),
             path: vec![v2(0.0, 1.8), v2(1000.0, 1.8)],
             speed_limit: 20.0,
+            on_route: true,
         };
         let model = AnyModel::Unicycle(Unicycle::default());
         // 1.7 m off the centre, heading 0.2 rad away from it, too fast
@@ -206,5 +229,32 @@ mod tests {
         }
         let gap = stopped.state[0] - z[0] - 4.5;
         assert!(gap > 1.0 && z[3] < 0.5, "gap {gap} m at {} m/s", z[3]);
+    }
+
+    /// Two parallel roads 50 m apart, the route on the first: an ego near the route returns to
+    /// it; one near the other road only returns to that one (SUMO routes it back from there);
+    /// one near neither, or before a lane by more than the reach, returns to none.
+    #[test]
+    fn the_lane_returned_to_is_near_the_route_or_else_any_near_lane() {
+        let net = Net::from_xml(
+            r#"<net>
+<edge id="a"><lane id="a_0" index="0" speed="13.9" length="200" shape="0,0 200,0"/></edge>
+<edge id="b"><lane id="b_0" index="0" speed="13.9" length="200" shape="0,50 200,50"/></edge>
+</net>"#,
+            std::path::Path::new("two-roads.net.xml"),
+        )
+        .expect("net");
+        let route = vec!["a".to_string()];
+        let at = |x: f64, y: f64| choose(&net, &route, v2(x, y), 0.0, &[x, y, 0.0, 10.0], 4.5, &[]);
+        let near_route = at(50.0, 4.0).expect("a lane near the route");
+        assert_eq!((near_route.lane.as_str(), near_route.on_route), ("a_0", true));
+        let elsewhere = at(50.0, 47.0).expect("a lane near the ego");
+        assert_eq!((elsewhere.lane.as_str(), elsewhere.on_route), ("b_0", false));
+        assert_eq!(at(50.0, 25.0), None, "no lane within {REACH} m");
+        // in the junction before a lane's start: that lane; farther before it: none
+        assert_eq!(at(-5.0, 1.0).map(|t| t.lane), Some("a_0".to_string()));
+        assert_eq!(at(-15.0, 1.0), None);
+        // heading against both roads: none
+        assert_eq!(choose(&net, &route, v2(50.0, 1.0), 3.0, &[50.0, 1.0, 3.0, 10.0], 4.5, &[]), None);
     }
 }

@@ -380,6 +380,16 @@ impl Session {
         self.call_with("vehicle.getRoute", (id,), |r| r.extract())
     }
 
+    /// The index in its route of the edge a vehicle is on (-1 before it departs).
+    pub fn route_index(&self, id: &str) -> Result<i32, SumoError> {
+        self.call_with("vehicle.getRouteIndex", (id,), |r| r.extract())
+    }
+
+    /// SUMO's fastest way from edge `from` to edge `to` (both included); empty when there is none.
+    pub fn find_route(&self, from: &str, to: &str) -> Result<Vec<String>, SumoError> {
+        self.call_with("simulation.findRoute", (from, to), |r| r.getattr("edges")?.extract())
+    }
+
     /// The edge (or junction-internal lane) a vehicle is on.
     pub fn road_of(&self, id: &str) -> Result<String, SumoError> {
         self.call_with("vehicle.getRoadID", (id,), |r| r.extract())

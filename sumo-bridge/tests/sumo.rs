@@ -363,6 +363,45 @@ fn the_ego_is_handed_back_and_survives_60_s_of_heavy_traffic() {
     }
 }
 
+/// An ego that ecam takes off its route in a city grid is handed back all the same, on the lane
+/// it is near, and SUMO routes it back to its route; the road derived around the route grows with
+/// it. Before: ecam drove the ego straight through the junction where its route turned, the
+/// hand-back chose the route's lane 170 m away and steered the ego through a block into a road
+/// boundary at 81.8 s; with the road given everywhere, ecam kept the ego (stopped in the next
+/// junction) for the rest of the run, the queue behind it holding the threat-over rule.
+#[test]
+fn an_ego_taken_off_its_route_is_handed_back_and_routed_back_by_sumo() {
+    let d = scratch("off-route");
+    let json = d.join("off-route.json");
+    let j = json.display().to_string();
+    let out = ecam_sumo(&["sumo-bridge/tests/data/long-drive.toml", "--steps", "1400", "--json", &j]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("report")).expect("JSON");
+    let e = ego(&r, "ego");
+    assert_eq!(e["outcome"]["result"], "success", "{}", e["outcome"]);
+    let events: Vec<&str> = r["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter_map(|v| v["what"].as_str())
+        .collect();
+    assert!(
+        events.iter().any(|w| w.contains("off its route: SUMO routes it back")),
+        "{events:?}"
+    );
+    assert!(events.iter().any(|w| w.starts_with("road extended")), "{events:?}");
+    // every engagement ends in a hand-back within the 70 s: the ego is SUMO's at the end
+    let engaged = events.iter().filter(|w| w.starts_with("ecam engaged")).count();
+    let releases = e["releases"].as_array().expect("releases");
+    assert!(
+        engaged >= 1 && releases.len() == engaged,
+        "{engaged} engagements, {} releases: {events:?}",
+        releases.len()
+    );
+    let last = e["samples"].as_array().and_then(|s| s.last()).expect("samples");
+    assert_eq!(last["mode"], "sumo", "{last}");
+}
+
 /// The warm-up keeps the signal plan as the experiment declares it (issue 14 item 4): after 60 s
 /// the ego still has green (the signal is switched), so the uncontrolled ego is hit by the runner.
 #[test]

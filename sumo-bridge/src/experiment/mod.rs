@@ -6,12 +6,16 @@
 //! [`Experiment`] holds the run; its phases are methods: [`Experiment::setup`] (SUMO, road,
 //! bodies), [`Experiment::warm_up`], [`Experiment::insert`], then per step the breakers'
 //! triggers, the observation of the world (`world.rs`), [`Experiment::engage`] (TTC, release
-//! decisions), [`Experiment::control_step`] (MPC or tracking, plant, placement) with
-//! [`Experiment::release`], the breakers' motion, SUMO's step; and [`Experiment::outcome`].
+//! decisions), [`Experiment::control_step`] (MPC or tracking, plant, placement) with the
+//! hand-back (`release.rs`), the breakers' motion, SUMO's step; and [`Experiment::outcome`].
 
 mod phases;
+mod release;
 pub mod report;
+mod road;
 mod world;
+
+pub use road::ROAD_WINDOW;
 
 pub use report::*;
 
@@ -24,7 +28,7 @@ use crate::session::{RawVehicle, Session, SessionConfig, SumoError};
 use crate::temp::Owned;
 use ecam_core::model::AnyModel;
 use ecam_core::mpc::MpcError;
-use ecam_core::scene::sumo_net::{Net, NetError};
+use ecam_core::scene::sumo_net::{Net, NetError, RoadWindow};
 use ecam_core::scene::{EgoBody, Obstacle, Road, RoadError};
 use ecam_core::sim::Outcome;
 use std::collections::HashMap;
@@ -74,9 +78,6 @@ pub enum RunError {
 /// removed before the experiment's vehicles are inserted (m).
 pub const CLEAR_RADIUS: f64 = 15.0;
 
-/// The road derived from the network covers this much around the egos' routes (m).
-pub const ROAD_WINDOW: f64 = 150.0;
-
 /// Command-line choices on top of the file.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -114,7 +115,8 @@ struct EgoRun {
     u: [f64; 2],
     outcome: Option<EgoOutcome>,
     sumo_reported: Option<SumoReported>,
-    /// the route's edges at insertion (restored when the ego is handed back to SUMO)
+    /// the route's edges: at insertion; from ecam's engagement on, the route still ahead of the
+    /// ego when ecam took it (it is handed back to it); after a hand-back, the route SUMO got
     route: Vec<String>,
     /// inserted at a declared state
     declared: bool,
@@ -157,6 +159,8 @@ pub struct Experiment<'a> {
     model: AnyModel,
     body: EgoBody,
     road: Road,
+    /// where the road was derived from the network (empty when the file gives the road)
+    window: RoadWindow,
     net: Net,
     dt: f64,
     substeps: usize,
@@ -337,6 +341,7 @@ impl<'a> Experiment<'a> {
             model: case.model(),
             body,
             road: case.road.clone(),
+            window: RoadWindow::default(),
             net,
             dt,
             substeps: case.file.sim.substeps.max(1),
@@ -449,33 +454,6 @@ impl Experiment<'_> {
     /// The signal that asked the run to end, if any.
     fn interrupted(&self) -> Option<&'static str> {
         self.opt.interrupt.as_ref().and_then(ecam_batch::Interrupt::signal)
-    }
-
-    /// The road the MPC and the collision check use: the file's, or the one derived from the
-    /// network within [`ROAD_WINDOW`] of the egos' routes.
-    fn derive_road(&mut self) -> Result<(), RunError> {
-        if self.loaded.road_given {
-            return Ok(());
-        }
-        let mut points = vec![];
-        for e in &self.egos {
-            for edge in &e.route {
-                for l in self.net.lanes_of(edge) {
-                    points.extend(l.shape.iter().copied());
-                }
-            }
-        }
-        let window = ecam_core::scene::sumo_net::RoadWindow {
-            points,
-            radius: ROAD_WINDOW,
-        };
-        self.road = self.net.road("passenger", Some(&window))?;
-        self.notes.push(format!(
-            "road derived from the network: {} boundaries, {} line charges within {ROAD_WINDOW} m of the egos' routes",
-            self.road.boundaries.len(),
-            self.road.polyline_segments()
-        ));
-        Ok(())
     }
 
     fn new_controllers(&mut self) -> Result<(), RunError> {

@@ -8,10 +8,13 @@ use crate::handback;
 use crate::scenario::BreakerKind;
 use crate::ttc::time_to_collision;
 use ecam_core::geometry::obb::overlaps;
-use ecam_core::geometry::{relative_speed, v2, Pose};
+use ecam_core::geometry::{relative_speed, Pose};
 use ecam_core::model::{VehicleModel, NX_MAX};
 use ecam_core::sim::check_collision;
 use std::time::Instant;
+
+/// An ego slower than this is at rest for the threat-over rule (m/s).
+const AT_REST: f64 = 0.1;
 
 /// A vehicle the experiment declares, as inserted.
 struct Decl<'a> {
@@ -225,6 +228,7 @@ impl Experiment<'_> {
             return Ok(true);
         }
         let ttcs = self.engage(t)?;
+        self.cover_egos(t)?;
         self.control_step(t, &ttcs)?;
         self.move_breakers(t)?;
         self.session.step()?;
@@ -364,6 +368,10 @@ impl Experiment<'_> {
                 let e = &mut self.egos[i];
                 e.last_threat = t;
                 if e.mode != Mode::Ecam {
+                    if e.mode == Mode::Sumo {
+                        self.keep_route_ahead(i)?;
+                    }
+                    let e = &mut self.egos[i];
                     e.mode = Mode::Ecam;
                     e.target = None;
                     e.engaged_at.get_or_insert(t);
@@ -375,123 +383,35 @@ impl Experiment<'_> {
                 }
                 continue;
             }
-            let over = t - e.last_threat >= f.release - 1e-9 && e.distances_growing;
+            // an ego at rest closes in on nothing: the vehicles queueing behind it or crossing
+            // ahead of it do not hold it (else it stood where ecam stopped it for good)
+            let at_rest = e.z[3] < AT_REST;
+            let over = t - e.last_threat >= f.release - 1e-9 && (e.distances_growing || at_rest);
             match e.mode {
-                Mode::Ecam if over => {
-                    let p = v2(e.z[0], e.z[1]);
-                    let around: Vec<Obstacle> = self.obs_of[i].iter().map(|(_, o)| o.clone()).collect();
-                    match handback::choose(&self.net, &e.route, p, e.z[2], &e.z, self.body.length, &around) {
-                        Some(target) => {
-                            let (id, lane) = (e.id.clone(), target.lane.clone());
-                            let e = &mut self.egos[i];
-                            e.mode = Mode::Returning;
-                            e.target = Some(target);
-                            e.deferred = false;
-                            self.event(
-                                t,
-                                &id,
-                                format!(
-                                    "threat over (no TTC below {} s for {} s, distances non-decreasing): back to lane {lane}",
-                                    f.ttc, f.release
-                                ),
-                            );
-                        }
-                        None if !e.deferred => {
-                            let id = e.id.clone();
-                            self.egos[i].deferred = true;
-                            self.event(t, &id, "hand-back deferred: no lane of its route along its heading nearby".into());
-                        }
-                        None => {}
+                Mode::Ecam if over => match self.return_target(i) {
+                    Some(target) => {
+                        let lane = target.lane.clone();
+                        let e = &mut self.egos[i];
+                        e.mode = Mode::Returning;
+                        e.target = Some(target);
+                        e.deferred = false;
+                        let id = e.id.clone();
+                        self.event(
+                            t,
+                            &id,
+                            format!(
+                                "threat over (no TTC below {} s for {} s, distances non-decreasing): back to lane {lane}",
+                                f.ttc, f.release
+                            ),
+                        );
                     }
-                }
+                    None => self.defer(i, t, format!("no lane along its heading within {} m", handback::REACH)),
+                },
                 Mode::Returning => self.returning(i, t)?,
                 _ => {}
             }
         }
         Ok(ttcs)
-    }
-
-    /// A returning ego: follow the nearest lane of its route; hand it back when it is on the
-    /// lane's centre, heading along it.
-    fn returning(&mut self, i: usize, t: f64) -> Result<(), RunError> {
-        let e = &self.egos[i];
-        let p = v2(e.z[0], e.z[1]);
-        let around: Vec<Obstacle> = self.obs_of[i].iter().map(|(_, o)| o.clone()).collect();
-        if let Some(target) = handback::choose(&self.net, &e.route, p, e.z[2], &e.z, self.body.length, &around) {
-            self.egos[i].target = Some(target);
-        }
-        let Some(target) = self.egos[i].target.clone() else { return Ok(()) };
-        let (d, h, _, _) = handback::offset(&target.path, p, self.egos[i].z[2]);
-        if d.abs() <= handback::RELEASE_LATERAL && h.abs() <= handback::RELEASE_HEADING {
-            self.release(i, t, &target, d)?;
-        }
-        Ok(())
-    }
-
-    /// Hand ego `i` back to SUMO on `target`'s lane: the rest of its original route from the
-    /// edge SUMO has it on (placing with keepRoute=2 may have made SUMO replace its route by
-    /// that edge), snapped onto the lane (`moveToXY` keepRoute=1) where the step ends under its
-    /// last inputs, SUMO's speed control again.
-    /// When SUMO has it off its route, or refuses, the ego stays with the bridge (an event).
-    fn release(&mut self, i: usize, t: f64, target: &Target, lateral: f64) -> Result<(), RunError> {
-        let id = self.egos[i].id.clone();
-        let edge = match self.session.road_of(&id) {
-            Ok(x) => x,
-            Err(err) if err.is_vanished() => return Ok(()),
-            Err(err) => return Err(err.into()),
-        };
-        let e = &self.egos[i];
-        let Some(pos) = e.route.iter().position(|x| *x == edge) else {
-            if !e.deferred {
-                self.egos[i].deferred = true;
-                self.event(
-                    t,
-                    &id,
-                    format!("hand-back deferred: SUMO has the ego on '{edge}', not on its route"),
-                );
-            }
-            return Ok(());
-        };
-        let rest: Vec<String> = e.route[pos..].to_vec();
-        let (mut z, length, speed) = (e.z.clone(), e.length, e.z[3]);
-        // placed where the step ends under the last inputs: SUMO takes the speed of the step
-        // from the displacement, so a placement where the ego already is stops it for a step
-        // (and SUMO brakes it at its emergency deceleration)
-        self.model.rk4(&mut z, &e.u, self.dt, self.substeps);
-        let s = &self.session;
-        let r = s
-            .call("vehicle.setRoute", (id.as_str(), rest))
-            .and_then(|_| place(s, &id, &z, length, 1))
-            .and_then(|_| s.call("vehicle.setSpeed", (id.as_str(), -1.0)));
-        match r {
-            Err(err) if err.is_vanished() => return Ok(()),
-            Err(err) => {
-                if !self.egos[i].deferred {
-                    self.egos[i].deferred = true;
-                    self.event(t, &id, format!("hand-back deferred: {err}"));
-                }
-                return Ok(());
-            }
-            Ok(()) => {}
-        }
-        let lane = s.lane_of(&id).unwrap_or_else(|_| target.lane.clone());
-        let e = &mut self.egos[i];
-        e.mode = Mode::Sumo;
-        e.target = None;
-        e.deferred = false;
-        e.releases.push(Release {
-            t,
-            sumo_t: self.t0_sumo + t,
-            lane: lane.clone(),
-            lateral,
-            speed,
-        });
-        self.event(
-            t,
-            &id,
-            format!("handed back to SUMO on lane {lane} ({lateral:+.2} m off its centre, {speed:.1} m/s)"),
-        );
-        Ok(())
     }
 
     /// Inputs of the bridge-driven egos (MPC or tracking), the plant over one step with the

@@ -43,7 +43,8 @@ pub struct RoadWindow {
 }
 
 impl RoadWindow {
-    fn distance(&self, p: V2) -> f64 {
+    /// The distance from `p` to the nearest of the points (infinite when there are none).
+    pub fn distance(&self, p: V2) -> f64 {
         self.points.iter().map(|q| (p - *q).norm()).fold(f64::INFINITY, f64::min)
     }
     fn touches(&self, lo: V2, hi: V2, margin: f64) -> bool {
