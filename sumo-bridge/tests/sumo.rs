@@ -690,6 +690,25 @@ fn a_campaign_keeps_the_reports_only_in_its_out_dir() {
     assert!(report["egos"].as_array().is_some_and(|e| !e.is_empty()), "{report}");
 }
 
+/// A campaign none of whose runs ends (here: no Python environment) prints no rate of nothing:
+/// a dash in the table, no success rate, the runs counted as failed, exit 1.
+#[test]
+fn a_campaign_of_failed_runs_prints_no_rates() {
+    let d = scratch("all-failed");
+    let networks = one_road_networks(&d, &["sumo-case-iv-r1.toml"]);
+    let out = campaign_command(&networks, &d.join("campaign.json"))
+        .env("ECAM_VENV", d.join("no-venv"))
+        .output()
+        .expect("run ecam-sumo campaign");
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{printed}");
+    assert!(
+        printed.contains("no ecam ego ran to its end: no success rate (1 run FAILED)"),
+        "{printed}"
+    );
+    assert!(!printed.contains("0/0"), "{printed}");
+}
+
 /// SIGINT to a campaign: no new run starts, and the summary is written with the runs that ended
 /// and the others marked as not run; exit 1 naming the signal, the temporary reports removed.
 #[test]

@@ -425,23 +425,30 @@ fn campaign(
         ok_early += fe;
         ok_alone += fa;
         void += fv;
+        // a file none of whose runs ended has no rates: a dash, not 0/0
+        let of = |k: usize| if fn_ > 0 { format!("{k}/{fn_}") } else { "-".into() };
         println!(
             "{:<48} {cases:>6} {:>8} {:>12} {:>11} {:>13}  {first}",
             f.display(),
-            format!("{fs}/{fn_}"),
-            format!("{fe}/{fn_}"),
-            format!("{fa}/{fn_}"),
-            format!("{fv}/{fn_}")
+            of(fs),
+            of(fe),
+            of(fa),
+            of(fv)
         );
     }
-    let rate = |a: usize| if n > 0 { 100.0 * a as f64 / n as f64 } else { 0.0 };
-    println!(
+    let rate = |a: usize| 100.0 * a as f64 / n as f64;
+    if n == 0 {
+        let runs = if errors == 1 { "run" } else { "runs" };
+        println!("no ecam ego ran to its end: no success rate ({errors} {runs} FAILED)");
+    } else {
+        println!(
         "success rate of the ecam egos: SUMO {ok_sumo}/{n} ({:.0}%; {ok_early}/{n} = {:.0}% judged at the standalone run's end; {void} inconclusive), standalone {ok_alone}/{n} ({:.0}%), background traffic ×{background} after {warmup} s of warm-up{}",
         rate(ok_sumo),
         rate(ok_early),
         rate(ok_alone),
         if errors > 0 { format!("; {errors} runs FAILED") } else { String::new() }
     );
+    }
     if let Some(j) = json {
         let s = serde_json::json!({"background": background, "warmup": warmup, "egos": n, "sumo_success": ok_sumo, "sumo_inconclusive": void, "sumo_success_at_standalone_end": ok_early, "standalone_success": ok_alone, "errors": errors, "experiments": rows});
         write_json(j, &s)?;
