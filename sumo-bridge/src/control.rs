@@ -53,30 +53,34 @@ impl Controllers {
         n: usize,
         cooperative: Option<(Vec<usize>, Vec<String>)>,
     ) -> Result<Self, MpcError> {
-        let group = match cooperative {
-            Some((m, ids)) if !m.is_empty() => {
-                let c = CoopController::new(model.clone(), settings.clone(), body.clone(), road.clone(), m.len())?;
-                Some((m, ids, c))
-            }
-            _ => None,
-        };
-        Ok(Controllers {
+        let mut me = Controllers {
             model,
             settings,
             body,
             road,
-            group,
+            group: None,
             single: (0..n).map(|_| None).collect(),
-        })
+        };
+        if let Some((m, ids)) = cooperative.filter(|(m, _)| !m.is_empty()) {
+            let c = me.controller(m.len())?;
+            me.group = Some((m, ids, c));
+        }
+        Ok(me)
+    }
+
+    /// A controller of `n` egos on the experiment's road.
+    fn controller(&self, n: usize) -> Result<CoopController, MpcError> {
+        CoopController::new(self.model.clone(), self.settings.clone(), self.body.clone(), self.road.clone(), n)
     }
 
     /// A new road (the derived one, extended): every controller starts from scratch on it.
     pub fn set_road(&mut self, road: Road) -> Result<(), MpcError> {
-        if let Some((m, _, c)) = self.group.as_mut() {
-            *c = CoopController::new(self.model.clone(), self.settings.clone(), self.body.clone(), road.clone(), m.len())?;
+        self.road = road;
+        if let Some((m, ids, _)) = self.group.take() {
+            let c = self.controller(m.len())?;
+            self.group = Some((m, ids, c));
         }
         self.single.iter_mut().for_each(|c| *c = None);
-        self.road = road;
         Ok(())
     }
 
@@ -103,7 +107,7 @@ impl Controllers {
     fn single(&mut self, index: usize) -> Result<&mut CoopController, MpcError> {
         let c = match self.single[index].take() {
             Some(c) => c,
-            None => CoopController::new(self.model.clone(), self.settings.clone(), self.body.clone(), self.road.clone(), 1)?,
+            None => self.controller(1)?,
         };
         Ok(self.single[index].insert(c))
     }

@@ -19,12 +19,9 @@ impl Experiment<'_> {
         if self.loaded.road_given {
             return Ok(());
         }
-        let mut points = vec![];
-        for e in &self.egos {
-            points.extend(self.route_points(&e.route));
-        }
+        let routes: Vec<String> = self.egos.iter().flat_map(|e| e.route.iter().cloned()).collect();
         self.window = RoadWindow {
-            points,
+            points: self.route_points(&routes),
             radius: ROAD_WINDOW,
         };
         self.road = self.net.road("passenger", Some(&self.window))?;
@@ -36,10 +33,13 @@ impl Experiment<'_> {
         Ok(())
     }
 
-    /// The points of the centre lines of `route`'s lanes.
+    /// The points of the centre lines of `route`'s lanes, each edge once (a route may pass one
+    /// again, and egos share edges).
     fn route_points(&self, route: &[String]) -> Vec<V2> {
+        let mut seen = std::collections::HashSet::new();
         route
             .iter()
+            .filter(|edge| seen.insert(edge.as_str()))
             .flat_map(|edge| self.net.lanes_of(edge))
             .flat_map(|l| l.shape.iter().copied())
             .collect()
