@@ -386,7 +386,8 @@ impl Experiment<'_> {
             // an ego at rest closes in on nothing: the vehicles queueing behind it or crossing
             // ahead of it do not hold it (else it stood where ecam stopped it for good)
             let at_rest = e.z[3] < AT_REST;
-            let over = t - e.last_threat >= f.release - 1e-9 && (e.distances_growing || at_rest);
+            let distances_growing = e.distances_growing;
+            let over = t - e.last_threat >= f.release - 1e-9 && (distances_growing || at_rest);
             match e.mode {
                 Mode::Ecam if over => match self.return_target(i) {
                     Some(target) => {
@@ -400,8 +401,10 @@ impl Experiment<'_> {
                             t,
                             &id,
                             format!(
-                                "threat over (no TTC below {} s for {} s, distances non-decreasing): back to lane {lane}",
-                                f.ttc, f.release
+                                "threat over (no TTC below {} s for {} s, {}): back to lane {lane}",
+                                f.ttc,
+                                f.release,
+                                if distances_growing { "distances non-decreasing" } else { "at rest" }
                             ),
                         );
                     }

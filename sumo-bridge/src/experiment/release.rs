@@ -84,9 +84,23 @@ impl Experiment<'_> {
     /// bridge (an event).
     fn release(&mut self, i: usize, t: f64, target: &Target, lateral: f64) -> Result<(), RunError> {
         let id = self.egos[i].id.clone();
-        let rest = match self.session.road_of(&id).and_then(|edge| Ok((self.route_from(i, &edge)?, edge))) {
-            Ok((Some(rest), _)) => rest,
-            Ok((None, edge)) => {
+        let edge = match self.session.road_of(&id) {
+            Ok(edge) => edge,
+            Err(err) if err.is_vanished() => return Ok(()),
+            Err(err) => return Err(err.into()),
+        };
+        // inside a junction (an internal lane, ":…"): no route starts there; the next edge
+        if edge.starts_with(':') {
+            self.defer(
+                i,
+                t,
+                format!("SUMO has the ego inside the junction ('{edge}'): it waits for the next edge"),
+            );
+            return Ok(());
+        }
+        let rest = match self.route_from(i, &edge) {
+            Ok(Some(rest)) => rest,
+            Ok(None) => {
                 self.defer(
                     i,
                     t,
