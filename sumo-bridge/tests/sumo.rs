@@ -354,7 +354,8 @@ fn the_ego_is_handed_back_and_survives_60_s_of_heavy_traffic() {
         assert!(!rel.is_empty(), "{file}: never handed back: {:?}", r["events"]);
         for x in rel {
             assert!(x["lateral"].as_f64().is_some_and(|d| d.abs() <= 0.3), "{x}");
-            assert!(x["lane"].as_str().is_some_and(|l| !l.is_empty()));
+            // a lane of an edge, never one inside a junction (no route starts there)
+            assert!(x["lane"].as_str().is_some_and(|l| !l.is_empty() && !l.starts_with(':')), "{x}");
         }
         let v = max_speed(e);
         assert!(v <= 34.0, "{file}: reached {v} m/s");
@@ -397,6 +398,10 @@ fn an_ego_taken_off_its_route_is_handed_back_and_routed_back_by_sumo() {
         engaged >= 1 && releases.len() == engaged,
         "{engaged} engagements, {} releases: {events:?}",
         releases.len()
+    );
+    assert!(
+        releases.iter().all(|x| x["lane"].as_str().is_some_and(|l| !l.starts_with(':'))),
+        "{releases:?}"
     );
     let last = e["samples"].as_array().and_then(|s| s.last()).expect("samples");
     assert_eq!(last["mode"], "sumo", "{last}");

@@ -49,6 +49,8 @@ def test_the_tutorial_runs_as_written(tmp_path):
     ego = next(e for e in report["egos"] if e["id"] == "ego")
     assert ego["outcome"]["result"] == "success", ego["outcome"]
     assert ego["engaged_at"] is not None
+    # never handed back inside a junction (an internal lane, ":..."): the hand-back waits there
+    assert all(not r["lane"].startswith(":") for r in ego["releases"]), ego["releases"]
     assert any(e["vehicle"] == "runner" and "triggered" in e["what"] for e in report["events"])
     assert any("road derived from the network" in n for n in report["notes"]), report["notes"]
     # the same without ecam: the runner hits the ego (the experiment measures what it claims)
